@@ -1,0 +1,42 @@
+"""Confidence-Based Autonomy (Chernova & Veloso, JAIR 2009): the algorithm, with numpy and scikit-learn only.
+
+- `CBALearner` / `CBAMixin`: Algorithm 2 (Confident Execution + Corrective Demonstration).
+- `Decision`, `Demonstration`: frozen records of a policy query and a training point.
+- `make_classifier`, `GaussianMixtureClassifier`, `SklearnConfidenceClassifier`: C : s -> (a, c, db).
+- `distance_threshold`, `boundary_thresholds`, `apply_autonomy`: the thresholds of section 4.
+- `METHODS`: the presets tg, ce_s, ce_m, cd, cba of section 6.2.
+- `recording`: the JSON Lines session format shared by the terminal app and the wrappers.
+
+Example:
+    >>> from cba import CBALearner
+    >>> learner = CBALearner("gmm", method="cba", seed=0).fit([[0.0], [0.5], [5.0], [5.5]], [0, 0, 1, 1])
+    >>> d = learner.decide([5.2])
+    >>> d.action, d.autonomous
+    (1, True)
+"""
+
+from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
+from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
+from .methods import METHODS, Method, get_method
+from .records import SOURCES, Decision, Demonstration
+from .thresholds import apply_autonomy, boundary_thresholds, distance_threshold, mean_nearest_neighbour_distance
+
+__all__ = [
+    "CBALearner",
+    "CBAMixin",
+    "CONFIDENCE_MODES",
+    "Decision",
+    "Demonstration",
+    "SOURCES",
+    "METHODS",
+    "Method",
+    "get_method",
+    "CLASSIFIER_NAMES",
+    "GaussianMixtureClassifier",
+    "SklearnConfidenceClassifier",
+    "make_classifier",
+    "apply_autonomy",
+    "boundary_thresholds",
+    "distance_threshold",
+    "mean_nearest_neighbour_distance",
+]

@@ -1,0 +1,290 @@
+"""Confidence-scoring classifiers: the paper's C : s -> (a, c, db).
+
+Every classifier here has the same small interface:
+
+- ``fit(X, y) -> self`` learns ``classes_`` and ``n_boundaries_``;
+- ``score(X) -> (actions, confidences, boundaries)``, three arrays of length ``len(X)``;
+- ``boundaries_for(X, actions)``: for each row, the boundary of the given action that claims it
+  most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
+
+`make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``,
+``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+``decision_function`` (it is cloned, never mutated).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.mixture import GaussianMixture
+
+__all__ = [
+    "GaussianMixtureClassifier",
+    "SklearnConfidenceClassifier",
+    "make_classifier",
+    "CLASSIFIER_NAMES",
+]
+
+CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+
+
+class GaussianMixtureClassifier:
+    """One Gaussian mixture per action class (Chernova & Veloso, 2007): the paper's policy.
+
+    Each class k gets a mixture fitted to its states; the number of components is chosen per class
+    by BIC (a local search that starts from ``start_components`` or a size-based guess and moves one
+    component at a time while BIC improves). States are standardised first.
+
+    **The confidence** of a query s is the posterior probability of the chosen action,
+    ``c = p(a | s) = pi_a p(s | a) / sum_k pi_k p(s | k)``, where ``pi_k`` is the share of
+    training points with action k and ``p(s | k)`` is class k's mixture density; c lies in
+    [1/K, 1]. **The decision boundary** db is the Gaussian component of the chosen class with the
+    largest weighted density at s; components are numbered across classes (class order, then
+    component order), so there are ``n_boundaries_`` of them. Far from all data c tends to 1,
+    which is why Confident Execution pairs it with the distance test.
+
+    Args:
+        max_components: upper bound on components per class.
+        start_components: ``{action: k}`` to start the BIC search from (the previous choice);
+            with ``search=False`` these counts are used as they are.
+        search: whether to search the number of components by BIC.
+        reg_covar: added to the covariance diagonal (in standardised units).
+        min_points_per_component: a class with n points gets at most n // this components.
+        random_state: seed for the mixtures' initialisation.
+
+    Example:
+        >>> rng = np.random.default_rng(0)
+        >>> X = np.r_[rng.normal(0, 1, (50, 2)), rng.normal(5, 1, (50, 2))]
+        >>> y = np.r_[np.zeros(50, int), np.ones(50, int)]
+        >>> clf = GaussianMixtureClassifier(random_state=0).fit(X, y)
+        >>> actions, conf, db = clf.score(np.array([[5.0, 5.0]]))
+        >>> int(actions[0]), bool(conf[0] > 0.99)
+        (1, True)
+    """
+
+    def __init__(self, *, max_components=15, start_components=None, search=True, reg_covar=1e-3,
+                 min_points_per_component=5, random_state=0):
+        self.max_components = max_components
+        self.start_components = start_components
+        self.search = search
+        self.reg_covar = reg_covar
+        self.min_points_per_component = min_points_per_component
+        self.random_state = random_state
+
+    def get_params(self, deep=False):
+        return {k: getattr(self, k) for k in ("max_components", "start_components", "search", "reg_covar",
+                                              "min_points_per_component", "random_state")}
+
+    def set_params(self, **params):
+        for k, v in params.items():
+            setattr(self, k, v)
+        return self
+
+    def fit(self, X, y):
+        X = np.asarray(X, dtype=float)
+        y = np.asarray(y)
+        if len(X) != len(y) or len(X) == 0:
+            raise ValueError(f"GaussianMixtureClassifier.fit needs as many labels as states, got {len(X)} and {len(y)}")
+        self.mean_ = X.mean(axis=0)
+        scale = X.std(axis=0)
+        self.scale_ = np.where(scale > 1e-12, scale, 1.0)
+        Z = (X - self.mean_) / self.scale_
+        self.classes_ = np.unique(y)
+        rs = np.random.RandomState(self.random_state)
+        means, chols, logw, owner, counts = [], [], [], [], {}
+        start = self.start_components or {}
+        for ci, c in enumerate(self.classes_):
+            Zc = Z[y == c]
+            cap = max(1, min(self.max_components, len(Zc) // self.min_points_per_component, len(np.unique(Zc, axis=0))))
+            k0 = int(start.get(int(c), start.get(c, 0)) or 0) or max(1, round(np.sqrt(len(Zc) / 20)))
+            k0 = min(max(k0, 1), cap)
+            seed = int(rs.randint(2**31 - 1))
+            if len(np.unique(Zc, axis=0)) < 2:
+                gm = _single_gaussian(Zc)
+            else:
+                gm = self._search(Zc, k0, cap, seed) if self.search else self._fit_one(Zc, k0, seed)
+            counts[int(c)] = gm.n_components
+            prior = np.log(len(Zc) / len(Z))
+            d = Z.shape[1]
+            for j in range(gm.n_components):
+                pc = gm.precisions_cholesky_[j]
+                means.append(gm.means_[j])
+                chols.append(pc)
+                # log N(z; mu, Sigma) = -d/2 log 2pi + log|P_chol| - |P_chol^T (z - mu)|^2 / 2
+                logw.append(prior + np.log(gm.weights_[j]) + np.sum(np.log(np.diag(pc))) - 0.5 * d * np.log(2 * np.pi))
+                owner.append(ci)
+        self.means_ = np.array(means)
+        self.precisions_cholesky_ = np.array(chols)
+        self.log_weights_ = np.array(logw)
+        self.component_class_ = np.array(owner)
+        self.components_ = counts
+        self.n_boundaries_ = len(means)
+        return self
+
+    def _fit_one(self, Z, k, seed):
+        return GaussianMixture(n_components=k, covariance_type="full", reg_covar=self.reg_covar,
+                               random_state=seed, max_iter=100, tol=1e-3).fit(Z)
+
+    def _search(self, Z, k0, cap, seed):
+        fits = {}
+
+        def bic(k):
+            if k not in fits:
+                gm = self._fit_one(Z, k, seed)
+                fits[k] = (gm.bic(Z), gm)
+            return fits[k][0]
+
+        k = k0
+        while True:
+            best = min((kk for kk in (k - 1, k, k + 1) if 1 <= kk <= cap), key=bic)
+            if best == k:
+                return fits[k][1]
+            k = best
+
+    def _log_joint(self, X):
+        Z = (np.asarray(X, dtype=float) - self.mean_) / self.scale_
+        diff = Z[:, None, :] - self.means_[None, :, :]
+        y = np.einsum("nmd,mde->nme", diff, self.precisions_cholesky_)
+        return self.log_weights_[None, :] - 0.5 * np.einsum("nme,nme->nm", y, y)
+
+    def score(self, X):
+        """Return ``(actions, confidences, boundaries)`` for the rows of X."""
+        L = self._log_joint(X)
+        n, K = len(L), len(self.classes_)
+        per_class = np.full((n, K), -np.inf)
+        for ci in range(K):
+            per_class[:, ci] = _logsumexp(L[:, self.component_class_ == ci])
+        top = per_class.max(axis=1, keepdims=True)
+        post = np.exp(per_class - top)
+        post /= post.sum(axis=1, keepdims=True)
+        best = post.argmax(axis=1)
+        masked = np.where(self.component_class_[None, :] == best[:, None], L, -np.inf)
+        return self.classes_[best], post[np.arange(n), best], masked.argmax(axis=1)
+
+    def boundaries_for(self, X, actions):
+        L = self._log_joint(X)
+        ci = np.searchsorted(self.classes_, np.asarray(actions))
+        ci = np.clip(ci, 0, len(self.classes_) - 1)
+        masked = np.where(self.component_class_[None, :] == ci[:, None], L, -np.inf)
+        return masked.argmax(axis=1)
+
+
+class _single_gaussian:
+    """A class with one distinct state: one unit-variance Gaussian (standardised units) at it."""
+
+    def __init__(self, Z):
+        d = Z.shape[1]
+        self.n_components = 1
+        self.means_ = Z.mean(axis=0, keepdims=True)
+        self.precisions_cholesky_ = np.eye(d)[None]
+        self.weights_ = np.ones(1)
+
+
+def _logsumexp(a):
+    m = a.max(axis=1)
+    safe = np.where(np.isfinite(m), m, 0.0)
+    return safe + np.log(np.exp(a - safe[:, None]).sum(axis=1))
+
+
+class SklearnConfidenceClassifier:
+    """Any scikit-learn classifier as a confidence classifier; one decision boundary per class.
+
+    The estimator is cloned at ``fit``; the instance you pass is never changed.
+
+    **The confidence** is, with ``predict_proba``, the probability of the chosen class; with only
+    ``decision_function``, the margin: ``|f(s)|`` for two classes, and the top score minus the
+    runner-up for more. **The boundary** is the index of the chosen class in ``classes_``. With a
+    single class seen so far, every query gets that class with confidence 1.
+
+    Example:
+        >>> from sklearn.svm import SVC
+        >>> X = np.array([[0.0], [0.1], [1.0], [1.1]]); y = np.array([0, 0, 1, 1])
+        >>> a, c, db = SklearnConfidenceClassifier(SVC(kernel="linear")).fit(X, y).score(np.array([[1.05]]))
+        >>> int(a[0]), int(db[0])
+        (1, 1)
+    """
+
+    def __init__(self, estimator):
+        if not (hasattr(estimator, "predict_proba") or hasattr(estimator, "decision_function")):
+            raise TypeError(
+                f"a confidence classifier needs predict_proba or decision_function, got {type(estimator).__name__}"
+            )
+        self.estimator = estimator
+
+    def fit(self, X, y):
+        X = np.asarray(X, dtype=float)
+        y = np.asarray(y)
+        self.classes_ = np.unique(y)
+        self.n_boundaries_ = len(self.classes_)
+        self.estimator_ = None
+        if len(self.classes_) > 1:
+            self.estimator_ = clone(self.estimator).fit(X, y)
+            self._proba = hasattr(self.estimator_, "predict_proba")
+        return self
+
+    def score(self, X):
+        X = np.asarray(X, dtype=float)
+        n = len(X)
+        if self.estimator_ is None:
+            return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int)
+        if self._proba:
+            P = self.estimator_.predict_proba(X)
+            idx = P.argmax(axis=1)
+            conf = P[np.arange(n), idx]
+        else:
+            D = np.asarray(self.estimator_.decision_function(X), dtype=float)
+            if D.ndim == 1:
+                idx = (D > 0).astype(int)
+                conf = np.abs(D)
+            else:
+                idx = D.argmax(axis=1)
+                part = np.sort(D, axis=1)
+                conf = part[:, -1] - part[:, -2]
+        est_classes = getattr(self.estimator_, "classes_", self.classes_)
+        actions = np.asarray(est_classes)[idx]
+        return actions, conf, np.searchsorted(self.classes_, actions)
+
+    def boundaries_for(self, X, actions):
+        return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
+
+
+def make_classifier(policy, *, seed=0, start_components=None):
+    """Build a fresh confidence classifier from a name or an instance.
+
+    Args:
+        policy: ``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
+            `GaussianMixtureClassifier`, or a scikit-learn classifier instance.
+        seed: random state for the named classifiers.
+        start_components: for ``"gmm"``, where the BIC search starts.
+
+    Example:
+        >>> type(make_classifier("svm-rbf")).__name__
+        'SklearnConfidenceClassifier'
+    """
+    if isinstance(policy, str):
+        if policy == "gmm":
+            return GaussianMixtureClassifier(random_state=seed, start_components=start_components)
+        from sklearn.ensemble import RandomForestClassifier
+        from sklearn.pipeline import make_pipeline
+        from sklearn.preprocessing import StandardScaler
+        from sklearn.svm import SVC
+
+        if policy == "random-forest":
+            return SklearnConfidenceClassifier(RandomForestClassifier(n_estimators=50, random_state=seed, n_jobs=1))
+        if policy == "svm-quadratic":
+            return SklearnConfidenceClassifier(
+                make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale")))
+        if policy == "svm-rbf":
+            return SklearnConfidenceClassifier(make_pipeline(StandardScaler(), SVC(kernel="rbf", gamma="scale")))
+        raise ValueError(f"unknown policy {policy!r}; expected one of {CLASSIFIER_NAMES} or a classifier instance")
+    if isinstance(policy, GaussianMixtureClassifier):
+        params = policy.get_params()
+        params.update(random_state=seed, start_components=start_components or params["start_components"])
+        return GaussianMixtureClassifier(**params)
+    if isinstance(policy, SklearnConfidenceClassifier):
+        return SklearnConfidenceClassifier(policy.estimator)
+    if isinstance(policy, (numbers.Number, bool)) or policy is None:
+        raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
+    return SklearnConfidenceClassifier(policy)

@@ -1,0 +1,584 @@
+"""Algorithm 2 of the paper: Confident Execution plus Corrective Demonstration.
+
+`CBAMixin` holds the whole algorithm so that any class can inherit it (the Gymnasium wrapper and
+the terminal app do); `CBALearner` is the plain class. One time step of Algorithm 2 is::
+
+    d = learner.decide(s)            # lines 7-9: (a_p, c, db), nearest-neighbour distance, the test
+    if d.autonomous:
+        execute(d.action)            # line 10; s_c <- s (line 11) is kept by the learner
+        ...                          # while it runs, a teacher's key is a correction:
+        learner.correct(a_c)         # lines 22-26: T <- T u {(s_c, a_c)}
+    else:
+        a_d = ask_teacher()          # lines 13-14; None means "no answer yet": decide again next step
+        if a_d is not None:
+            learner.demonstrate(s, a_d)   # lines 16-18
+            execute(a_d)                  # line 19
+
+The classifier and both thresholds are retrained after every ``retrain_every`` new
+demonstrations (section 6.1 uses 10), or on demand with `retrain`.
+
+How the multiple thresholds are computed (section 4.2.2): the demonstrations are split at random
+(``holdout`` of them held out); a classifier is fitted on the rest and classifies the held-out
+part; each misclassified held-out point is attributed to the boundary that claimed it, and each
+boundary's threshold is the mean (or max, or mean + k std) of those confidences, 0 where there
+were none. The policy then in force is a classifier fitted on *all* demonstrations (so a
+correction always reaches the policy), with the same numbers of components; a misclassified
+held-out point is attributed to that classifier's boundary of the wrongly chosen action.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from sklearn.neighbors import KDTree
+
+from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
+from .methods import METHODS, Method, get_method
+from .records import Decision, Demonstration
+from .thresholds import CONFIDENCE_RULES, apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
+
+__all__ = ["CBAMixin", "CBALearner", "CONFIDENCE_MODES"]
+
+#: The confidence settings that name a multiple-threshold rule.
+CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
+
+_FORMAT = "cba-learner"
+_VERSION = 1
+_DEFAULT = object()
+
+
+@dataclass(frozen=True)
+class _Model:
+    """Everything `decide` needs, swapped in as one reference (safe to build in another thread)."""
+
+    classifier: object
+    thresholds: np.ndarray | None  # per boundary (multiple), or None
+    single: float | None  # fixed threshold (single), or None
+    nearest: "_Nearest"
+    distance_threshold: float
+    confidence_bounds: tuple[float, float]
+    trained_on: int
+    components: dict | None
+
+
+class CBAMixin:
+    """Confidence-Based Autonomy as a mixin: call `_cba_setup` from your ``__init__``.
+
+    Options (all keyword-only in `_cba_setup`):
+        policy: ``"gmm"`` (default), ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, or a
+            scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned).
+        method: ``"cba"`` (default), ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: sets the defaults of
+            ``confidence`` and ``distance_factor`` and what `teacher_input` means.
+        confidence: ``"multiple"`` (mean of misclassified confidences per boundary),
+            ``"multiple-max"``, ``"multiple-std"`` (mean + ``confidence_std`` standard deviations), a
+            float (one fixed threshold, CE_S), or ``None`` (no confidence test).
+        distance_factor: tau_dist = factor x mean nearest-neighbour distance (default 3), or ``None``
+            (no distance test).
+        retrain_every: retrain after this many new demonstrations (default 10).
+        auto_retrain: retrain inside `demonstrate`/`correct` when due (default True). With False,
+            `retrain_due` tells the caller to run `retrain` itself (e.g. in a worker thread).
+        autonomy: the sliding control, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask).
+        holdout: share of demonstrations held out to set the multiple thresholds (default 0.25).
+        actions: the known actions (an int n means 0..n-1); others are rejected. None: any int.
+        seed: makes every retrain deterministic (the split and the classifier's initialisation
+            depend only on the seed and how many demonstrations there are).
+    """
+
+    def _cba_setup(self, policy="gmm", *, method="cba", confidence=_DEFAULT, distance_factor=_DEFAULT,
+                   retrain_every=10, auto_retrain=True, autonomy=0.5, holdout=0.25, confidence_std=1.0,
+                   actions=None, n_features=None, seed=0):
+        m = get_method(method)
+        if confidence is _DEFAULT:
+            confidence = m.confidence
+        if distance_factor is _DEFAULT:
+            distance_factor = 3.0 if m.distance else None
+        if isinstance(policy, str):
+            make_classifier(policy)  # validates the name
+        elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")
+                  or isinstance(policy, (GaussianMixtureClassifier, SklearnConfidenceClassifier))):
+            raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
+                            f"decision_function, got {type(policy).__name__}")
+        if isinstance(confidence, bool) or not (
+                confidence is None or confidence in CONFIDENCE_MODES or isinstance(confidence, numbers.Real)):
+            raise ValueError(f"confidence must be one of {tuple(CONFIDENCE_MODES)}, a number or None, got {confidence!r}")
+        if isinstance(confidence, numbers.Real) and not math.isfinite(confidence):
+            raise ValueError(f"a fixed confidence threshold must be finite, got {confidence}")
+        if distance_factor is not None and not (isinstance(distance_factor, numbers.Real) and distance_factor >= 0):
+            raise ValueError(f"distance_factor must be a number >= 0 or None, got {distance_factor!r}")
+        if not (isinstance(retrain_every, numbers.Integral) and retrain_every >= 1):
+            raise ValueError(f"retrain_every must be an integer >= 1, got {retrain_every!r}")
+        if not 0.0 < holdout < 1.0:
+            raise ValueError(f"holdout must be in (0, 1), got {holdout}")
+        if isinstance(actions, numbers.Integral):
+            actions = range(int(actions))
+        self._cba_config = dict(policy=policy, method=m.name, confidence=confidence, distance_factor=distance_factor,
+                                retrain_every=int(retrain_every), auto_retrain=bool(auto_retrain), holdout=float(holdout),
+                                confidence_std=float(confidence_std),
+                                actions=None if actions is None else sorted(int(a) for a in actions),
+                                n_features=n_features, seed=int(seed))
+        self.method: Method = m
+        self._autonomy = 0.5
+        self.autonomy = autonomy
+        self._demos: list[Demonstration] = []
+        self._model: _Model | None = None
+        self._pending = 0
+        self._t = 0
+        self._s_c = None
+        self._s_c_step = None
+        self._executing_autonomous = False
+        self._awaiting = False
+        self.last_decision: Decision | None = None
+        self._lock = threading.Lock()
+
+    # -- configuration ----------------------------------------------------------------------
+
+    @property
+    def cba_config(self) -> dict:
+        """The learner's configuration (what `save` writes and `CBALearner(**config)` takes)."""
+        return dict(self._cba_config)
+
+    @property
+    def autonomy(self) -> float:
+        """The sliding control: 0 always ask, 0.5 the learned thresholds, 1 never ask."""
+        return self._autonomy
+
+    @autonomy.setter
+    def autonomy(self, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
+            raise ValueError(f"autonomy must be a number in [0, 1], got {value!r}")
+        self._autonomy = float(value)
+
+    @property
+    def demonstrations(self) -> tuple[Demonstration, ...]:
+        """The training set T, oldest first."""
+        return tuple(self._demos)
+
+    def demonstration_counts(self) -> dict:
+        """How many demonstrations came from each source."""
+        out = {s: 0 for s in ("initial", "requested", "corrective", "teacher")}
+        for d in self._demos:
+            out[d.source] += 1
+        return out
+
+    @property
+    def timestep(self) -> int:
+        """How many times `decide` has been called."""
+        return self._t
+
+    @property
+    def retrain_due(self) -> bool:
+        """True when ``retrain_every`` demonstrations have arrived since the model was trained."""
+        return self._pending >= self._cba_config["retrain_every"]
+
+    @property
+    def trained_on(self) -> int:
+        """How many demonstrations the model in force was trained on (0: none yet)."""
+        m = self._model
+        return 0 if m is None else m.trained_on
+
+    @property
+    def model_info(self) -> dict:
+        """What pins the current model down for a replay: ``trained_on`` and GMM ``components``."""
+        m = self._model
+        if m is None:
+            return {"trained_on": 0, "components": None}
+        return {"trained_on": m.trained_on,
+                "components": None if m.components is None else {str(k): v for k, v in m.components.items()}}
+
+    @property
+    def thresholds(self) -> dict:
+        """The learned thresholds (before the autonomy knob): per boundary, single, and distance."""
+        m = self._model
+        if m is None:
+            return {"confidence": math.inf, "distance": 0.0}
+        conf = m.thresholds.tolist() if m.thresholds is not None else (m.single if m.single is not None else None)
+        return {"confidence": conf, "distance": m.distance_threshold}
+
+    # -- validation -------------------------------------------------------------------------
+
+    def _check_state(self, state) -> np.ndarray:
+        try:
+            s = np.asarray(state, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"state must be a sequence of numbers, got {state!r}") from None
+        if s.ndim != 1 or s.size == 0:
+            raise ValueError(f"state must be a flat vector, got shape {s.shape}")
+        n = self._cba_config["n_features"]
+        if n is not None and s.size != n:
+            raise ValueError(f"state has length {s.size}, expected {n}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError(f"state contains NaN or inf: {s.tolist()}")
+        return s
+
+    def _check_action(self, action) -> int:
+        if isinstance(action, bool) or not isinstance(action, numbers.Integral):
+            raise ValueError(f"action must be an integer, got {action!r}")
+        known = self._cba_config["actions"]
+        if known is not None and int(action) not in known:
+            raise ValueError(f"action {action!r} is not one of the known actions {known}")
+        return int(action)
+
+    # -- Algorithm 2 --------------------------------------------------------------------------
+
+    def decide(self, state) -> Decision:
+        """Lines 7-9 of Algorithm 2: query the policy and choose between acting and asking.
+
+        An autonomous decision remembers its state as s_c (line 11) for `correct`.
+
+        Example:
+            >>> learner = CBALearner()
+            >>> learner.decide([0.0, 1.0]).autonomous   # no data yet: tau_conf = inf, tau_dist = 0
+            False
+        """
+        s = self._check_state(state)
+        if self._cba_config["n_features"] is None:
+            self._cba_config["n_features"] = s.size
+        self._t += 1
+        d = self._query(s, self._model)
+        self.last_decision = d
+        if d.autonomous:
+            self._s_c, self._s_c_step = s, self._t
+            self._executing_autonomous = True
+            self._awaiting = False
+        else:
+            self._executing_autonomous = False
+            self._awaiting = True
+        return d
+
+    def _query(self, s, model) -> Decision:
+        if model is None:
+            return Decision(None, math.nan, None, math.inf, math.inf, 0.0, False, 0)
+        a, c, b = model.classifier.score(s[None, :])
+        a, c, b = int(a[0]), float(c[0]), int(b[0])
+        dist = model.nearest.distance(s)
+        if model.thresholds is not None:
+            tc = float(model.thresholds[b])
+        elif model.single is not None:
+            tc = float(model.single)
+        else:
+            tc = -math.inf
+        tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
+        return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)
+
+    def demonstrate(self, state, action, *, source=None) -> Demonstration:
+        """Label ``state`` with the teacher's ``action`` (lines 15-18).
+
+        ``source`` defaults to ``"requested"`` when the agent's last decision asked and has not
+        been answered yet, else ``"teacher"`` (a teacher-initiated demonstration). Use
+        ``source="initial"`` for the non-interactive start.
+
+        Example:
+            >>> learner = CBALearner(retrain_every=1)
+            >>> _ = learner.decide([0.0, 0.0])
+            >>> learner.demonstrate([0.0, 0.0], 1).source
+            'requested'
+        """
+        s = self._check_state(state)
+        a = self._check_action(action)
+        if source is None:
+            source = "requested" if self._awaiting else "teacher"
+        demo = Demonstration(tuple(s.tolist()), a, source, self._t)
+        self._awaiting = False
+        self._executing_autonomous = False
+        self._add(demo)
+        return demo
+
+    def correct(self, action) -> Demonstration:
+        """A corrective demonstration: label s_c, the state of the last autonomous decision (lines 22-26).
+
+        Raises:
+            ValueError: when the action being executed is not an autonomous one (nothing to correct).
+
+        Example:
+            >>> learner = CBALearner(method="cd").fit([[0.0], [1.0]], [0, 0])
+            >>> d = learner.decide([0.1])
+            >>> learner.correct(1).state
+            (0.1,)
+        """
+        a = self._check_action(action)
+        if self._s_c is None:
+            raise ValueError("correct() needs an autonomous decision to correct; the agent has not acted on its own yet")
+        if not self._executing_autonomous:
+            raise ValueError("correct() applies while an autonomous action runs; the last action was the teacher's")
+        demo = Demonstration(tuple(self._s_c.tolist()), a, "corrective", self._s_c_step)
+        self._add(demo)
+        return demo
+
+    def teacher_input(self, state, action) -> Demonstration | None:
+        """What a teacher's key means under the method, as the terminal app and the wrapper use it.
+
+        - The agent asked and waits: a demonstration for ``state`` (``"requested"``).
+        - The agent acts on its own and the method takes corrections (cd, cba): a correction of s_c.
+        - The method is teacher-guided (tg): a demonstration for ``state`` (``"teacher"``).
+        - Otherwise the key is ignored and None is returned.
+
+        Example:
+            >>> learner = CBALearner(method="tg").fit([[0.0], [1.0]], [0, 1])
+            >>> _ = learner.decide([0.2]); learner.teacher_input([0.2], 1).source
+            'teacher'
+        """
+        if self._awaiting:
+            return self.demonstrate(state, action, source="requested")
+        if self._executing_autonomous and self.method.corrections:
+            return self.correct(action)
+        if self.method.teacher_initiated:
+            return self.demonstrate(state, action, source="teacher")
+        self._check_action(action)
+        return None
+
+    def act(self, state) -> int:
+        """The learned policy's action, never asking (for use after learning).
+
+        Example:
+            >>> CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1]).act([5.5])
+            1
+        """
+        s = self._check_state(state)
+        if self._model is None:
+            raise ValueError("act() needs a trained policy; give demonstrations first (fit or demonstrate)")
+        return int(self._model.classifier.score(s[None, :])[0][0])
+
+    def fit(self, states, actions, *, source="initial"):
+        """Add a batch of demonstrations (e.g. the 300-point non-interactive start) and retrain now.
+
+        Returns:
+            self.
+
+        Example:
+            >>> CBALearner().fit([[0.0], [1.0]], [0, 1]).trained_on
+            2
+        """
+        try:
+            X = np.asarray(states, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("fit() states must be numbers") from None
+        y = list(actions)
+        if X.ndim != 2 or len(X) != len(y):
+            raise ValueError(f"fit() needs a 2-D array of states and one action per state, got shape {X.shape} "
+                             f"and {len(y)} actions")
+        for row, a in zip(X, y):
+            s = self._check_state(row)
+            if self._cba_config["n_features"] is None:
+                self._cba_config["n_features"] = s.size
+            self._demos.append(Demonstration(tuple(s.tolist()), self._check_action(a), source, self._t))
+        self.retrain()
+        return self
+
+    def _add(self, demo):
+        self._demos.append(demo)
+        self._pending += 1
+        if self._cba_config["auto_retrain"] and self.retrain_due:
+            self.retrain()
+
+    # -- training ---------------------------------------------------------------------------
+
+    def retrain(self, upto=None, *, components=None):
+        """Retrain the classifier and both thresholds on the first ``upto`` demonstrations (all by default).
+
+        Safe to call from a worker thread: the new model replaces the old one in a single step.
+        ``components`` (``{action: k}``) fixes the GMM's component counts, as a replay does.
+        """
+        with self._lock:
+            demos = self._demos[: len(self._demos) if upto is None else int(upto)]
+            if not demos:
+                return self
+            prev = self._model
+            start = None
+            if components is not None:
+                start = {int(k): int(v) for k, v in components.items()}
+            elif prev is not None and prev.components is not None:
+                start = prev.components
+            model = self._build(demos, start, fixed=components is not None)
+            self._model = model
+            self._pending = len(self._demos) - model.trained_on
+        return self
+
+    def sync_model(self, trained_on, components=None):
+        """Make the model in force the one trained on the first ``trained_on`` demonstrations (for replays)."""
+        m = self._model
+        if trained_on == 0:
+            self._model = None
+        elif m is None or m.trained_on != trained_on or (components is not None and m.components is not None
+                                                          and {str(k): v for k, v in m.components.items()} != components):
+            self.retrain(trained_on, components=components)
+        return self
+
+    def _classifier(self, start, fixed):
+        cfg = self._cba_config
+        clf = make_classifier(cfg["policy"], seed=0, start_components=start)
+        if fixed and isinstance(clf, GaussianMixtureClassifier):
+            clf.search = False
+        return clf
+
+    def _build(self, demos, start, fixed) -> _Model:
+        cfg = self._cba_config
+        n = len(demos)
+        X = np.array([d.state for d in demos])
+        y = np.array([d.action for d in demos])
+        rng = np.random.default_rng([cfg["seed"], n])
+        seed = int(rng.integers(2**31 - 1))
+        clf = self._classifier(start, fixed)
+        _set_seed(clf, seed)
+        clf.fit(X, y)
+        components = getattr(clf, "components_", None)
+        thresholds = single = None
+        conf = cfg["confidence"]
+        if isinstance(conf, str):
+            thresholds = np.zeros(clf.n_boundaries_)
+            h = int(round(cfg["holdout"] * n))
+            if n >= 4 and 1 <= h < n:
+                idx = rng.permutation(n)
+                test, train = idx[:h], idx[h:]
+                probe = self._classifier(components, fixed=True)
+                _set_seed(probe, seed)
+                probe.fit(X[train], y[train])
+                a_m, c, _ = probe.score(X[test])
+                wrong = a_m != y[test]
+                b = clf.boundaries_for(X[test], a_m)
+                thresholds = boundary_thresholds(clf.n_boundaries_, b, c, wrong, CONFIDENCE_MODES[conf],
+                                                 cfg["confidence_std"])
+        elif conf is not None:
+            single = float(conf)
+        tree = KDTree(X)
+        factor = cfg["distance_factor"]
+        dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
+        train_conf = clf.score(X)[1]
+        return _Model(clf, thresholds, single, _Nearest(X), dist, (float(train_conf.min()), float(train_conf.max())), n,
+                      components)
+
+    # -- persistence ------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """Configuration, demonstrations and what pins the model down, as JSON-ready data (no pickle)."""
+        cfg = dict(self._cba_config)
+        cfg["policy"] = _policy_to_json(cfg["policy"])
+        cfg["autonomy"] = self._autonomy
+        return {"format": _FORMAT, "version": _VERSION, "config": cfg,
+                "demonstrations": [d.to_dict() for d in self._demos], "model": self.model_info}
+
+    def save(self, path):
+        """Write `to_dict` as JSON to ``path``."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    def restore(self, data):
+        """Replace demonstrations and model with those of `to_dict` output (or a saved file's path)."""
+        data = _read_learner_json(data)
+        self._demos = [Demonstration(tuple(d["state"]), d["action"], d["source"], d["step"])
+                       for d in data["demonstrations"]]
+        self._t = max((d.step for d in self._demos), default=0)
+        self._model = None
+        model = data.get("model") or {}
+        n = int(model.get("trained_on", len(self._demos)))
+        if n:
+            self.retrain(n, components=model.get("components"))
+        self._pending = len(self._demos) - n
+        return self
+
+
+class _Nearest:
+    """Exact nearest-neighbour distance for one query: |x|^2 - 2 x.s + |s|^2 over all states.
+
+    For a single query this costs a matrix-vector product, a few times less than a KDTree query's
+    call overhead at the sizes of interactive teaching.
+    """
+
+    def __init__(self, X):
+        self.X = np.ascontiguousarray(X, dtype=float)
+        self.sq = np.einsum("ij,ij->i", self.X, self.X)
+
+    def distance(self, s) -> float:
+        d2 = self.sq - 2.0 * (self.X @ s) + float(s @ s)
+        return math.sqrt(max(float(d2.min()), 0.0))
+
+
+def _set_seed(clf, seed):
+    if isinstance(clf, GaussianMixtureClassifier):
+        clf.random_state = seed
+
+
+def _policy_to_json(policy):
+    if isinstance(policy, str):
+        return policy
+    est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
+    if isinstance(est, GaussianMixtureClassifier):
+        return {"class": "cba.classifiers.GaussianMixtureClassifier", "params": est.get_params()}
+    cls = type(est)
+    params = est.get_params(deep=False)
+    try:
+        json.dumps(params)
+    except TypeError:
+        raise ValueError(f"cannot save a learner whose policy {cls.__name__} has parameters that are not plain "
+                         f"JSON values; use a named policy or simple parameters") from None
+    return {"class": f"{cls.__module__}.{cls.__qualname__}", "params": params}
+
+
+def _policy_from_json(spec):
+    if isinstance(spec, str):
+        return spec
+    import importlib
+
+    module, _, name = spec["class"].rpartition(".")
+    if not (module.startswith("sklearn.") or module == "cba.classifiers"):
+        raise ValueError(f"refusing to load policy class {spec['class']!r}: only scikit-learn and cba classes are allowed")
+    return getattr(importlib.import_module(module), name)(**spec["params"])
+
+
+def _read_learner_json(data):
+    if isinstance(data, (str, Path)):
+        path = Path(data)
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not a saved learner (line {e.lineno}: {e.msg})") from None
+    if not isinstance(data, dict) or data.get("format") != _FORMAT:
+        raise ValueError("not a saved cba learner (missing format 'cba-learner')")
+    if data.get("version") != _VERSION:
+        raise ValueError(f"saved learner has version {data.get('version')!r}; this cba reads version {_VERSION}")
+    return data
+
+
+class CBALearner(CBAMixin):
+    """Confidence-Based Autonomy as a plain object. Options are those of `CBAMixin`.
+
+    Example:
+        >>> learner = CBALearner("gmm", method="cba", seed=0)
+        >>> learner.fit([[0, 0.0], [0, 1.0], [1, 5.0], [1, 6.0]], [0, 0, 1, 1]).trained_on
+        4
+        >>> learner.decide([1, 5.5]).action
+        1
+    """
+
+    def __init__(self, policy="gmm", **options):
+        self._cba_setup(policy, **options)
+
+    def __repr__(self):
+        c = self._cba_config
+        return (f"CBALearner({c['policy']!r}, method={c['method']!r}, confidence={c['confidence']!r}, "
+                f"demonstrations={len(self._demos)})")
+
+    @classmethod
+    def load(cls, source):
+        """A learner from `save` output (path) or `to_dict` output; retrains and decides the same.
+
+        Example:
+            >>> import tempfile, os
+            >>> a = CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+            >>> path = os.path.join(tempfile.mkdtemp(), "learner.json")
+            >>> b = CBALearner.load(a.save(path))
+            >>> a.decide([5.2]) == b.decide([5.2])
+            True
+        """
+        data = _read_learner_json(source)
+        cfg = dict(data["config"])
+        cfg["policy"] = _policy_from_json(cfg["policy"])
+        known = set(CBAMixin._cba_setup.__code__.co_varnames[1:CBAMixin._cba_setup.__code__.co_argcount
+                                                                + CBAMixin._cba_setup.__code__.co_kwonlyargcount])
+        learner = cls(**{k: v for k, v in cfg.items() if k in known})
+        return learner.restore(data)
