@@ -18,6 +18,7 @@ Example:
 from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
 from .methods import METHODS, Method, get_method
+from . import recording
 from .records import SOURCES, Decision, Demonstration
 from .thresholds import apply_autonomy, boundary_thresholds, distance_threshold, mean_nearest_neighbour_distance
 
@@ -39,4 +40,5 @@ __all__ = [
     "boundary_thresholds",
     "distance_threshold",
     "mean_nearest_neighbour_distance",
+    "recording",
 ]
