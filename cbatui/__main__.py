@@ -1,0 +1,5 @@
+import sys
+
+from cbatui.cli import main
+
+sys.exit(main())

@@ -1,0 +1,64 @@
+"""The ``cbatui`` command line: ``teach`` (the default), ``replay``, ``experiment``, ``table1``.
+
+Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
+modules are imported only when their subcommand runs, so ``cbatui --help`` stays quick. Bad
+input ends in a one-line ``cbatui: error: ...`` message and a non-zero exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "SUBCOMMANDS"]
+
+#: subcommand -> (module, one-line help)
+SUBCOMMANDS = {
+    "teach": ("cbatui.cmd_teach", "teach the agent on the highway by keyboard (the default)"),
+    "replay": ("cbatui.cmd_replay", "play a recorded session back, or --check it headlessly"),
+    "experiment": ("cbatui.cmd_experiment", "reproduce the paper's experiment with a scripted teacher"),
+    "table1": ("cbatui.cmd_table1", "reproduce section 4's classifier comparison (Table 1, Figures 3 and 5)"),
+}
+
+
+class CLIError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cbatui", description="Confidence-Based Autonomy: teach an agent by keyboard; it asks when unsure.")
+    sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(SUBCOMMANDS) + "}")
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        _load(module).add_arguments(p)
+    return parser
+
+
+def _load(module):
+    return importlib.import_module(module)
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["teach", *argv]
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(_load(args._module).run(args) or 0)
+    except (CLIError, ValueError, TypeError, FileNotFoundError, FileExistsError, PermissionError,
+            IsADirectoryError) as e:
+        print(f"cbatui: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,11 @@
+"""`cbatui replay` (being built; see the issue tracker)."""
+
+from cbatui.cli import CLIError
+
+
+def add_arguments(parser):
+    pass
+
+
+def run(args):
+    raise CLIError("'cbatui replay' is not built yet")

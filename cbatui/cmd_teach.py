@@ -1,0 +1,11 @@
+"""`cbatui teach` (being built; see the issue tracker)."""
+
+from cbatui.cli import CLIError
+
+
+def add_arguments(parser):
+    pass
+
+
+def run(args):
+    raise CLIError("'cbatui teach' is not built yet")
