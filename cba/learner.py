@@ -127,7 +127,6 @@ class CBAMixin:
         self.autonomy = autonomy
         self._demos: list[Demonstration] = []
         self._model: _Model | None = None
-        self._pending = 0
         self._t = 0
         self._s_c = None
         self._s_c_step = None
@@ -174,7 +173,7 @@ class CBAMixin:
     @property
     def retrain_due(self) -> bool:
         """True when ``retrain_every`` demonstrations have arrived since the model was trained."""
-        return self._pending >= self._cba_config["retrain_every"]
+        return len(self._demos) - self.trained_on >= self._cba_config["retrain_every"]
 
     @property
     def trained_on(self) -> int:
@@ -372,7 +371,6 @@ class CBAMixin:
 
     def _add(self, demo):
         self._demos.append(demo)
-        self._pending += 1
         if self._cba_config["auto_retrain"] and self.retrain_due:
             self.retrain()
 
@@ -396,7 +394,6 @@ class CBAMixin:
                 start = prev.components
             model = self._build(demos, start, fixed=components is not None)
             self._model = model
-            self._pending = len(self._demos) - model.trained_on
         return self
 
     def sync_model(self, trained_on, components=None):
@@ -478,7 +475,6 @@ class CBAMixin:
         n = int(model.get("trained_on", len(self._demos)))
         if n:
             self.retrain(n, components=model.get("components"))
-        self._pending = len(self._demos) - n
         return self
 
 
