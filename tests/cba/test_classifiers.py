@@ -1,0 +1,253 @@
+"""Confidence classifiers C : s -> (a, c, db): what the confidence is, boundaries, named and plugged-in classifiers."""
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.cluster import KMeans
+from sklearn.exceptions import NotFittedError
+from sklearn.linear_model import LogisticRegression, RidgeClassifier
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.tree import DecisionTreeClassifier
+from sklearn.utils.validation import check_is_fitted
+
+from cba import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
+
+
+def blobs(centres, n=60, spread=0.5, seed=0):
+    rng = np.random.default_rng(seed)
+    X = np.concatenate([rng.normal(c, spread, (n, len(c))) for c in centres])
+    y = np.repeat(np.arange(len(centres)), n)
+    return X, y
+
+
+THREE = [(0.0, 0.0), (6.0, 0.0), (0.0, 6.0)]
+
+
+# -- the GMM policy -------------------------------------------------------------------------------
+
+def test_gmm_confidence_is_the_posterior_of_the_chosen_class():
+    # one Gaussian per class (search off): the posterior can be written down with scipy
+    X, y = blobs([(0.0, 0.0), (2.0, 1.0)], n=80, spread=1.0, seed=3)
+    y[:20] = 1  # unequal priors: 100 vs 60 points
+    clf = GaussianMixtureClassifier(search=False, start_components={0: 1, 1: 1}, reg_covar=1e-3).fit(X, y)
+    mu, sd = X.mean(0), X.std(0)
+    Z = (X - mu) / sd
+    queries = np.array([[0.0, 0.0], [1.0, 0.5], [2.0, 1.0], [-1.0, 3.0], [4.0, -2.0]])
+    Q = (queries - mu) / sd
+    joint = []
+    for c in (0, 1):
+        Zc = Z[y == c]
+        cov = np.cov(Zc, rowvar=False, bias=True) + 1e-3 * np.eye(2)
+        joint.append(len(Zc) / len(Z) * multivariate_normal(Zc.mean(0), cov).pdf(Q))
+    joint = np.array(joint).T
+    post = joint / joint.sum(axis=1, keepdims=True)
+    actions, conf, _ = clf.score(queries)
+    np.testing.assert_array_equal(actions, post.argmax(axis=1))
+    np.testing.assert_allclose(conf, post.max(axis=1), rtol=1e-6)
+
+
+def test_gmm_confidence_is_one_half_midway_between_mirrored_classes():
+    rng = np.random.default_rng(1)
+    X0 = rng.normal((3.0, 0.0), 1.0, (50, 2))
+    X = np.r_[X0, -X0]
+    y = np.r_[np.zeros(50, int), np.ones(50, int)]
+    clf = GaussianMixtureClassifier(search=False, start_components={0: 1, 1: 1}).fit(X, y)
+    _, conf, _ = clf.score(np.zeros((1, 2)))
+    assert conf[0] == pytest.approx(0.5, abs=1e-9)
+
+
+def test_gmm_confidences_lie_between_one_over_k_and_one():
+    X, y = blobs(THREE, spread=2.0)
+    clf = GaussianMixtureClassifier().fit(X, y)
+    grid = np.stack(np.meshgrid(np.linspace(-10, 15, 30), np.linspace(-10, 15, 30)), -1).reshape(-1, 2)
+    _, conf, _ = clf.score(grid)
+    assert np.all(conf >= 1 / 3 - 1e-12) and np.all(conf <= 1 + 1e-12)
+
+
+def test_gmm_boundary_is_a_component_of_the_chosen_class():
+    X, y = blobs(THREE, n=80, spread=1.0)
+    clf = GaussianMixtureClassifier().fit(X, y)
+    assert clf.n_boundaries_ == sum(clf.components_.values()) == len(clf.component_class_)
+    actions, _, db = clf.score(X)
+    assert np.all((0 <= db) & (db < clf.n_boundaries_))
+    np.testing.assert_array_equal(clf.classes_[clf.component_class_[db]], actions)
+    # boundaries_for attributes a row to the strongest component of the *given* action
+    wrong = (actions + 1) % 3
+    np.testing.assert_array_equal(clf.classes_[clf.component_class_[clf.boundaries_for(X, wrong)]], wrong)
+
+
+def test_gmm_picks_more_components_for_a_class_made_of_separate_clusters():
+    rng = np.random.default_rng(0)
+    X = np.r_[rng.normal((0, 0), 0.3, (60, 2)), rng.normal((5, 0), 0.3, (60, 2)), rng.normal((0, 5), 0.3, (60, 2)),
+              rng.normal((10, 10), 0.5, (60, 2))]
+    y = np.r_[np.zeros(180, int), np.ones(60, int)]
+    clf = GaussianMixtureClassifier(random_state=0).fit(X, y)
+    assert clf.components_[0] >= 3
+    assert clf.components_[1] == 1
+
+
+def test_gmm_without_search_uses_the_given_component_counts():
+    X, y = blobs(THREE, n=60)
+    clf = GaussianMixtureClassifier(search=False, start_components={0: 2, 1: 3, 2: 1}).fit(X, y)
+    assert clf.components_ == {0: 2, 1: 3, 2: 1}
+    assert clf.n_boundaries_ == 6
+
+
+@pytest.mark.parametrize("n, per, cap", [(12, 5, 2), (4, 5, 1), (60, 5, 3)])
+def test_gmm_respects_the_component_caps(n, per, cap):
+    rng = np.random.default_rng(0)
+    X = rng.normal(0, 1, (n, 2))
+    y = np.zeros(n, int)
+    clf = GaussianMixtureClassifier(max_components=3, min_points_per_component=per,
+                                    start_components={0: 10}).fit(X, y)
+    assert 1 <= clf.components_[0] <= cap
+
+
+def test_gmm_handles_a_class_with_a_single_distinct_state():
+    X = np.array([[0.0, 0.0]] * 5 + [[5.0, 5.0], [5.5, 5.0], [5.0, 5.5], [5.5, 5.5], [5.2, 5.1]])
+    y = np.array([0] * 5 + [1] * 5)
+    clf = GaussianMixtureClassifier().fit(X, y)
+    actions, conf, _ = clf.score(np.array([[0.0, 0.0], [5.2, 5.2]]))
+    np.testing.assert_array_equal(actions, [0, 1])
+    assert np.all(np.isfinite(conf))
+
+
+def test_gmm_keeps_arbitrary_action_labels():
+    X, y = blobs([(0.0, 0.0), (5.0, 5.0)])
+    labels = np.array([7, 2])[y]
+    clf = GaussianMixtureClassifier().fit(X, labels)
+    np.testing.assert_array_equal(clf.classes_, [2, 7])
+    np.testing.assert_array_equal(clf.score(np.array([[0.0, 0.0], [5.0, 5.0]]))[0], [7, 2])
+
+
+def test_gmm_fit_rejects_mismatched_lengths():
+    with pytest.raises(ValueError, match="as many labels as states, got 3 and 2"):
+        GaussianMixtureClassifier().fit(np.zeros((3, 2)), [0, 1])
+
+
+def test_gmm_is_deterministic_for_a_random_state():
+    X, y = blobs(THREE, spread=1.5, seed=4)
+    a = GaussianMixtureClassifier(random_state=5).fit(X, y)
+    b = GaussianMixtureClassifier(random_state=5).fit(X, y)
+    assert a.components_ == b.components_
+    np.testing.assert_array_equal(a.score(X)[1], b.score(X)[1])
+
+
+# -- named classifiers -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", CLASSIFIER_NAMES)
+def test_each_named_classifier_learns_three_separated_classes(name):
+    X, y = blobs(THREE, n=40)
+    clf = make_classifier(name, seed=0).fit(X, y)
+    actions, conf, db = clf.score(np.array(THREE))
+    np.testing.assert_array_equal(actions, [0, 1, 2])
+    assert conf.shape == db.shape == (3,)
+    assert np.all((0 <= db) & (db < clf.n_boundaries_))
+    assert np.mean(clf.score(X)[0] == y) == 1.0
+
+
+@pytest.mark.parametrize("name", CLASSIFIER_NAMES)
+def test_each_named_classifier_is_less_confident_in_the_overlap(name):
+    X, y = blobs([(0.0, 0.0), (3.0, 0.0)], n=150, spread=1.0, seed=2)
+    clf = make_classifier(name, seed=0).fit(X, y)
+    _, conf, _ = clf.score(np.array([[1.5, 0.0], [-2.0, 0.0], [5.0, 0.0]]))
+    assert conf[0] < conf[1] and conf[0] < conf[2]
+
+
+def test_named_svms_score_with_the_margin():
+    X, y = blobs([(0.0, 0.0), (3.0, 0.0)], n=50)
+    for name in ("svm-quadratic", "svm-rbf"):
+        clf = make_classifier(name).fit(X, y)
+        assert not clf._proba
+        f = clf.estimator_.decision_function(X[:5])
+        np.testing.assert_allclose(clf.score(X[:5])[1], np.abs(f))
+
+
+def test_unknown_classifier_name():
+    with pytest.raises(ValueError, match="unknown policy 'knn'"):
+        make_classifier("knn")
+
+
+@pytest.mark.parametrize("bad", [3, 2.5, None, True])
+def test_make_classifier_rejects_non_classifiers(bad):
+    with pytest.raises(TypeError, match="policy must be a classifier name or instance"):
+        make_classifier(bad)
+
+
+def test_an_estimator_without_scores_is_rejected():
+    with pytest.raises(TypeError, match="needs predict_proba or decision_function, got KMeans"):
+        make_classifier(KMeans(n_clusters=2))
+
+
+def test_make_classifier_returns_a_fresh_gmm_with_the_seed():
+    template = GaussianMixtureClassifier(max_components=4, random_state=99)
+    clf = make_classifier(template, seed=3, start_components={0: 2})
+    assert clf is not template
+    assert (clf.max_components, clf.random_state, clf.start_components) == (4, 3, {0: 2})
+    assert template.random_state == 99
+
+
+# -- scikit-learn classifiers plugged in by instance ------------------------------------------------
+
+@pytest.mark.parametrize("estimator", [LogisticRegression(), DecisionTreeClassifier(random_state=0),
+                                       KNeighborsClassifier(3), RidgeClassifier()],
+                         ids=lambda e: type(e).__name__)
+def test_a_plugged_in_instance_is_cloned_not_fitted(estimator):
+    X, y = blobs(THREE, n=30)
+    clf = make_classifier(estimator).fit(X, y)
+    assert clf.estimator is estimator and clf.estimator_ is not estimator
+    with pytest.raises(NotFittedError):
+        check_is_fitted(estimator)
+    np.testing.assert_array_equal(clf.score(np.array(THREE))[0], [0, 1, 2])
+
+
+def test_predict_proba_confidence_is_the_top_probability():
+    X, y = blobs(THREE, n=30, spread=2.0)
+    clf = SklearnConfidenceClassifier(LogisticRegression()).fit(X, y)
+    P = clf.estimator_.predict_proba(X)
+    a, c, db = clf.score(X)
+    np.testing.assert_allclose(c, P.max(axis=1))
+    np.testing.assert_array_equal(a, P.argmax(axis=1))
+    np.testing.assert_array_equal(db, a)
+
+
+def test_decision_function_confidence_is_top_minus_runner_up():
+    X, y = blobs(THREE, n=30, spread=2.0)
+    clf = SklearnConfidenceClassifier(RidgeClassifier()).fit(X, y)
+    D = clf.estimator_.decision_function(X)
+    s = np.sort(D, axis=1)
+    np.testing.assert_allclose(clf.score(X)[1], s[:, -1] - s[:, -2])
+
+
+def test_two_class_decision_function_confidence_is_the_absolute_margin():
+    X, y = blobs([(0.0, 0.0), (3.0, 0.0)], n=30, spread=1.0)
+    labels = np.array([4, 9])[y]
+    clf = SklearnConfidenceClassifier(RidgeClassifier()).fit(X, labels)
+    f = clf.estimator_.decision_function(X)
+    a, c, db = clf.score(X)
+    np.testing.assert_allclose(c, np.abs(f))
+    np.testing.assert_array_equal(a, np.where(f > 0, 9, 4))
+    np.testing.assert_array_equal(db, (a == 9).astype(int))
+
+
+def test_a_single_class_gives_that_class_with_confidence_one():
+    clf = SklearnConfidenceClassifier(LogisticRegression()).fit(np.zeros((4, 2)), [3, 3, 3, 3])
+    a, c, db = clf.score(np.array([[10.0, 10.0], [0.0, 0.0]]))
+    np.testing.assert_array_equal(a, [3, 3])
+    np.testing.assert_array_equal(c, [1.0, 1.0])
+    np.testing.assert_array_equal(db, [0, 0])
+    assert clf.n_boundaries_ == 1
+
+
+class _Scoreless(ClassifierMixin, BaseEstimator):
+    def fit(self, X, y):
+        return self
+
+    def predict(self, X):
+        return np.zeros(len(X))
+
+
+def test_a_classifier_with_only_predict_is_rejected():
+    with pytest.raises(TypeError, match="got _Scoreless"):
+        SklearnConfidenceClassifier(_Scoreless())

@@ -1,0 +1,218 @@
+"""The threshold rules of section 4 on hand-made data with known answers, plus their invariants."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from cba import apply_autonomy, boundary_thresholds, distance_threshold, mean_nearest_neighbour_distance
+from cba.thresholds import CONFIDENCE_RULES
+
+# -- distance threshold (section 4.1) --------------------------------------------------------------
+
+NN_CASES = [
+    # (states, mean nearest-neighbour distance), worked out by hand
+    ([[0.0], [1.0], [3.0]], (1 + 1 + 2) / 3),
+    ([[0.0, 0.0], [3.0, 4.0]], 5.0),
+    ([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]], (1 + 1 + 2) / 3),
+    ([[0.0, 0.0], [0.0, 0.0], [10.0, 0.0]], (0 + 0 + 10) / 3),  # a duplicate is its own nearest other state
+    ([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [5.0, 5.0, 5.0], [6.0, 6.0, 6.0]], math.sqrt(3)),
+    ([[2.0, 2.0]], 0.0),  # fewer than two states
+    (np.zeros((0, 2)), 0.0),
+]
+
+
+@pytest.mark.parametrize("states, expected", NN_CASES)
+def test_mean_nearest_neighbour_distance_known_answers(states, expected):
+    assert mean_nearest_neighbour_distance(states) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("factor, expected", [(3.0, 4.0), (1.0, 4.0 / 3), (0.0, 0.0), (2.5, 10.0 / 3)])
+def test_distance_threshold_is_factor_times_mean_nn(factor, expected):
+    assert distance_threshold([[0.0], [1.0], [3.0]], factor=factor) == pytest.approx(expected)
+
+
+def test_distance_threshold_default_factor_is_three():
+    assert distance_threshold([[0.0, 0.0], [3.0, 4.0]]) == pytest.approx(15.0)
+
+
+def test_distance_threshold_rejects_a_negative_factor():
+    with pytest.raises(ValueError, match="distance_factor must be >= 0, got -1"):
+        distance_threshold([[0.0], [1.0]], factor=-1)
+
+
+def test_distance_threshold_accepts_a_prebuilt_tree():
+    from sklearn.neighbors import KDTree
+
+    X = np.array([[0.0], [1.0], [3.0]])
+    assert distance_threshold(X, 3.0, tree=KDTree(X)) == pytest.approx(4.0)
+
+
+points = hnp.arrays(np.float64, st.tuples(st.integers(2, 30), st.integers(1, 4)),
+                    elements=st.floats(-100, 100, allow_nan=False, allow_infinity=False))
+
+
+@settings(max_examples=60, deadline=None)
+@given(X=points, k=st.floats(0.01, 100.0), factor=st.floats(0.0, 10.0))
+def test_scaling_states_by_k_scales_the_distance_threshold_by_k(X, k, factor):
+    base = distance_threshold(X, factor)
+    assert distance_threshold(k * X, factor) == pytest.approx(k * base, rel=1e-9, abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(X=points, shift=st.floats(-50, 50))
+def test_translating_states_leaves_the_distance_threshold_unchanged(X, shift):
+    assert distance_threshold(X + shift) == pytest.approx(distance_threshold(X), rel=1e-7, abs=1e-7)
+
+
+@settings(max_examples=60, deadline=None)
+@given(X=points)
+def test_mean_nn_distance_matches_brute_force(X):
+    D = np.sqrt(((X[:, None, :] - X[None, :, :]) ** 2).sum(-1))
+    np.fill_diagonal(D, np.inf)
+    assert mean_nearest_neighbour_distance(X) == pytest.approx(D.min(axis=1).mean(), rel=1e-9, abs=1e-9)
+
+
+# -- multiple adjustable confidence thresholds (section 4.2.2) -------------------------------------
+
+# boundaries, confidences, misclassified -- shared by the rule table below
+B = [0, 0, 0, 1, 1, 2, 2, 2]
+C = [0.6, 0.8, 0.95, 0.7, 0.9, 0.5, 0.55, 0.99]
+M = [True, True, False, True, False, False, False, False]
+
+RULE_CASES = [
+    # boundary 0 misclassified 0.6 and 0.8, boundary 1 misclassified 0.7, boundary 2 none
+    ("mean", 1.0, [0.7, 0.7, 0.0, 0.0]),
+    ("max", 1.0, [0.8, 0.7, 0.0, 0.0]),
+    ("mean+std", 1.0, [0.8, 0.7, 0.0, 0.0]),  # std of (0.6, 0.8) is 0.1; of (0.7,) is 0
+    ("mean+std", 2.0, [0.9, 0.7, 0.0, 0.0]),
+    ("mean+std", 0.0, [0.7, 0.7, 0.0, 0.0]),
+]
+
+
+@pytest.mark.parametrize("rule, k, expected", RULE_CASES)
+def test_boundary_thresholds_known_answers(rule, k, expected):
+    out = boundary_thresholds(4, B, C, M, rule=rule, k=k)
+    assert out.shape == (4,)
+    np.testing.assert_allclose(out, expected)
+
+
+def test_boundary_thresholds_paper_figure_4_shape():
+    # Figure 4: six misclassified points, three on each side of an SVM boundary.
+    b = [0, 0, 0, 1, 1, 1, 0, 1]
+    c = [0.2, 0.4, 0.6, 0.1, 0.3, 0.5, 0.9, 0.9]
+    m = [True, True, True, True, True, True, False, False]
+    np.testing.assert_allclose(boundary_thresholds(2, b, c, m), [0.4, 0.3])
+
+
+def test_no_misclassification_gives_all_zero_thresholds():
+    np.testing.assert_array_equal(boundary_thresholds(3, [0, 1, 2], [0.5, 0.6, 0.7], [False] * 3), [0, 0, 0])
+
+
+def test_no_held_out_points_gives_zero_thresholds():
+    np.testing.assert_array_equal(boundary_thresholds(2, [], [], []), [0.0, 0.0])
+
+
+def test_negative_confidences_are_kept_as_they_are():
+    # margins of a decision function can be negative; the rule is still their mean
+    np.testing.assert_allclose(boundary_thresholds(1, [0, 0], [-1.0, -3.0], [True, True]), [-2.0])
+
+
+def test_unknown_rule_is_rejected():
+    with pytest.raises(ValueError, match="unknown threshold rule 'median'"):
+        boundary_thresholds(2, [0], [0.5], [True], rule="median")
+
+
+def test_mismatched_lengths_are_rejected():
+    with pytest.raises(ValueError, match="differ in length: 2, 1, 2"):
+        boundary_thresholds(2, [0, 1], [0.5], [True, False])
+
+
+held_out = st.integers(1, 40).flatmap(lambda n: st.tuples(
+    st.integers(1, 6),
+    st.lists(st.integers(0, 5), min_size=n, max_size=n),
+    st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n),
+    st.lists(st.booleans(), min_size=n, max_size=n),
+))
+
+
+@settings(max_examples=100, deadline=None)
+@given(case=held_out, rule=st.sampled_from(CONFIDENCE_RULES))
+def test_a_boundary_with_no_misclassified_point_gets_zero(case, rule):
+    nb, b, c, m = case
+    b = [x % nb for x in b]
+    out = boundary_thresholds(nb, b, c, m, rule=rule)
+    for i in range(nb):
+        wrong = [ci for bi, ci, mi in zip(b, c, m) if bi == i and mi]
+        if not wrong:
+            assert out[i] == 0.0
+        elif rule == "mean":
+            assert min(wrong) - 1e-12 <= out[i] <= max(wrong) + 1e-12
+        elif rule == "max":
+            assert out[i] == max(wrong)
+
+
+@settings(max_examples=100, deadline=None)
+@given(case=held_out, k=st.floats(0.0, 3.0))
+def test_conservative_variants_are_at_least_the_mean(case, k):
+    nb, b, c, m = case
+    b = [x % nb for x in b]
+    mean = boundary_thresholds(nb, b, c, m, rule="mean")
+    assert np.all(boundary_thresholds(nb, b, c, m, rule="max") >= mean - 1e-12)
+    assert np.all(boundary_thresholds(nb, b, c, m, rule="mean+std", k=k) >= mean - 1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(case=held_out)
+def test_correctly_classified_points_do_not_move_thresholds(case):
+    nb, b, c, m = case
+    b = [x % nb for x in b]
+    wrong = [(bi, ci) for bi, ci, mi in zip(b, c, m) if mi]
+    only_wrong = boundary_thresholds(nb, [w[0] for w in wrong], [w[1] for w in wrong], [True] * len(wrong))
+    np.testing.assert_allclose(boundary_thresholds(nb, b, c, m), only_wrong)
+
+
+# -- the autonomy knob (section 6.2.5) --------------------------------------------------------------
+
+AUTONOMY_CASES = [
+    # (autonomy, tau_conf, tau_dist, bounds) -> applied (tau_conf, tau_dist)
+    (0.0, 0.7, 2.0, (0.4, 1.0), (math.inf, 0.0)),
+    (1.0, 0.7, 2.0, (0.4, 1.0), (-math.inf, math.inf)),
+    (0.5, 0.7, 2.0, (0.4, 1.0), (0.7, 2.0)),
+    (0.25, 0.7, 2.0, (0.4, 1.0), (0.85, 1.0)),
+    (0.75, 0.7, 2.0, (0.4, 1.0), (0.55, 4.0)),
+    (0.9, 0.0, 1.0, (0.4, 1.0), (0.0, 5.0)),  # a threshold already below the lowest confidence stays put
+    (0.25, -math.inf, math.inf, (0.4, 1.0), (-math.inf, math.inf)),  # tests that are off stay off
+    (0.75, -math.inf, math.inf, (0.4, 1.0), (-math.inf, math.inf)),
+    (0.0, -math.inf, math.inf, (0.4, 1.0), (math.inf, 0.0)),  # ... except that 0 always asks
+]
+
+
+@pytest.mark.parametrize("a, tc, td, bounds, expected", AUTONOMY_CASES)
+def test_apply_autonomy_known_answers(a, tc, td, bounds, expected):
+    got = apply_autonomy(a, tc, td, bounds)
+    assert got == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("a", [-0.1, 1.5, math.nan])
+def test_apply_autonomy_rejects_values_outside_zero_one(a):
+    with pytest.raises(ValueError, match="autonomy must be in \\[0, 1\\]"):
+        apply_autonomy(a, 0.5, 1.0, (0.0, 1.0))
+
+
+finite_or_off_conf = st.one_of(st.just(-math.inf), st.floats(-5, 5))
+finite_or_off_dist = st.one_of(st.just(math.inf), st.floats(0, 50))
+
+
+@settings(max_examples=200, deadline=None)
+@given(a1=st.floats(0, 1), a2=st.floats(0, 1), tc=finite_or_off_conf, td=finite_or_off_dist,
+       lo=st.floats(-5, 5), width=st.floats(0, 5))
+def test_apply_autonomy_is_monotone(a1, a2, tc, td, lo, width):
+    a1, a2 = sorted((a1, a2))
+    tc1, td1 = apply_autonomy(a1, tc, td, (lo, lo + width))
+    tc2, td2 = apply_autonomy(a2, tc, td, (lo, lo + width))
+    assert tc2 <= tc1 + 1e-12  # more autonomy never raises the confidence bar
+    assert td2 >= td1 - 1e-12  # ... and never shrinks the familiar region
