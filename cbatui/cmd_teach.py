@@ -1,11 +1,112 @@
-"""`cbatui teach` (being built; see the issue tracker)."""
+"""`cbatui teach` (the default command): teach the agent on the ASCII highway by keyboard.
+
+Every session is recorded (``recordings/<date>-<mode>.jsonl`` unless ``--record PATH``);
+``--resume FILE`` continues a recorded session where it stopped, appending to the same file.
+Textual and the wrappers are imported only when the command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
 
 from cbatui.cli import CLIError
 
+__all__ = ["add_arguments", "run", "MODES"]
+
+MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _count(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _unit(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return value
+
 
 def add_arguments(parser):
-    pass
+    parser.add_argument("--mode", choices=MODES, default="cba",
+                        help="demonstration selection (section 6.2): tg, ce_s, ce_m, cd or cba (default)")
+    parser.add_argument("--fps", type=_positive_float, default=None,
+                        help="frames per second (default 5, 2 for cd); the f key switches between 5 and 2")
+    parser.add_argument("--init-demos", type=_count, default=300, metavar="N",
+                        help="non-interactive start: N frames where you drive and every frame is a "
+                             "demonstration (default 300, about 60 s at 5 fps; 0 skips it)")
+    parser.add_argument("--threshold", type=float, default=None,
+                        help="the single fixed confidence threshold of ce_s (default 0.9)")
+    parser.add_argument("--policy", default="gmm", help="the classifier (default gmm)")
+    parser.add_argument("--autonomy", type=_unit, default=0.5,
+                        help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the learner and the traffic (default 0)")
+    parser.add_argument("--record", metavar="PATH", default=None,
+                        help="where to write the recording (default recordings/<date>-<mode>.jsonl)")
+    parser.add_argument("--resume", metavar="FILE", default=None,
+                        help="continue a recorded session where it stopped (appends to FILE; the "
+                             "method, seed and learner come from its header)")
+    parser.add_argument("--eval-steps", type=_count, default=1000, metavar="N",
+                        help="timesteps of the evaluation segment run by the e key (default 1000)")
 
 
-def run(args):
-    raise CLIError("'cbatui teach' is not built yet")
+def run(args) -> int:
+    if args.resume is not None and args.record is not None:
+        raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
+    from cbatui.app import TeachApp
+    from cbatui.session import default_record_path, history_from_recording, make_session
+    from wrappers.highway import evaluate
+
+    if args.resume is not None:
+        from wrappers.replay import resume
+
+        history = history_from_recording(args.resume)
+        wrapper, obs, info = _resumed(resume(args.resume))
+        app = TeachApp(wrapper, fps=args.fps if args.fps is not None else _header_fps(wrapper), obs=obs, info=info,
+                       evaluate=evaluate, evaluate_steps=args.eval_steps, history=history)
+        where = args.resume
+    else:
+        where = args.record or default_record_path(args.mode)
+        wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, threshold=args.threshold,
+                               policy=args.policy, autonomy=args.autonomy, fps=args.fps, record=where,
+                               made_by="cbatui teach: a person at the keyboard")
+        app = TeachApp(wrapper, fps=args.fps, seed=args.seed, evaluate=evaluate, evaluate_steps=args.eval_steps)
+    app.run()
+    print(f"cbatui: {app.frame} frames; recording in {where}")
+    return 0
+
+
+def _resumed(result):
+    """``wrappers.replay.resume`` output as (wrapper, obs, info)."""
+    if isinstance(result, tuple):
+        wrapper, obs, info = result
+        return wrapper, obs, info
+    obs = getattr(result, "last_obs", None)
+    info = getattr(result, "last_info", None)
+    return result, obs, info
+
+
+def _header_fps(wrapper):
+    header = getattr(wrapper, "record_header", None) or {}
+    fps = header.get("fps")
+    return float(fps) if fps else None

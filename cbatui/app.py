@@ -1,0 +1,415 @@
+"""The terminal teaching app: keyboard demonstrations and corrections on the ASCII highway.
+
+`TeachApp` holds no algorithm. Every frame tick it hands the key pressed since the last tick (or
+nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the road;
+the app shows ``env.render()`` and a status panel built from ``info["cba"]`` and the wrapper's
+counts. When the wrapper says a retrain is due, `TeachApp` runs ``wrapper.retrain()`` in a
+thread worker, so the road never waits for it.
+
+What a key means is the wrapper's business (the method decides): while the agent waits for help
+it is the requested demonstration; while the agent acts it is a correction (cd, cba), a teacher
+demonstration (tg) or ignored (ce_s, ce_m); during the non-interactive start it is the initial
+demonstration (no key: forward).
+
+Example (headless, ticking by hand; see ``tests/cbatui/test_app.py``)::
+
+    app = TeachApp(wrapper, ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("left")
+        app.tick()              # the key becomes this frame's input
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter, deque
+
+from textual import work
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.reactive import reactive
+from textual.widgets import Footer
+from textual.worker import Worker, WorkerState
+
+from cbatui.widgets import EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
+
+__all__ = ["TeachApp", "MIN_SIZE", "KEYS_HELP", "cba_field"]
+
+#: The smallest terminal the app draws in (columns, rows).
+MIN_SIZE = (80, 24)
+#: How many recent steps the autonomous share is computed over.
+RECENT = 100
+
+KEYS_HELP = """\
+Keys
+  ←  →      change lane left / right
+  ↑         keep the lane (forward)
+            While the agent asks for help, the key is the demonstration it asked for.
+            While it drives: cd and cba take the key as a correction of its last
+            decision, tg as a demonstration, ce_s and ce_m ignore it.
+  f         switch between 5 and 2 frames per second
+  space     pause / resume
+  + / -     autonomy knob: ask less / ask more (0.5 = the learned thresholds)
+  e         run the evaluation segment and show lane preference and collisions
+  q         quit (the recording is saved as it goes)
+  ?         this help (escape closes it)
+"""
+
+
+def cba_field(obj, name, default=None):
+    """``obj[name]`` or ``obj.name`` (info["cba"] entries may be dicts or frozen records).
+
+    Example:
+        >>> cba_field({"action": 1}, "action"), cba_field(None, "action", 0)
+        (1, 0)
+    """
+    if obj is None:
+        return default
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def _finite(x):
+    if x is None:
+        return None
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x
+
+
+class TeachApp(App):
+    """Teach an agent on the road by keyboard through a `ConfidenceBasedAutonomy` wrapper.
+
+    Args:
+        wrapper: a ``wrappers.ConfidenceBasedAutonomy`` (built with ``auto_retrain=False``) around
+            an env with ``render_mode="ansi"`` and ``env.unwrapped.action_names``.
+        fps: frames per second (default: the method's, 2 for cd and 5 otherwise).
+        seed: the seed of the first ``reset`` (ignored with ``obs``).
+        obs, info: the current observation and info when the wrapper already runs (a resumed
+            session); without them the app calls ``wrapper.reset(seed=seed)`` at start.
+        ticking: False for tests and scripted sessions: no timer, the caller calls `tick`.
+        evaluate: ``evaluate(policy, steps=...) -> {"lane_preference", "collision_percent"}`` for
+            the ``e`` key (e.g. ``wrappers.highway.evaluate``); None disables the key.
+        evaluate_steps: timesteps of the evaluation segment (1000 in the paper).
+        history: statistics of the frames before this run (a resumed session): ``frames``,
+            ``lanes`` (lane -> count), ``collisions``.
+
+    Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba`, `waiting`,
+    `tick_times` (perf_counter of every tick), `retrains` (finished retrains).
+    """
+
+    CSS_PATH = "app.tcss"
+    TITLE = "cba-teach"
+    ENABLE_COMMAND_PALETTE = False
+    BINDINGS = [
+        Binding("left", "teach('left')", "Left"),
+        Binding("up", "teach('forward')", "Keep"),
+        Binding("right", "teach('right')", "Right"),
+        Binding("f", "toggle_fps", "5/2fps"),
+        Binding("space", "pause", "Pause"),
+        Binding("plus,equals_sign", "autonomy(0.05)", "Auto+"),
+        Binding("minus", "autonomy(-0.05)", "Auto-"),
+        Binding("e", "evaluate", "Eval"),
+        Binding("q", "quit_session", "Quit"),
+        Binding("question_mark", "help", "Keys"),
+    ]
+
+    fps: reactive[float] = reactive(5.0, init=False)
+    paused: reactive[bool] = reactive(False, init=False)
+
+    def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
+                 evaluate_steps=1000, history=None):
+        super().__init__()
+        method = getattr(wrapper, "method", None)
+        self.method_name = getattr(method, "name", None) or str(wrapper.cba_config["method"])
+        default_fps = float(getattr(method, "default_fps", 5.0))
+        fps = default_fps if fps is None else fps
+        if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (fps > 0 and math.isfinite(fps)):
+            raise ValueError(f"fps must be a positive number, got {fps!r}")
+        self.wrapper = wrapper
+        self.action_names = tuple(wrapper.unwrapped.action_names)
+        self._seed = seed
+        self.obs, self.info = obs, (info or {})
+        self._ticking = bool(ticking)
+        self._evaluate = evaluate
+        self._evaluate_steps = int(evaluate_steps)
+        self.set_reactive(TeachApp.fps, float(fps))
+        self._timer = None
+        self._key = None
+        history = history or {}
+        self.frame = int(history.get("frames", 0))
+        self._lanes = Counter({int(k): int(v) for k, v in (history.get("lanes") or {}).items()})
+        self.collisions = int(history.get("collisions", 0))
+        self._recent = deque(maxlen=RECENT)
+        self.last_cba = {}
+        self.message = ""
+        self.tick_times: list[float] = []
+        self.retrains = 0
+        self._retraining = False
+        self._evaluating = False
+        self._too_small = False
+        self._modal = False
+        self._closed = False
+
+    # -- layout ------------------------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="main"):
+            yield Road(id="road")
+            yield StatusPanel(id="status")
+        yield TooSmall(id="too-small")
+        yield Footer(compact=True)
+
+    def on_mount(self) -> None:
+        if self.obs is None:
+            self.obs, self.info = self.wrapper.reset(seed=self._seed)
+        self._check_size(self.size.width, self.size.height)
+        self._show()
+        if self._ticking:
+            self._start_timer()
+
+    def on_resize(self, event) -> None:
+        self._check_size(event.size.width, event.size.height)
+
+    def _check_size(self, width, height) -> None:
+        small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
+        self._too_small = small
+        self.screen.set_class(small, "too-small")
+        if small:
+            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
+
+    def _start_timer(self) -> None:
+        if self._timer is not None:
+            self._timer.stop()
+        self._timer = self.set_interval(1.0 / self.fps, self.tick, name="frame")
+
+    def watch_fps(self, fps: float) -> None:
+        if self._ticking and self.is_mounted(self.screen):
+            self._start_timer()
+        self._show()
+
+    def watch_paused(self, paused: bool) -> None:
+        self._show()
+
+    def is_mounted(self, widget) -> bool:
+        return widget is not None and widget.is_mounted
+
+    # -- the frame tick ------------------------------------------------------------------------
+
+    @property
+    def running(self) -> bool:
+        """True when frames advance (not paused, not evaluating, no modal open, big enough)."""
+        return not (self.paused or self._evaluating or self._modal or self._too_small or self._closed)
+
+    @property
+    def waiting(self) -> bool:
+        """True while the agent asked for help and no key answered yet (the road is frozen)."""
+        return cba_field(self.last_cba, "source") == "waiting"
+
+    @property
+    def initial_phase(self) -> bool:
+        """True during the non-interactive start (the teacher drives, every frame is a demonstration)."""
+        flag = getattr(self.wrapper, "in_initial_phase", None)
+        if flag is not None:
+            return bool(flag() if callable(flag) else flag)
+        target = int(getattr(self.wrapper, "initial_demos", 0) or 0)
+        return self.wrapper.demonstration_counts()["initial"] < target
+
+    def tick(self) -> None:
+        """One frame: the buffered key (or none) goes to ``wrapper.step``; the view follows.
+
+        Does nothing while the app is paused, evaluating, showing a modal screen or too small.
+        """
+        if not self.running:
+            return
+        self.tick_times.append(time.perf_counter())
+        key, self._key = self._key, None
+        if key is None and self.initial_phase:
+            key = 0  # the person pressed nothing: forward
+        self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
+        self.frame += 1
+        self.last_cba = self.info.get("cba") or {}
+        self._absorb(key)
+        if terminated or truncated:
+            self.obs, self.info = self.wrapper.reset()
+        self._maybe_retrain()
+        self._show()
+
+    def _absorb(self, key) -> None:
+        cba = self.last_cba
+        source = cba_field(cba, "source")
+        if source == "waiting":
+            self.message = "the road waits for your answer"
+            return
+        lane = self.info.get("lane")
+        if lane is not None:
+            self._lanes[int(lane)] += 1
+        if self.info.get("collision"):
+            self.collisions += 1
+        decision = cba_field(cba, "decision")
+        if decision is not None and source != "initial":
+            self._recent.append(1 if cba_field(decision, "autonomous") else 0)
+        counted = cba_field(cba, "counted_as")
+        if key is not None and counted:
+            name = self.action_names[key] if 0 <= key < len(self.action_names) else str(key)
+            self.message = f"key {name} counted as {counted}"
+        elif source == "autonomous" and cba_field(cba, "action") is not None:
+            a = cba_field(cba, "action")
+            self.message = f"agent chose {self.action_names[a] if 0 <= a < len(self.action_names) else a}"
+
+    # -- retraining off the UI thread ---------------------------------------------------------
+
+    def _maybe_retrain(self) -> None:
+        if not self._retraining and self.wrapper.retrain_due:
+            self._retraining = True
+            self._retrain()
+
+    @work(thread=True, group="retrain", exit_on_error=False)
+    def _retrain(self) -> int:
+        self.wrapper.retrain()
+        return self.wrapper.trained_on
+
+    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
+        worker = event.worker
+        if worker.group == "retrain" and worker.is_finished:
+            self._retraining = False
+            if event.state == WorkerState.SUCCESS:
+                self.retrains += 1
+            elif event.state == WorkerState.ERROR:
+                self.notify(f"retrain failed: {worker.error}", severity="error", timeout=10)
+            self._show()
+        elif worker.group == "evaluate" and worker.is_finished:
+            self._evaluating = False
+            if event.state == WorkerState.SUCCESS:
+                self._modal = True
+                self.push_screen(EvaluationScreen(worker.result, trained_on=self.wrapper.trained_on,
+                                                  steps=self._evaluate_steps), self._modal_closed)
+            elif event.state == WorkerState.ERROR:
+                self.notify(f"evaluation failed: {worker.error}", severity="error", timeout=10)
+            self._show()
+
+    # -- the view ---------------------------------------------------------------------------
+
+    def _phase(self) -> str:
+        if self._evaluating:
+            return "evaluating"
+        if self.paused:
+            return "paused"
+        if self.waiting:
+            return "asks"
+        if self.initial_phase:
+            return "initial"
+        if self.frame == 0:
+            return "starting"
+        return "teacher" if self.method_name == "tg" else "acting"
+
+    def status_view(self) -> StatusView:
+        """The status panel's snapshot of the session now."""
+        cba = self.last_cba
+        decision = cba_field(cba, "decision")
+        total = sum(self._lanes.values())
+        lanes = tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None
+        share = sum(self._recent) / len(self._recent) if self._recent else None
+
+        def pick(name):
+            value = cba_field(cba, name)
+            return _finite(value if value is not None else cba_field(decision, name))
+
+        return StatusView(
+            method=self.method_name, fps=self.fps, frame=self.frame, phase=self._phase(),
+            counts=self.wrapper.demonstration_counts(),
+            initial_target=int(getattr(self.wrapper, "initial_demos", 0) or 0),
+            autonomous_share=share, recent=len(self._recent),
+            confidence=pick("confidence"), confidence_threshold=pick("confidence_threshold"),
+            boundary=cba_field(decision, "boundary"), distance=pick("distance"),
+            distance_threshold=pick("distance_threshold"), show_confidence=self.method_name != "tg",
+            collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.autonomy),
+            trained_on=int(self.wrapper.trained_on), retraining=self._retraining, message=self.message)
+
+    def _show(self) -> None:
+        if not self.is_running or self._closed:
+            return
+        try:
+            road, status = self.query_one(Road), self.query_one(StatusPanel)
+        except Exception:  # not composed yet (a reactive fired during start-up)
+            return
+        road.text = self.wrapper.render() or ""
+        status.view = self.status_view()
+
+    # -- actions ---------------------------------------------------------------------------
+
+    def action_teach(self, name: str) -> None:
+        """Buffer a key for the next frame tick; ignored while frames do not advance."""
+        if not self.running:
+            return
+        self._key = self.action_names.index(name)
+
+    def action_toggle_fps(self) -> None:
+        """Switch between 5 and 2 frames per second."""
+        self.fps = 2.0 if self.fps == 5.0 else 5.0
+
+    def action_pause(self) -> None:
+        """Pause or resume the road."""
+        if self._too_small:
+            return
+        self.paused = not self.paused
+        self._key = None
+
+    def action_autonomy(self, delta: float) -> None:
+        """Move the autonomy knob by ``delta`` within [0, 1]."""
+        self.wrapper.autonomy = min(1.0, max(0.0, round(float(self.wrapper.autonomy) + float(delta), 2)))
+        self.message = f"autonomy knob {self.wrapper.autonomy:.2f}"
+        self._show()
+
+    def action_evaluate(self) -> None:
+        """Run the evaluation segment in a worker; the road pauses until the result is closed."""
+        if self._evaluate is None:
+            self.notify("no evaluation segment for this environment")
+            return
+        if self._evaluating or self._too_small:
+            return
+        if self.wrapper.trained_on == 0:
+            self.notify("no policy to evaluate yet: give some demonstrations first")
+            return
+        self._evaluating = True
+        self._key = None
+        self._show()
+        self._run_evaluation()
+
+    @work(thread=True, group="evaluate", exit_on_error=False)
+    def _run_evaluation(self) -> dict:
+        act = self.wrapper.act
+        return self._evaluate(lambda obs, info: act(obs), steps=self._evaluate_steps)
+
+    def action_help(self) -> None:
+        """Show the keys."""
+        if self._modal:
+            return
+        self._modal = True
+        self._key = None
+        self.push_screen(HelpScreen(KEYS_HELP), self._modal_closed)
+
+    def _modal_closed(self, _result=None) -> None:
+        self._modal = False
+        self._show()
+
+    def action_quit_session(self) -> None:
+        """Quit; the recording is complete up to the last frame."""
+        self.close_session()
+        self.exit(self.frame)
+
+    def close_session(self) -> None:
+        """Close the wrapper (and its recording). Safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            if self._timer is not None:
+                self._timer.stop()
+            self.wrapper.close()
+
+    def on_unmount(self) -> None:
+        self.close_session()

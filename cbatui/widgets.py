@@ -1,0 +1,219 @@
+"""Widgets of the teaching and replay apps: the road, the status panel, and the modal screens.
+
+The apps own the session; widgets only show what they are given ("attributes down"): the app sets
+`Road.text` and `StatusPanel.view` (a frozen `StatusView`), and the widgets re-render.
+
+Example:
+    >>> view = StatusView(method="cba", fps=5.0, frame=12, phase="asks")
+    >>> "agent asks for help" in status_lines(view)[1]
+    True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.reactive import reactive
+from textual.screen import ModalScreen
+from textual.widgets import Static
+
+__all__ = ["StatusView", "status_lines", "Road", "StatusPanel", "TooSmall", "HelpScreen", "EvaluationScreen",
+           "LANE_LABELS", "PHASES", "KEY_GLYPHS"]
+
+#: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
+LANE_LABELS = ("shoulder", "left", "centre", "right", "shoulder")
+#: Arrow glyphs for the three actions.
+KEY_GLYPHS = {"forward": "↑", "left": "←", "right": "→"}
+
+#: phase -> (the words on the state line, style)
+PHASES = {
+    "initial": ("initial demonstrations: you drive, every frame is a demonstration", "bold black on cyan"),
+    "asks": ("agent asks for help: press ← ↑ → to show it what to do", "bold black on yellow"),
+    "acting": ("the agent drives on its own", "green"),
+    "teacher": ("the agent drives; press ← ↑ → to demonstrate", "green"),
+    "paused": ("paused (space resumes)", "bold white on blue"),
+    "evaluating": ("evaluating the policy on the evaluation segment…", "bold white on magenta"),
+    "starting": ("starting…", "dim"),
+    "replay": ("replay", "cyan"),
+    "replay-paused": ("replay paused (space plays, n steps one frame)", "bold white on blue"),
+    "replay-end": ("end of the recording", "bold white on blue"),
+}
+
+
+@dataclass(frozen=True)
+class StatusView:
+    """Everything the status panel shows, as one immutable snapshot built by the app."""
+
+    method: str
+    """The method: tg, ce_s, ce_m, cd or cba."""
+    fps: float
+    """Frames per second in force."""
+    frame: int
+    """Frames shown so far in this session."""
+    phase: str = "acting"
+    """A key of `PHASES`."""
+    counts: dict = field(default_factory=dict)
+    """Demonstrations by source (initial, requested, corrective, teacher)."""
+    initial_target: int = 0
+    """Size of the non-interactive start (0: none)."""
+    autonomous_share: float | None = None
+    """Share of recent decided steps the agent took on its own (None before any)."""
+    recent: int = 0
+    """How many recent steps the share is over."""
+    confidence: float | None = None
+    """The current decision's confidence c."""
+    confidence_threshold: float | None = None
+    """tau_conf of the decision boundary of the current decision."""
+    boundary: int | None = None
+    """That decision boundary."""
+    distance: float | None = None
+    """Distance to the nearest demonstrated state."""
+    distance_threshold: float | None = None
+    """tau_dist."""
+    show_confidence: bool = True
+    """False in tg: no confidence feedback."""
+    collisions: int = 0
+    """Timesteps spent in collision."""
+    lanes: tuple | None = None
+    """Lane preference so far: one fraction per lane."""
+    autonomy: float | None = None
+    """The sliding autonomy knob (0.5 = as learned)."""
+    trained_on: int = 0
+    """Demonstrations the model in force was trained on."""
+    retraining: bool = False
+    """A retrain runs in the background."""
+    message: str = ""
+    """The last event in words (what the last key counted as, a mismatch, …)."""
+
+
+def _num(x, fmt="{:.2f}"):
+    if x is None:
+        return "—"
+    x = float(x)
+    if math.isnan(x):
+        return "—"
+    if math.isinf(x):
+        return "∞" if x > 0 else "-∞"
+    return fmt.format(x)
+
+
+def status_lines(view: StatusView) -> list[str]:
+    """The status panel as plain lines of at most 80 characters (the panel adds the colours).
+
+    Example:
+        >>> lines = status_lines(StatusView(method="tg", fps=2.0, frame=3, confidence=0.5))
+        >>> any("confidence" in line for line in lines)
+        False
+    """
+    c = view.counts or {}
+    knob = "" if view.autonomy is None else f" · autonomy knob {view.autonomy:.2f}"
+    model = f" · model on {view.trained_on}" if view.trained_on else " · no model yet"
+    if view.retraining:
+        model += " (retraining)"
+    head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
+    words = PHASES.get(view.phase, (view.phase, ""))[0]
+    if view.phase == "initial" and view.initial_target:
+        words = f"initial demonstrations {c.get('initial', 0)}/{view.initial_target}: you drive (← ↑ →)"
+    total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
+    demos = (f"demonstrations {total}: initial {c.get('initial', 0)} · requested {c.get('requested', 0)} · "
+             f"corrective {c.get('corrective', 0)} · teacher {c.get('teacher', 0)}")
+    share = "autonomous —" if view.autonomous_share is None else (
+        f"autonomous {100 * view.autonomous_share:.0f}% of last {view.recent} steps")
+    stats = f"{share} · collisions {view.collisions} timesteps"
+    lines = [head, words, demos, stats]
+    if view.show_confidence:
+        b = "" if view.boundary is None else f" (boundary {view.boundary})"
+        lines.append(f"confidence {_num(view.confidence)} vs {_num(view.confidence_threshold)}{b} · "
+                     f"distance {_num(view.distance)} vs {_num(view.distance_threshold)}")
+    if view.lanes:
+        parts = [f"{name[:2] if name == 'shoulder' else name[0].upper()} {100 * f:.0f}%"
+                 for name, f in zip(LANE_LABELS, view.lanes)]
+        lines.append("lanes " + " | ".join(parts))
+    else:
+        lines.append("lanes —")
+    lines.append(view.message)
+    return [line[:80] for line in lines]
+
+
+class Road(Static):
+    """The ASCII top-down road, as `env.render()` returns it."""
+
+    text = reactive("", layout=False)
+
+    def watch_text(self, text: str) -> None:
+        self.update(Text.from_ansi(text) if "\x1b" in text else Text(text))
+
+
+class StatusPanel(Static):
+    """The status panel: set `view` to a `StatusView`."""
+
+    view: reactive[StatusView | None] = reactive(None, layout=False)
+
+    def watch_view(self, view: StatusView | None) -> None:
+        if view is None:
+            self.update("")
+            return
+        lines = status_lines(view)
+        style = PHASES.get(view.phase, ("", ""))[1]
+        out = Text()
+        for i, line in enumerate(lines):
+            if i:
+                out.append("\n")
+            out.append(line, style=style if i == 1 else ("bold" if i == 0 else ""))
+        self.update(out)
+
+
+class TooSmall(Static):
+    """The message shown instead of the app in a terminal smaller than the app needs."""
+
+    def show_size(self, width: int, height: int, need: tuple[int, int]) -> None:
+        self.update(f"This terminal is {width}x{height}; cba-teach needs at least {need[0]}x{need[1]}.\n"
+                    f"Please make the window larger (the road waits until then).")
+
+
+class HelpScreen(ModalScreen[None]):
+    """The keys, shown by ``?``; any of escape, ``?``, ``q`` or enter closes it."""
+
+    BINDINGS = [Binding("escape,question_mark,q,enter", "dismiss", "Close")]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self._text = text
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="help-box"):
+            yield Static(self._text, id="help-text")
+
+    def action_dismiss(self) -> None:  # type: ignore[override]
+        self.dismiss(None)
+
+
+class EvaluationScreen(ModalScreen[None]):
+    """The result of the evaluation segment: lane preference and collision share."""
+
+    BINDINGS = [Binding("escape,e,q,enter,space", "dismiss", "Close")]
+
+    def __init__(self, result: dict, *, trained_on: int = 0, steps: int = 0) -> None:
+        super().__init__()
+        self.result = result
+        self._trained_on = trained_on
+        self._steps = steps
+
+    def compose(self) -> ComposeResult:
+        lanes = self.result.get("lane_preference") or []
+        rows = [f"Evaluation: {self._steps} timesteps on the evaluation segment, policy on {self._trained_on} demos", ""]
+        for name, f in zip(LANE_LABELS, lanes):
+            bar = "█" * int(round(40 * float(f)))
+            rows.append(f"{name:>8} {100 * float(f):5.1f}% {bar}")
+        rows += ["", f"collisions: {float(self.result.get('collision_percent', 0.0)):.1f}% of timesteps",
+                 "", "(enter, escape or e closes)"]
+        with Vertical(id="eval-box"):
+            yield Static("\n".join(rows), id="eval-text")
+
+    def action_dismiss(self) -> None:  # type: ignore[override]
+        self.dismiss(None)
