@@ -1,0 +1,257 @@
+"""Play a recorded session back in the terminal: the road and the status panel, frame by frame.
+
+`ReplayApp` draws what ``wrappers.replay.Replay`` re-runs from the recording's header and the
+teacher's keys; each frame's decision is compared with the recorded one and a mismatch is
+shown in words. Keys: space pauses, ``n`` (or →) steps one frame while paused, ``+`` / ``-``
+change the speed, ``q`` quits.
+
+Example (headless)::
+
+    app = ReplayApp(wrappers.replay.Replay("recordings/sample-cba.jsonl", render_mode="ansi"), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        while not app.finished:
+            app.step()
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.reactive import reactive
+from textual.widgets import Footer
+
+from cbatui.app import MIN_SIZE, cba_field
+from cbatui.widgets import HelpScreen, Road, StatusPanel, StatusView, TooSmall
+
+__all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
+
+#: The speeds ``+`` and ``-`` step through (times the recorded frame rate).
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+
+REPLAY_KEYS_HELP = """\
+Replay keys
+  space     pause / play
+  n  →      one frame forward (while paused)
+  + / -     faster / slower (x0.25 .. x16 the recorded frame rate)
+  q         quit
+  ?         this help (escape closes it)
+Each frame's decision is re-computed from the header and the teacher's keys and compared
+with the recorded one; a mismatch is shown on the last line of the panel.
+"""
+
+
+class ReplayApp(App):
+    """Show a `wrappers.replay.Replay` frame by frame.
+
+    Args:
+        replay: a ``wrappers.replay.Replay`` built with ``render_mode="ansi"``.
+        speed: times the recorded frame rate (one of `SPEEDS` is kept for ``+`` / ``-``).
+        ticking: False for tests: no timer, call `step`.
+
+    Public state: `frames` (frames shown), `mismatches`, `first_mismatch`, `finished`.
+    """
+
+    CSS_PATH = "app.tcss"
+    TITLE = "cba-teach replay"
+    ENABLE_COMMAND_PALETTE = False
+    BINDINGS = [
+        Binding("space", "pause", "Pause"),
+        Binding("n,right", "step", "Step"),
+        Binding("plus,equals_sign", "speed(1)", "Faster"),
+        Binding("minus", "speed(-1)", "Slower"),
+        Binding("q", "quit", "Quit"),
+        Binding("question_mark", "help", "Keys"),
+    ]
+
+    paused: reactive[bool] = reactive(False, init=False)
+
+    def __init__(self, replay, *, speed=1.0, ticking=True):
+        super().__init__()
+        if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (speed > 0 and math.isfinite(speed)):
+            raise ValueError(f"speed must be a positive number, got {speed!r}")
+        self.replay = replay
+        header = dict(getattr(replay, "header", None) or {})
+        self.header = header
+        self.method_name = str(header.get("mode", "?"))
+        self.record_fps = float(header.get("fps") or 5.0)
+        self.speed = float(speed)
+        self._ticking = bool(ticking)
+        self._iter = None
+        self._timer = None
+        self.frames = 0
+        self.mismatches = 0
+        self.first_mismatch = None
+        self.finished = False
+        self._counts = Counter()
+        self._lanes = Counter()
+        self._recent = deque(maxlen=100)
+        self.collisions = 0
+        self._last = None
+        self._message = ""
+        self._too_small = False
+        self._modal = False
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="main"):
+            yield Road(id="road")
+            yield StatusPanel(id="status")
+        yield TooSmall(id="too-small")
+        yield Footer(compact=True)
+
+    def on_mount(self) -> None:
+        self._iter = iter(self.replay)
+        self.on_resize_size(self.size.width, self.size.height)
+        self._show()
+        if self._ticking:
+            self._start_timer()
+
+    def on_resize(self, event) -> None:
+        self.on_resize_size(event.size.width, event.size.height)
+
+    def on_resize_size(self, width, height) -> None:
+        self._too_small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
+        self.screen.set_class(self._too_small, "too-small")
+        if self._too_small:
+            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
+
+    def _start_timer(self) -> None:
+        if self._timer is not None:
+            self._timer.stop()
+        self._timer = self.set_interval(1.0 / (self.record_fps * self.speed), self._tick, name="replay-frame")
+
+    def _tick(self) -> None:
+        if not (self.paused or self._too_small or self._modal or self.finished):
+            self.step()
+
+    # -- one frame ---------------------------------------------------------------------------
+
+    def step(self) -> bool:
+        """Show the next frame; False at the end of the recording."""
+        if self.finished:
+            return False
+        try:
+            item = next(self._iter)
+        except StopIteration:
+            self.finished = True
+            if self._timer is not None:
+                self._timer.stop()
+            truncated = getattr(self.replay, "truncated", False)
+            self._message = (f"end: {self.frames} frames, {self.mismatches} mismatches"
+                             + (" (the recording was cut off mid-line; replayed to its last whole frame)"
+                                if truncated else ""))
+            self._show()
+            return False
+        self._last = item
+        self.frames += 1
+        record = item.record or {}
+        counted = record.get("counted_as")
+        if counted in ("initial", "requested", "corrective", "teacher"):
+            self._counts[counted] += 1
+        info = record.get("info") or item.info or {}
+        if counted != "waiting" and record.get("action") is not None:
+            if info.get("lane") is not None:
+                self._lanes[int(info["lane"])] += 1
+            if info.get("collision"):
+                self.collisions += 1
+            d = record.get("decision")
+            if d is not None and counted != "initial":
+                self._recent.append(1 if d.get("autonomous") else 0)
+        if item.matches:
+            self._message = f"frame {record.get('frame')}: decision matches the recording"
+        else:
+            self.mismatches += 1
+            if self.first_mismatch is None:
+                self.first_mismatch = record.get("frame", item.index)
+            self._message = f"frame {record.get('frame')}: MISMATCH with the recorded decision"
+        key = record.get("key")
+        if key is not None and counted:
+            self._message += f" · key {self._action_name(key)} counted as {counted}"
+        self._show()
+        return True
+
+    def _action_name(self, a):
+        names = getattr(getattr(self.replay, "env", None), "unwrapped", None)
+        names = getattr(names, "action_names", ("forward", "left", "right"))
+        return names[a] if isinstance(a, int) and 0 <= a < len(names) else str(a)
+
+    def _render(self) -> str:
+        render = getattr(self.replay, "render", None)
+        if callable(render):
+            return render() or ""
+        env = getattr(self.replay, "env", None)
+        return (env.render() if env is not None else "") or ""
+
+    def status_view(self) -> StatusView:
+        record = (self._last.record if self._last is not None else None) or {}
+        d = record.get("decision") or {}
+        total = sum(self._lanes.values())
+        phase = "replay-end" if self.finished else ("replay-paused" if self.paused else "replay")
+        if not self.finished and record.get("counted_as") == "waiting":
+            phase = "asks"
+
+        def num(name):
+            v = d.get(name)
+            try:
+                return None if v is None else float(v)
+            except (TypeError, ValueError):
+                return None
+
+        return StatusView(
+            method=self.method_name, fps=self.record_fps * self.speed, frame=self.frames, phase=phase,
+            counts=dict(self._counts), initial_target=0,
+            autonomous_share=(sum(self._recent) / len(self._recent)) if self._recent else None,
+            recent=len(self._recent), confidence=num("confidence"), confidence_threshold=num("confidence_threshold"),
+            boundary=d.get("boundary"), distance=num("distance"), distance_threshold=num("distance_threshold"),
+            show_confidence=self.method_name != "tg", collisions=self.collisions,
+            lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
+            autonomy=record.get("autonomy"), trained_on=int(d.get("trained_on") or 0),
+            message=f"x{self.speed:g} · {self.mismatches} mismatches · " + self._message)
+
+    def _show(self) -> None:
+        if not self.is_running:
+            return
+        try:
+            road, status = self.query_one(Road), self.query_one(StatusPanel)
+        except Exception:
+            return
+        road.text = self._render()
+        status.view = self.status_view()
+
+    # -- actions ---------------------------------------------------------------------------
+
+    def watch_paused(self, paused: bool) -> None:
+        self._show()
+
+    def action_pause(self) -> None:
+        self.paused = not self.paused
+
+    def action_step(self) -> None:
+        """One frame forward (pauses the playback first)."""
+        self.paused = True
+        self.step()
+
+    def action_speed(self, direction: int) -> None:
+        """Next faster (1) or slower (-1) speed of `SPEEDS`."""
+        i = min(range(len(SPEEDS)), key=lambda j: abs(SPEEDS[j] - self.speed))
+        self.speed = SPEEDS[max(0, min(len(SPEEDS) - 1, i + int(direction)))]
+        if self._ticking and not self.finished:
+            self._start_timer()
+        self._show()
+
+    def action_help(self) -> None:
+        if self._modal:
+            return
+        self._modal = True
+        self.push_screen(HelpScreen(REPLAY_KEYS_HELP), self._closed)
+
+    def _closed(self, _=None) -> None:
+        self._modal = False
+
+    def on_unmount(self) -> None:
+        close = getattr(self.replay, "close", None)
+        if callable(close):
+            close()
