@@ -100,7 +100,8 @@ class TeachApp(App):
             ``lanes`` (lane -> count), ``collisions``.
 
     Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba`, `waiting`,
-    `tick_times` (perf_counter of every tick), `retrains` (finished retrains).
+    `tick_times` (perf_counter of every tick), `retrains` (finished retrains), `retrain_spans`
+    ((start, end) perf_counter of each retrain).
     """
 
     CSS_PATH = "app.tcss"
@@ -150,6 +151,7 @@ class TeachApp(App):
         self.message = ""
         self.tick_times: list[float] = []
         self.retrains = 0
+        self.retrain_spans: list[tuple[float, float]] = []
         self._retraining = False
         self._evaluating = False
         self._too_small = False
@@ -271,7 +273,9 @@ class TeachApp(App):
 
     @work(thread=True, group="retrain", exit_on_error=False)
     def _retrain(self) -> int:
+        t0 = time.perf_counter()
         self.wrapper.retrain()
+        self.retrain_spans.append((t0, time.perf_counter()))
         return self.wrapper.trained_on
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:

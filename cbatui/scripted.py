@@ -23,40 +23,62 @@ class ScriptedKeys:
     """Which key a person driving by ``driver`` presses before the next frame.
 
     Args:
-        driver: ``driver(obs, info) -> action``, called exactly once per frame (it may keep state).
+        driver: ``driver(obs, info) -> action``, called once per frame at which a new action is
+            due (``info["action_complete"]``); it may keep state. With an ``is_mistake(info,
+            action)`` method (``wrappers.highway.ScriptedDriver`` has one) the person corrects
+            only real mistakes, else every disagreement.
         method: the session's method; it decides when the person speaks up:
 
-            - every method: each frame of the non-interactive start, and every request for help;
-            - cd, cba: a correction when the agent's own last decision differs from the driver's;
-            - tg: a demonstration whenever the driver wants to change lane or the agent's last
-              action differed from the driver's.
+            - every method: each frame of the non-interactive start (no key during a lane
+              change: the app sends forward), and every request for help;
+            - cd, cba: a correction, right after the agent chose an action on its own that the
+              driver finds a mistake, with the driver's action for that state;
+            - tg: after seeing such a mistake, the person demonstrates at the next
+              ``takeover`` decision points.
         action_names: names of the actions, by index.
+        takeover: decision points the tg person demonstrates after a mistake.
     """
 
-    def __init__(self, driver, *, method="cba", action_names=("forward", "left", "right")):
+    def __init__(self, driver, *, method="cba", action_names=("forward", "left", "right"), takeover=3):
         self.driver = driver
         self.method = method
         self.action_names = tuple(action_names)
-        self._prev_want = None
+        self.takeover = int(takeover)
+        self._before = None  # (want, info) seen before the last tick, at a decision point
+        self._takeover_left = 0
         self.pressed = 0
+        self.corrections = 0
+
+    def _mistake(self, info, want, agent) -> bool:
+        judge = getattr(self.driver, "is_mistake", None)
+        if callable(judge):
+            return bool(judge(info, agent))
+        return agent != want
 
     def key(self, app) -> str | None:
         """The key to press before the app's next tick (None: press nothing)."""
-        want = int(self.driver(app.obs, app.info))
-        prev_want, self._prev_want = self._prev_want, want
+        info = app.info or {}
+        due = bool(info.get("action_complete", True))
+        want = int(self.driver(app.obs, info)) if due else None
+        before, self._before = self._before, ((want, info) if due else None)
+        cba = app.last_cba or {}
+        agent = _get(cba, "action")
+        acted = (before is not None and agent is not None and _get(cba, "source") == "autonomous"
+                 and _get(cba, "decision") is not None)
+        mistake = acted and self._mistake(before[1], before[0], int(agent))
         out = None
         if app.initial_phase or app.waiting:
             out = want
-        else:
-            cba = app.last_cba or {}
-            decided = _get(cba, "decision") is not None and _get(cba, "source") == "autonomous"
-            agent = _get(cba, "action")
-            if self.method in ("cd", "cba"):
-                if decided and prev_want is not None and agent is not None and int(agent) != prev_want:
-                    out = prev_want
-            elif self.method == "tg":
-                if want != 0 or (prev_want is not None and agent is not None and int(agent) != prev_want):
-                    out = want
+        elif self.method in ("cd", "cba"):
+            if mistake:
+                out = before[0]
+                self.corrections += 1
+        elif self.method == "tg":
+            if mistake:
+                self._takeover_left = self.takeover
+            if due and self._takeover_left > 0:
+                self._takeover_left -= 1
+                out = want
         if out is None:
             return None
         self.pressed += 1

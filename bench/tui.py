@@ -1,0 +1,101 @@
+"""Frame-interval benchmark of the teaching app: does the road keep its pace while the learner retrains?
+
+Runs `cbatui.app.TeachApp` headlessly (Textual's ``run_test``) with its real frame timer, a
+scripted person (`cbatui.scripted.ScriptedKeys` over ``wrappers.highway.ScriptedDriver``)
+pressing keys through Pilot, and prints the p50/p99/max of the intervals between frame ticks,
+over all frames and over the frames that ran while a retrain worker was busy. The target is
+p99 within 30 ms of the nominal interval (200 ms at 5 fps).
+
+Usage::
+
+    /work/venv/bin/python bench/tui.py                      # cba, 5 fps, 100 initial demos, 400 frames
+    /work/venv/bin/python bench/tui.py --mode cd --fps 2 --frames 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+async def _run(args) -> dict:
+    from cbatui.app import TeachApp
+    from cbatui.scripted import ScriptedKeys
+    from cbatui.session import make_session
+    from wrappers.highway import ScriptedDriver
+
+    record = Path(tempfile.mkdtemp()) / f"bench-{args.mode}.jsonl"
+    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
+                           made_by="bench/tui.py: ScriptedKeys(ScriptedDriver(seed)) through Textual's Pilot")
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed)
+    keys = ScriptedKeys(ScriptedDriver(seed=args.seed), method=args.mode)
+    async with app.run_test(size=(80, 24)) as pilot:
+        seen = app.frame
+        deadline = time.perf_counter() + args.frames / args.fps * 3 + 30
+        while app.frame < args.frames and time.perf_counter() < deadline:
+            if app.frame != seen:
+                seen = app.frame
+                key = keys.key(app)
+                if key is not None:
+                    await pilot.press(key)
+            await asyncio.sleep(0.005)
+        frames, retrains, spans = app.frame, app.retrains, list(app.retrain_spans)
+        ticks = np.array(app.tick_times)
+        counts = wrapper.demonstration_counts()
+        await app.workers.wait_for_complete()
+    iv = np.diff(ticks) * 1000.0
+    mid = ticks[1:]
+    busy = np.zeros(len(iv), dtype=bool)
+    for t0, t1 in spans:
+        busy |= (mid >= t0) & (ticks[:-1] <= t1)
+    return {"frames": frames, "retrains": retrains, "retrain_ms": [1000 * (b - a) for a, b in spans],
+            "intervals": iv, "busy": busy, "counts": counts, "record": record}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
+    p.add_argument("--fps", type=float, default=5.0)
+    p.add_argument("--frames", type=int, default=400)
+    p.add_argument("--init-demos", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    r = _run_sync(args)
+    nominal = 1000.0 / args.fps
+    iv, busy = r["intervals"], r["busy"]
+
+    def stats(x):
+        if len(x) == 0:
+            return "n=0"
+        return (f"n={len(x)} p50={np.percentile(x, 50):.1f} ms p99={np.percentile(x, 99):.1f} ms "
+                f"max={x.max():.1f} ms")
+
+    print(f"mode={args.mode} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
+          f"init-demos={args.init_demos} demonstrations={r['counts']}")
+    rt = np.array(r["retrain_ms"])
+    print(f"retrains in a worker: {r['retrains']}" + (
+        f" (each {np.median(rt):.0f} ms median, {rt.max():.0f} ms max)" if len(rt) else ""))
+    print(f"all frames:            {stats(iv)}")
+    print(f"frames during retrain: {stats(iv[busy])}")
+    p99 = float(np.percentile(iv, 99)) if len(iv) else float("nan")
+    ok = abs(p99 - nominal) <= 30.0
+    print(f"target p99 within 30 ms of {nominal:.0f} ms: {'met' if ok else 'NOT met'} (p99 {p99:.1f} ms)")
+    return 0
+
+
+def _run_sync(args):
+    return asyncio.run(_run(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
