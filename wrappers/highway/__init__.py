@@ -1,0 +1,47 @@
+"""The CBA paper's highway (section 6.1) on highway-env, its evaluation protocol and a scripted teacher.
+
+Importing this package registers ``cba/PaperHighway-v0`` with gymnasium.
+
+- :class:`PaperHighwayEnv` (``env``): the five-lane road; ``default_config()`` documents the keys.
+- :class:`RoadView`, :func:`render_road` (``render``): the plain-ASCII top-down view.
+- :class:`ScriptedDriver` (``driver``): the simulated teacher, with judgement helpers.
+- :func:`evaluate`, :func:`make_eval_env` (``evaluation``): the paper's evaluation segment.
+- ``geometry``: units, sizes, the contact rule.
+
+Example:
+    >>> import gymnasium as gym
+    >>> import wrappers.highway
+    >>> env = gym.make("cba/PaperHighway-v0", render_mode="ansi")
+    >>> _ = env.reset(seed=0)
+    >>> len(env.render().splitlines()) <= 14
+    True
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from wrappers.highway.driver import ScriptedDriver
+from wrappers.highway.env import PaperHighwayEnv
+from wrappers.highway.evaluation import ENV_ID, EVAL_NOISE_SEED, EVAL_STEPS, evaluate, make_eval_env
+from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
+from wrappers.highway.render import RoadView, render_road
+
+__all__ = [
+    "ACTION_NAMES",
+    "DECISIONS_PER_SECOND",
+    "DISTANCE_UNIT_M",
+    "ENV_ID",
+    "EVAL_NOISE_SEED",
+    "EVAL_STEPS",
+    "FEATURE_RANGE",
+    "PaperHighwayEnv",
+    "RoadView",
+    "ScriptedDriver",
+    "evaluate",
+    "make_eval_env",
+    "render_road",
+]
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="wrappers.highway.env:PaperHighwayEnv")

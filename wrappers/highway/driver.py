@@ -1,0 +1,253 @@
+"""``ScriptedDriver``: a simulated teacher that drives the paper's highway the way its teacher did.
+
+It reads only ``info`` (the noise-free road: every car's lane, distance and closing speed,
+and the agent's own lateral position) and plans by dynamic programming over the next
+``horizon`` steps: the state is (step, lane) at the moments a decision is due, the moves are
+the three actions (a lane change lasts ``lane_change_steps`` steps and follows the same
+lateral profile as the env, :func:`~wrappers.highway.geometry.lane_change_offsets`), and the
+cost of a plan is
+
+- ``CONTACT_COST`` for every step in contact with a car (the env's own contact rule),
+- ``NEAR_COST`` for every step closer than ``margin_m`` to touching one,
+- a per-step lane cost that encodes the paper's teacher: centre and left lanes first, then
+  the left shoulder, then the right shoulder, the right lane last,
+- ``CHANGE_COST`` per lane change (so it does not weave for nothing).
+
+Since traffic moves at constant speed the prediction is exact, and as the shoulders are
+always free a contact-free plan practically always exists: on the evaluation segment it
+drives 1000 steps with no collision. The judgement helpers (:meth:`ScriptedDriver.action_costs`,
+:meth:`ScriptedDriver.would_collide`, :meth:`ScriptedDriver.acceptable_actions`,
+:meth:`ScriptedDriver.is_mistake`) let a simulated teacher decide when to correct an agent.
+
+Example:
+    >>> import gymnasium as gym
+    >>> import wrappers
+    >>> env = gym.make("cba/PaperHighway-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> driver = ScriptedDriver(seed=0)
+    >>> collisions = 0
+    >>> for _ in range(200):
+    ...     action = driver(obs, info) if info["action_complete"] else 0
+    ...     obs, reward, terminated, truncated, info = env.step(action)
+    ...     collisions += info["collision"]
+    >>> collisions
+    0
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wrappers.highway.geometry import (
+    CAR_LENGTH_M,
+    DT,
+    FORWARD,
+    LEFT,
+    N_LANES,
+    RIGHT,
+    lane_change_offsets,
+    lateral_overlap,
+)
+
+__all__ = ["BLOCKED_COST", "CHANGE_COST", "CONTACT_COST", "LANE_COST", "NEAR_COST", "ScriptedDriver"]
+
+CONTACT_COST = 10_000.0
+"""Cost of one step in contact with a car; larger than any sum of the other costs over a horizon."""
+NEAR_COST = 20.0
+"""Cost of one step closer than the safety margin to touching a car."""
+LANE_COST: tuple[float, ...] = (0.6, 0.1, 0.0, 1.5, 0.7)
+"""Cost of one step in each lane 0..4: centre, then left lane, left shoulder, right shoulder, right lane."""
+CHANGE_COST = 0.3
+"""Cost of starting a lane change."""
+BLOCKED_COST = 1.0
+"""Extra cost of asking to leave the road beyond a shoulder (the env drives forward instead)."""
+
+
+class ScriptedDriver:
+    """The paper's teacher as a policy ``(obs, info) -> action`` that reads only ``info``.
+
+    Args:
+        seed: seed of the generator behind ``inconsistency`` (the only randomness).
+        inconsistency: probability (0..1) of picking uniformly among the acceptable actions
+            (see :meth:`acceptable_actions`) instead of the best one, like a person who does
+            not always make the same choice between equally good options.
+        reaction_delay: the driver sees the other cars where they were this many steps ago
+            (>= 0), like a person who reacts late; 0 is perfect perception.
+        horizon: planning horizon in steps (>= 1); 20 steps = 4 s.
+        margin_m: extra distance [m] below which being near a car costs ``NEAR_COST``.
+        tolerance: actions whose cost is within this of the best one, and that are not
+            unsafe, count as equally good ("acceptable").
+
+    Example:
+        >>> driver = ScriptedDriver(seed=1, inconsistency=0.2, reaction_delay=1)
+        >>> driver.inconsistency, driver.reaction_delay
+        (0.2, 1)
+    """
+
+    def __init__(
+        self,
+        seed: int = 0,
+        *,
+        inconsistency: float = 0.0,
+        reaction_delay: int = 0,
+        horizon: int = 20,
+        margin_m: float = 2.5,
+        tolerance: float = 0.5,
+    ) -> None:
+        if not 0.0 <= inconsistency <= 1.0:
+            raise ValueError(f"ScriptedDriver: inconsistency must be in [0, 1], got {inconsistency!r}")
+        if isinstance(reaction_delay, bool) or int(reaction_delay) != reaction_delay or reaction_delay < 0:
+            raise ValueError(f"ScriptedDriver: reaction_delay must be an integer >= 0, got {reaction_delay!r}")
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"ScriptedDriver: horizon must be an integer >= 1, got {horizon!r}")
+        if not margin_m >= 0:
+            raise ValueError(f"ScriptedDriver: margin_m must be >= 0, got {margin_m!r}")
+        if not tolerance >= 0:
+            raise ValueError(f"ScriptedDriver: tolerance must be >= 0, got {tolerance!r}")
+        self.seed = seed
+        self.inconsistency = float(inconsistency)
+        self.reaction_delay = int(reaction_delay)
+        self.horizon = int(horizon)
+        self.margin_m = float(margin_m)
+        self.tolerance = float(tolerance)
+        self.rng = np.random.default_rng(seed)
+
+    # ------------------------------------------------------------------ policy
+    def __call__(self, obs, info: dict) -> int:
+        """The action to take now (``obs`` is ignored: the driver sees the true road in ``info``)."""
+        costs = self._costs(info, delay=self.reaction_delay)
+        best = int(np.argmin(costs))
+        if self.inconsistency > 0 and self.rng.random() < self.inconsistency:
+            choices = self._acceptable(costs)
+            return int(choices[self.rng.integers(len(choices))])
+        return best
+
+    # ------------------------------------------------------------------ judgement
+    def action_costs(self, info: dict) -> np.ndarray:
+        """Planned cost of each action (forward, left, right) from this state, with perfect perception.
+
+        A cost of ``CONTACT_COST`` or more means every continuation touches a car within the horizon.
+        """
+        return self._costs(info, delay=0)
+
+    def preferred_action(self, info: dict) -> int:
+        """The single best action, without inconsistency or reaction delay."""
+        return int(np.argmin(self.action_costs(info)))
+
+    def would_collide(self, info: dict, action: int) -> bool:
+        """True if, after ``action``, no way of driving avoids touching a car within the horizon.
+
+        Example:
+            >>> info = {"lateral": 2.0, "target_lane": 2, "maneuver_steps_left": 0, "lane_change_steps": 3,
+            ...         "cars": np.array([[2.0, 10.0, 15.0], [1.0, 10.0, 15.0], [3.0, 10.0, 15.0]])}
+            >>> d = ScriptedDriver()
+            >>> [d.would_collide(info, a) for a in (0, 1, 2)]
+            [True, True, True]
+            >>> info["cars"] = np.array([[2.0, 10.0, 15.0]])
+            >>> [d.would_collide(info, a) for a in (0, 1, 2)]
+            [True, False, False]
+        """
+        return bool(self.action_costs(info)[_check_action(action)] >= CONTACT_COST)
+
+    def acceptable_actions(self, info: dict) -> tuple[int, ...]:
+        """The actions as good as the best one (within ``tolerance``) that are not unsafe.
+
+        When every action is unsafe, only the best ones count.
+        """
+        return self._acceptable(self.action_costs(info))
+
+    def is_mistake(self, info: dict, action: int) -> bool:
+        """True if ``action`` is not one this driver would accept here (a teacher would correct it)."""
+        return _check_action(action) not in self.acceptable_actions(info)
+
+    # ------------------------------------------------------------------ planning
+    def _acceptable(self, costs: np.ndarray) -> tuple[int, ...]:
+        best = float(costs.min())
+        limit = best + self.tolerance
+        return tuple(
+            a
+            for a in range(3)
+            if costs[a] <= limit and (costs[a] < CONTACT_COST or best >= CONTACT_COST)
+        )
+
+    def _costs(self, info: dict, *, delay: int) -> np.ndarray:
+        """Cost of each action now, by dynamic programming over (step, lane) decision states."""
+        H = self.horizon
+        n_change = int(info["lane_change_steps"])
+        offsets = lane_change_offsets(n_change)
+        cars = np.asarray(info["cars"], dtype=float).reshape(-1, 3)
+        lanes, dx, closing = cars[:, 0], cars[:, 1], cars[:, 2]
+        if delay:
+            dx = dx + closing * delay * DT  # where the cars were `delay` steps ago
+        tau = np.arange(1, H + 1) * DT
+        rel = dx[None, :] - closing[None, :] * tau[:, None]  # (H, n) at the end of each step
+        touching = (np.abs(rel) < CAR_LENGTH_M).astype(float)
+        near = (np.abs(rel) < CAR_LENGTH_M + self.margin_m).astype(float)
+
+        # Lateral positions visited: lane centres, then every intermediate lane-change position.
+        ys = [float(l) for l in range(N_LANES)]
+        change_y = {}
+        for lane in range(N_LANES):
+            for sign in (-1, 1):
+                if 0 <= lane + sign < N_LANES:
+                    idx = []
+                    for k in range(n_change - 1):
+                        idx.append(len(ys))
+                        ys.append(lane + sign * float(offsets[k]))
+                    idx.append(lane + sign)
+                    change_y[lane, sign] = idx
+        steps_left = int(info["maneuver_steps_left"])
+        in_progress = []
+        if steps_left:
+            target = int(info["target_lane"])
+            sign = 1 if target > float(info["lateral"]) else -1
+            done = n_change - steps_left
+            for k in range(done, n_change - 1):
+                in_progress.append(len(ys))
+                ys.append(target - sign + sign * float(offsets[k]))
+            in_progress.append(target)
+        y = np.asarray(ys)
+        overlap = lateral_overlap(y[:, None], lanes[None, :]).astype(float)  # (m, n)
+        lane_of = np.floor(y + 0.5).astype(int)
+        step_cost = (
+            CONTACT_COST * (touching @ overlap.T > 0)
+            + NEAR_COST * (near @ overlap.T > 0)
+            + np.asarray(LANE_COST)[lane_of][None, :]
+        )  # (H, m): cost of being at lateral y at the end of step t+1
+
+        def segment(t0: int, idx: list[int]) -> tuple[float, int]:
+            """Cost of visiting idx[0], idx[1], ... at steps t0+1, t0+2, ... (cut at the horizon)."""
+            stop = min(len(idx), H - t0)
+            return float(sum(step_cost[t0 + k, idx[k]] for k in range(stop))), t0 + len(idx)
+
+        value = np.zeros((H + 1, N_LANES))
+        for t in range(H - 1, -1, -1):
+            for lane in range(N_LANES):
+                best = step_cost[t, lane] + value[t + 1, lane]
+                for sign in (-1, 1):
+                    if (lane, sign) in change_y:
+                        c, end = segment(t, change_y[lane, sign])
+                        c += CHANGE_COST + (value[end, lane + sign] if end <= H else 0.0)
+                        best = min(best, c)
+                value[t, lane] = best
+
+        if in_progress:
+            c, end = segment(0, in_progress)
+            total = c + (value[end, int(info["target_lane"])] if end <= H else 0.0)
+            return np.full(3, total)
+        lane = int(round(float(info["lateral"])))
+        costs = np.empty(3)
+        costs[FORWARD] = step_cost[0, lane] + value[1, lane]
+        for action, sign in ((LEFT, -1), (RIGHT, 1)):
+            if (lane, sign) in change_y:
+                c, end = segment(0, change_y[lane, sign])
+                costs[action] = c + CHANGE_COST + (value[end, lane + sign] if end <= H else 0.0)
+            else:  # beyond a shoulder: the env drives forward, but it is a pointless key to press
+                costs[action] = costs[FORWARD] + BLOCKED_COST
+        return costs
+
+
+def _check_action(action) -> int:
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action <= 2:
+        raise ValueError(f"ScriptedDriver: action must be an integer 0..2, got {action!r}")
+    return int(action)
