@@ -1,0 +1,654 @@
+"""CBALearner / CBAMixin step by step against Algorithm 2, bad input, persistence and determinism."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.exceptions import NotFittedError
+from sklearn.linear_model import LogisticRegression, RidgeClassifier
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.utils.validation import check_is_fitted
+
+from cba import CLASSIFIER_NAMES, METHODS, CBALearner, CBAMixin, Decision
+
+
+def two_blobs(n=40, seed=0, gap=6.0, spread=0.5):
+    rng = np.random.default_rng(seed)
+    X = np.r_[rng.normal((0.0, 0.0), spread, (n, 2)), rng.normal((gap, 0.0), spread, (n, 2))]
+    y = np.r_[np.zeros(n, int), np.ones(n, int)]
+    return X, y
+
+
+def overlapping(n=150, seed=0):
+    rng = np.random.default_rng(seed)
+    X = np.r_[rng.normal((0.0, 0.0), 1.0, (n, 2)), rng.normal((1.5, 0.0), 1.0, (n, 2))]
+    y = np.r_[np.zeros(n, int), np.ones(n, int)]
+    return X, y
+
+
+HOME, AWAY, FAR = [0.0, 0.0], [6.0, 0.0], [60.0, 60.0]
+
+
+def trained(method="cba", **kw):
+    X, y = two_blobs()
+    return CBALearner("gmm", method=method, **kw).fit(X, y)
+
+
+# -- before any data (Algorithm 2, lines 1-3) --------------------------------------------------------
+
+def test_a_new_learner_asks_with_infinite_confidence_and_zero_distance_thresholds():
+    d = CBALearner().decide([1.0, 2.0])
+    assert d == Decision(None, d.confidence, None, math.inf, math.inf, 0.0, False, 0)
+    assert math.isnan(d.confidence) and d.asks
+
+
+@pytest.mark.parametrize("autonomy", [0.0, 0.5, 1.0])
+def test_without_a_model_the_autonomy_knob_cannot_make_it_act(autonomy):
+    assert CBALearner(autonomy=autonomy).decide([0.0]).asks
+
+
+def test_act_needs_a_model():
+    with pytest.raises(ValueError, match="act\\(\\) needs a trained policy"):
+        CBALearner().act([0.0])
+
+
+# -- Confident Execution: requests (lines 7-19) ------------------------------------------------------
+
+def test_step_by_step_requests_demonstrations_then_acts():
+    learner = CBALearner("gmm", retrain_every=1, seed=0)
+    X, y = two_blobs(n=6)
+    for t, (s, a) in enumerate(zip(X, y), start=1):
+        d = learner.decide(s)
+        if d.asks:
+            demo = learner.demonstrate(s, a)  # line 16: T <- T u {(s, a_d)}; lines 17-18: retrain
+            assert (demo.source, demo.step, demo.state) == ("requested", t, tuple(s))
+            assert learner.trained_on == len(learner.demonstrations)
+    assert learner.timestep == len(X)
+    assert learner.demonstration_counts()["requested"] == len(learner.demonstrations) >= 2
+    d = learner.decide(X[0])
+    assert d.autonomous and d.action == y[0]
+
+
+def test_the_first_decision_asks_and_its_answer_is_requested():
+    learner = CBALearner(retrain_every=1)
+    assert learner.decide([0.0, 0.0]).asks
+    demo = learner.demonstrate([0.0, 0.0], 1)
+    assert demo.source == "requested" and learner.trained_on == 1
+
+
+def test_an_unanswered_request_is_asked_again_next_step():
+    # line 14: a_d = NULL ends the step; the next step senses the (new) state and tests again
+    learner = trained()
+    assert learner.decide(FAR).asks
+    d = learner.decide([61.0, 60.0])
+    assert d.asks
+    demo = learner.demonstrate([61.0, 60.0], 1)
+    assert demo.source == "requested" and demo.state == (61.0, 60.0) and demo.step == learner.timestep
+
+
+def test_a_request_is_dropped_when_the_state_becomes_confident():
+    # "changes in the environment can result in the agent attaining a high confidence state"
+    learner = trained()
+    assert learner.decide(FAR).asks
+    assert learner.decide(HOME).autonomous
+    assert learner.demonstrate(HOME, 0).source == "teacher"  # no request is pending any more
+
+
+def test_an_answer_labels_the_most_recent_state():
+    learner = trained(retrain_every=100)
+    learner.decide(FAR)
+    learner.decide([70.0, 70.0])
+    demo = learner.teacher_input([70.0, 70.0], 1)
+    assert demo.state == (70.0, 70.0) and demo.source == "requested" and demo.step == 2
+
+
+def test_unfamiliar_states_ask_even_when_the_classifier_is_confident():
+    learner = trained()
+    d = learner.decide(FAR)
+    assert d.confident and not d.familiar and d.asks
+    assert d.distance == pytest.approx(np.hypot(*(np.array(FAR) - learner._model.nearest.X).T).min())
+
+
+def test_ambiguous_states_ask_even_when_familiar():
+    X, y = overlapping(seed=1)
+    learner = CBALearner("gmm", confidence="multiple", seed=0).fit(X, y)
+    d = learner.decide([0.75, 0.0])
+    assert d.familiar and not d.confident and d.asks
+
+
+def test_decision_fields_follow_line_9():
+    X, y = overlapping()
+    learner = CBALearner("gmm", seed=0).fit(X, y)
+    rng = np.random.default_rng(5)
+    for s in rng.uniform(-4, 6, (200, 2)):
+        d = learner.decide(s)
+        assert d.autonomous == (d.confidence > d.confidence_threshold and d.distance < d.distance_threshold)
+        assert d.confidence_threshold == learner.thresholds["confidence"][d.boundary]
+        assert d.distance_threshold == learner.thresholds["distance"]
+        assert d.trained_on == len(X)
+
+
+# -- Corrective Demonstration: s_c (lines 11, 21-26) -------------------------------------------------
+
+def test_a_correction_labels_s_c_not_the_current_state():
+    learner = trained(retrain_every=100)
+    s_c = [0.1, -0.2]
+    d = learner.decide(s_c)
+    assert d.autonomous and d.action == 0
+    step = learner.timestep
+    demo = learner.correct(1)  # the teacher reacts later; the state has moved on meanwhile
+    assert (demo.state, demo.action, demo.source, demo.step) == (tuple(s_c), 1, "corrective", step)
+    assert learner.demonstrations[-1] == demo
+
+
+def test_a_later_autonomous_decision_moves_s_c():
+    learner = trained(retrain_every=100)
+    learner.decide(HOME)
+    learner.decide(AWAY)
+    assert learner.correct(0).state == tuple(AWAY)
+
+
+def test_correct_before_any_autonomous_decision():
+    learner = trained()
+    with pytest.raises(ValueError, match="needs an autonomous decision to correct"):
+        learner.correct(0)
+    with pytest.raises(ValueError, match="needs an autonomous decision to correct"):
+        CBALearner().correct(0)
+
+
+def test_correct_after_the_teacher_took_over():
+    learner = trained(retrain_every=100)
+    learner.decide(HOME)
+    learner.decide(FAR)  # asks: the action in progress is not an autonomous one
+    with pytest.raises(ValueError, match="the last action was the teacher's"):
+        learner.correct(1)
+    learner.demonstrate(FAR, 1)
+    with pytest.raises(ValueError, match="the last action was the teacher's"):
+        learner.correct(1)
+
+
+def test_a_correction_reaches_the_policy_at_the_next_retrain():
+    learner = trained(retrain_every=1, method="cd")
+    s = [3.0, 4.0]
+    d = learner.decide(s)
+    assert d.autonomous
+    wrong = d.action
+    for _ in range(8):  # a few corrections of the same state outweigh the GMM's extrapolation
+        learner.decide(s)
+        learner.correct(1 - wrong)
+    assert learner.act(s) == 1 - wrong
+
+
+# -- teacher_input routing per method ---------------------------------------------------------------
+
+ROUTING = [
+    # method, situation, expected source (None: the key is ignored)
+    ("tg", "asks", "requested"), ("tg", "acts", "teacher"),
+    ("ce_s", "asks", "requested"), ("ce_s", "acts", None),
+    ("ce_m", "asks", "requested"), ("ce_m", "acts", None),
+    ("cd", "asks", "requested"), ("cd", "acts", "corrective"),
+    ("cba", "asks", "requested"), ("cba", "acts", "corrective"),
+]
+
+
+@pytest.mark.parametrize("method, situation, expected", ROUTING)
+def test_teacher_input_routing(method, situation, expected):
+    if situation == "asks":
+        learner = CBALearner(method=method)  # no model yet: every method asks
+        s_c, s = None, [1.0, 1.0]
+        assert learner.decide(s).asks
+    else:
+        learner = trained(method, retrain_every=100)
+        s_c, s = [0.2, 0.1], [0.3, 0.3]
+        assert learner.decide(s_c).autonomous
+    before = len(learner.demonstrations)
+    demo = learner.teacher_input(s, 1)
+    if expected is None:
+        assert demo is None and len(learner.demonstrations) == before
+        return
+    assert demo.source == expected and len(learner.demonstrations) == before + 1
+    assert demo.state == tuple(s_c if expected == "corrective" else s)
+
+
+def test_teacher_input_checks_the_action_even_when_ignored():
+    learner = trained("ce_m", actions=2)
+    learner.decide(HOME)
+    with pytest.raises(ValueError, match="not one of the known actions"):
+        learner.teacher_input(HOME, 5)
+
+
+@pytest.mark.parametrize("method", ["tg", "cd"])
+def test_methods_without_confident_execution_never_ask_with_a_model(method):
+    learner = trained(method)
+    assert learner.decide(FAR).autonomous
+    assert learner.decide([3.0, 0.0]).autonomous
+
+
+@pytest.mark.parametrize("name, asks, corrections, teacher", [
+    ("tg", False, False, True), ("ce_s", True, False, False), ("ce_m", True, False, False),
+    ("cd", False, True, False), ("cba", True, True, False)])
+def test_method_presets(name, asks, corrections, teacher):
+    m = METHODS[name]
+    assert (m.asks, m.corrections, m.teacher_initiated) == (asks, corrections, teacher)
+
+
+def test_ce_s_uses_its_fixed_threshold_for_every_boundary():
+    X, y = overlapping()
+    learner = CBALearner("gmm", method="ce_s", confidence=0.8).fit(X, y)
+    assert learner.thresholds["confidence"] == 0.8
+    d = learner.decide([0.75, 0.0])
+    assert d.confidence_threshold == 0.8 and d.autonomous == (d.confidence > 0.8 and d.familiar)
+
+
+def test_explicit_options_override_the_method_presets():
+    learner = trained("tg", confidence="multiple", distance_factor=3.0)
+    assert learner.decide(FAR).asks
+
+
+# -- retrain cadence ---------------------------------------------------------------------------------
+
+def test_retrain_every_n_new_demonstrations():
+    X, y = two_blobs(n=10)
+    learner = CBALearner(retrain_every=3).fit(X, y)
+    assert learner.trained_on == 20 and not learner.retrain_due
+    rng = np.random.default_rng(0)
+    seen = []
+    for i in range(7):
+        learner.demonstrate(rng.normal(0, 0.5, 2), 0)
+        seen.append(learner.trained_on)
+    assert seen == [20, 20, 23, 23, 23, 26, 26]
+
+
+def test_corrections_count_towards_the_cadence():
+    learner = trained(retrain_every=2, method="cba")
+    n = learner.trained_on
+    learner.decide(HOME)
+    learner.correct(0)
+    assert learner.trained_on == n
+    learner.decide(HOME)
+    learner.correct(0)
+    assert learner.trained_on == n + 2
+
+
+def test_without_auto_retrain_the_caller_retrains_when_due():
+    learner = trained(retrain_every=2, auto_retrain=False)
+    n = learner.trained_on
+    learner.demonstrate(HOME, 0)
+    assert not learner.retrain_due
+    learner.demonstrate(AWAY, 1)
+    assert learner.retrain_due and learner.trained_on == n
+    learner.retrain()
+    assert not learner.retrain_due and learner.trained_on == n + 2
+
+
+def test_retrain_on_a_prefix_and_sync_model():
+    learner = trained(retrain_every=100)
+    n = learner.trained_on
+    learner.demonstrate(HOME, 0)
+    learner.demonstrate(AWAY, 1)
+    learner.retrain()
+    assert learner.trained_on == n + 2
+    learner.sync_model(n, learner.model_info["components"])
+    assert learner.trained_on == n
+    learner.sync_model(0)
+    assert learner.trained_on == 0 and learner.decide(HOME).asks
+
+
+def test_fit_adds_initial_demonstrations_and_retrains_at_once():
+    X, y = two_blobs(n=5)
+    learner = CBALearner(retrain_every=1000).fit(X, y)
+    assert learner.trained_on == 10
+    assert {d.source for d in learner.demonstrations} == {"initial"}
+    assert learner.demonstration_counts() == {"initial": 10, "requested": 0, "corrective": 0, "teacher": 0}
+
+
+# -- thresholds as the learner computes them ------------------------------------------------------------
+
+def test_separable_data_gets_zero_confidence_thresholds():
+    X, y = two_blobs(n=60)
+    learner = CBALearner("gmm").fit(X, y)
+    assert learner.thresholds["confidence"] == [0.0] * learner._model.classifier.n_boundaries_
+
+
+def test_overlapping_data_gets_a_positive_threshold_somewhere():
+    X, y = overlapping()
+    t = CBALearner("gmm").fit(X, y).thresholds["confidence"]
+    assert max(t) > 0.5
+
+
+def test_distance_threshold_is_three_mean_nn_distances():
+    from cba import distance_threshold
+
+    X, y = two_blobs()
+    assert trained().thresholds["distance"] == pytest.approx(distance_threshold(X, 3.0))
+    assert trained(distance_factor=1.5).thresholds["distance"] == pytest.approx(distance_threshold(X, 1.5))
+
+
+@pytest.mark.parametrize("variant", ["multiple-max", "multiple-std"])
+def test_conservative_variants_are_at_least_the_mean(variant):
+    X, y = overlapping(seed=3)
+    mean = np.array(CBALearner("gmm", confidence="multiple", seed=4).fit(X, y).thresholds["confidence"])
+    other = np.array(CBALearner("gmm", confidence=variant, seed=4).fit(X, y).thresholds["confidence"])
+    assert np.all(other >= mean - 1e-12) and np.any(other > mean)
+
+
+def test_both_tests_off_always_acts_once_trained():
+    learner = trained(confidence=None, distance_factor=None)
+    for s in (HOME, FAR, [3.0, 0.0]):
+        d = learner.decide(s)
+        assert d.autonomous and d.confidence_threshold == -math.inf and d.distance_threshold == math.inf
+
+
+# -- the autonomy knob -------------------------------------------------------------------------------------
+
+QUERIES = np.random.default_rng(9).uniform(-4, 10, (150, 2))
+
+
+@pytest.mark.parametrize("policy", ["gmm", "svm-rbf"])
+def test_autonomy_zero_always_asks_and_one_never_asks(policy):
+    X, y = overlapping()
+    learner = CBALearner(policy, autonomy=0.0).fit(X, y)
+    assert all(learner.decide(s).asks for s in QUERIES)
+    learner.autonomy = 1.0
+    assert all(learner.decide(s).autonomous for s in np.r_[QUERIES, [FAR]])
+
+
+_MONO = CBALearner("gmm", seed=0).fit(*overlapping())
+
+
+@settings(max_examples=40, deadline=None)
+@given(a1=st.floats(0.0, 1.0), a2=st.floats(0.0, 1.0))
+def test_autonomy_is_monotone(a1, a2):
+    a1, a2 = sorted((a1, a2))
+    _MONO.autonomy = a1
+    low = np.array([_MONO.decide(s).autonomous for s in QUERIES])
+    _MONO.autonomy = a2
+    high = np.array([_MONO.decide(s).autonomous for s in QUERIES])
+    assert np.all(high >= low)  # whatever acts at lower autonomy still acts at higher
+
+
+@pytest.mark.parametrize("bad", [-0.01, 1.01, "high", None, True])
+def test_autonomy_must_be_in_zero_one(bad):
+    with pytest.raises(ValueError, match="autonomy must be a number in \\[0, 1\\]"):
+        CBALearner(autonomy=bad)
+    learner = CBALearner()
+    with pytest.raises(ValueError, match="autonomy must be a number in \\[0, 1\\]"):
+        learner.autonomy = bad
+
+
+# -- bad input -------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("state, message", [
+    ([0.0, math.nan], "NaN or inf"),
+    ([math.inf, 0.0], "NaN or inf"),
+    ([0.0, -math.inf], "NaN or inf"),
+    ([0.0, 1.0, 2.0], "state has length 3, expected 2"),
+    ([0.0], "state has length 1, expected 2"),
+    ([[0.0, 1.0]], "flat vector"),
+    ([], "flat vector"),
+    (["a", "b"], "sequence of numbers"),
+    (None, "flat vector"),
+])
+@pytest.mark.parametrize("call", ["decide", "demonstrate", "act"])
+def test_bad_states(state, message, call):
+    learner = trained()
+    with pytest.raises(ValueError, match=message):
+        if call == "demonstrate":
+            learner.demonstrate(state, 0)
+        else:
+            getattr(learner, call)(state)
+
+
+def test_the_state_length_is_fixed_by_the_first_decision():
+    learner = CBALearner()
+    learner.decide([0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="state has length 2, expected 3"):
+        learner.demonstrate([0.0, 0.0], 0)
+
+
+def test_n_features_can_be_given_up_front():
+    with pytest.raises(ValueError, match="state has length 2, expected 4"):
+        CBALearner(n_features=4).decide([0.0, 0.0])
+
+
+@pytest.mark.parametrize("action, message", [
+    (3, "action 3 is not one of the known actions \\[0, 1, 2\\]"),
+    (-1, "action -1 is not one of the known actions"),
+    (1.5, "action must be an integer, got 1.5"),
+    ("left", "action must be an integer, got 'left'"),
+    (True, "action must be an integer, got True"),
+    (None, "action must be an integer, got None"),
+])
+def test_bad_actions(action, message):
+    learner = trained(actions=3, retrain_every=100)
+    with pytest.raises(ValueError, match=message):
+        learner.demonstrate(HOME, action)
+    learner.decide(HOME)
+    with pytest.raises(ValueError, match=message):
+        learner.correct(action)
+    with pytest.raises(ValueError, match=message):
+        CBALearner(actions=3).fit([[0.0], [1.0]], [0, action])
+
+
+def test_actions_may_be_given_as_a_set():
+    learner = CBALearner(actions={2, 5})
+    learner.demonstrate([0.0], 5)
+    with pytest.raises(ValueError, match="not one of the known actions \\[2, 5\\]"):
+        learner.demonstrate([0.0], 3)
+
+
+def test_numpy_integers_are_actions():
+    learner = CBALearner(actions=3)
+    assert learner.demonstrate([0.0], np.int64(2)).action == 2
+
+
+@pytest.mark.parametrize("states, actions, message", [
+    ([[0.0], [1.0]], [0], "one action per state"),
+    ([[0.0]], [0, 1], "one action per state"),
+    ([0.0, 1.0], [0, 1], "2-D array of states"),
+    ([[0.0], [math.nan]], [0, 1], "NaN or inf"),
+    ([["x"], [1.0]], [0, 1], "states must be numbers"),
+])
+def test_bad_fit(states, actions, message):
+    with pytest.raises(ValueError, match=message):
+        CBALearner().fit(states, actions)
+
+
+def test_a_failed_fit_does_not_change_the_learner():
+    learner = trained()
+    n = len(learner.demonstrations)
+    with pytest.raises(ValueError):
+        learner.fit([[0.0, 0.0], [0.0, 1.0]], [0])
+    assert len(learner.demonstrations) == n
+
+
+@pytest.mark.parametrize("kw, exc, message", [
+    (dict(policy="knn"), ValueError, "unknown policy 'knn'"),
+    (dict(policy=42), TypeError, "policy must be a classifier name or an instance"),
+    (dict(method="dagger"), ValueError, "unknown method 'dagger'"),
+    (dict(confidence="often"), ValueError, "confidence must be one of"),
+    (dict(confidence=True), ValueError, "confidence must be one of"),
+    (dict(confidence=math.inf), ValueError, "fixed confidence threshold must be finite"),
+    (dict(distance_factor=-1.0), ValueError, "distance_factor must be a number >= 0 or None"),
+    (dict(distance_factor="3"), ValueError, "distance_factor must be a number >= 0 or None"),
+    (dict(retrain_every=0), ValueError, "retrain_every must be an integer >= 1, got 0"),
+    (dict(retrain_every=2.5), ValueError, "retrain_every must be an integer >= 1, got 2.5"),
+    (dict(holdout=0.0), ValueError, "holdout must be in \\(0, 1\\), got 0.0"),
+    (dict(holdout=1.0), ValueError, "holdout must be in \\(0, 1\\), got 1.0"),
+])
+def test_bad_options(kw, exc, message):
+    with pytest.raises(exc, match=message):
+        CBALearner(**kw)
+
+
+# -- a single action class ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("policy", [*CLASSIFIER_NAMES, LogisticRegression()], ids=str)
+def test_a_learner_that_has_seen_one_action_class_still_works(policy):
+    rng = np.random.default_rng(0)
+    X = rng.normal(0, 1, (30, 2))
+    learner = CBALearner(policy, seed=0).fit(X, [2] * 30)
+    d = learner.decide([0.1, 0.1])
+    assert d.action == 2 and d.autonomous and d.confidence_threshold == 0.0
+    assert learner.decide(FAR).asks  # the distance test still guards unfamiliar states
+    assert learner.act(FAR) == 2
+    learner.decide([0.1, 0.1])
+    learner.correct(0)  # a second class arrives
+    for _ in range(9):
+        learner.demonstrate(rng.normal(5, 0.3, 2), 0)
+    assert learner.act([5.0, 5.0]) == 0 and learner.act([0.0, 0.0]) == 2
+
+
+def test_a_single_demonstration_is_enough_to_act_nearby():
+    learner = CBALearner(retrain_every=1, distance_factor=None)
+    learner.decide([1.0, 1.0])
+    learner.demonstrate([1.0, 1.0], 2)
+    d = learner.decide([1.0, 1.0])
+    assert d.action == 2 and d.autonomous
+
+
+def test_the_distance_test_with_one_state_asks_everywhere():
+    # tau_dist = 3 x mean NN distance = 0 with fewer than two states: every query is unfamiliar
+    learner = CBALearner(retrain_every=1)
+    learner.decide([1.0, 1.0])
+    learner.demonstrate([1.0, 1.0], 2)
+    assert learner.decide([1.0, 1.0]).asks
+
+
+# -- scikit-learn classifiers plugged in by instance -------------------------------------------------------
+
+@pytest.mark.parametrize("estimator", [LogisticRegression(), KNeighborsClassifier(5), RidgeClassifier()],
+                         ids=lambda e: type(e).__name__)
+def test_a_plugged_in_instance_drives_the_learner_and_stays_unfitted(estimator):
+    X, y = overlapping()
+    learner = CBALearner(estimator, seed=0, retrain_every=2).fit(X, y)
+    assert learner.decide([-2.0, 0.0]).action == 0 and learner.decide([3.5, 0.0]).action == 1
+    learner.demonstrate([0.0, 0.0], 0)
+    learner.demonstrate([1.0, 0.0], 1)  # a retrain: clones again
+    assert learner._model.classifier.estimator_ is not estimator
+    with pytest.raises(NotFittedError):
+        check_is_fitted(estimator)
+    assert len(learner.thresholds["confidence"]) == 2
+
+
+def test_a_policy_without_scores_is_rejected():
+    from sklearn.cluster import KMeans
+
+    with pytest.raises(TypeError, match="got KMeans"):
+        CBALearner(KMeans())
+
+
+# -- save / load -------------------------------------------------------------------------------------------
+
+POLICIES = [*CLASSIFIER_NAMES, LogisticRegression(C=0.5), KNeighborsClassifier(7)]
+
+
+@pytest.mark.parametrize("policy", POLICIES, ids=str)
+def test_save_and_load_give_the_same_decisions(policy, tmp_path):
+    X, y = overlapping(n=60)
+    learner = CBALearner(policy, method="cba", seed=3, retrain_every=4, autonomy=0.6).fit(X, y)
+    for s, a in zip(X[:6] + 0.05, y[:6]):  # some interaction: one retrain, two pending demonstrations
+        if learner.decide(s).asks:
+            learner.demonstrate(s, a)
+        else:
+            learner.correct(a)
+    path = learner.save(tmp_path / "learner.json")
+    data = json.loads(path.read_text())  # plain JSON, no pickle
+    assert data["format"] == "cba-learner" and len(data["demonstrations"]) == len(learner.demonstrations)
+    loaded = CBALearner.load(path)
+    a, b = loaded.cba_config, learner.cba_config
+    pa, pb = a.pop("policy"), b.pop("policy")
+    assert a == b and loaded.autonomy == learner.autonomy
+    assert pa == pb if isinstance(pb, str) else (type(pa), pa.get_params()) == (type(pb), pb.get_params())
+    assert loaded.demonstrations == learner.demonstrations
+    assert loaded.trained_on == learner.trained_on and loaded.model_info == learner.model_info
+    assert loaded.thresholds == learner.thresholds
+    for s in QUERIES[:60]:
+        assert loaded.decide(s) == learner.decide(s)
+    # and both continue identically
+    for s in QUERIES[60:70]:
+        learner.demonstrate(s, 0)
+        loaded.demonstrate(s, 0)
+        assert loaded.decide(s) == learner.decide(s)
+
+
+def test_load_from_a_dict_and_restore():
+    learner = trained(seed=2)
+    other = CBALearner(seed=2).restore(learner.to_dict())
+    assert all(other.decide(s) == learner.decide(s) for s in QUERIES[:30])
+
+
+@pytest.mark.parametrize("content, message", [
+    ("not json", "not a saved learner"),
+    ('{"format": "something"}', "missing format 'cba-learner'"),
+    ('{"format": "cba-learner", "version": 99}', "version 99"),
+    ('{"format": "cba-learner", "version": 1, "config": {"policy": {"class": "os.system", "params": {}}}, '
+     '"demonstrations": []}', "refusing to load policy class 'os.system'"),
+])
+def test_load_rejects_files_that_are_not_saved_learners(tmp_path, content, message):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    with pytest.raises(ValueError, match=message):
+        CBALearner.load(path)
+
+
+def test_save_refuses_policies_it_cannot_write_as_json(tmp_path):
+    from sklearn.ensemble import BaggingClassifier
+
+    learner = trained()
+    learner._cba_config["policy"] = BaggingClassifier(LogisticRegression())
+    with pytest.raises(ValueError, match="cannot save a learner whose policy BaggingClassifier"):
+        learner.save(tmp_path / "x.json")
+
+
+# -- determinism ----------------------------------------------------------------------------------------
+
+def run_session(policy, seed):
+    X, y = overlapping(n=80, seed=11)
+    learner = CBALearner(policy, seed=seed, retrain_every=5).fit(X[:60], y[:60])
+    out = []
+    for s, a in zip(X[60:], y[60:]):
+        d = learner.decide(s)
+        out.append(d)
+        if d.asks:
+            learner.demonstrate(s, a)
+        elif d.action != a:
+            learner.correct(a)
+    out += [learner.decide(s) for s in QUERIES[:40]]
+    return out, learner.thresholds, learner.model_info
+
+
+@pytest.mark.parametrize("policy", CLASSIFIER_NAMES)
+def test_a_session_is_deterministic_for_a_seed(policy):
+    assert run_session(policy, 7) == run_session(policy, 7)
+
+
+def test_the_seed_changes_the_held_out_split():
+    X, y = overlapping(seed=2)
+    ts = {tuple(CBALearner("gmm", seed=s).fit(X, y).thresholds["confidence"]) for s in range(4)}
+    assert len(ts) > 1
+
+
+# -- the mixin ---------------------------------------------------------------------------------------------
+
+class Agent(CBAMixin):
+    """Any class can carry Algorithm 2."""
+
+    def __init__(self, name):
+        self.name = name
+        self._cba_setup("gmm", method="cba", retrain_every=1, actions=2)
+
+
+def test_the_mixin_gives_any_class_the_algorithm():
+    agent = Agent("car")
+    assert agent.decide([0.0, 0.0]).asks
+    agent.demonstrate([0.0, 0.0], 0)
+    agent.decide([5.0, 0.0])
+    agent.demonstrate([5.0, 0.0], 1)
+    agent.demonstrate([0.2, 0.0], 0)
+    agent.demonstrate([5.2, 0.0], 1)
+    assert agent.act([5.1, 0.0]) == 1 and agent.name == "car"
+    assert agent.cba_config["actions"] == [0, 1]
