@@ -216,11 +216,7 @@ class TeachApp(App):
     @property
     def initial_phase(self) -> bool:
         """True during the non-interactive start (the teacher drives, every frame is a demonstration)."""
-        flag = getattr(self.wrapper, "in_initial_phase", None)
-        if flag is not None:
-            return bool(flag() if callable(flag) else flag)
-        target = int(getattr(self.wrapper, "initial_demos", 0) or 0)
-        return self.wrapper.demonstration_counts()["initial"] < target
+        return bool(self.wrapper.in_initial_phase)
 
     def tick(self) -> None:
         """One frame: the buffered key (or none) goes to ``wrapper.step``; the view follows.
@@ -230,9 +226,7 @@ class TeachApp(App):
         if not self.running:
             return
         self.tick_times.append(time.perf_counter())
-        key, self._key = self._key, None
-        if key is None and self.initial_phase:
-            key = 0  # the person pressed nothing: forward
+        key, self._key = self._key, None  # None: no key (the wrapper drives forward in the initial phase)
         self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
         self.frame += 1
         self.last_cba = self.info.get("cba") or {}
@@ -260,7 +254,7 @@ class TeachApp(App):
         if key is not None and counted:
             name = self.action_names[key] if 0 <= key < len(self.action_names) else str(key)
             self.message = f"key {name} counted as {counted}"
-        elif source == "autonomous" and cba_field(cba, "action") is not None:
+        elif source == "agent" and cba_field(cba, "action") is not None:
             a = cba_field(cba, "action")
             self.message = f"agent chose {self.action_names[a] if 0 <= a < len(self.action_names) else a}"
 

@@ -63,8 +63,8 @@ class ScriptedKeys:
         before, self._before = self._before, ((want, info) if due else None)
         cba = app.last_cba or {}
         agent = _get(cba, "action")
-        acted = (before is not None and agent is not None and _get(cba, "source") == "autonomous"
-                 and _get(cba, "decision") is not None)
+        acted = (before is not None and agent is not None
+                 and bool(_get(_get(cba, "decision"), "autonomous")))
         mistake = acted and self._mistake(before[1], before[0], int(agent))
         out = None
         if app.initial_phase or app.waiting:
@@ -91,17 +91,17 @@ def _get(obj, name):
     return obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
 
 
-async def drive(app, pilot, keys: ScriptedKeys, frames: int, *, settle_every: int = 1) -> None:
+async def drive(app, pilot, keys: ScriptedKeys, frames: int) -> None:
     """Press ``keys``' answer and tick, ``frames`` times (the app must be built with ``ticking=False``).
 
-    Args:
-        settle_every: let the event loop run every this many frames (retrain workers finish, the
-            screen refreshes).
+    A key goes in as a key event (`App.simulate_key`, the binding runs as for a real key press)
+    and ``pilot.pause(0)`` lets the app process it before the tick. ``pilot.press`` would also
+    wait for the whole process to be idle, which a retrain in its worker thread delays by seconds.
     """
-    for i in range(int(frames)):
+    for _ in range(int(frames)):
         key = keys.key(app)
         if key is not None:
-            await pilot.press(key)
+            app.simulate_key(key)
+            await pilot.pause(0)
         app.tick()
-        if settle_every and i % settle_every == 0:
-            await pilot.pause()
+        await pilot.pause(0)

@@ -59,6 +59,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
 
     import wrappers  # noqa: F401  (registers cba/PaperHighway-v0)
     from cba import get_method
+    from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
     if not (isinstance(init_demos, int) and init_demos >= 0):
@@ -70,7 +71,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
     env_kwargs = dict(env_kwargs or {})
     env = gymnasium.make(ENV_ID, render_mode="ansi", **env_kwargs)
     header = {"made_by": made_by, "fps": float(fps if fps is not None else method.default_fps)}
-    return wrappers.ConfidenceBasedAutonomy(
+    return ConfidenceBasedAutonomy(
         env, None, record=None if record is None else str(record), record_header=header, initial_demos=init_demos,
         method=method.name, policy=policy, autonomy=autonomy, auto_retrain=False, seed=seed, **options)
 
