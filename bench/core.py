@@ -1,0 +1,183 @@
+"""Speed of the CBA core on data shaped like the paper's driving task (a benchmark, not a test).
+
+For each classifier and each number of demonstrations it prints:
+
+- ``decide`` latency, p50 and p99, over many single-state queries;
+- the bare cost of the classifier's own single-sample scoring call (``classifier.score`` on one
+  row), measured in the same run on the same queries, and the ratio decide / bare;
+- retraining time (classifier plus both thresholds): ``fit`` from scratch, and ``retrain`` after
+  ``retrain_every`` (10) new demonstrations, as during teaching (the GMM's BIC search then starts
+  from the previous component counts).
+
+The targets of issue 2 (teaching runs at 5 fps, one frame is 200 ms) are checked at the end:
+GMM ``decide`` p99 <= 1 ms at 1000 demonstrations and within 3x of the bare scoring call, and GMM
+retraining with thresholds <= 300 ms at 1000 demonstrations.
+
+The data: states ``(lane, d_left, d_centre, d_right)`` with lane in 0..4 and distances in
+[-25, 25] (sensor noise, clipped), actions 0 forward / 1 left / 2 right from a scripted driver
+(pass a blocked car on the free side, leave the shoulder when the inner lane is free), with 5% of
+the labels replaced at random (an inconsistent teacher).
+
+Usage::
+
+    python bench/core.py                       # all four classifiers at 300, 1000, 3000, 10000
+    python bench/core.py --classifiers gmm --sizes 300 1000 --json
+    python bench/core.py --threads 1           # limit BLAS/OpenMP threads (see docs/core.md)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cba import CLASSIFIER_NAMES, CBALearner  # noqa: E402
+
+__all__ = ["driving_demonstrations", "bench_one", "main"]
+
+SIZES = (300, 1000, 3000, 10000)
+FORWARD, LEFT, RIGHT = 0, 1, 2
+
+
+def driving_demonstrations(n, *, seed=0, label_noise=0.05, sensor_noise=0.5):
+    """``n`` demonstrations of the driving task's shape: states (n, 4) and actions (n,).
+
+    Example:
+        >>> X, y = driving_demonstrations(5, seed=1)
+        >>> X.shape, set(X[:, 0]) <= {0.0, 1.0, 2.0, 3.0, 4.0}, set(y) <= {0, 1, 2}
+        ((5, 4), True, True)
+    """
+    rng = np.random.default_rng(seed)
+    lane = rng.integers(0, 5, n)
+    d = rng.uniform(-25, 25, (n, 3))
+    blocked = (d > -4) & (d < 10)  # a car just behind or ahead in (left, centre, right)
+    can_left, can_right = lane > 0, lane < 4
+    a = np.full(n, FORWARD)
+    go_left = blocked[:, 1] & can_left & ~blocked[:, 0]
+    go_right = blocked[:, 1] & ~go_left & can_right & ~blocked[:, 2]
+    a[go_left], a[go_right] = LEFT, RIGHT
+    calm = ~blocked[:, 1]
+    a[calm & (lane == 0) & ~blocked[:, 2]] = RIGHT  # leave the shoulders when the inner lane is free
+    a[calm & (lane == 4) & ~blocked[:, 0]] = LEFT
+    flip = rng.random(n) < label_noise
+    a[flip] = rng.integers(0, 3, int(flip.sum()))
+    X = np.c_[lane.astype(float), np.clip(d + rng.normal(0, sensor_noise, d.shape), -25, 25)]
+    return X, a
+
+
+def _percentiles(ns):
+    us = np.asarray(ns, dtype=float) / 1e3
+    return float(np.percentile(us, 50)), float(np.percentile(us, 99))
+
+
+def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
+    """Time one classifier at ``n`` demonstrations; returns a row (times in ms and us)."""
+    X, y = driving_demonstrations(n + retrain_every * repeats, seed=seed)
+    Q, _ = driving_demonstrations(queries, seed=seed + 1)
+    t0 = time.perf_counter()
+    learner = CBALearner(policy, seed=seed, retrain_every=retrain_every, auto_retrain=False).fit(X[:n], y[:n])
+    fit_ms = (time.perf_counter() - t0) * 1e3
+    retrain = []
+    for r in range(repeats):  # as during teaching: 10 new demonstrations, then a retrain
+        lo = n + r * retrain_every
+        for s, a in zip(X[lo:lo + retrain_every], y[lo:lo + retrain_every]):
+            learner.demonstrate(s, a, source="teacher")
+        t0 = time.perf_counter()
+        learner.retrain()
+        retrain.append((time.perf_counter() - t0) * 1e3)
+    clf = learner._model.classifier
+    for q in Q[:50]:  # warm up both paths
+        learner.decide(q)
+        clf.score(q[None, :])
+    decide_ns, bare_ns = [], []
+    clock = time.perf_counter_ns
+    for q in Q:  # interleaved, so that both see the same machine load
+        t0 = clock()
+        learner.decide(q)
+        t1 = clock()
+        clf.score(q[None, :])
+        t2 = clock()
+        decide_ns.append(t1 - t0)
+        bare_ns.append(t2 - t1)
+    d50, d99 = _percentiles(decide_ns)
+    b50, b99 = _percentiles(bare_ns)
+    return {
+        "classifier": policy, "demonstrations": n,
+        "decide_p50_us": d50, "decide_p99_us": d99, "bare_p50_us": b50, "bare_p99_us": b99,
+        "ratio_p50": d50 / b50, "ratio_p99": d99 / b99,
+        "fit_ms": fit_ms, "retrain_ms": float(np.median(retrain)), "retrain_max_ms": float(np.max(retrain)),
+        "components": learner.model_info["components"],
+    }
+
+
+def check_targets(rows):
+    """The issue's targets, as (name, measured, limit, met) for the GMM rows at 1000 demonstrations."""
+    out = []
+    for r in rows:
+        if r["classifier"] == "gmm" and r["demonstrations"] == 1000:
+            out += [("GMM decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
+                    ("GMM decide / bare score, p99", r["ratio_p99"], 3.0, r["ratio_p99"] <= 3.0),
+                    ("GMM decide / bare score, p50", r["ratio_p50"], 3.0, r["ratio_p50"] <= 3.0),
+                    ("GMM retrain at 1000 (ms, median)", r["retrain_ms"], 300.0, r["retrain_ms"] <= 300.0),
+                    ("GMM fit from scratch at 1000 (ms)", r["fit_ms"], 300.0, r["fit_ms"] <= 300.0)]
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--classifiers", nargs="+", default=list(CLASSIFIER_NAMES), choices=CLASSIFIER_NAMES)
+    p.add_argument("--sizes", nargs="+", type=int, default=list(SIZES))
+    p.add_argument("--queries", type=int, default=2000, help="decide calls per row (default 2000)")
+    p.add_argument("--repeats", type=int, default=3, help="retrains per row (default 3)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=None, help="limit BLAS/OpenMP threads (threadpoolctl)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    args = p.parse_args(argv)
+    limiter = None
+    if args.threads is not None:
+        from threadpoolctl import threadpool_limits
+
+        limiter = threadpool_limits(args.threads)
+    env = {"python": platform.python_version(), "cpus": os.cpu_count(), "threads": args.threads,
+           "load_before": os.getloadavg()[0]}
+    rows = []
+    for policy in args.classifiers:
+        for n in args.sizes:
+            rows.append(bench_one(policy, n, queries=args.queries, repeats=args.repeats, seed=args.seed))
+            if not args.json:
+                _print_row(rows[-1], header=len(rows) == 1)
+    env["load_after"] = os.getloadavg()[0]
+    targets = check_targets(rows)
+    if args.json:
+        print(json.dumps({"environment": env, "rows": rows,
+                          "targets": [dict(target=t, measured=m, limit=lim, met=ok) for t, m, lim, ok in targets]},
+                         indent=1))
+    else:
+        print(f"\n{env}")
+        for t, m, lim, ok in targets:
+            print(f"{'MET ' if ok else 'MISS'}  {t}: {m:.2f} (limit {lim:g})")
+    if limiter is not None:
+        limiter.unregister()
+    return 0
+
+
+def _print_row(r, header):
+    if header:
+        print(f"{'classifier':<14}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
+              f"{'ratio p50':>9} {'p99':>5} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} | components")
+    print(f"{r['classifier']:<14}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us {r['decide_p99_us']:>6.1f}us | "
+          f"{r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | {r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} | "
+          f"{r['fit_ms']:>8.1f} {r['retrain_ms']:>10.1f} {r['retrain_max_ms']:>7.1f} | {r['components'] or ''}",
+          flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
