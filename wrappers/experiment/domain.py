@@ -1,0 +1,87 @@
+"""Where the experiment runs: `Domain` names an environment, its scripted driver and its evaluation.
+
+A `Domain` is plain data (it crosses process boundaries): ``Domain("highway")`` is the paper's
+road (``cba/PaperHighway-v0``, `wrappers.highway.ScriptedDriver`, `wrappers.highway.evaluate`);
+``Domain("toy")`` is the tiny stand-in of `wrappers.experiment.toy` that the unit tests use.
+
+Example:
+    >>> d = Domain("toy")
+    >>> env = d.make_env()
+    >>> obs, info = env.reset(seed=0)
+    >>> d.make_driver(0)(obs, info) in (0, 1, 2)
+    True
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+
+__all__ = ["Domain", "DOMAINS", "ENV_ID"]
+
+#: The Gymnasium id of the paper's highway.
+ENV_ID = "cba/PaperHighway-v0"
+#: The domains a `Domain` can name.
+DOMAINS = ("highway", "toy")
+
+
+@dataclass(frozen=True)
+class Domain:
+    """An environment, its scripted teacher and its fixed evaluation segment, by name.
+
+    Example:
+        >>> Domain("moon")
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown domain 'moon'; expected one of ('highway', 'toy')
+    """
+
+    name: str = "highway"
+    """``"highway"`` (the paper's road) or ``"toy"`` (a tiny stand-in for tests)."""
+    env_kwargs: dict = field(default_factory=dict)
+    """Configuration for the environment."""
+    teacher_kwargs: dict = field(default_factory=dict)
+    """Options for the scripted driver (e.g. ``inconsistency``)."""
+
+    def __post_init__(self):
+        if self.name not in DOMAINS:
+            raise ValueError(f"unknown domain {self.name!r}; expected one of {DOMAINS}")
+
+    def make_env(self):
+        """A new training environment (seed it with ``reset(seed=...)``)."""
+        if self.name == "toy":
+            from .toy import ToyRoad
+
+            return ToyRoad(**self.env_kwargs)
+        import gymnasium
+
+        import wrappers  # noqa: F401  (registers cba/PaperHighway-v0)
+
+        return gymnasium.make(ENV_ID, **self.env_kwargs)
+
+    def make_driver(self, seed):
+        """The scripted teacher, seeded (its inconsistency, if any, draws from that seed)."""
+        if self.name == "toy":
+            from .toy import ToyDriver
+
+            return ToyDriver(seed, **self.teacher_kwargs)
+        from wrappers.highway import ScriptedDriver
+
+        return ScriptedDriver(seed, **self.teacher_kwargs)
+
+    def evaluate(self, policy, steps) -> dict:
+        """Lane preference and collision percentage of ``policy(obs, info)`` on the fixed evaluation segment."""
+        if self.name == "toy":
+            from .toy import toy_evaluate
+
+            return toy_evaluate(policy, steps, **self.env_kwargs)
+        from wrappers.highway import evaluate
+
+        kwargs = {}
+        if self.env_kwargs:
+            params = inspect.signature(evaluate).parameters
+            if "config" in params:
+                kwargs["config"] = dict(self.env_kwargs)
+            elif any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+                kwargs.update(self.env_kwargs)
+        return evaluate(policy, steps=steps, **kwargs)

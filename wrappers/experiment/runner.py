@@ -1,0 +1,446 @@
+"""Run the experiment: one method and seed (`run_method`), or many in parallel (`run_experiment`).
+
+One run follows section 6.1: the scripted teacher drives for ``initial_demos`` decisions (the
+non-interactive start, the same for every method of a seed), the learner is fitted on them, and
+then the method's simulated teacher (`wrappers.experiment.teachers`) takes part until its
+stopping rule fires or a hard cap is hit. The policy is evaluated on the fixed evaluation segment
+after the start, every ``eval_every`` demonstrations, and at the end.
+
+Everything the report needs is counted as it happens: demonstrations by source, collisions
+during training (timesteps in contact, and collision *events*: a contact that begins), teacher
+context switches (a decision with teacher input after one without), the teacher's judgements,
+and a timeline per 100 timesteps (Figure 9).
+
+Example:
+    >>> from wrappers.experiment import Domain, ExperimentConfig
+    >>> cfg = ExperimentConfig(initial_demos=40, eval_every=20, eval_steps=50, max_demos=80, max_steps=300)
+    >>> run = run_method("cba", 0, cfg, domain=Domain("toy"))
+    >>> sum(run["demonstrations"][k] for k in ("initial", "requested", "corrective", "teacher")) == run["demonstrations"]["total"]
+    True
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from cba import CBALearner
+
+from .domain import Domain
+from .protocol import METHOD_NAMES, ExperimentConfig
+from .teachers import MISTAKES, Judge, make_teacher
+
+__all__ = ["run_method", "run_teacher", "run_experiment", "tv_distance", "learner_options", "TIMELINE_INTERVAL",
+           "SCHEMA"]
+
+#: Timesteps per timeline bin (Figure 9 counts demonstrations per 100-timestep interval).
+TIMELINE_INTERVAL = 100
+#: The ``schema`` of the JSON that `run_experiment` returns.
+SCHEMA = "cba-experiment/1"
+_TIMELINE_KEYS = ("decisions", "initial", "requested", "corrective", "teacher", "collision_steps",
+                  "collision_events")
+
+
+def tv_distance(p, q) -> float:
+    """Total-variation distance between two lane preferences: half the sum of absolute differences.
+
+    Example:
+        >>> tv_distance([0.5, 0.5, 0, 0, 0], [0, 0.5, 0.5, 0, 0])
+        0.5
+    """
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    if p.shape != q.shape:
+        raise ValueError(f"lane preferences differ in length: {p.shape} and {q.shape}")
+    return float(0.5 * np.abs(p - q).sum())
+
+
+def learner_options(method, config, threshold=None) -> dict:
+    """The `CBALearner` options for ``method`` (DAgger and HG-DAgger learn like TG: they never ask).
+
+    Example:
+        >>> learner_options("ce_s", ExperimentConfig(), threshold=0.9)["confidence"]
+        0.9
+    """
+    if method not in METHOD_NAMES:
+        raise ValueError(f"unknown method {method!r}; expected one of {METHOD_NAMES}")
+    opts = dict(retrain_every=config.retrain_every, actions=3)
+    if method == "ce_s":
+        if threshold is None:
+            raise ValueError("ce_s needs a fixed confidence threshold")
+        opts.update(method="ce_s", confidence=float(threshold), distance_factor=config.distance_factor)
+    elif method in ("ce_m", "cba"):
+        opts.update(method=method, distance_factor=config.distance_factor)
+    elif method == "cd":
+        opts.update(method="cd")
+    else:
+        opts.update(method="tg")
+    return opts
+
+
+class _Run:
+    """One method and seed; the context a simulated teacher acts through."""
+
+    def __init__(self, method, seed, config, domain, *, threshold=None, teacher_eval=None, progress=None):
+        self.method, self.seed, self.config, self.domain = method, int(seed), config, domain
+        self.threshold = threshold
+        self.teacher_eval = teacher_eval
+        self.progress = progress
+        self.learner = CBALearner(config.policy, seed=self.seed, **learner_options(method, config, threshold))
+        self.evaluations = []
+        self.timeline = {k: [] for k in _TIMELINE_KEYS}
+        self.global_step = 0
+        self.steps = 0  # interactive training timesteps
+        self.decisions = 0
+        self.phase = "initial"
+        self.collisions = {"initial": [0, 0], "training": [0, 0]}  # [events, steps in contact]
+        self._in_contact = False
+        self._interacted = False
+        self._prev_interacted = False
+        self.quiet = 0
+        self.context_switches = 0
+        self.teacher_decisions = 0
+        self.best_score = math.inf
+        self.stale = 0
+        self.eval_time = 0.0
+        self.next_eval = config.initial_demos + config.eval_every
+
+    # -- what teachers call ---------------------------------------------------------------
+
+    def demonstrate(self, state, action, source):
+        self.learner.demonstrate(state, int(action), source=source)
+        self._after_demo(source)
+
+    def correct(self, action):
+        self.learner.correct(int(action))
+        self._after_demo("corrective")
+
+    def _after_demo(self, source):
+        self._interacted = True
+        self._tick(source)
+        if len(self.learner.demonstrations) >= self.next_eval:
+            self.next_eval += self.config.eval_every
+            self._evaluate()
+
+    # -- bookkeeping ----------------------------------------------------------------------
+
+    def _tick(self, key, n=1):
+        i = self.global_step // TIMELINE_INTERVAL
+        row = self.timeline[key]
+        while len(row) <= i:
+            row.append(0)
+        row[i] += n
+
+    def _step(self, action):
+        obs, _, term, trunc, info = self.env.step(int(action))
+        hit = bool(info.get("collision", False))
+        c = self.collisions[self.phase]
+        if hit:
+            c[1] += 1
+            self._tick("collision_steps")
+            if not self._in_contact:
+                c[0] += 1
+                self._tick("collision_events")
+        self._in_contact = hit
+        self.global_step += 1
+        if self.phase == "training":
+            self.steps += 1
+        if term or trunc:
+            obs, info = self.env.reset()
+            self._in_contact = False
+        self.obs, self.info = obs, info
+
+    def _close_decision(self):
+        if self._interacted:
+            self.teacher_decisions += 1
+            self.quiet = 0
+            if not self._prev_interacted:
+                self.context_switches += 1
+        else:
+            self.quiet += 1
+        self._prev_interacted, self._interacted = self._interacted, False
+
+    def _evaluate(self):
+        t0 = time.perf_counter()
+        learner = self.learner
+        ev = self.domain.evaluate(lambda obs, info: learner.act(obs), self.config.eval_steps)
+        self.eval_time += time.perf_counter() - t0
+        rec = {"demonstrations": len(learner.demonstrations), "trained_on": learner.trained_on, "step": self.steps,
+               "decision": self.decisions, "counts": learner.demonstration_counts(),
+               "lane_preference": [float(x) for x in ev["lane_preference"]],
+               "collision_percent": float(ev["collision_percent"]),
+               "components": learner.model_info["components"]}
+        rec["tv_distance"] = tv_distance(rec["lane_preference"], self.teacher_eval["lane_preference"])
+        rec["score"] = rec["collision_percent"] + 100.0 * rec["tv_distance"]
+        if rec["score"] < self.best_score - 1e-9:
+            self.best_score, self.stale = rec["score"], 0
+        else:
+            self.stale += 1
+        self.evaluations.append(rec)
+        self._report()
+
+    def _report(self, done=False):
+        if self.progress is not None:
+            self.progress({"method": self.method, "seed": self.seed, "threshold": self.threshold,
+                           "demonstrations": len(self.learner.demonstrations), "steps": self.steps, "done": done})
+
+    def _stop_reason(self, rules):
+        cfg = self.config
+        if len(self.learner.demonstrations) >= cfg.max_demos:
+            return "max_demos"
+        if self.steps >= cfg.max_steps:
+            return "max_steps"
+        if "quiet" in rules and self.quiet >= cfg.quiet_decisions:
+            return "quiet"
+        if "plateau" in rules and self.stale >= cfg.patience:
+            return "plateau"
+        return None
+
+    # -- the run --------------------------------------------------------------------------
+
+    def run(self) -> dict:
+        t0 = time.perf_counter()
+        cfg = self.config
+        if self.teacher_eval is None:
+            self.teacher_eval = run_teacher(self.seed, cfg, domain=self.domain)["evaluation"]
+        self.env = self.domain.make_env()
+        judge = Judge(self.domain.make_driver(self.seed), lane_patience=cfg.lane_patience,
+                      oscillation_window=cfg.oscillation_window)
+        self.obs, self.info = self.env.reset(seed=self.seed)
+        states, actions, action = [], [], 0
+        while len(states) < cfg.initial_demos:
+            if self.info["action_complete"]:
+                action = judge.teacher_action(self.obs, self.info)
+                judge.executed(action)
+                states.append(np.asarray(self.obs, dtype=float))
+                actions.append(action)
+                self._tick("decisions")
+                self._tick("initial")
+            self._step(action)
+        self.learner.fit(states, actions)
+        self._evaluate()
+        self.phase = "training"
+        teacher = make_teacher(self.method, judge, cfg, np.random.default_rng([self.seed, 7]))
+        judge.counts = {k: 0 for k in MISTAKES}
+        stopped, open_decision = None, False
+        while stopped is None:
+            if self.info["action_complete"]:
+                if open_decision:
+                    self._close_decision()
+                    open_decision = False
+                    stopped = self._stop_reason(teacher.stop_rules)
+                    if stopped:
+                        break
+                open_decision = True
+                self.decisions += 1
+                self._tick("decisions")
+                teacher_action = judge.teacher_action(self.obs, self.info)
+                action = teacher.decide(self, self.obs, self.info, teacher_action)
+                judge.executed(action)
+            self._step(action)
+            teacher.after_step(self)
+            if not self.info["action_complete"]:
+                stopped = self._stop_reason(())
+        if open_decision:
+            self._close_decision()
+        if self.evaluations[-1]["demonstrations"] != len(self.learner.demonstrations) or \
+                self.evaluations[-1]["trained_on"] != self.learner.trained_on:
+            if self.learner.trained_on != len(self.learner.demonstrations):
+                self.learner.retrain()
+            self._evaluate()
+        counts = self.learner.demonstration_counts()
+        final = self.evaluations[-1]
+        out = {
+            "method": self.method, "seed": self.seed, "threshold": self.threshold,
+            "demonstrations": {"total": len(self.learner.demonstrations), **counts},
+            "final": {k: final[k] for k in ("demonstrations", "lane_preference", "collision_percent", "tv_distance",
+                                             "score")},
+            "teacher": {"lane_preference": list(self.teacher_eval["lane_preference"]),
+                        "collision_percent": float(self.teacher_eval["collision_percent"])},
+            "training": {
+                "steps": self.steps, "decisions": self.decisions,
+                "collisions": self.collisions["training"][0], "collision_steps": self.collisions["training"][1],
+                "context_switches": self.context_switches, "teacher_decisions": self.teacher_decisions,
+                "mistakes_seen": dict(judge.counts),
+                "takeovers": getattr(teacher, "takeovers", None),
+            },
+            "initial": {"steps": self.global_step - self.steps, "collisions": self.collisions["initial"][0],
+                        "collision_steps": self.collisions["initial"][1]},
+            "stopped": stopped, "cap_hit": stopped in ("max_demos", "max_steps"),
+            "evaluations": self.evaluations,
+            "timeline": {"interval": TIMELINE_INTERVAL, "initial_steps": self.global_step - self.steps,
+                         **{k: v + [0] * (math.ceil(self.global_step / TIMELINE_INTERVAL) - len(v))
+                            for k, v in self.timeline.items()}},
+            "wall_time_s": time.perf_counter() - t0, "eval_time_s": self.eval_time,
+        }
+        if hasattr(self.env, "close"):
+            self.env.close()
+        self._report(done=True)
+        return out
+
+
+def run_method(method, seed, config=None, *, domain=None, threshold=None, teacher_eval=None, progress=None) -> dict:
+    """Run one method for one seed; returns a JSON-ready dict (see the module docstring).
+
+    Args:
+        method: one of `METHOD_NAMES`.
+        seed: seeds the training traffic, the teacher, the learner and DAgger's mixing.
+        config: an `ExperimentConfig` (the paper's protocol by default).
+        domain: a `Domain` (the paper's highway by default).
+        threshold: CE_S's fixed confidence threshold (required for ``ce_s``).
+        teacher_eval: the teacher's own evaluation (`run_teacher`); computed when None.
+        progress: called with a small dict now and then (and at every evaluation).
+    """
+    config = config or ExperimentConfig()
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    return _Run(method, seed, config, domain, threshold=threshold, teacher_eval=teacher_eval,
+                progress=progress).run()
+
+
+def run_teacher(seed, config=None, *, domain=None) -> dict:
+    """The scripted teacher's own evaluation on the fixed segment: the teacher bar of Figure 8.
+
+    Example:
+        >>> r = run_teacher(0, ExperimentConfig(eval_steps=100), domain=Domain("toy"))
+        >>> round(sum(r["evaluation"]["lane_preference"]), 6)
+        1.0
+    """
+    config = config or ExperimentConfig()
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    t0 = time.perf_counter()
+    driver = domain.make_driver(seed)
+    ev = domain.evaluate(driver, config.eval_steps)
+    ev = {"lane_preference": [float(x) for x in ev["lane_preference"]],
+          "collision_percent": float(ev["collision_percent"])}
+    return {"seed": int(seed), "evaluation": ev, "wall_time_s": time.perf_counter() - t0}
+
+
+def _jobs(methods, seeds, config):
+    out = []
+    for seed in seeds:
+        for m in methods:
+            if m == "ce_s":
+                out.extend(("ce_s", seed, t) for t in config.ce_s_thresholds)
+            else:
+                out.append((m, seed, None))
+    return out
+
+
+def _label(method, seed, threshold):
+    return f"{method}{'' if threshold is None else f'@{threshold:g}'}/s{seed}"
+
+
+def _worker(kind, args, config, domain, queue):
+    # One BLAS thread per process: the processes already fill the cores.
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        if kind == "teacher":
+            return run_teacher(args[0], config, domain=domain)
+        method, seed, threshold, teacher_eval = args
+        progress = None if queue is None else queue.put
+        return run_method(method, seed, config, domain=domain, threshold=threshold, teacher_eval=teacher_eval,
+                          progress=progress)
+
+
+def machine_info() -> dict:
+    """Where a run happened: platform, Python, processor count."""
+    return {"platform": platform.platform(), "python": sys.version.split()[0], "processor": platform.processor(),
+            "cpus": os.cpu_count()}
+
+
+def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, progress=None) -> dict:
+    """Run every method for every seed (CE_S once per swept threshold), in parallel processes.
+
+    Args:
+        methods: method names (see `parse_methods`).
+        seeds: seeds (see `parse_seeds`).
+        config: an `ExperimentConfig`.
+        domain: a `Domain` (the highway by default).
+        workers: processes (default: all cores); 1 runs everything in this process.
+        progress: called with ``{"done", "total", "running": {label: snapshot}}`` as runs advance.
+
+    Returns:
+        A JSON-ready dict: ``schema``, ``config``, ``domain``, ``machine``, ``teacher`` (per seed),
+        ``runs`` (one per method, seed and threshold) and ``summary`` (see `summarize`).
+    """
+    from .summary import summarize
+
+    config = config or ExperimentConfig()
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    methods, seeds = list(methods), [int(s) for s in seeds]
+    bad = [m for m in methods if m not in METHOD_NAMES]
+    if bad or not methods:
+        raise ValueError(f"unknown method(s) {bad or methods}; expected some of {METHOD_NAMES}")
+    if not seeds:
+        raise ValueError("run_experiment needs at least one seed")
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    jobs = _jobs(methods, seeds, config)
+    t0 = time.perf_counter()
+    state = {"done": 0, "total": len(jobs) + len(seeds), "running": {}}
+
+    def note(snap):
+        label = _label(snap["method"], snap["seed"], snap["threshold"])
+        if snap.get("done"):
+            state["running"].pop(label, None)
+        else:
+            state["running"][label] = snap
+        if progress is not None:
+            progress(state)
+
+    teachers, runs = {}, []
+    if workers == 1:
+        for s in seeds:
+            teachers[s] = _worker("teacher", (s,), config, domain, None)
+            state["done"] += 1
+        for m, s, th in jobs:
+            runs.append(run_method(m, s, config, domain=domain, threshold=th,
+                                   teacher_eval=teachers[s]["evaluation"], progress=note))
+            state["done"] += 1
+            if progress is not None:
+                progress(state)
+    else:
+        import multiprocessing
+        import queue as queue_mod
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            q = manager.Queue()
+
+            def drain():
+                while True:
+                    try:
+                        note(q.get_nowait())
+                    except queue_mod.Empty:
+                        return
+
+            futs = {pool.submit(_worker, "teacher", (s,), config, domain, None): s for s in seeds}
+            for f in futs:
+                teachers[futs[f]] = f.result()
+                state["done"] += 1
+            pending = {pool.submit(_worker, "run", (m, s, th, teachers[s]["evaluation"]), config, domain, q): i
+                       for i, (m, s, th) in enumerate(jobs)}
+            results = [None] * len(jobs)
+            while pending:
+                done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                drain()
+                for f in done:
+                    results[pending.pop(f)] = f.result()
+                    state["done"] += 1
+                if progress is not None:
+                    progress(state)
+            drain()
+            runs = results
+    out = {"schema": SCHEMA, "config": config.to_dict(),
+           "domain": {"name": domain.name, "env_kwargs": domain.env_kwargs, "teacher_kwargs": domain.teacher_kwargs},
+           "methods": methods, "seeds": seeds, "machine": machine_info(), "workers": workers,
+           "teacher": [teachers[s] for s in seeds], "runs": runs}
+    out["summary"] = summarize(out)
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out

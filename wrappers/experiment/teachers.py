@@ -1,0 +1,311 @@
+"""Simulated teachers: the person of section 6, played by the scripted driver.
+
+- `Judge`: the scripted driver's judgement of an agent's action, the *same* for every method:
+  a collision course, an oscillation, or a lane choice the teacher would not make.
+- One small class per demonstration-selection method decides, at each decision point, who acts
+  and which demonstrations the learner receives:
+
+  ========= ==================================================================================
+  tg        `TeacherGuided`: the agent acts; when the teacher sees a mistake happen it takes
+            over from the next decision for ``takeover_decisions`` decisions ("teacher").
+  ce_s/ce_m `ConfidentExecutionTeacher`: answers every request with its action ("requested").
+  cd        `CorrectiveTeacher`: corrects a mistaken autonomous action by labelling s_c
+            ("corrective"); the mistaken action still runs.
+  cba       `CBATeacher`: both of the above.
+  dagger    `DAggerTeacher`: labels every visited state ("teacher"); its own action runs with
+            probability beta, which `BetaSchedule` decays.
+  hg-dagger `HGDAggerTeacher`: takes over *before* an unsafe action runs and drives until the
+            agent's own action is safe and agrees again ("teacher").
+  ========= ==================================================================================
+
+A teacher talks to the running experiment through a small context (see ``runner._Run``):
+``ctx.learner``, ``ctx.demonstrate(state, action, source)`` and ``ctx.correct(action)``.
+
+Example:
+    >>> from wrappers.experiment.toy import ToyDriver
+    >>> judge = Judge(ToyDriver(seed=0))
+    >>> info = {"true_features": [2.0, 25.0, 1.0, 25.0], "lane": 2, "action_complete": True}
+    >>> judge.assess(info, agent_action=0, teacher_action=1)   # driving into the car ahead
+    'collision'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Judge",
+    "MISTAKES",
+    "BetaSchedule",
+    "SimulatedTeacher",
+    "TeacherGuided",
+    "ConfidentExecutionTeacher",
+    "CorrectiveTeacher",
+    "CBATeacher",
+    "DAggerTeacher",
+    "HGDAggerTeacher",
+    "make_teacher",
+]
+
+FORWARD, LEFT, RIGHT = 0, 1, 2
+
+#: The kinds of mistake the judge recognises (the paper's section 6.2.4 lists these three).
+MISTAKES = ("collision", "oscillation", "lane")
+
+
+class Judge:
+    """The scripted teacher's judgement of the agent's actions, shared by every method.
+
+    At a decision point the teacher knows its own action ``a_t`` for the true state. An agent
+    action ``a`` that differs from it is a mistake when:
+
+    - ``"collision"``: ``a`` is on a collision course (``driver.would_collide(info, a)``);
+    - ``"oscillation"``: ``a`` reverses the agent's previous lane change within
+      ``oscillation_window`` decisions;
+    - ``"lane"``: ``a`` is a lane change the teacher would not make, or the agent has kept its
+      lane more than ``lane_patience`` decisions in a row where the teacher would have changed
+      (a safe, slightly late lane change is tolerated, as a person would).
+
+    Otherwise the difference is tolerated. The counts of each kind are in `counts`.
+
+    Args:
+        driver: a callable ``(obs, info) -> action`` with ``would_collide(info, action)``.
+        lane_patience: decisions of a late lane change the teacher tolerates.
+        oscillation_window: decisions within which a reversed lane change is an oscillation.
+
+    Example:
+        >>> from wrappers.experiment.toy import ToyDriver
+        >>> judge = Judge(ToyDriver(seed=0), lane_patience=1)
+        >>> info = {"true_features": [2.0, 25.0, 25.0, 25.0], "lane": 2, "action_complete": True}
+        >>> [judge.assess(info, 0, 1) for _ in range(3)]      # kept the lane: tolerated once
+        [None, 'lane', 'lane']
+        >>> judge.assess(info, 2, 0), judge.counts["lane"]
+        ('lane', 3)
+    """
+
+    def __init__(self, driver, *, lane_patience=3, oscillation_window=5):
+        if not callable(driver):
+            raise TypeError(f"Judge requires a callable driver (obs, info) -> action, got {type(driver).__name__}")
+        if not hasattr(driver, "would_collide"):
+            raise TypeError(f"Judge requires a driver with would_collide(info, action), got {type(driver).__name__}")
+        self.driver = driver
+        self.lane_patience = int(lane_patience)
+        self.oscillation_window = int(oscillation_window)
+        self.counts = {k: 0 for k in MISTAKES}
+        self._late = 0
+        self._decision = 0
+        self._last_change = None  # (decision index, action) of the agent's last executed lane change
+
+    def teacher_action(self, obs, info) -> int:
+        """The teacher's action at this decision point (call once per decision: it counts them)."""
+        self._decision += 1
+        return int(self.driver(obs, info))
+
+    def unsafe(self, info, action) -> bool:
+        """Whether ``action`` puts the agent on a collision course (the driver's own prediction)."""
+        return bool(self.driver.would_collide(info, int(action)))
+
+    def assess(self, info, agent_action, teacher_action) -> str | None:
+        """The kind of mistake ``agent_action`` is (one of `MISTAKES`), or None when it is acceptable."""
+        a, t = int(agent_action), int(teacher_action)
+        if a == t:
+            self._late = 0
+            return None
+        kind = None
+        if self.unsafe(info, a):
+            kind = "collision"
+        elif a != FORWARD and self._last_change is not None and self._last_change[1] != a \
+                and self._decision - self._last_change[0] <= self.oscillation_window:
+            kind = "oscillation"
+        elif a == FORWARD:
+            self._late += 1
+            if self._late > self.lane_patience:
+                kind = "lane"
+        else:
+            kind = "lane"
+        if a != FORWARD:
+            self._late = 0
+        if kind is not None:
+            self.counts[kind] += 1
+        return kind
+
+    def executed(self, action):
+        """Tell the judge which action ran at this decision (it remembers lane changes)."""
+        if int(action) != FORWARD:
+            self._last_change = (self._decision, int(action))
+
+
+@dataclass(frozen=True)
+class BetaSchedule:
+    """DAgger's mixing: beta = ``decay`` ** round, the chance the teacher's action is executed.
+
+    Example:
+        >>> [BetaSchedule(0.5)(k) for k in range(4)]
+        [1.0, 0.5, 0.25, 0.125]
+    """
+
+    decay: float = 0.5
+    """Factor per round (a round is one evaluation interval of demonstrations)."""
+
+    def __call__(self, round_index: int) -> float:
+        return float(self.decay) ** int(round_index)
+
+
+class SimulatedTeacher:
+    """Base class: what a simulated teacher does at decision points and between them.
+
+    Subclasses implement `decide`; `after_step` delivers anything that arrives while an action
+    runs (corrections). ``stop_rules`` names the stopping rules of the method: ``"quiet"`` (no new
+    demonstration for ``quiet_decisions`` decisions) and/or ``"plateau"`` (evaluations stopped
+    improving).
+    """
+
+    stop_rules: tuple = ("quiet",)
+
+    def __init__(self, judge: Judge, config, rng: np.random.Generator):
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"{type(self).__name__} requires a numpy Generator, got {type(rng).__name__}")
+        self.judge = judge
+        self.config = config
+        self.rng = rng
+
+    def decide(self, ctx, obs, info, teacher_action) -> int:  # pragma: no cover - abstract
+        """Return the action to execute at this decision point."""
+        raise NotImplementedError
+
+    def after_step(self, ctx):
+        """Called after each environment step."""
+
+
+class TeacherGuided(SimulatedTeacher):
+    """TG: the teacher sees no confidence and cannot correct; it takes over after it sees a mistake."""
+
+    stop_rules = ("quiet", "plateau")
+
+    def __init__(self, judge, config, rng):
+        super().__init__(judge, config, rng)
+        self.left = 0
+        self.takeovers = 0
+
+    def decide(self, ctx, obs, info, teacher_action):
+        if self.left > 0:
+            self.left -= 1
+            ctx.demonstrate(obs, teacher_action, "teacher")
+            return teacher_action
+        a = ctx.learner.decide(obs).action
+        if self.judge.assess(info, a, teacher_action) is not None:
+            self.left = self.config.takeover_decisions  # from the next decision: the mistake has happened
+            self.takeovers += 1
+        return a
+
+
+class ConfidentExecutionTeacher(SimulatedTeacher):
+    """CE_S / CE_M: the agent asks when unsure; the teacher answers with its action for the true state."""
+
+    def decide(self, ctx, obs, info, teacher_action):
+        d = ctx.learner.decide(obs)
+        if d.autonomous:
+            return d.action
+        ctx.demonstrate(obs, teacher_action, "requested")
+        return teacher_action
+
+
+class CorrectiveTeacher(SimulatedTeacher):
+    """CD: the agent always acts; a mistaken action runs, then the teacher labels s_c with its action."""
+
+    def __init__(self, judge, config, rng):
+        super().__init__(judge, config, rng)
+        self.pending = None
+
+    def decide(self, ctx, obs, info, teacher_action):
+        d = ctx.learner.decide(obs)
+        if d.autonomous:
+            self._watch(info, d.action, teacher_action)
+            return d.action
+        ctx.demonstrate(obs, teacher_action, "requested")
+        return teacher_action
+
+    def _watch(self, info, action, teacher_action):
+        if self.judge.assess(info, action, teacher_action) is not None:
+            self.pending = teacher_action
+
+    def after_step(self, ctx):
+        if self.pending is not None:
+            a, self.pending = self.pending, None
+            ctx.correct(a)
+
+
+class CBATeacher(CorrectiveTeacher):
+    """CBA: answers requests (CE_M) and corrects mistaken autonomous actions (CD)."""
+
+
+class DAggerTeacher(SimulatedTeacher):
+    """DAgger: the teacher labels every visited state; its own action runs with probability beta."""
+
+    stop_rules = ("plateau",)
+
+    def __init__(self, judge, config, rng):
+        super().__init__(judge, config, rng)
+        self.beta = BetaSchedule(config.dagger_beta_decay)
+
+    def decide(self, ctx, obs, info, teacher_action):
+        agent = ctx.learner.decide(obs).action
+        rounds = (len(ctx.learner.demonstrations) - self.config.initial_demos) // self.config.eval_every
+        ctx.demonstrate(obs, teacher_action, "teacher")
+        return teacher_action if self.rng.random() < self.beta(rounds) else agent
+
+
+class HGDAggerTeacher(SimulatedTeacher):
+    """HG-DAgger: the teacher takes over before an unsafe action runs; hands back once it agrees."""
+
+    def __init__(self, judge, config, rng):
+        super().__init__(judge, config, rng)
+        self.in_control = 0
+        self.takeovers = 0
+
+    def decide(self, ctx, obs, info, teacher_action):
+        agent = ctx.learner.decide(obs).action
+        if self.in_control:
+            if (agent == teacher_action and not self.judge.unsafe(info, agent)) \
+                    or self.in_control >= self.config.hg_max_takeover:
+                self.in_control = 0
+                return agent
+            self.in_control += 1
+        elif agent != teacher_action and self.judge.unsafe(info, agent):
+            self.judge.counts["collision"] += 1
+            self.in_control = 1
+            self.takeovers += 1
+        else:
+            return agent
+        ctx.demonstrate(obs, teacher_action, "teacher")
+        return teacher_action
+
+
+_TEACHERS = {
+    "tg": TeacherGuided,
+    "ce_s": ConfidentExecutionTeacher,
+    "ce_m": ConfidentExecutionTeacher,
+    "cd": CorrectiveTeacher,
+    "cba": CBATeacher,
+    "dagger": DAggerTeacher,
+    "hg-dagger": HGDAggerTeacher,
+}
+
+
+def make_teacher(method, judge, config, rng) -> SimulatedTeacher:
+    """The simulated teacher of ``method`` (one of ``METHOD_NAMES``).
+
+    Example:
+        >>> from wrappers.experiment.protocol import ExperimentConfig
+        >>> from wrappers.experiment.toy import ToyDriver
+        >>> t = make_teacher("cba", Judge(ToyDriver(seed=0)), ExperimentConfig(), np.random.default_rng(0))
+        >>> type(t).__name__, t.stop_rules
+        ('CBATeacher', ('quiet',))
+    """
+    try:
+        cls = _TEACHERS[method]
+    except KeyError:
+        raise ValueError(f"unknown method {method!r}; expected one of {tuple(_TEACHERS)}") from None
+    return cls(judge, config, rng)
