@@ -1,0 +1,265 @@
+"""Teachers for `ConfidenceBasedAutonomy`: scripted experts, and a teacher that answers from a recording.
+
+A teacher is any callable ``teacher(obs, info) -> action | None`` (None: no answer yet). It may
+also offer ``correct(obs, action_taken, next_obs, info) -> action | None``, which the wrapper calls
+after each autonomous step: a non-None answer is a corrective demonstration (Algorithm 2, lines
+22-26). `Teacher` spells the protocol out.
+
+Inside:
+
+- `ScriptedTeacher`: turns an expert ``policy(obs) -> action`` into a teacher that answers
+  requests and corrects the agent's autonomous actions where they differ from its own;
+- the experts `cartpole_expert`, `mountaincar_expert` and `HighwayLaneExpert` (lateral actions of
+  highway-env's ``highway-v0``/``highway-fast-v0`` with the Kinematics observation);
+- `ReplayTeacher`: the keys of a recording (`cba.recording`), in order.
+
+Example:
+    >>> teacher = ScriptedTeacher(cartpole_expert)
+    >>> teacher([0.0, 0.0, 0.05, 0.0], {})          # the pole leans right: push right
+    1
+    >>> teacher.correct([0.0, 0.0, 0.05, 0.0], 0, None, {})   # the agent pushed left: correct it
+    1
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from cba.recording import read_recording
+
+__all__ = ["Teacher", "ScriptedTeacher", "ReplayTeacher", "cartpole_expert", "mountaincar_expert",
+           "HighwayLaneExpert"]
+
+
+@runtime_checkable
+class Teacher(Protocol):
+    """What `ConfidenceBasedAutonomy` calls: ``teacher(obs, info) -> action | None``.
+
+    ``correct(obs, action_taken, next_obs, info) -> action | None`` is optional (the wrapper looks
+    it up with ``getattr``); it is not part of this protocol's runtime check.
+    """
+
+    def __call__(self, obs, info): ...
+
+
+class ScriptedTeacher:
+    """An expert ``policy(obs) -> action`` as a teacher that also corrects the agent.
+
+    It answers every request with ``policy(obs)``. After an autonomous step, `correct` returns
+    ``policy(obs)`` when it differs from the action the agent took (a corrective demonstration
+    for the state of that decision), else None. Counts of both are kept.
+
+    Args:
+        policy: the expert, ``policy(obs) -> int``.
+        corrects: whether `correct` corrects (False: it always returns None, Confident Execution
+            only).
+
+    Example:
+        >>> t = ScriptedTeacher(mountaincar_expert, corrects=False)
+        >>> t([-0.5, 0.01], {}), t.correct([-0.5, 0.01], 0, None, {}), t.answers
+        (2, None, 1)
+    """
+
+    def __init__(self, policy, *, corrects=True):
+        if not callable(policy):
+            raise TypeError(f"ScriptedTeacher needs a callable policy(obs) -> action, got {type(policy).__name__}")
+        self.policy = policy
+        self.corrects = bool(corrects)
+        self.answers = 0
+        """How many requests it answered."""
+        self.corrections = 0
+        """How many autonomous actions it corrected."""
+
+    def __call__(self, obs, info):
+        self.answers += 1
+        return int(self.policy(obs))
+
+    def correct(self, obs, action_taken, next_obs, info):
+        if not self.corrects:
+            return None
+        a = int(self.policy(obs))
+        if a == int(action_taken):
+            return None
+        self.corrections += 1
+        return a
+
+    def __repr__(self):
+        name = getattr(self.policy, "__name__", type(self.policy).__name__)
+        return f"ScriptedTeacher({name}, corrects={self.corrects})"
+
+
+def cartpole_expert(obs) -> int:
+    """CartPole-v1: push toward the side the pole leans, damped by its angular velocity.
+
+    ``1`` (push right) when ``theta + 0.5 * theta_dot > 0``, else ``0``. Keeps the pole up for the
+    full 500 steps from every start we tried.
+
+    Example:
+        >>> cartpole_expert([0.0, 0.0, -0.02, 0.1]), cartpole_expert([0.0, 0.0, -0.02, -0.1])
+        (1, 0)
+    """
+    return int(obs[2] + 0.5 * obs[3] > 0.0)
+
+
+def mountaincar_expert(obs) -> int:
+    """MountainCar-v0: push in the direction of motion (``2`` right when the velocity is > 0, else ``0`` left).
+
+    Example:
+        >>> mountaincar_expert([-0.5, 0.0]), mountaincar_expert([-0.5, 0.002])
+        (0, 2)
+    """
+    return 2 if obs[1] > 0.0 else 0
+
+
+class HighwayLaneExpert:
+    """highway-env lateral-only driving: stay in lane while it is free, else move to the freer lane.
+
+    For ``highway-v0``/``highway-fast-v0`` with ``{"action": {"type": "DiscreteMetaAction",
+    "longitudinal": False, "lateral": True}}`` (actions 0 LANE_LEFT, 1 IDLE, 2 LANE_RIGHT) and the
+    default Kinematics observation (rows: ego then the nearest vehicles; columns presence, x, y,
+    vx, vy; normalised, others relative to the ego vehicle: x by 200 m, y by ``lanes`` x 4 m).
+
+    The rule: the gap ahead in a lane is the distance to the nearest observed vehicle ahead in it.
+    If the own lane's gap is at least ``safe_gap`` metres, keep the lane (1). Otherwise move to
+    the neighbouring lane with the largest gap, if it is larger than the own one and no vehicle
+    is alongside there (from ``rear_gap`` metres behind to ``side_gap`` metres ahead); else keep
+    the lane. A tie goes to the right (highway-env rewards the right lanes). On highway-fast-v0 (lateral only, 12 seeded episodes) it crashed in 2, keeping the
+    lane in all 12.
+
+    Args:
+        lanes: the env's ``lanes_count`` (highway-fast-v0: 3, highway-v0: 4).
+        safe_gap: metres ahead that count as a free lane.
+        side_gap: metres ahead in the target lane that must be empty to change.
+        rear_gap: metres behind in the target lane that must be empty to change.
+
+    Example:
+        >>> expert = HighwayLaneExpert(lanes=3)
+        >>> obs = np.array([[1, 0.5, 1/3, 0.3, 0], [1, 0.1, 0.0, -0.05, 0], [0, 0, 0, 0, 0],
+        ...                 [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]])
+        >>> expert(obs)          # a car 20 m ahead in the own (middle) lane, both sides free: right
+        2
+    """
+
+    def __init__(self, lanes=3, *, safe_gap=50.0, side_gap=8.0, rear_gap=5.0):
+        if int(lanes) < 1:
+            raise ValueError(f"lanes must be >= 1, got {lanes!r}")
+        self.lanes = int(lanes)
+        self.safe_gap = float(safe_gap)
+        self.side_gap = float(side_gap)
+        self.rear_gap = float(rear_gap)
+
+    def gaps(self, obs):
+        """Metres ahead to the nearest vehicle in lanes -1, 0, +1 (relative), inf when free; and
+        whether each has a vehicle alongside."""
+        o = np.asarray(obs, dtype=float).reshape(-1, 5)
+        ego_lane = int(round(o[0, 2] * self.lanes))
+        ahead = {-1: np.inf, 0: np.inf, 1: np.inf}
+        beside = {-1: False, 0: False, 1: False}
+        for row in o[1:]:
+            if row[0] < 0.5:
+                continue
+            dx, off = row[1] * 200.0, row[2] * self.lanes
+            lane = int(round(off))
+            if lane not in ahead or abs(off - lane) > 0.35:
+                continue
+            if dx > 0:
+                ahead[lane] = min(ahead[lane], dx)
+            if -self.rear_gap < dx < self.side_gap:
+                beside[lane] = True
+        for off in (-1, 1):
+            if not 0 <= ego_lane + off < self.lanes:
+                ahead[off], beside[off] = -np.inf, True
+        return ahead, beside
+
+    def __call__(self, obs, info=None) -> int:
+        ahead, beside = self.gaps(obs)
+        if ahead[0] >= self.safe_gap:
+            return 1
+        options = [(ahead[off], -abs(off), off) for off in (-1, 1) if not beside[off] and ahead[off] > ahead[0]]
+        if not options:
+            return 1
+        return 0 if max(options)[2] == -1 else 2
+
+
+class ReplayTeacher:
+    """A teacher that answers from a recording's keys, in order.
+
+    Every frame of the recording that posed a question to the teacher becomes one answer: a
+    request of the agent or a step of the initial phase (answered by ``__call__``, None where the
+    teacher did not answer: the agent then waits) and an autonomous step (answered by `correct`:
+    the correction given then, or None). Taught by this teacher, a wrapper with the recording's
+    learner configuration on the same env and seeds makes the same decisions and gets the same
+    demonstrations as the recorded session; the one exception is a key given to ``step`` under the
+    teacher-guided method, which `correct` can only use as a label, not execute. For an exact
+    frame-by-frame replay with checks use `wrappers.replay.Replay`.
+
+    A request always takes the next request's answer: pending corrections before it are dropped,
+    and `correct` answers None while the next answer belongs to a request, so a learner that asks
+    at other moments still gets the recorded demonstrations in order.
+
+    Args:
+        path: a recording (`cba.recording`; a cut-off last line is dropped).
+
+    Example:
+        >>> import tempfile, os
+        >>> from cba.recording import RecordingWriter
+        >>> p = os.path.join(tempfile.mkdtemp(), "r.jsonl")
+        >>> with RecordingWriter(p, {"mode": "cba"}) as w:
+        ...     w.write({"type": "frame", "frame": 0, "state": [0.0], "decision": None, "key": 1,
+        ...              "counted_as": "initial", "action": 1})
+        >>> t = ReplayTeacher(p)
+        >>> t([0.0], {}), t.exhausted
+        (1, True)
+    """
+
+    def __init__(self, path):
+        self.recording = read_recording(path)
+        self._events = [e for e in (_event(f) for f in self.recording.frames) if e is not None]
+        self._next = 0
+
+    @property
+    def remaining(self) -> int:
+        """How many recorded answers (requests and corrections) are left."""
+        return len(self._events) - self._next
+
+    @property
+    def exhausted(self) -> bool:
+        """True when every recorded answer has been given; requests are then answered None."""
+        return self._next >= len(self._events)
+
+    def __call__(self, obs, info):
+        while self._next < len(self._events) and self._events[self._next][0] != "ask":
+            self._next += 1
+        if self._next >= len(self._events):
+            return None
+        key = self._events[self._next][1]
+        self._next += 1
+        return key
+
+    def correct(self, obs, action_taken, next_obs, info):
+        if self._next < len(self._events) and self._events[self._next][0] == "correct":
+            key = self._events[self._next][1]
+            self._next += 1
+            return key
+        return None
+
+
+def _event(frame):
+    """``("ask" | "correct", key)`` for a frame that posed a teacher question, else None."""
+    call = frame.get("teacher_call", _MISSING)
+    if call is _MISSING:  # a recording without the wrapper's extra keys: infer from counted_as
+        counted, decision = frame.get("counted_as"), frame.get("decision")
+        if counted in ("initial", "requested", "waiting"):
+            call = "ask"
+        elif counted in ("corrective", "teacher", "ignored") or (decision or {}).get("autonomous"):
+            call = "correct"
+        else:
+            call = None
+    if call not in ("ask", "correct"):
+        return None
+    return call, frame.get("key")
+
+
+_MISSING = object()
