@@ -12,7 +12,7 @@ import math
 
 from cbatui.cli import CLIError
 
-__all__ = ["add_arguments", "run", "MODES"]
+__all__ = ["add_arguments", "run", "build_app", "MODES"]
 
 MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
 
@@ -70,7 +70,8 @@ def add_arguments(parser):
                         help="timesteps of the evaluation segment run by the e key (default 1000)")
 
 
-def run(args) -> int:
+def build_app(args, *, ticking=True):
+    """The `TeachApp` for parsed ``args`` (a new session, or the resumed one), and where it records."""
     if args.resume is not None and args.record is not None:
         raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
     from cbatui.app import TeachApp
@@ -81,16 +82,22 @@ def run(args) -> int:
         from wrappers.replay import resume
 
         history = history_from_recording(args.resume)
-        wrapper, obs, info = _resumed(resume(args.resume))
-        app = TeachApp(wrapper, fps=args.fps if args.fps is not None else _header_fps(wrapper), obs=obs, info=info,
-                       evaluate=evaluate, evaluate_steps=args.eval_steps, history=history)
-        where = args.resume
-    else:
-        where = args.record or default_record_path(args.mode)
-        wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, threshold=args.threshold,
-                               policy=args.policy, autonomy=args.autonomy, fps=args.fps, record=where,
-                               made_by="cbatui teach: a person at the keyboard")
-        app = TeachApp(wrapper, fps=args.fps, seed=args.seed, evaluate=evaluate, evaluate_steps=args.eval_steps)
+        wrapper, obs, info = _resumed(resume(args.resume, render_mode="ansi"))
+        fps = args.fps if args.fps is not None else _header_fps(wrapper)
+        app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
+                       evaluate_steps=args.eval_steps, history=history)
+        return app, args.resume
+    where = args.record or default_record_path(args.mode)
+    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, threshold=args.threshold,
+                           policy=args.policy, autonomy=args.autonomy, fps=args.fps, record=where,
+                           made_by="cbatui teach: a person at the keyboard")
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
+                   evaluate_steps=args.eval_steps)
+    return app, where
+
+
+def run(args) -> int:
+    app, where = build_app(args)
     app.run()
     print(f"cbatui: {app.frame} frames; recording in {where}")
     return 0

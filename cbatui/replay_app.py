@@ -252,6 +252,6 @@ class ReplayApp(App):
         self._modal = False
 
     def on_unmount(self) -> None:
-        close = getattr(self.replay, "close", None)
-        if callable(close):
-            close()
+        wrapper = getattr(self.replay, "wrapper", None)
+        if wrapper is not None:
+            wrapper.close()
