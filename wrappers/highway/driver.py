@@ -8,7 +8,10 @@ lateral profile as the env, :func:`~wrappers.highway.geometry.lane_change_offset
 cost of a plan is
 
 - ``CONTACT_COST`` for every step in contact with a car (the env's own contact rule),
-- ``NEAR_COST`` for every step closer than ``margin_m`` to touching one,
+- ``NEAR_COST`` for every step within ``margin_m`` of touching a car,
+- ``HEADWAY_COST`` for every step closer to a car ahead than the distance it closes in
+  ``headway_s`` seconds (so the driver moves out of a slower car's way in good time rather
+  than at the last moment, when the lane it moves to allows it),
 - a per-step lane cost that encodes the paper's teacher: centre and left lanes first, then
   the left shoulder, then the right shoulder, the right lane last,
 - ``CHANGE_COST`` per lane change (so it does not weave for nothing).
@@ -49,13 +52,15 @@ from wrappers.highway.geometry import (
     lateral_overlap,
 )
 
-__all__ = ["BLOCKED_COST", "CHANGE_COST", "CONTACT_COST", "LANE_COST", "NEAR_COST", "ScriptedDriver"]
+__all__ = ["BLOCKED_COST", "CHANGE_COST", "CONTACT_COST", "HEADWAY_COST", "LANE_COST", "NEAR_COST", "ScriptedDriver"]
 
 CONTACT_COST = 10_000.0
 """Cost of one step in contact with a car; larger than any sum of the other costs over a horizon."""
 NEAR_COST = 20.0
 """Cost of one step closer than the safety margin to touching a car."""
-LANE_COST: tuple[float, ...] = (0.6, 0.1, 0.0, 1.5, 0.7)
+HEADWAY_COST = 0.5
+"""Cost of one step closer than the headway to a car ahead (comparable to the lane costs)."""
+LANE_COST: tuple[float, ...] = (0.8, 0.1, 0.0, 1.5, 0.9)
 """Cost of one step in each lane 0..4: centre, then left lane, left shoulder, right shoulder, right lane."""
 CHANGE_COST = 0.3
 """Cost of starting a lane change."""
@@ -75,6 +80,7 @@ class ScriptedDriver:
             (>= 0), like a person who reacts late; 0 is perfect perception.
         horizon: planning horizon in steps (>= 1); 20 steps = 4 s.
         margin_m: extra distance [m] below which being near a car costs ``NEAR_COST``.
+        headway_s: time gap [s] kept to a slower car ahead in the same lane (>= 0).
         tolerance: actions whose cost is within this of the best one, and that are not
             unsafe, count as equally good ("acceptable").
 
@@ -92,6 +98,7 @@ class ScriptedDriver:
         reaction_delay: int = 0,
         horizon: int = 20,
         margin_m: float = 2.5,
+        headway_s: float = 1.0,
         tolerance: float = 0.5,
     ) -> None:
         if not 0.0 <= inconsistency <= 1.0:
@@ -102,6 +109,8 @@ class ScriptedDriver:
             raise ValueError(f"ScriptedDriver: horizon must be an integer >= 1, got {horizon!r}")
         if not margin_m >= 0:
             raise ValueError(f"ScriptedDriver: margin_m must be >= 0, got {margin_m!r}")
+        if not headway_s >= 0:
+            raise ValueError(f"ScriptedDriver: headway_s must be >= 0, got {headway_s!r}")
         if not tolerance >= 0:
             raise ValueError(f"ScriptedDriver: tolerance must be >= 0, got {tolerance!r}")
         self.seed = seed
@@ -109,6 +118,7 @@ class ScriptedDriver:
         self.reaction_delay = int(reaction_delay)
         self.horizon = int(horizon)
         self.margin_m = float(margin_m)
+        self.headway_s = float(headway_s)
         self.tolerance = float(tolerance)
         self.rng = np.random.default_rng(seed)
 
@@ -182,7 +192,12 @@ class ScriptedDriver:
         tau = np.arange(1, H + 1) * DT
         rel = dx[None, :] - closing[None, :] * tau[:, None]  # (H, n) at the end of each step
         touching = (np.abs(rel) < CAR_LENGTH_M).astype(float)
-        near = (np.abs(rel) < CAR_LENGTH_M + self.margin_m).astype(float)
+        # Too close: within the margin, or closer than the headway to a car ahead. A late driver
+        # keeps more room: its margin grows by how far each car closes while it reacts.
+        margin = (self.margin_m + closing * delay * DT)[None, :]
+        ahead_room = margin + (closing * self.headway_s)[None, :]
+        near = (np.abs(rel) < CAR_LENGTH_M + margin).astype(float)
+        close = ((rel >= 0) & (rel < CAR_LENGTH_M + ahead_room)).astype(float)
 
         # Lateral positions visited: lane centres, then every intermediate lane-change position.
         ys = [float(l) for l in range(N_LANES)]
@@ -212,6 +227,7 @@ class ScriptedDriver:
         step_cost = (
             CONTACT_COST * (touching @ overlap.T > 0)
             + NEAR_COST * (near @ overlap.T > 0)
+            + HEADWAY_COST * (close @ overlap.T > 0)
             + np.asarray(LANE_COST)[lane_of][None, :]
         )  # (H, m): cost of being at lateral y at the end of step t+1
 

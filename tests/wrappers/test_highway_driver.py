@@ -1,0 +1,181 @@
+"""ScriptedDriver: the simulated teacher drives safely, like the paper's teacher, and judges actions."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wrappers  # noqa: F401
+from wrappers.highway import ScriptedDriver, evaluate
+from wrappers.highway.driver import CONTACT_COST
+from wrappers.highway.geometry import FORWARD, LEFT, RIGHT
+
+
+def road(cars, *, lane=2):
+    """An empty, noise-free road in `lane` with the given (lane, dx, closing) cars; returns (env, info)."""
+    env = gym.make("cba/PaperHighway-v0", traffic_density=0.0, noise_std=0.0, initial_lane=lane).unwrapped
+    env.reset(seed=0)
+    _, info = env.set_traffic(cars)
+    return env, info
+
+
+def drive(env, driver, steps):
+    obs, info = env._observe()
+    collisions, lanes = 0, []
+    for _ in range(steps):
+        action = driver(obs, info) if info["action_complete"] else FORWARD
+        obs, _, _, _, info = env.step(action)
+        collisions += info["collision"]
+        lanes.append(info["lane"])
+    return collisions, lanes
+
+
+# --------------------------------------------------------------------------- the paper's teacher
+@pytest.mark.slow
+def test_drives_the_evaluation_segment_without_collisions_in_the_papers_lane_order():
+    result = evaluate(ScriptedDriver(seed=0))
+    p0, p1, p2, p3, p4 = result["lane_preference"]
+    assert result["collision_percent"] == 0.0
+    # centre and left lanes, then the left shoulder, then the right shoulder and the right lane
+    assert min(p2, p1) > p0 > p4 > p3 > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_no_collisions_on_training_roads(seed):
+    env = gym.make("cba/PaperHighway-v0").unwrapped
+    env.reset(seed=seed)
+    collisions, lanes = drive(env, ScriptedDriver(seed=seed), 1000)
+    assert collisions == 0
+    assert lanes.count(2) + lanes.count(1) > 500
+
+
+@pytest.mark.parametrize(
+    "cars, visits, avoids",
+    [
+        ([], {2}, {0, 1, 3, 4}),  # free road: stay in the centre lane
+        ([(2, 25.0, 15.0)], {1, 2}, {0, 3, 4}),  # a slower car ahead: pass it on the left
+        ([(2, 25.0, 15.0), (1, 25.0, 15.0)], {0, 1, 2}, {3, 4}),  # left lane too: the left shoulder
+        ([(2, 20.0, 15.0), (1, 5.0, 9.0)], {2, 3}, {0, 1, 4}),  # left lane taken now: on the right
+    ],
+)
+def test_passes_slower_cars(cars, visits, avoids):
+    env, _ = road(cars)
+    collisions, lanes = drive(env, ScriptedDriver(), 40)
+    assert collisions == 0
+    assert visits <= set(lanes) and not avoids & set(lanes)
+    assert lanes[-1] == 2  # and comes back to the centre
+
+
+def test_goes_back_to_the_preferred_lanes():
+    env, _ = road([], lane=4)
+    _, lanes = drive(env, ScriptedDriver(), 30)
+    assert lanes[-1] == 2 and 3 in lanes
+
+
+# --------------------------------------------------------------------------- judgement helpers
+WALL = [(1, 10.0, 15.0), (2, 10.0, 15.0), (3, 10.0, 15.0)]
+
+
+@pytest.mark.parametrize(
+    "cars, lane, collide",
+    [
+        ([], 2, [False, False, False]),
+        ([(2, 15.0, 15.0)], 2, [False, False, False]),  # contact in 0.67 s: there is still time
+        ([(2, 10.0, 15.0)], 2, [True, False, False]),  # contact in 0.33 s: only a change now escapes
+        ([(2, 10.0, 15.0), (1, 5.0, 9.0)], 2, [True, True, False]),
+        (WALL, 2, [True, True, True]),  # no escape from a wall 10 m ahead
+        (WALL, 1, [True, False, True]),  # the left shoulder is
+        ([(1, 0.0, 9.0)], 0, [False, False, True]),  # "left" on the left shoulder is a no-op
+    ],
+)
+def test_would_collide(cars, lane, collide):
+    _, info = road(cars, lane=lane)
+    driver = ScriptedDriver()
+    assert [driver.would_collide(info, a) for a in (FORWARD, LEFT, RIGHT)] == collide
+    costs = driver.action_costs(info)
+    assert [bool(c >= CONTACT_COST) for c in costs] == collide
+
+
+def test_acceptable_actions_and_mistakes():
+    driver = ScriptedDriver()
+    _, info = road([(2, 10.0, 15.0)])
+    assert driver.preferred_action(info) == LEFT
+    assert driver.acceptable_actions(info) == (LEFT,)
+    assert driver.is_mistake(info, FORWARD) and driver.is_mistake(info, RIGHT)
+    assert not driver.is_mistake(info, LEFT)
+    _, info = road([])
+    assert driver.acceptable_actions(info) == (FORWARD,)
+    _, info = road(WALL)  # everything collides: the least bad is still acceptable
+    assert len(driver.acceptable_actions(info)) >= 1
+
+
+def test_a_manoeuvre_in_progress_makes_every_action_equal():
+    env, _ = road([(2, 40.0, 15.0)])
+    _, _, _, _, info = env.step(LEFT)
+    assert not info["action_complete"]
+    costs = ScriptedDriver().action_costs(info)
+    assert costs[0] == costs[1] == costs[2] < CONTACT_COST
+
+
+# --------------------------------------------------------------------------- more human
+def test_inconsistency_picks_among_acceptable_actions_only():
+    _, info = road([(2, 10.0, 15.0)])  # forward would collide
+    driver = ScriptedDriver(seed=3, inconsistency=1.0, tolerance=1e6)
+    picks = {driver(None, info) for _ in range(200)}
+    assert picks == {LEFT, RIGHT}
+    _, info = road([])
+    picks = {driver(None, info) for _ in range(200)}
+    assert picks == {FORWARD, LEFT, RIGHT}
+
+
+def test_inconsistency_is_seeded():
+    _, info = road([])
+    a = ScriptedDriver(seed=5, inconsistency=0.5, tolerance=1e6)
+    b = ScriptedDriver(seed=5, inconsistency=0.5, tolerance=1e6)
+    assert [a(None, info) for _ in range(50)] == [b(None, info) for _ in range(50)]
+    c = ScriptedDriver(seed=6, inconsistency=0.5, tolerance=1e6)
+    assert [a(None, info) for _ in range(50)] != [c(None, info) for _ in range(50)]
+
+
+def test_reaction_delay_sees_the_cars_late():
+    # Cars 12 m ahead in lanes 1 and 2 closing at 17 m/s; a driver 5 steps late sees them 29 m away.
+    _, info = road([(2, 12.0, 17.0), (1, 12.0, 17.0)])
+    prompt = ScriptedDriver(headway_s=0.0)
+    late = ScriptedDriver(reaction_delay=5, headway_s=0.0, margin_m=0.0)
+    assert prompt(None, info) == RIGHT
+    assert late(None, info) == FORWARD
+    # The judgement helpers always use the true road.
+    np.testing.assert_array_equal(late.action_costs(info), ScriptedDriver(headway_s=0.0, margin_m=0.0).action_costs(info))
+
+
+def test_reaction_delay_changes_the_driving():
+    a = evaluate(ScriptedDriver(), steps=300)
+    b = evaluate(ScriptedDriver(reaction_delay=3), steps=300)
+    assert a != b
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"inconsistency": 1.5}, "inconsistency"),
+        ({"inconsistency": -0.1}, "inconsistency"),
+        ({"reaction_delay": -1}, "reaction_delay"),
+        ({"reaction_delay": 1.5}, "reaction_delay"),
+        ({"horizon": 0}, "horizon"),
+        ({"margin_m": -1.0}, "margin_m"),
+        ({"headway_s": -1.0}, "headway_s"),
+        ({"tolerance": -1.0}, "tolerance"),
+    ],
+)
+def test_bad_arguments(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        ScriptedDriver(**kwargs)
+
+
+@pytest.mark.parametrize("action", [3, -1, 1.0, None])
+def test_bad_action_to_judge(action):
+    _, info = road([])
+    with pytest.raises(ValueError, match="action"):
+        ScriptedDriver().would_collide(info, action)
