@@ -25,6 +25,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 import math
 import numbers
 from pathlib import Path
@@ -131,7 +132,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
        - it asks and ``action`` is given: the requested demonstration; it runs;
        - it asks and no ``action`` is given: ``teacher(obs, info)`` is called (no teacher counts
          as the answer None). An action is the demonstration and runs. None means "no answer
-         yet": the env is **not** stepped and ``step`` returns the same observation, reward 0,
+         yet": the env is **not** stepped and ``step`` returns the same observation (a copy), reward 0,
          ``terminated = truncated = False`` and ``info["cba"]["source"] == "waiting"``; the next
          call decides again (the model may have been retrained meanwhile, e.g. in a thread).
 
@@ -446,7 +447,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                               0.0, False, False)
         out = dict(info)
         out["cba"] = self._cba_info("waiting", None, decision, True, "waiting")
-        return obs, 0.0, False, False, out
+        return copy.deepcopy(obs), 0.0, False, False, out
 
     @staticmethod
     def _cba_info(source, action, d, asked, counted):

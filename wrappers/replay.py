@@ -281,7 +281,8 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
     of the last frame (its current observation and info are `ConfidenceBasedAutonomy.last_obs` /
     ``last_info``), the recorded ``auto_retrain`` setting back (with a retrain now if one was due
     at the end, as the live session did it), and writes new frames to ``path``
-    (`cba.recording.RecordingWriter` with ``append=True``).
+    (`cba.recording.RecordingWriter` with ``append=True``). A last line cut off by a crash is
+    removed first (it could not be read; leaving it would make it a bad line in the middle).
 
     Args:
         path: the recording to continue.
@@ -322,5 +323,14 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
                          and not w.in_initial_phase)
         if w.retrain_due or (ended_initial and len(w.demonstrations) > w.trained_on):
             w.retrain()
+    if replay.truncated:
+        _drop_cut_off_line(path)
     w._continue_recording(RecordingWriter(path, append=True), replay.frames_replayed)
     return w
+
+
+def _drop_cut_off_line(path):
+    """Remove a last line that was cut off mid-way (unreadable anyway), so appending keeps the file readable."""
+    with open(path, "r+b") as f:
+        data = f.read()
+        f.truncate(data.rfind(b"\n") + 1)

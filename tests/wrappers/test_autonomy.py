@@ -1,0 +1,499 @@
+"""`wrappers.ConfidenceBasedAutonomy` step by step on a tiny fake env: routing, info, spaces, bad input."""
+
+from __future__ import annotations
+
+import copy
+import doctest
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.utils.env_checker import check_env
+
+import wrappers.autonomy
+from cba.recording import read_recording
+from wrappers import STEP_SOURCES, ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
+
+INFO_KEYS = {"source", "action", "confidence", "distance", "confidence_threshold", "distance_threshold", "asked",
+             "counted_as", "decision"}
+
+
+class FakeEnv(gym.Env):
+    """Observations walk along a line (``[t/10, 0]``); an injectable ``step_fn(env, action)`` overrides step."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, observation_space=None, n_actions=3, step_fn=None, obs_fn=None, reset_fn=None):
+        self.observation_space = observation_space or spaces.Box(-10.0, 10.0, (2,), np.float64)
+        self.action_space = spaces.Discrete(n_actions)
+        self.step_fn, self.obs_fn, self.reset_fn = step_fn, obs_fn, reset_fn
+        self.executed = []
+        self.t = 0
+
+    def obs(self):
+        if self.obs_fn is not None:
+            return self.obs_fn(self)
+        return np.array([self.t / 10.0, 0.0])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        if self.reset_fn is not None:
+            return self.reset_fn(self)
+        return self.obs(), {}
+
+    def step(self, action):
+        self.executed.append(int(action))
+        self.t += 1
+        if self.step_fn is not None:
+            return self.step_fn(self, action)
+        return self.obs(), 1.0, False, False, {}
+
+
+class Recorder:
+    """A teacher that answers from a list and remembers every call; ``correct`` answers from another."""
+
+    def __init__(self, answers=(), corrections=None):
+        self.answers = list(answers)
+        self.corrections = None if corrections is None else list(corrections)
+        self.calls, self.correct_calls = [], []
+
+    def __call__(self, obs, info):
+        self.calls.append(np.array(obs))
+        return self.answers.pop(0) if self.answers else None
+
+    def correct(self, obs, action_taken, next_obs, info):
+        self.correct_calls.append((np.array(obs), action_taken, np.array(next_obs)))
+        if self.corrections is None:
+            return None
+        return self.corrections.pop(0) if self.corrections else None
+
+
+def trained(env, action=0):
+    """Give the learner a model that answers ``action`` near the fake env's states (and 1 far away)."""
+    env.fit([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0], [0.3, 0.0], [5.0, 5.0], [5.1, 5.0], [5.2, 5.0], [5.3, 5.0]],
+            [action] * 4 + [1] * 4)
+    return env
+
+
+def make(method="cba", teacher=None, autonomy=0.5, env=None, **kw):
+    return ConfidenceBasedAutonomy(env or FakeEnv(), teacher, method=method, autonomy=autonomy, **kw)
+
+
+# -- who acts, what a key means -------------------------------------------------------------------
+
+ROUTING = [
+    # method, autonomy (1: acts, 0: asks), key, source, counted_as, executed ("agent" = the agent's action 0)
+    ("cba", 1.0, None, "agent", None, "agent"),
+    ("cba", 1.0, 2, "correction", "corrective", "agent"),
+    ("cd", 1.0, 2, "correction", "corrective", "agent"),
+    ("ce_m", 1.0, 2, "agent", "ignored", "agent"),
+    ("ce_s", 1.0, 2, "agent", "ignored", "agent"),
+    ("tg", 1.0, 2, "teacher", "teacher", 2),
+    ("tg", 1.0, None, "agent", None, "agent"),
+    ("cba", 0.0, 2, "demonstration", "requested", 2),
+    ("ce_m", 0.0, 2, "demonstration", "requested", 2),
+    ("tg", 0.0, 2, "demonstration", "requested", 2),
+]
+
+
+@pytest.mark.parametrize("method,autonomy,key,source,counted,executed", ROUTING)
+def test_routing_of_a_key(method, autonomy, key, source, counted, executed):
+    env = trained(make(method, autonomy=autonomy))
+    env.reset(seed=0)
+    state = env.last_obs.tolist()
+    n = len(env.demonstrations)
+    _, _, _, _, info = env.step(key)
+    cba = info["cba"]
+    assert set(cba) == INFO_KEYS
+    assert (cba["source"], cba["counted_as"]) == (source, counted)
+    assert cba["asked"] is (autonomy == 0.0)
+    expected = cba["decision"].action if executed == "agent" else executed
+    assert cba["action"] == expected == env.unwrapped.executed[-1]
+    if counted in ("corrective", "teacher", "requested"):
+        demo = env.demonstrations[-1]
+        assert (demo.source, demo.action, list(demo.state)) == (counted, key, state)
+        assert len(env.demonstrations) == n + 1
+    else:
+        assert len(env.demonstrations) == n
+
+
+def test_a_correction_labels_the_decision_state_and_the_agent_action_runs():
+    env = trained(make("cba", autonomy=1.0))
+    env.reset(seed=0)
+    env.step()
+    before = env.last_obs.tolist()
+    _, _, _, _, info = env.step(2)
+    assert info["cba"]["decision"].action == 0 and env.unwrapped.executed == [0, 0]
+    assert env.demonstrations[-1].state == tuple(before)
+
+
+def test_info_carries_the_decision_numbers():
+    env = trained(make("cba", autonomy=0.5))
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(0)
+    d, cba = info["cba"]["decision"], info["cba"]
+    assert (cba["confidence"], cba["distance"], cba["confidence_threshold"], cba["distance_threshold"]) == (
+        d.confidence, d.distance, d.confidence_threshold, d.distance_threshold)
+    assert cba["asked"] == d.asks and cba["source"] in STEP_SOURCES
+
+
+# -- asking, waiting ------------------------------------------------------------------------------
+
+def test_no_answer_waits_without_stepping_the_env():
+    teacher = Recorder(answers=[None, None, 2])
+    env = make("cba", teacher)
+    obs0, _ = env.reset(seed=0)
+    for _ in range(2):
+        obs, reward, terminated, truncated, info = env.step()
+        assert info["cba"]["source"] == "waiting" and info["cba"]["counted_as"] == "waiting"
+        assert info["cba"]["action"] is None and info["cba"]["asked"] is True
+        assert (reward, terminated, truncated) == (0.0, False, False)
+        assert np.array_equal(obs, obs0) and obs is not obs0  # the same observation, a new object
+    assert env.unwrapped.executed == [] and env.timestep == 2
+    _, _, _, _, info = env.step()
+    assert info["cba"]["source"] == "demonstration" and env.unwrapped.executed == [2]
+    assert len(teacher.calls) == 3 and env.demonstrations[-1].source == "requested"
+
+
+def test_no_teacher_means_waiting_until_a_key_is_given():
+    env = make("cba")
+    env.reset(seed=0)
+    assert env.step()[4]["cba"]["source"] == "waiting"
+    assert env.step(1)[4]["cba"]["source"] == "demonstration"
+
+
+def test_the_teacher_sees_the_raw_observation_and_the_last_info():
+    seen = []
+    env = make("cba", lambda obs, info: seen.append((obs, info)) or 1,
+               env=FakeEnv(step_fn=lambda e, a: (e.obs(), 0.0, False, False, {"lane": e.t})))
+    env.reset(seed=0)
+    env.step()
+    env.step()
+    assert seen[1][1] == {"lane": 1} and isinstance(seen[0][0], np.ndarray)
+
+
+# -- the corrector hook ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("method,counted,source", [("cba", "corrective", "correction"), ("cd", "corrective", "correction"),
+                                                    ("tg", "teacher", "teacher")])
+def test_correct_is_called_after_an_autonomous_step(method, counted, source):
+    teacher = Recorder(corrections=[2])
+    env = trained(make(method, teacher, autonomy=1.0))
+    obs0, _ = env.reset(seed=0)
+    obs1, _, _, _, info = env.step()
+    (seen_obs, taken, seen_next), = teacher.correct_calls
+    assert seen_obs.tolist() == obs0.tolist() and seen_next.tolist() == obs1.tolist() and taken == 0
+    assert env.unwrapped.executed == [0]  # the agent's action ran
+    assert (info["cba"]["counted_as"], info["cba"]["source"]) == (counted, source)
+    demo = env.demonstrations[-1]
+    assert (demo.source, demo.action, list(demo.state)) == (counted, 2, obs0.tolist())
+
+
+@pytest.mark.parametrize("method", ["ce_m", "ce_s"])
+def test_correct_is_not_called_by_methods_without_corrections(method):
+    teacher = Recorder(corrections=[2])
+    env = trained(make(method, teacher, autonomy=1.0))
+    env.reset(seed=0)
+    env.step()
+    assert teacher.correct_calls == []
+
+
+def test_correct_is_not_called_when_a_key_was_given_or_the_agent_asked():
+    teacher = Recorder(answers=[1], corrections=[2, 2])
+    env = trained(make("cba", teacher, autonomy=1.0))
+    env.reset(seed=0)
+    env.step(1)
+    env.autonomy = 0.0
+    env.step()
+    assert teacher.correct_calls == [] and len(teacher.calls) == 1
+
+
+# -- the initial phase ----------------------------------------------------------------------------
+
+def test_initial_phase_demonstrates_then_decides():
+    teacher = Recorder(answers=[2, None])
+    env = make("cba", teacher, initial_demos=3, idle_action=1)
+    env.reset(seed=0)
+    sources = []
+    for key in (None, None, 0):
+        _, _, _, _, info = env.step(key)
+        sources.append((info["cba"]["source"], info["cba"]["counted_as"], info["cba"]["decision"],
+                        info["cba"]["asked"], info["cba"]["confidence"]))
+    assert sources == [("initial", "initial", None, False, None)] * 3
+    assert env.unwrapped.executed == [2, 1, 0]  # the teacher's answer, idle for None, the given key
+    assert [d.action for d in env.demonstrations] == [2, 1, 0]
+    assert env.trained_on == 3 and not env.in_initial_phase  # retrained when the phase ended
+    _, _, _, _, info = env.step(1)
+    assert info["cba"]["decision"] is not None
+
+
+def test_initial_phase_without_teacher_uses_action_0():
+    env = make("cba", initial_demos=2)
+    env.reset(seed=0)
+    env.step()
+    env.step()
+    assert env.unwrapped.executed == [0, 0] and env.demonstration_counts()["initial"] == 2
+
+
+# -- actions that take several steps (action_complete) --------------------------------------------
+
+def multi_step_env(length=3):
+    """Each action runs ``length`` env steps; ``info["action_complete"]`` says when it is done."""
+
+    def step(e, action):
+        e.phase = getattr(e, "phase", 0) + 1
+        done = e.phase >= length
+        if done:
+            e.phase = 0
+        return e.obs(), 1.0, False, False, {"action_complete": done}
+
+    return FakeEnv(step_fn=step)
+
+
+def test_no_decision_while_an_action_runs():
+    env = trained(make("cba", autonomy=1.0, env=multi_step_env(3)))
+    env.reset(seed=0)
+    decisions = [env.step()[4]["cba"]["decision"] is not None for _ in range(6)]
+    assert decisions == [True, False, False, True, False, False]
+    assert env.timestep == 2 and env.unwrapped.executed == [0] * 6
+
+
+@pytest.mark.parametrize("method,counted", [("cba", "corrective"), ("cd", "corrective"), ("ce_m", "ignored"),
+                                            ("tg", "teacher")])
+def test_a_key_while_an_autonomous_action_runs(method, counted):
+    env = trained(make(method, autonomy=1.0, env=multi_step_env(3)))
+    env.reset(seed=0)
+    decided_on = env.last_obs.tolist()
+    env.step()
+    now = env.last_obs.tolist()
+    _, _, _, _, info = env.step(2)
+    assert info["cba"]["decision"] is None and info["cba"]["counted_as"] == counted
+    assert env.unwrapped.executed == [0, 0]  # the running action continues
+    if counted == "corrective":  # the state of the decision, not the current one
+        assert list(env.demonstrations[-1].state) == decided_on
+    elif counted == "teacher":
+        assert list(env.demonstrations[-1].state) == now
+
+
+def test_a_key_while_a_demonstrated_action_runs_is_ignored_except_tg():
+    env = trained(make("cba", autonomy=0.0, env=multi_step_env(2)))
+    env.reset(seed=0)
+    env.step(2)
+    n = len(env.demonstrations)
+    info = env.step(1)[4]
+    assert info["cba"]["counted_as"] == "ignored" and info["cba"]["source"] == "demonstration"
+    assert len(env.demonstrations) == n and env.unwrapped.executed == [2, 2]
+
+
+def test_correct_is_called_while_an_autonomous_action_runs():
+    teacher = Recorder(corrections=[None, 2])
+    env = trained(make("cba", teacher, autonomy=1.0, env=multi_step_env(3)))
+    env.reset(seed=0)
+    decided_on = env.last_obs.tolist()
+    env.step()
+    info = env.step()[4]
+    assert len(teacher.correct_calls) == 2 and info["cba"]["counted_as"] == "corrective"
+    assert list(env.demonstrations[-1].state) == decided_on
+
+
+# -- observations ---------------------------------------------------------------------------------
+
+OBS_SPACES = [
+    (spaces.Box(-1.0, 1.0, (2, 3)), lambda e: np.arange(6.0).reshape(2, 3) / 10, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]),
+    (spaces.Discrete(4), lambda e: 2, [0.0, 0.0, 1.0, 0.0]),
+    (spaces.Discrete(3, start=5), lambda e: 6, [0.0, 1.0, 0.0]),
+    (spaces.Tuple((spaces.Box(-1.0, 1.0, (2,)), spaces.Discrete(3))), lambda e: (np.array([0.5, -0.5]), 1),
+     [0.5, -0.5, 0.0, 1.0, 0.0]),
+    (spaces.Dict({"b": spaces.Discrete(2), "a": spaces.Box(-1.0, 1.0, (1,))}), lambda e: {"a": np.array([0.25]), "b": 1},
+     [0.25, 0.0, 1.0]),
+]
+
+
+@pytest.mark.parametrize("space,obs_fn,flat", OBS_SPACES)
+def test_observations_are_flattened(space, obs_fn, flat):
+    env = make("cba", env=FakeEnv(observation_space=space, obs_fn=obs_fn))
+    obs, _ = env.reset(seed=0)
+    assert env.cba_config["n_features"] == len(flat)
+    env.step(1)
+    assert list(env.demonstrations[-1].state) == pytest.approx(flat)
+
+
+@pytest.mark.parametrize("space", [spaces.Box(-1.0, 1.0, (3,)), spaces.Dict({"x": spaces.Box(-1.0, 1.0, (2,)),
+                                                                            "d": spaces.Discrete(3)})])
+def test_check_env_passes(space):
+    space.seed(0)
+    sample = space.sample()
+    env = make("cba", ScriptedTeacher(lambda obs: 1),
+               env=FakeEnv(observation_space=space, obs_fn=lambda e: copy.deepcopy(sample)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env)
+
+
+def test_check_env_passes_on_cartpole():
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env)
+
+
+# -- bad input ------------------------------------------------------------------------------------
+
+class SpaceEnv(FakeEnv):
+    def __init__(self, action_space=None, observation_space=None):
+        super().__init__(observation_space=observation_space)
+        if action_space is not None:
+            self.action_space = action_space
+
+
+@pytest.mark.parametrize("action_space,name", [
+    (spaces.Box(-1.0, 1.0, (1,)), "Box"),
+    (spaces.MultiDiscrete([3, 3]), "MultiDiscrete"),
+    (spaces.MultiBinary(2), "MultiBinary"),
+])
+def test_non_discrete_action_space_is_a_type_error(action_space, name):
+    with pytest.raises(TypeError, match=rf"ConfidenceBasedAutonomy requires a Discrete action space, got {name}"):
+        ConfidenceBasedAutonomy(SpaceEnv(action_space=action_space))
+
+
+@pytest.mark.parametrize("space,name", [
+    (spaces.MultiBinary(3), "MultiBinary"),
+    (spaces.Text(5), "Text"),
+    (spaces.Tuple((spaces.Box(-1.0, 1.0, (1,)), spaces.MultiDiscrete([2, 2]))), "MultiDiscrete"),
+    (spaces.Graph(spaces.Box(-1.0, 1.0, (1,)), None), "Graph"),
+])
+def test_unflattenable_observation_space_is_a_type_error(space, name):
+    with pytest.raises(TypeError, match=rf"ConfidenceBasedAutonomy requires a Box, Discrete.*got .*{name}"):
+        ConfidenceBasedAutonomy(SpaceEnv(observation_space=space))
+
+
+@pytest.mark.parametrize("kwargs,error,match", [
+    ({"teacher": 3}, TypeError, "teacher must be callable"),
+    ({"initial_demos": -1}, ValueError, "initial_demos must be an integer >= 0, got -1"),
+    ({"initial_demos": 2.5}, ValueError, "initial_demos"),
+    ({"retrain_every": 0}, ValueError, "retrain_every"),
+    ({"method": "nope"}, ValueError, "unknown method"),
+    ({"idle_action": 7}, ValueError, "idle_action 7 is not an action of Discrete"),
+    ({"record_header": ["fps"]}, TypeError, "record_header must be a dict"),
+])
+def test_bad_arguments(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        ConfidenceBasedAutonomy(FakeEnv(), **kwargs)
+
+
+@pytest.mark.parametrize("action", [3, -1, True, 1.0, "1"])
+def test_step_with_an_action_outside_the_space(action):
+    env = make("cba")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"step\(\) action .* is not an action of Discrete\(3\)"):
+        env.step(action)
+    assert env.unwrapped.executed == []
+
+
+def test_step_before_reset():
+    with pytest.raises(ResetNeeded, match="reset"):
+        make("cba").step(0)
+
+
+def test_a_teacher_answer_outside_the_space_is_an_error_and_the_recording_keeps_what_was_there(tmp_path):
+    path = tmp_path / "r.jsonl"
+    env = make("cba", Recorder(answers=[1, 1, 7]), record=path)
+    env.reset(seed=0)
+    env.step()
+    env.step()
+    with pytest.raises(ValueError, match=r"the teacher returned 7, which|the teacher returned 7 is not an action"):
+        env.step()
+    rec = read_recording(path)
+    assert len(rec.frames) == 2 and not rec.truncated and rec.frames[-1]["key"] == 1
+
+
+def test_a_correction_outside_the_space_is_an_error_after_the_frame_is_written(tmp_path):
+    path = tmp_path / "r.jsonl"
+    env = trained(make("cba", Recorder(corrections=[9]), autonomy=1.0, record=path))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"teacher.correct\(\) returned 9"):
+        env.step()
+    assert len(read_recording(path).frames) == 1 and env.unwrapped.executed == [0]
+
+
+def test_nan_in_an_observation(tmp_path):
+    path = tmp_path / "r.jsonl"
+
+    def step(e, a):
+        return (np.array([np.nan, 0.0]) if e.t == 2 else e.obs()), 0.0, False, False, {}
+
+    env = make("cba", lambda obs, info: 1, env=FakeEnv(step_fn=step), record=path)
+    env.reset(seed=0)
+    env.step()
+    with pytest.raises(ValueError, match=r"observation from step\(\) contains NaN or inf \(flat positions \[0\]\)"):
+        env.step()
+    with pytest.raises(ValueError, match="NaN"):
+        env.step()  # stays broken until reset
+    assert len(read_recording(path).frames) == 2  # the step that produced it is recorded
+    env.reset(seed=1)
+    env.step()
+
+
+def test_nan_at_reset():
+    env = make("cba", env=FakeEnv(reset_fn=lambda e: (np.array([0.0, np.inf]), {})))
+    with pytest.raises(ValueError, match=r"reset\(\) contains NaN or inf"):
+        env.reset(seed=0)
+
+
+def test_recording_path_must_be_new(tmp_path):
+    path = tmp_path / "r.jsonl"
+    path.write_text("{}\n")
+    with pytest.raises(FileExistsError, match="already exists"):
+        make("cba", record=path)
+
+
+def test_an_env_error_is_recorded_then_raised(tmp_path):
+    path = tmp_path / "r.jsonl"
+
+    def step(e, a):
+        raise RuntimeError("road closed")
+
+    env = make("cba", lambda obs, info: 1, env=FakeEnv(step_fn=step), record=path)
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="road closed"):
+        env.step()
+    frame, = read_recording(path).frames
+    assert frame["info"] == {"error": "RuntimeError: road closed"} and frame["action"] == 1
+
+
+# -- the learner's API is on the wrapper ----------------------------------------------------------
+
+def test_learner_api_on_the_wrapper(tmp_path):
+    env = trained(make("cba", seed=3))
+    assert env.act([5.1, 5.0]) == 1
+    data = env.to_dict()
+    other = make("cba", seed=3).restore(data)
+    assert other.decide([0.1, 0.0]) == env.decide([0.1, 0.0])
+    assert env.cba_config["actions"] == [0, 1, 2] and env.cba_config["seed"] == 3
+    env.save(tmp_path / "l.json")
+    assert "ConfidenceBasedAutonomy" in repr(env)
+
+
+def test_reset_clears_an_action_in_progress():
+    env = trained(make("cba", autonomy=1.0, env=multi_step_env(5)))
+    env.reset(seed=0)
+    env.step()
+    env.reset(seed=0)
+    assert env.step()[4]["cba"]["decision"] is not None
+
+
+def test_doctests():
+    result = doctest.testmod(wrappers.autonomy, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted > 0
+
+
+def test_confidence_is_none_before_any_model():
+    env = make("cba")
+    env.reset(seed=0)
+    info = env.step()[4]["cba"]
+    assert info["confidence"] is None and math.isnan(info["decision"].confidence)

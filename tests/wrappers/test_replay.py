@@ -1,0 +1,288 @@
+"""The replay engine on CartPole recordings made here: exact replays, tampering, truncation, odd retrains, resume."""
+
+from __future__ import annotations
+
+import doctest
+import json
+import threading
+
+import gymnasium as gym
+import pytest
+
+import wrappers.replay
+from cba.recording import FRAME_KEYS, RecordingError, read_recording
+from wrappers import (ConfidenceBasedAutonomy, Replay, ReplayResult, ScriptedTeacher, cartpole_expert,
+                      check_recording, resume)
+
+
+def teach(path, steps=160, *, seeds=(0, None, 5), method="cba", teacher=None, hook=None, **options):
+    """Record a CartPole session of ``steps`` frames (resets with ``seeds`` in turn); ``hook(env, i)`` runs per step."""
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), teacher or ScriptedTeacher(cartpole_expert),
+                                  record=path, method=method, **options)
+    seeds = list(seeds)
+    env.reset(seed=seeds.pop(0))
+    for i in range(steps):
+        if hook is not None:
+            hook(env, i)
+        _, _, terminated, truncated, _ = env.step()
+        if terminated or truncated:
+            env.reset(seed=seeds.pop(0) if seeds else None)
+    env.close()
+    return env
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "cartpole.jsonl"
+    env = teach(path, 250, initial_demos=15, retrain_every=10, seed=2, record_header={"fps": 10})
+    return path, env
+
+
+def test_the_recording(recorded):
+    path, env = recorded
+    rec = read_recording(path)
+    h = rec.header
+    assert h["made_by"] == "wrappers.ConfidenceBasedAutonomy" and h["fps"] == 10 and h["mode"] == "cba"
+    assert h["seed"] == 0 and h["initial_demos"] == 15
+    assert h["env"]["id"] == "CartPole-v1" and "render_mode" not in h["env"]["kwargs"]
+    assert h["learner"]["seed"] == 2 and h["learner"]["retrain_every"] == 10
+    frames = rec.frames
+    assert len(frames) == 250 and [f["frame"] for f in frames] == list(range(250))
+    assert all(set(FRAME_KEYS) <= set(f) for f in frames)
+    assert [f["counted_as"] for f in frames[:15]] == ["initial"] * 15
+    assert frames[0]["model"] == {"trained_on": 0, "components": None} and frames[0]["autonomy"] == 0.5
+    # the model record appears exactly when the model in force changed
+    models = [f["decision"]["trained_on"] for f in frames if f["decision"] is not None]
+    with_model = [f for f in frames if "model" in f]
+    assert len(with_model) > 5 and sum(1 for a, b in zip(models, models[1:]) if a != b) <= len(with_model)
+    resets = [r for r in rec.records if r["type"] == "reset"]
+    assert resets[0]["seed"] == 0 and len(resets) >= 2
+    counts = env.demonstration_counts()
+    assert counts["requested"] > 0 and counts["corrective"] > 0
+    assert sum(1 for f in frames if f["counted_as"] == "corrective") == counts["corrective"]
+
+
+def test_a_recording_replays_with_no_mismatch(recorded):
+    path, env = recorded
+    result = check_recording(path)
+    assert result == ReplayResult(250, 0, False, None, None)
+
+
+def test_replay_steps_and_properties(recorded):
+    path, env = recorded
+    replay = Replay(path)
+    assert replay.recording.header["mode"] == "cba" and isinstance(replay.wrapper, ConfidenceBasedAutonomy)
+    assert replay.wrapper.cba_config["auto_retrain"] is False
+    steps = list(replay)
+    assert [s.index for s in steps] == list(range(250)) and all(s.matches for s in steps)
+    assert steps[20].decision.to_dict() == steps[20].record["decision"]
+    assert replay.wrapper.demonstrations == env.demonstrations  # the same training set, in order
+    assert replay.wrapper.model_info == env.model_info or replay.wrapper.trained_on <= env.trained_on
+    with pytest.raises(RuntimeError, match="iterated once"):
+        list(replay)
+
+
+def tamper(src, dst, index, change):
+    lines = src.read_text().splitlines()
+    frame_lines = [i for i, line in enumerate(lines) if json.loads(line).get("type") == "frame"]
+    rec = json.loads(lines[frame_lines[index]])
+    change(rec)
+    lines[frame_lines[index]] = json.dumps(rec)
+    dst.write_text("\n".join(lines) + "\n")
+
+
+def test_a_tampered_decision_is_reported(recorded, tmp_path):
+    path, _ = recorded
+    bad = tmp_path / "bad.jsonl"
+    frames = read_recording(path).frames
+    i = next(i for i, f in enumerate(frames) if f["decision"] is not None and i > 80)
+
+    def change(rec):
+        rec["decision"]["confidence"] = rec["decision"]["confidence"] * 0.999 if isinstance(
+            rec["decision"]["confidence"], float) else 0.5
+
+    tamper(path, bad, i, change)
+    result = check_recording(bad)
+    assert result.mismatches == 1 and result.first_mismatch == i and "decision" in result.detail
+    assert result.frames_checked == 250
+
+
+def test_a_tampered_key_diverges_from_there_on(recorded, tmp_path):
+    path, _ = recorded
+    bad = tmp_path / "bad.jsonl"
+    frames = read_recording(path).frames
+    i = next(i for i, f in enumerate(frames) if f["counted_as"] == "requested" and i > 50)
+
+    def change(rec):
+        rec["key"] = 1 - rec["key"]
+        rec["key_from"] = "step"
+
+    tamper(path, bad, i, change)
+    result = check_recording(bad)
+    assert result.first_mismatch is not None and result.first_mismatch >= i and result.mismatches >= 1
+
+
+def test_a_truncated_recording_replays_up_to_its_last_whole_frame(recorded, tmp_path):
+    path, _ = recorded
+    cut = tmp_path / "cut.jsonl"
+    data = path.read_bytes()
+    cut.write_bytes(data[: len(data) - 40])  # the last frame loses its end
+    result = check_recording(cut)
+    assert result.truncated is True and result.mismatches == 0
+    assert result.frames_checked == 249
+
+
+def test_a_corrupted_line_is_an_error_naming_file_and_line(recorded, tmp_path):
+    path, _ = recorded
+    bad = tmp_path / "bad.jsonl"
+    lines = path.read_text().splitlines()
+    lines[10] = lines[10][:20]
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordingError, match=r"bad.jsonl:11: corrupted line"):
+        check_recording(bad)
+
+
+def test_retrains_at_odd_times_from_outside_replay_exactly(tmp_path):
+    path = tmp_path / "odd.jsonl"
+
+    def every_7(env, i):
+        if i % 7 == 6 and len(env.demonstrations) > env.trained_on:
+            env.retrain()
+
+    env = teach(path, 200, auto_retrain=False, retrain_every=10, seed=1, hook=every_7)
+    trained = {f["model"]["trained_on"] for f in read_recording(path).frames if "model" in f}
+    assert any(n % 10 for n in trained)  # models the learner's own cadence would never build
+    assert check_recording(path) == ReplayResult(200, 0, False, None, None)
+
+
+def test_a_retrain_in_a_worker_thread_replays_exactly(tmp_path):
+    path = tmp_path / "thread.jsonl"
+    workers = []
+
+    def background(env, i):
+        if env.retrain_due and not any(w.is_alive() for w in workers):
+            w = threading.Thread(target=env.retrain)
+            w.start()
+            workers.append(w)
+
+    teach(path, 200, auto_retrain=False, retrain_every=10, seed=4, hook=background)
+    for w in workers:
+        w.join()
+    assert len(workers) > 3
+    assert check_recording(path).mismatches == 0
+
+
+def test_waiting_frames_replay(tmp_path):
+    path = tmp_path / "wait.jsonl"
+    expert = ScriptedTeacher(cartpole_expert)
+    calls = []
+
+    def slow_teacher(obs, info):  # answers only every third time it is asked
+        calls.append(1)
+        return expert(obs, info) if len(calls) % 3 == 0 else None
+
+    teach(path, 120, teacher=slow_teacher)
+    frames = read_recording(path).frames
+    assert sum(f["counted_as"] == "waiting" for f in frames) > 20
+    assert all(f["action"] is None for f in frames if f["counted_as"] == "waiting")
+    assert check_recording(path) == ReplayResult(120, 0, False, None, None)
+
+
+@pytest.mark.parametrize("method", ["tg", "cd", "ce_m", "ce_s"])
+def test_every_method_replays(tmp_path, method):
+    path = tmp_path / f"{method}.jsonl"
+    teach(path, 100, method=method, seed=0)
+    assert check_recording(path).mismatches == 0
+
+
+def test_keys_given_to_step_replay(tmp_path):
+    """A person's keys (given to step) under tg execute; under cba they correct: both replay."""
+    for method in ("tg", "cba"):
+        path = tmp_path / f"keys-{method}.jsonl"
+        env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), None, record=path, method=method, retrain_every=5)
+        obs, _ = env.reset(seed=3)
+        for i in range(120):
+            key = cartpole_expert(obs) if i % 2 == 0 or env.trained_on == 0 else None
+            obs, _, terminated, truncated, info = env.step(key)
+            if terminated or truncated:
+                obs, _ = env.reset()
+        env.close()
+        frames = read_recording(path).frames
+        assert {f["key_from"] for f in frames} >= {"step"}
+        assert check_recording(path).mismatches == 0, method
+
+
+def test_autonomy_changes_are_recorded_and_replayed(tmp_path):
+    path = tmp_path / "knob.jsonl"
+
+    def knob(env, i):
+        if i == 60:
+            env.autonomy = 0.8
+        if i == 90:
+            env.autonomy = 0.2
+
+    teach(path, 130, hook=knob)
+    frames = read_recording(path).frames
+    assert [(f["frame"], f["autonomy"]) for f in frames if "autonomy" in f] == [(0, 0.5), (60, 0.8), (90, 0.2)]
+    assert check_recording(path).mismatches == 0
+
+
+def test_resume_continues_the_recording(tmp_path):
+    path = tmp_path / "resume.jsonl"
+    teach(path, 100, seed=3)
+    before = read_recording(path)
+    env = resume(path, teacher=ScriptedTeacher(cartpole_expert))
+    assert len(env.demonstrations) == len(
+        [f for f in before.frames if f["counted_as"] in ("initial", "requested", "corrective", "teacher")])
+    assert env.last_obs is not None and env.record_header["seed"] == before.header["seed"]
+    for _ in range(80):
+        _, _, terminated, truncated, _ = env.step()
+        if terminated or truncated:
+            env.reset(seed=11)
+    env.close()
+    after = read_recording(path)
+    assert [f["frame"] for f in after.frames] == list(range(180))
+    assert "model" in after.frames[100] and "autonomy" in after.frames[100]
+    assert check_recording(path) == ReplayResult(180, 0, False, None, None)
+
+
+def test_resume_of_a_truncated_recording(tmp_path):
+    path = tmp_path / "crash.jsonl"
+    teach(path, 60, seed=3)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 30])
+    env = resume(path, teacher=ScriptedTeacher(cartpole_expert))
+    for _ in range(20):
+        _, _, terminated, truncated, _ = env.step()
+        if terminated or truncated:
+            env.reset(seed=11)
+    env.close()
+    # the cut-off line (unreadable anyway) is dropped before appending, so the file stays readable
+    assert check_recording(path) == ReplayResult(79, 0, False, None, None)
+
+
+def test_resume_refuses_a_recording_that_does_not_replay(recorded, tmp_path):
+    path, _ = recorded
+    bad = tmp_path / "bad.jsonl"
+    tamper(path, bad, 30, lambda rec: rec.update(decision={**(rec["decision"] or {}), "distance": 123.0}))
+    with pytest.raises(ValueError, match="frame 30 does not replay"):
+        resume(bad)
+
+
+def test_replay_needs_an_env_id(tmp_path):
+    path = tmp_path / "noenv.jsonl"
+    from tests.wrappers.test_autonomy import FakeEnv
+
+    env = ConfidenceBasedAutonomy(FakeEnv(), lambda obs, info: 1, record=path)
+    env.reset(seed=0)
+    for _ in range(12):
+        env.step()
+    env.close()
+    with pytest.raises(ValueError, match="names no env"):
+        Replay(path)
+    assert check_recording(path, make_env=FakeEnv).mismatches == 0
+
+
+def test_doctests():
+    result = doctest.testmod(wrappers.replay, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted > 0
