@@ -18,7 +18,6 @@ import numbers
 
 import numpy as np
 from sklearn.base import clone
-from sklearn.mixture import GaussianMixture
 
 __all__ = [
     "GaussianMixtureClassifier",
@@ -35,7 +34,9 @@ class GaussianMixtureClassifier:
 
     Each class k gets a mixture fitted to its states; the number of components is chosen per class
     by BIC (a local search that starts from ``start_components`` or a size-based guess and moves one
-    component at a time while BIC improves). States are standardised first.
+    component at a time while BIC improves). States are standardised first. Each mixture is fitted
+    by EM with full covariances, started from k-means (`_fit_mixture`: the model of scikit-learn's
+    ``GaussianMixture(covariance_type="full")``, written with batched numpy calls for speed).
 
     **The confidence** of a query s is the posterior probability of the chosen action,
     ``c = p(a | s) = pi_a p(s | a) / sum_k pi_k p(s | k)``, where ``pi_k`` is the share of
@@ -97,11 +98,12 @@ class GaussianMixtureClassifier:
         start = self.start_components or {}
         for ci, c in enumerate(self.classes_):
             Zc = Z[y == c]
-            cap = max(1, min(self.max_components, len(Zc) // self.min_points_per_component, len(np.unique(Zc, axis=0))))
+            distinct = len(np.unique(Zc, axis=0))
+            cap = max(1, min(self.max_components, len(Zc) // self.min_points_per_component, distinct))
             k0 = int(start.get(int(c), start.get(c, 0)) or 0) or max(1, round(np.sqrt(len(Zc) / 20)))
             k0 = min(max(k0, 1), cap)
             seed = int(rs.randint(2**31 - 1))
-            if len(np.unique(Zc, axis=0)) < 2:
+            if distinct < 2:
                 gm = _single_gaussian(Zc)
             else:
                 gm = self._search(Zc, k0, cap, seed) if self.search else self._fit_one(Zc, k0, seed)
@@ -124,8 +126,7 @@ class GaussianMixtureClassifier:
         return self
 
     def _fit_one(self, Z, k, seed):
-        return GaussianMixture(n_components=k, covariance_type="full", reg_covar=self.reg_covar,
-                               random_state=seed, max_iter=100, tol=1e-3).fit(Z)
+        return _fit_mixture(Z, k, np.random.default_rng(seed), self.reg_covar)
 
     def _search(self, Z, k0, cap, seed):
         fits = {}
@@ -133,7 +134,7 @@ class GaussianMixtureClassifier:
         def bic(k):
             if k not in fits:
                 gm = self._fit_one(Z, k, seed)
-                fits[k] = (gm.bic(Z), gm)
+                fits[k] = (gm.bic_, gm)
             return fits[k][0]
 
         k = k0
@@ -180,6 +181,111 @@ class _single_gaussian:
         self.means_ = Z.mean(axis=0, keepdims=True)
         self.precisions_cholesky_ = np.eye(d)[None]
         self.weights_ = np.ones(1)
+
+
+class _Mixture:
+    """A Gaussian mixture with full covariances fitted by EM (what `_fit_mixture` returns)."""
+
+    def __init__(self, means, precisions_cholesky, weights, bic, n_iter):
+        self.n_components = len(weights)
+        self.means_ = means
+        self.precisions_cholesky_ = precisions_cholesky
+        self.weights_ = weights
+        self.bic_ = bic
+        self.n_iter_ = n_iter
+
+
+def _fit_mixture(Z, k, rng, reg_covar, max_iter=100, tol=1e-3):
+    """EM for a k-component full-covariance Gaussian mixture, started from k-means (numpy only).
+
+    The same model and stopping rule as scikit-learn's ``GaussianMixture(covariance_type="full",
+    init_params="kmeans", tol=1e-3, max_iter=100)``: EM stops when the mean log-likelihood changes
+    by less than ``tol``. Each step is a few matrix products over the rows' outer products
+    (``z z^T`` flattened), because scikit-learn's version spends its time in per-component SciPy
+    calls and in OpenMP k-means, which slows down badly on a busy machine (see docs/core.md).
+    """
+    n, d = Z.shape
+    ZZ = (Z[:, :, None] * Z[:, None, :]).reshape(n, d * d)
+    labels = _kmeans(Z, k, rng)
+    resp = np.zeros((n, k))
+    resp[np.arange(n), labels] = 1.0
+    params = _m_step(Z, ZZ, resp, reg_covar)
+    lower = -np.inf
+    n_iter = 0
+    for n_iter in range(1, max_iter + 1):
+        previous = lower
+        log_prob = _log_gaussians(Z, ZZ, params)
+        norm = _logsumexp(log_prob)
+        lower = float(norm.mean())
+        resp = np.exp(log_prob - norm[:, None])
+        params = _m_step(Z, ZZ, resp, reg_covar)
+        if abs(lower - previous) < tol:
+            break
+    loglik = float(_logsumexp(_log_gaussians(Z, ZZ, params)).sum())
+    n_params = k * d * (d + 1) / 2 + k * d + k - 1
+    means, prec_chol, logw = params[0], params[1], params[2]
+    return _Mixture(means, prec_chol, np.exp(logw), -2.0 * loglik + n_params * np.log(n), n_iter)
+
+
+def _kmeans(Z, k, rng, max_iter=30):
+    """Labels from Lloyd's k-means started by greedy k-means++ seeding (as scikit-learn seeds)."""
+    n, d = Z.shape
+    sq = np.einsum("ij,ij->i", Z, Z)
+    centres = np.empty((k, d))
+    centres[0] = Z[rng.integers(n)]
+    closest = np.maximum(sq - 2.0 * Z @ centres[0] + centres[0] @ centres[0], 0.0)
+    trials = 2 + int(np.log(k))
+    for c in range(1, k):
+        total = closest.sum()
+        if total <= 0:
+            centres[c] = Z[rng.integers(n)]
+            continue
+        cand = np.minimum(np.searchsorted(np.cumsum(closest), rng.random(trials) * total), n - 1)
+        d2 = np.maximum(sq[None, :] - 2.0 * Z[cand] @ Z.T + sq[cand, None], 0.0)
+        pot = np.minimum(closest[None, :], d2)
+        best = int(pot.sum(axis=1).argmin())
+        centres[c] = Z[cand[best]]
+        closest = pot[best]
+    labels = None
+    for _ in range(max_iter):
+        new = (np.einsum("ij,ij->i", centres, centres)[None, :] - 2.0 * Z @ centres.T).argmin(axis=1)
+        if labels is not None and np.array_equal(new, labels):
+            break
+        labels = new
+        onehot = np.zeros((n, k))
+        onehot[np.arange(n), labels] = 1.0
+        counts = onehot.sum(axis=0)
+        filled = counts > 0
+        centres[filled] = (onehot.T @ Z)[filled] / counts[filled, None]
+    return labels
+
+
+def _m_step(Z, ZZ, resp, reg_covar):
+    """Means, precision Cholesky factors, log weights, and the terms `_log_gaussians` needs."""
+    n, d = Z.shape
+    nk = resp.sum(axis=0) + 10 * np.finfo(float).eps
+    means = (resp.T @ Z) / nk[:, None]
+    cov = (resp.T @ ZZ).reshape(-1, d, d) / nk[:, None, None] - means[:, :, None] * means[:, None, :]
+    cov[:, np.arange(d), np.arange(d)] += reg_covar
+    try:
+        chol = np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        raise ValueError("fitting a Gaussian mixture failed: a component has an ill-defined covariance; "
+                         "increase reg_covar") from None
+    prec_chol = np.linalg.inv(chol).transpose(0, 2, 1)
+    precision = prec_chol @ prec_chol.transpose(0, 2, 1)
+    pm = np.einsum("kde,ke->kd", precision, means)
+    logw = np.log(nk / n)
+    # log pi_j N(z; mu_j, Sigma_j) = const_j + z.P_j mu_j - z^T P_j z / 2 with P_j = Sigma_j^-1
+    const = (logw + np.log(np.diagonal(prec_chol, axis1=1, axis2=2)).sum(axis=1)
+             - 0.5 * (d * np.log(2 * np.pi) + np.einsum("kd,kd->k", pm, means)))
+    return means, prec_chol, logw, precision.reshape(-1, d * d).T, pm.T, const
+
+
+def _log_gaussians(Z, ZZ, params):
+    """log pi_j N(z; mu_j, Sigma_j) for every row and component, shape (n, k)."""
+    flat_precision, pm, const = params[3], params[4], params[5]
+    return const[None, :] + Z @ pm - 0.5 * (ZZ @ flat_precision)
 
 
 def _logsumexp(a):
