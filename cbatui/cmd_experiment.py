@@ -1,11 +1,156 @@
-"""`cbatui experiment` (being built; see the issue tracker)."""
+"""`cbatui experiment`: reproduce the paper's experiment (section 6) headlessly with a scripted teacher.
 
-from cbatui.cli import CLIError
+Runs the chosen methods (tg, ce_s, ce_m, cd, cba, and the baselines dagger, hg-dagger) for each
+seed in parallel processes, prints a compact summary, and optionally writes every number to
+``--json`` and Figures 8 and 9 to ``--plots``. The harness is `wrappers.experiment`; this module
+only parses options and prints.
+
+Example:
+    cbatui experiment --method all --seeds 0-4 --json results.json --plots figures/
+    cbatui experiment --method cba --max-demos 400 --eval-steps 200      # a quick look
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+import time
+
+__all__ = ["add_arguments", "run"]
+
+_POLICIES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 
 
 def add_arguments(parser):
-    pass
+    parser.add_argument("--method", default="all",
+                        help="tg, ce_s, ce_m, cd, cba, dagger, hg-dagger, a comma list, or all (default)")
+    parser.add_argument("--seeds", default="0", help="seeds, e.g. 0, 0-4 or 0,2,5 (default 0)")
+    parser.add_argument("--json", metavar="FILE", help="write every number (each evaluation included) to FILE")
+    parser.add_argument("--plots", metavar="DIR", help="write Figure 8 and Figure 9 as PNG files into DIR")
+    parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+    g = parser.add_argument_group("protocol (defaults are the paper's or documented in ExperimentConfig)")
+    g.add_argument("--initial-demos", type=int, default=300, help="non-interactive start (default 300)")
+    g.add_argument("--eval-every", type=int, default=100, help="evaluate every N demonstrations (default 100)")
+    g.add_argument("--eval-steps", type=int, default=1000, help="timesteps per evaluation (default 1000)")
+    g.add_argument("--max-demos", type=int, default=2000, help="hard cap on demonstrations per run (default 2000)")
+    g.add_argument("--max-steps", type=int, default=30000,
+                   help="hard cap on interactive training timesteps per run (default 30000)")
+    g.add_argument("--quiet-decisions", type=int, default=500,
+                   help="stop after this many decisions without a request/correction/takeover (default 500)")
+    g.add_argument("--patience", type=int, default=3,
+                   help="TG and DAgger stop after this many evaluations without improvement (default 3)")
+    g.add_argument("--ce-s-thresholds", default="0.8,0.9,0.95,0.99",
+                   help="CE_S's fixed thresholds to sweep; the best is reported (default 0.8,0.9,0.95,0.99)")
+    g.add_argument("--teacher-inconsistency", type=float, default=0.0,
+                   help="chance the scripted teacher picks among equally good actions at random (default 0)")
+    g.add_argument("--domain", default="highway", choices=("highway", "toy"),
+                   help="highway (the paper's road, default) or toy (a tiny stand-in for tests)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
 
 
-def run(args):
-    raise CLIError("'cbatui experiment' is not built yet")
+def _config(args):
+    from cbatui.cli import CLIError
+    from wrappers.experiment import ExperimentConfig
+
+    try:
+        thresholds = tuple(float(t) for t in str(args.ce_s_thresholds).split(",") if t.strip())
+    except ValueError:
+        raise CLIError(f"--ce-s-thresholds must be numbers separated by commas, got {args.ce_s_thresholds!r}") from None
+    teacher = {"inconsistency": args.teacher_inconsistency} if args.teacher_inconsistency else {}
+    return ExperimentConfig(policy=args.policy, initial_demos=args.initial_demos, eval_every=args.eval_every,
+                            eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
+                            quiet_decisions=args.quiet_decisions, patience=args.patience,
+                            ce_s_thresholds=thresholds, teacher_kwargs=teacher)
+
+
+class _Progress:
+    """One status line on stderr (rewritten in place on a terminal, a line per finished run otherwise)."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last_done = -1
+        self.last_print = 0.0
+
+    def __call__(self, state):
+        now = time.perf_counter()
+        done, total = state["done"], state["total"]
+        running = " | ".join(f"{k} {s['demonstrations']}d {s['steps']}st" for k, s in sorted(state["running"].items()))
+        width = 30
+        filled = int(width * done / max(1, total))
+        line = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs {now - self.t0:5.0f}s  {running}"
+        if self.tty:
+            if now - self.last_print > 0.2 or done != self.last_done:
+                cols = _columns()
+                self.stream.write("\r" + line[:cols - 1].ljust(cols - 1))
+                self.stream.flush()
+                self.last_print = now
+        elif done != self.last_done:
+            self.stream.write(line[:200] + "\n")
+            self.stream.flush()
+        self.last_done = done
+
+    def close(self):
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _columns():
+    try:
+        return os.get_terminal_size(sys.stderr.fileno()).columns
+    except OSError:
+        return 120
+
+
+def _command(args) -> str:
+    """The command line that reproduces this run (every protocol option spelled out)."""
+    parts = ["cbatui", "experiment"]
+    for key in ("method", "seeds", "policy", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
+                "quiet_decisions", "patience", "ce_s_thresholds", "teacher_inconsistency", "domain", "workers",
+                "json", "plots"):
+        value = getattr(args, key, None)
+        if value is not None:
+            parts += ["--" + key.replace("_", "-"), str(value)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def run(args) -> int:
+    import json
+
+    from cbatui.cli import CLIError
+    from wrappers.experiment import Domain, format_summary, parse_methods, parse_seeds, run_experiment
+
+    methods = parse_methods(args.method)
+    seeds = parse_seeds(args.seeds)
+    config = _config(args)
+    if args.workers is not None and args.workers < 1:
+        raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    if args.json:
+        parent = os.path.dirname(os.path.abspath(args.json))
+        if not os.path.isdir(parent):
+            raise CLIError(f"--json: directory {parent} does not exist")
+    domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs)
+    progress = None if args.no_progress else _Progress()
+    try:
+        result = run_experiment(methods, seeds, config, domain=domain, workers=args.workers, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    result["command"] = _command(args)
+    print(format_summary(result))
+    print(f"wall time {result['wall_time_s']:.0f} s on {result['machine']['cpus']} cores, "
+          f"{result['workers']} worker processes")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f)
+        print(f"wrote {args.json}")
+    if args.plots:
+        from wrappers.experiment.figures import make_figures
+
+        for path in make_figures(result, args.plots):
+            print(f"wrote {path}")
+    return 0

@@ -89,9 +89,9 @@ class ExperimentConfig:
     """TG: how many decisions the teacher drives once it takes over (10 decisions >= 2 s)."""
     hg_max_takeover: int = 25
     """HG-DAgger: the longest takeover; it ends earlier once the agent's own action agrees and is safe."""
-    lane_patience: int = 3
-    """The teacher tolerates the agent keeping its lane this many decisions longer than it would
-    (0.6 s) while keeping the lane is safe; beyond that it is a lane-preference mistake."""
+    lane_patience: int = 0
+    """On top of the driver's own tolerance (`ScriptedDriver.acceptable_actions`), the teacher
+    tolerates the agent keeping its lane this many decisions longer than it would while that is safe."""
     oscillation_window: int = 5
     """A lane change that reverses the previous one within this many decisions is an oscillation."""
     ce_s_thresholds: tuple = (0.8, 0.9, 0.95, 0.99)
@@ -108,9 +108,9 @@ class ExperimentConfig:
 
     def __post_init__(self):
         for name in ("initial_demos", "retrain_every", "eval_every", "eval_steps", "max_demos", "max_steps",
-                     "quiet_decisions", "patience", "takeover_decisions", "hg_max_takeover", "lane_patience",
-                     "oscillation_window"):
+                     "quiet_decisions", "patience", "takeover_decisions", "hg_max_takeover", "oscillation_window"):
             _positive_int(name, getattr(self, name))
+        _positive_int("lane_patience", self.lane_patience, minimum=0)
         if self.max_demos < self.initial_demos:
             raise ValueError(f"ExperimentConfig.max_demos ({self.max_demos}) must be >= initial_demos "
                              f"({self.initial_demos})")

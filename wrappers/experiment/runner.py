@@ -149,6 +149,8 @@ class _Run:
         self.global_step += 1
         if self.phase == "training":
             self.steps += 1
+            if self.steps % 250 == 0:
+                self._report()
         if term or trunc:
             obs, info = self.env.reset()
             self._in_contact = False

@@ -15,7 +15,7 @@
   dagger    `DAggerTeacher`: labels every visited state ("teacher"); its own action runs with
             probability beta, which `BetaSchedule` decays.
   hg-dagger `HGDAggerTeacher`: takes over *before* an unsafe action runs and drives until the
-            agent's own action is safe and agrees again ("teacher").
+            agent's own action is safe and acceptable again ("teacher").
   ========= ==================================================================================
 
 A teacher talks to the running experiment through a small context (see ``runner._Run``):
@@ -59,20 +59,23 @@ class Judge:
     """The scripted teacher's judgement of the agent's actions, shared by every method.
 
     At a decision point the teacher knows its own action ``a_t`` for the true state. An agent
-    action ``a`` that differs from it is a mistake when:
+    action ``a`` is acceptable when the driver accepts it (``driver.acceptable_actions(info)``:
+    as good as its best choice within its tolerance, and safe; a driver without that helper
+    accepts only ``a_t``). Otherwise it is a mistake of one of three kinds (section 6.2.4):
 
     - ``"collision"``: ``a`` is on a collision course (``driver.would_collide(info, a)``);
     - ``"oscillation"``: ``a`` reverses the agent's previous lane change within
       ``oscillation_window`` decisions;
-    - ``"lane"``: ``a`` is a lane change the teacher would not make, or the agent has kept its
-      lane more than ``lane_patience`` decisions in a row where the teacher would have changed
-      (a safe, slightly late lane change is tolerated, as a person would).
+    - ``"lane"``: any other lane choice the teacher would not make. With ``lane_patience`` k > 0
+      the teacher also tolerates keeping the lane k decisions longer than it would, while that is
+      safe (the highway's driver already has its own tolerance, so the default is 0).
 
-    Otherwise the difference is tolerated. The counts of each kind are in `counts`.
+    The counts of each kind are in `counts`.
 
     Args:
-        driver: a callable ``(obs, info) -> action`` with ``would_collide(info, action)``.
-        lane_patience: decisions of a late lane change the teacher tolerates.
+        driver: a callable ``(obs, info) -> action`` with ``would_collide(info, action)`` and,
+            optionally, ``acceptable_actions(info)``.
+        lane_patience: decisions of a late lane change the teacher tolerates on top.
         oscillation_window: decisions within which a reversed lane change is an oscillation.
 
     Example:
@@ -85,11 +88,13 @@ class Judge:
         ('lane', 3)
     """
 
-    def __init__(self, driver, *, lane_patience=3, oscillation_window=5):
+    def __init__(self, driver, *, lane_patience=0, oscillation_window=5):
         if not callable(driver):
             raise TypeError(f"Judge requires a callable driver (obs, info) -> action, got {type(driver).__name__}")
         if not hasattr(driver, "would_collide"):
             raise TypeError(f"Judge requires a driver with would_collide(info, action), got {type(driver).__name__}")
+        if isinstance(lane_patience, bool) or int(lane_patience) != lane_patience or lane_patience < 0:
+            raise ValueError(f"Judge: lane_patience must be an integer >= 0, got {lane_patience!r}")
         self.driver = driver
         self.lane_patience = int(lane_patience)
         self.oscillation_window = int(oscillation_window)
@@ -107,10 +112,18 @@ class Judge:
         """Whether ``action`` puts the agent on a collision course (the driver's own prediction)."""
         return bool(self.driver.would_collide(info, int(action)))
 
+    def acceptable(self, info, action, teacher_action) -> bool:
+        """Whether the driver accepts ``action`` here (the teacher's own action always is)."""
+        a = int(action)
+        if a == int(teacher_action):
+            return True
+        helper = getattr(self.driver, "acceptable_actions", None)
+        return helper is not None and a in tuple(int(x) for x in helper(info))
+
     def assess(self, info, agent_action, teacher_action) -> str | None:
         """The kind of mistake ``agent_action`` is (one of `MISTAKES`), or None when it is acceptable."""
         a, t = int(agent_action), int(teacher_action)
-        if a == t:
+        if self.acceptable(info, a, t):
             self._late = 0
             return None
         kind = None
@@ -119,10 +132,8 @@ class Judge:
         elif a != FORWARD and self._last_change is not None and self._last_change[1] != a \
                 and self._decision - self._last_change[0] <= self.oscillation_window:
             kind = "oscillation"
-        elif a == FORWARD:
+        elif a == FORWARD and self._late < self.lane_patience:
             self._late += 1
-            if self._late > self.lane_patience:
-                kind = "lane"
         else:
             kind = "lane"
         if a != FORWARD:
@@ -268,12 +279,12 @@ class HGDAggerTeacher(SimulatedTeacher):
     def decide(self, ctx, obs, info, teacher_action):
         agent = ctx.learner.decide(obs).action
         if self.in_control:
-            if (agent == teacher_action and not self.judge.unsafe(info, agent)) \
+            if (self.judge.acceptable(info, agent, teacher_action) and not self.judge.unsafe(info, agent)) \
                     or self.in_control >= self.config.hg_max_takeover:
                 self.in_control = 0
                 return agent
             self.in_control += 1
-        elif agent != teacher_action and self.judge.unsafe(info, agent):
+        elif not self.judge.acceptable(info, agent, teacher_action) and self.judge.unsafe(info, agent):
             self.judge.counts["collision"] += 1
             self.in_control = 1
             self.takeovers += 1

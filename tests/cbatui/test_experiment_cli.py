@@ -1,0 +1,112 @@
+"""`cbatui experiment`: options, errors, the JSON it writes, and a smoke test on the real highway."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cbatui.cli import main
+
+SOURCES = ("initial", "requested", "corrective", "teacher")
+TINY = ["--initial-demos", "40", "--eval-every", "20", "--eval-steps", "60", "--max-demos", "80",
+        "--max-steps", "200", "--quiet-decisions", "40", "--no-progress"]
+
+
+def _check_result(result, methods, seeds, cfg):
+    """What the JSON must hold, and that its numbers are computed (they agree with each other)."""
+    assert result["schema"] == "cba-experiment/1"
+    assert result["methods"] == methods and result["seeds"] == seeds
+    assert set(result["summary"]["methods"]) == set(methods)
+    assert result["command"].startswith("cbatui experiment --method")
+    assert [t["seed"] for t in result["teacher"]] == seeds
+    for t in result["teacher"]:
+        assert sum(t["evaluation"]["lane_preference"]) == pytest.approx(1.0)
+    n_ce_s = len(cfg["ce_s_thresholds"]) if "ce_s" in methods else 0
+    assert len(result["runs"]) == len(seeds) * (len(methods) - ("ce_s" in methods) + n_ce_s)
+    for r in result["runs"]:
+        d = r["demonstrations"]
+        assert sum(d[k] for k in SOURCES) == d["total"]
+        assert d["initial"] == cfg["initial_demos"]
+        assert d["total"] <= cfg["max_demos"] and r["training"]["steps"] <= cfg["max_steps"]
+        assert r["cap_hit"] == (r["stopped"] in ("max_demos", "max_steps"))
+        tl = r["timeline"]
+        for k in SOURCES:
+            assert sum(tl[k]) == d[k]
+        assert sum(tl["collision_events"]) == r["training"]["collisions"] + r["initial"]["collisions"]
+        assert sum(tl["collision_steps"]) == r["training"]["collision_steps"] + r["initial"]["collision_steps"]
+        assert r["evaluations"][0]["demonstrations"] == cfg["initial_demos"]
+        assert r["evaluations"][-1]["demonstrations"] == d["total"]
+        for e in r["evaluations"]:
+            assert sum(e["lane_preference"]) == pytest.approx(1.0)
+            assert 0.0 <= e["collision_percent"] <= 100.0
+            # the percentage is a count of timesteps out of eval_steps
+            assert (e["collision_percent"] * cfg["eval_steps"] / 100.0) == pytest.approx(
+                round(e["collision_percent"] * cfg["eval_steps"] / 100.0))
+            assert 0.0 <= e["tv_distance"] <= 1.0
+        assert r["final"]["collision_percent"] == r["evaluations"][-1]["collision_percent"]
+        assert r["wall_time_s"] > 0
+
+
+def test_toy_run_writes_json_plots_and_summary(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    rc = main(["experiment", "--domain", "toy", "--method", "ce_s,cba,hg-dagger", "--seeds", "0-1",
+               "--ce-s-thresholds", "0.8,0.99", "--workers", "1", "--json", str(out), "--plots",
+               str(tmp_path / "p"), *TINY])
+    assert rc == 0
+    text = capsys.readouterr().out
+    for name in ("ce_s@", "cba", "hg-dagger", "teacher", "ce_s sweep", "mean±std over 2 seeds", "wrote"):
+        assert name in text
+    result = json.loads(out.read_text())
+    _check_result(result, ["ce_s", "cba", "hg-dagger"], [0, 1], result["config"])
+    assert result["config"]["max_demos"] == 80 and result["config"]["eval_steps"] == 60
+    assert sorted(p.name for p in (tmp_path / "p").iterdir()) == [
+        "figure8_seed0.png", "figure8_seed1.png", "figure9_seed0.png", "figure9_seed1.png"]
+
+
+def test_progress_line_goes_to_stderr(capsys):
+    rc = main(["experiment", "--domain", "toy", "--method", "cd", "--workers", "1", *TINY[:-1]])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "1/2 runs" in err and "2/2 runs" in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--method", "nope"], "unknown method"),
+    (["--seeds", "x"], "seeds must look like"),
+    (["--ce-s-thresholds", "a,b"], "--ce-s-thresholds"),
+    (["--workers", "0"], "--workers"),
+    (["--max-demos", "10"], "max_demos"),
+    (["--json", "/nonexistent-dir/r.json"], "does not exist"),
+])
+def test_bad_options_are_one_line_errors(argv, message, capsys):
+    rc = main(["experiment", "--domain", "toy", *TINY, *argv])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cbatui: error:") and message in err
+    assert "Traceback" not in err
+
+
+def test_help_lists_the_methods(capsys):
+    with pytest.raises(SystemExit):
+        main(["experiment", "--help"])
+    out = capsys.readouterr().out
+    for word in ("--method", "--seeds", "--json", "--plots", "--policy", "--max-demos", "--max-steps", "--eval-steps"):
+        assert word in out
+
+
+@pytest.mark.slow
+def test_smoke_every_method_on_the_real_highway(tmp_path):
+    """The CI smoke test: every method, one seed, a tiny configuration on cba/PaperHighway-v0."""
+    out = tmp_path / "r.json"
+    rc = main(["experiment", "--method", "all", "--seeds", "0", "--max-demos", "330", "--max-steps", "300",
+               "--eval-steps", "100", "--ce-s-thresholds", "0.9", "--quiet-decisions", "100", "--workers", "2",
+               "--no-progress", "--json", str(out)])
+    assert rc == 0
+    result = json.loads(out.read_text())
+    from wrappers.experiment import METHOD_NAMES
+
+    _check_result(result, list(METHOD_NAMES), [0], result["config"])
+    # every method starts from the same 300 teacher demonstrations, so the first evaluation is shared
+    firsts = {json.dumps(r["evaluations"][0]["lane_preference"]) for r in result["runs"]}
+    assert len(firsts) == 1

@@ -1,0 +1,478 @@
+"""The experiment harness (wrappers.experiment) on the tiny toy road: protocol, judge, teachers, runner."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cba import CBALearner
+from wrappers.experiment import (
+    Domain,
+    ExperimentConfig,
+    Judge,
+    METHOD_NAMES,
+    BetaSchedule,
+    make_teacher,
+    parse_methods,
+    parse_seeds,
+    run_experiment,
+    run_method,
+    summarize,
+    tv_distance,
+)
+from wrappers.experiment.teachers import (
+    CBATeacher,
+    ConfidentExecutionTeacher,
+    CorrectiveTeacher,
+    HGDAggerTeacher,
+    TeacherGuided,
+)
+from wrappers.experiment.toy import ToyDriver, ToyRoad, toy_evaluate
+
+TOY = Domain("toy")
+SMALL = ExperimentConfig(initial_demos=60, eval_every=20, eval_steps=100, max_demos=120, max_steps=400,
+                         quiet_decisions=50, ce_s_thresholds=(0.9,))
+SOURCES = ("initial", "requested", "corrective", "teacher")
+
+
+def _info(lane=2, dl=25.0, dc=25.0, dr=25.0):
+    return {"true_features": [float(lane), dl, dc, dr], "lane": lane, "action_complete": True, "collision": False}
+
+
+# -- protocol ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, expected", [
+    ("0", [0]), ("0-4", [0, 1, 2, 3, 4]), ("3,1,1", [1, 3]), ("0-1,5-6", [0, 1, 5, 6]),
+])
+def test_parse_seeds(text, expected):
+    assert parse_seeds(text) == expected
+
+
+@pytest.mark.parametrize("text", ["", "a", "3-1", "-2", "1,,x"])
+def test_parse_seeds_rejects(text):
+    with pytest.raises(ValueError, match="seeds must look like"):
+        parse_seeds(text)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("all", list(METHOD_NAMES)), ("cba", ["cba"]), ("cba,tg", ["tg", "cba"]), ("CE_S", ["ce_s"]),
+    ("hg_dagger", ["hg-dagger"]), ("ce-m,ce_m", ["ce_m"]),
+])
+def test_parse_methods(text, expected):
+    assert parse_methods(text) == expected
+
+
+@pytest.mark.parametrize("text", ["", "cbb", "cba,nope"])
+def test_parse_methods_rejects(text):
+    with pytest.raises(ValueError, match="unknown method"):
+        parse_methods(text)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"initial_demos": 0}, "initial_demos"),
+    ({"eval_steps": 1.5}, "eval_steps"),
+    ({"max_demos": 100}, "max_demos .* must be >= initial_demos"),
+    ({"ce_s_thresholds": ()}, "ce_s_thresholds"),
+    ({"ce_s_thresholds": (float("nan"),)}, "ce_s_thresholds"),
+    ({"distance_factor": -1}, "distance_factor"),
+    ({"dagger_beta_decay": 2.0}, "dagger_beta_decay"),
+    ({"lane_patience": -1}, "lane_patience"),
+])
+def test_config_rejects(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ExperimentConfig(**kwargs)
+
+
+def test_config_rejects_types():
+    with pytest.raises(TypeError, match="policy"):
+        ExperimentConfig(policy=3)
+    with pytest.raises(TypeError, match="env_kwargs"):
+        ExperimentConfig(env_kwargs=[("a", 1)])
+
+
+def test_config_to_dict_is_json_ready():
+    import json
+
+    d = ExperimentConfig().to_dict()
+    assert json.loads(json.dumps(d))["ce_s_thresholds"] == [0.8, 0.9, 0.95, 0.99]
+    assert d["initial_demos"] == 300 and d["retrain_every"] == 10 and d["eval_every"] == 100
+
+
+@pytest.mark.parametrize("p, q, expected", [
+    ([1, 0, 0, 0, 0], [1, 0, 0, 0, 0], 0.0),
+    ([1, 0, 0, 0, 0], [0, 1, 0, 0, 0], 1.0),
+    ([0.5, 0.5, 0, 0, 0], [0.25, 0.25, 0.5, 0, 0], 0.5),
+])
+def test_tv_distance(p, q, expected):
+    assert tv_distance(p, q) == pytest.approx(expected)
+
+
+def test_tv_distance_rejects_lengths():
+    with pytest.raises(ValueError, match="differ in length"):
+        tv_distance([1, 0], [1, 0, 0])
+
+
+def test_beta_schedule():
+    assert [BetaSchedule(0.5)(k) for k in range(3)] == [1.0, 0.5, 0.25]
+    assert BetaSchedule(0.0)(1) == 0.0
+
+
+# -- the judge --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("info, agent, teacher, expected", [
+    (_info(dc=1.0), 0, 1, "collision"),       # forward into the car ahead
+    (_info(dc=1.0), 1, 1, None),              # agreeing is never a mistake
+    (_info(dl=0.5, dc=4.0), 1, 2, "collision"),  # left into a car alongside
+    (_info(), 2, 0, "lane"),                  # a lane change the teacher would not make
+    (_info(), 0, 1, "lane"),                  # no patience by default: keeping the lane is wrong at once
+])
+def test_judge_kinds(info, agent, teacher, expected):
+    judge = Judge(ToyDriver())
+    assert judge.assess(info, agent, teacher) == expected
+    if expected:
+        assert judge.counts[expected] == 1
+
+
+def test_judge_oscillation_within_window_only():
+    judge = Judge(ToyDriver(), oscillation_window=2)
+    judge.teacher_action(None, _info())
+    judge.executed(1)  # the agent changed lane to the left
+    judge.teacher_action(None, _info())
+    assert judge.assess(_info(), 2, 0) == "oscillation"
+    for _ in range(3):
+        judge.teacher_action(None, _info())
+    assert judge.assess(_info(), 2, 0) == "lane"
+
+
+class _Tolerant(ToyDriver):
+    """A driver that accepts both forward and left everywhere (like ScriptedDriver's tolerance)."""
+
+    def acceptable_actions(self, info):
+        return (0, 1)
+
+
+def test_judge_uses_the_drivers_tolerance():
+    judge = Judge(_Tolerant())
+    assert judge.assess(_info(), 0, 1) is None
+    assert judge.assess(_info(), 2, 1) == "lane"
+
+
+def test_judge_rejects_drivers_without_helpers():
+    with pytest.raises(TypeError, match="callable"):
+        Judge(object())
+    with pytest.raises(TypeError, match="would_collide"):
+        Judge(lambda obs, info: 0)
+    with pytest.raises(ValueError, match="lane_patience"):
+        Judge(ToyDriver(), lane_patience=-1)
+
+
+# -- teachers, one decision at a time, through a recording context ------------------------------
+
+class _Ctx:
+    def __init__(self, learner):
+        self.learner = learner
+        self.log = []
+
+    def demonstrate(self, state, action, source):
+        self.learner.demonstrate(state, action, source=source)
+        self.log.append((source, tuple(float(x) for x in state), action))
+
+    def correct(self, action):
+        demo = self.learner.correct(action)
+        self.log.append(("corrective", demo.state, action))
+
+
+def _learner(method, **kw):
+    # forward everywhere except far left: the agent confidently drives forward into anything
+    X = [[2, 25, 25, 25], [2, 25, 20, 25], [1, 25, 25, 25], [3, 25, 25, 25], [2, 25, 24, 25], [2, 24, 25, 25]]
+    return CBALearner(method=method, seed=0, retrain_every=100, **kw).fit(X, [0] * 6)
+
+
+def test_ce_teacher_answers_requests_only():
+    ctx = _Ctx(CBALearner(method="ce_m", seed=0))  # no model: it asks
+    t = ConfidentExecutionTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    obs = np.array([2.0, 25.0, 1.0, 25.0])
+    assert t.decide(ctx, obs, _info(dc=1.0), 1) == 1
+    assert ctx.log == [("requested", (2.0, 25.0, 1.0, 25.0), 1)]
+
+
+def test_cd_teacher_lets_the_mistake_run_then_labels_s_c():
+    ctx = _Ctx(_learner("cd"))
+    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    s_c = np.array([2.0, 25.0, 1.0, 25.0])
+    assert t.decide(ctx, s_c, _info(dc=1.0), 1) == 0  # the agent's (wrong) action executes
+    assert ctx.log == []
+    t.after_step(ctx)  # while it runs, the correction arrives, for s_c
+    assert ctx.log == [("corrective", (2.0, 25.0, 1.0, 25.0), 1)]
+    assert ctx.learner.demonstrations[-1].source == "corrective"
+    t.after_step(ctx)
+    assert len(ctx.log) == 1
+
+
+def test_cd_teacher_ignores_acceptable_actions():
+    ctx = _Ctx(_learner("cd"))
+    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0
+    t.after_step(ctx)
+    assert ctx.log == []
+
+
+def test_cba_teacher_answers_and_corrects():
+    assert issubclass(CBATeacher, CorrectiveTeacher)
+    ctx = _Ctx(CBALearner(method="cba", seed=0))
+    t = CBATeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    assert t.decide(ctx, np.array([2.0, 25, 1, 25]), _info(dc=1.0), 1) == 1
+    assert ctx.log[0][0] == "requested"
+
+
+def test_tg_teacher_takes_over_after_the_mistake_for_a_stretch():
+    cfg = ExperimentConfig(takeover_decisions=2)
+    ctx = _Ctx(_learner("tg"))
+    t = TeacherGuided(Judge(ToyDriver()), cfg, np.random.default_rng(0))
+    obs = np.array([2.0, 25, 1, 25])
+    assert t.decide(ctx, obs, _info(dc=1.0), 1) == 0  # sees the mistake happen; cannot undo it
+    assert ctx.log == [] and t.takeovers == 1
+    assert [t.decide(ctx, obs, _info(dc=1.0), 1) for _ in range(2)] == [1, 1]
+    assert [s for s, _, _ in ctx.log] == ["teacher", "teacher"]
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0  # hands back
+    assert len(ctx.log) == 2
+
+
+def test_hg_dagger_takes_over_before_an_unsafe_action():
+    ctx = _Ctx(_learner("tg"))
+    t = HGDAggerTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    assert t.decide(ctx, np.array([2.0, 25, 1, 25]), _info(dc=1.0), 1) == 1  # the teacher's action runs
+    assert ctx.log[-1][0] == "teacher" and t.takeovers == 1
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0  # agent agrees and is safe: hand back
+    assert len(ctx.log) == 1 and t.in_control == 0
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 1) == 0  # safe disagreement: no takeover
+    assert len(ctx.log) == 1
+
+
+def test_dagger_labels_every_state_and_mixes_by_beta():
+    cfg = ExperimentConfig(initial_demos=6, dagger_beta_decay=0.0)
+    ctx = _Ctx(_learner("tg"))
+    t = make_teacher("dagger", Judge(ToyDriver()), cfg, np.random.default_rng(0))
+    # round 0: beta = 1, the teacher's action runs
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 1) == 1
+    for _ in range(cfg.eval_every):
+        ctx.learner.demonstrate([2.0, 25, 25, 25], 0, source="teacher")
+    # round 1: beta = 0, the agent's action runs, the state is still labelled
+    n = len(ctx.learner.demonstrations)
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 1) == 0
+    assert len(ctx.learner.demonstrations) == n + 1
+
+
+def test_make_teacher_rejects_unknown():
+    with pytest.raises(ValueError, match="unknown method"):
+        make_teacher("tgx", Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="Generator"):
+        make_teacher("tg", Judge(ToyDriver()), SMALL, 0)
+
+
+# -- the toy road itself ----------------------------------------------------------------------
+
+def test_toy_road_shape_and_lane_change():
+    road = ToyRoad(density=0.0)
+    obs, info = road.reset(seed=0)
+    assert obs.dtype == np.float32 and obs.shape == (4,)
+    assert {"action_complete", "collision", "lane", "true_features"} <= set(info)
+    _, _, _, _, info = road.step(1)
+    assert not info["action_complete"] and info["lane"] == 2
+    _, _, _, _, info = road.step(2)  # ignored while the lane change runs
+    assert info["action_complete"] and info["lane"] == 1
+
+
+def test_toy_evaluate_is_deterministic():
+    a = toy_evaluate(ToyDriver(), steps=300)
+    assert a == toy_evaluate(ToyDriver(), steps=300)
+    assert sum(a["lane_preference"]) == pytest.approx(1.0)
+
+
+# -- whole runs on the toy road ---------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def toy_runs():
+    return {m: run_method(m, 0, SMALL, domain=TOY, threshold=0.9 if m == "ce_s" else None) for m in METHOD_NAMES}
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_run_counts_add_up(toy_runs, method):
+    r = toy_runs[method]
+    demos = r["demonstrations"]
+    assert sum(demos[k] for k in SOURCES) == demos["total"]
+    assert demos["initial"] == SMALL.initial_demos
+    tl = r["timeline"]
+    for k in SOURCES:
+        assert sum(tl[k]) == demos[k], k
+    assert sum(tl["collision_events"]) == r["training"]["collisions"] + r["initial"]["collisions"]
+    assert sum(tl["collision_steps"]) == r["training"]["collision_steps"] + r["initial"]["collision_steps"]
+    assert r["training"]["collision_steps"] >= r["training"]["collisions"]
+    assert sum(tl["decisions"]) == r["training"]["decisions"] + SMALL.initial_demos
+    assert len(tl["decisions"]) == math.ceil((r["training"]["steps"] + r["initial"]["steps"]) / tl["interval"])
+    assert r["training"]["teacher_decisions"] <= r["training"]["decisions"]
+    assert r["training"]["context_switches"] <= r["training"]["teacher_decisions"]
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_run_evaluations(toy_runs, method):
+    r = toy_runs[method]
+    evs = r["evaluations"]
+    assert evs[0]["demonstrations"] == SMALL.initial_demos and evs[0]["step"] == 0
+    # one evaluation per eval_every new demonstrations, plus the final one
+    scheduled = [e["demonstrations"] for e in evs[1:] if (e["demonstrations"] - SMALL.initial_demos) % SMALL.eval_every == 0]
+    assert scheduled == list(range(SMALL.initial_demos + SMALL.eval_every,
+                                   r["demonstrations"]["total"] + 1, SMALL.eval_every))[:len(scheduled)]
+    assert evs[-1]["demonstrations"] == r["demonstrations"]["total"] == r["final"]["demonstrations"]
+    assert evs[-1]["trained_on"] == r["demonstrations"]["total"]
+    for e in evs:
+        assert sum(e["lane_preference"]) == pytest.approx(1.0)
+        assert 0.0 <= e["collision_percent"] <= 100.0
+        assert e["tv_distance"] == pytest.approx(tv_distance(e["lane_preference"], r["teacher"]["lane_preference"]))
+        assert sum(e["counts"].values()) == e["demonstrations"]
+
+
+@pytest.mark.parametrize("method", METHOD_NAMES)
+def test_run_stops_for_a_stated_reason(toy_runs, method):
+    r = toy_runs[method]
+    assert r["stopped"] in ("quiet", "plateau", "max_demos", "max_steps")
+    assert r["cap_hit"] == (r["stopped"] in ("max_demos", "max_steps"))
+    if r["stopped"] == "max_demos":
+        assert r["demonstrations"]["total"] >= SMALL.max_demos
+    if r["stopped"] == "max_steps":
+        assert r["training"]["steps"] >= SMALL.max_steps
+    assert r["demonstrations"]["total"] <= SMALL.max_demos
+    assert r["training"]["steps"] <= SMALL.max_steps
+
+
+@pytest.mark.parametrize("method, allowed", [
+    ("tg", {"teacher"}), ("ce_s", {"requested"}), ("ce_m", {"requested"}), ("cd", {"corrective"}),
+    ("cba", {"requested", "corrective"}), ("dagger", {"teacher"}), ("hg-dagger", {"teacher"}),
+])
+def test_each_method_gets_only_its_own_kind_of_demonstration(toy_runs, method, allowed):
+    demos = toy_runs[method]["demonstrations"]
+    for k in set(SOURCES) - {"initial"} - allowed:
+        assert demos[k] == 0, k
+
+
+def test_all_methods_share_the_initial_demonstrations(toy_runs):
+    first = [e for e in (r["evaluations"][0] for r in toy_runs.values())]
+    assert all(e["lane_preference"] == first[0]["lane_preference"] for e in first)
+    assert len({r["initial"]["collisions"] for r in toy_runs.values()}) == 1
+
+
+def test_quiet_stopping_rule():
+    cfg = ExperimentConfig(initial_demos=60, eval_every=20, eval_steps=50, max_demos=2000, max_steps=3000,
+                           quiet_decisions=5)
+    r = run_method("ce_m", 0, cfg, domain=TOY)
+    assert r["stopped"] == "quiet"
+    # the last 5 decisions asked nothing: the last request came at least 5 decisions before the end
+    assert r["training"]["decisions"] >= 5
+
+
+def test_plateau_stopping_rule():
+    cfg = ExperimentConfig(initial_demos=60, eval_every=10, eval_steps=50, max_demos=2000, max_steps=5000, patience=1)
+    r = run_method("dagger", 0, cfg, domain=TOY)
+    assert r["stopped"] == "plateau"
+    scores = [e["score"] for e in r["evaluations"]]
+    # stopped at the first evaluation that did not beat the best before it (the final re-evaluation aside)
+    stop_at = next(i for i in range(1, len(scores)) if scores[i] >= min(scores[:i]) - 1e-9)
+    assert len(r["evaluations"]) in (stop_at + 1, stop_at + 2)
+
+
+def test_runs_are_deterministic():
+    a = run_method("cba", 3, SMALL, domain=TOY)
+    b = run_method("cba", 3, SMALL, domain=TOY)
+    for r in (a, b):
+        r.pop("wall_time_s"), r.pop("eval_time_s")
+    assert a == b
+
+
+def test_run_method_rejects():
+    with pytest.raises(ValueError, match="unknown method"):
+        run_method("nope", 0, SMALL, domain=TOY)
+    with pytest.raises(ValueError, match="seed"):
+        run_method("cba", -1, SMALL, domain=TOY)
+    with pytest.raises(ValueError, match="threshold"):
+        run_method("ce_s", 0, SMALL, domain=TOY)
+    with pytest.raises(ValueError, match="unknown domain"):
+        Domain("moon")
+
+
+# -- the experiment: parallel processes, summary, figures --------------------------------------
+
+@pytest.fixture(scope="module")
+def experiment():
+    cfg = ExperimentConfig(initial_demos=60, eval_every=20, eval_steps=60, max_demos=100, max_steps=250,
+                           quiet_decisions=50, ce_s_thresholds=(0.8, 0.99))
+    return cfg, run_experiment(["ce_s", "cd", "cba"], [0, 1], cfg, domain=TOY, workers=2)
+
+
+def test_experiment_shape(experiment):
+    cfg, result = experiment
+    assert result["schema"] == "cba-experiment/1"
+    assert result["seeds"] == [0, 1] and result["methods"] == ["ce_s", "cd", "cba"]
+    assert len(result["runs"]) == 2 * (2 + 1 + 1)
+    assert [t["seed"] for t in result["teacher"]] == [0, 1]
+    summ = result["summary"]
+    assert set(summ["methods"]) == {"ce_s", "cd", "cba"}
+    assert summ["ce_s_best"] in (0.8, 0.99)
+    assert len(summ["ce_s_sweep"]) == 2
+    for m, row in summ["methods"].items():
+        assert row["demonstrations"]["n"] == 2
+        runs = [r for r in result["runs"] if r["method"] == m
+                and (m != "ce_s" or r["threshold"] == summ["ce_s_best"])]
+        assert row["demonstrations"]["mean"] == pytest.approx(np.mean([r["demonstrations"]["total"] for r in runs]))
+        assert row["training_collisions"]["std"] == pytest.approx(np.std([r["training"]["collisions"] for r in runs]))
+
+
+def test_parallel_equals_sequential(experiment):
+    cfg, result = experiment
+    seq = run_method("cd", 1, cfg, domain=TOY, teacher_eval=result["teacher"][1]["evaluation"])
+    par = next(r for r in result["runs"] if r["method"] == "cd" and r["seed"] == 1)
+    for k in ("demonstrations", "final", "training", "evaluations", "timeline"):
+        assert seq[k] == par[k], k
+
+
+def test_ce_s_best_is_the_lowest_score():
+    def run(th, seed, score, demos):
+        return {"method": "ce_s", "threshold": th, "seed": seed, "cap_hit": False, "stopped": "quiet",
+                "final": {"score": score, "collision_percent": score, "tv_distance": 0.0},
+                "demonstrations": {"total": demos, **{k: 0 for k in SOURCES}},
+                "training": {"collisions": 0, "collision_steps": 0, "context_switches": 0, "steps": 0},
+                "wall_time_s": 1.0}
+
+    runs = [run(0.8, 0, 5.0, 400), run(0.8, 1, 1.0, 400), run(0.9, 0, 2.0, 900), run(0.9, 1, 2.0, 900),
+            run(0.95, 0, 3.0, 300), run(0.95, 1, 1.0, 300)]
+    summ = summarize({"runs": runs, "teacher": []})
+    assert summ["ce_s_best"] == 0.9 or summ["ce_s_best"] == 0.95
+    # 0.9 and 0.95 tie on the mean score (2.0); the tie goes to fewer demonstrations
+    assert summ["ce_s_best"] == 0.95
+    assert summ["methods"]["ce_s"]["demonstrations"]["mean"] == 300
+
+
+def test_figures(experiment, tmp_path):
+    from wrappers.experiment.figures import figure8, figure9, make_figures
+
+    _, result = experiment
+    paths = make_figures(result, tmp_path / "plots")
+    assert sorted(p.rsplit("/", 1)[-1] for p in map(str, paths)) == [
+        "figure8_seed0.png", "figure8_seed1.png", "figure9_seed0.png", "figure9_seed1.png"]
+    for p in paths:
+        data = open(p, "rb").read()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+    with pytest.raises(ValueError, match="no runs for seed 7"):
+        figure8(result, tmp_path / "x.png", seed=7)
+    with pytest.raises(ValueError, match="no tg run"):
+        figure9(result, tmp_path / "y.png", method="tg")
+
+
+def test_figures_module_is_loaded_only_on_demand():
+    import subprocess
+    import sys
+
+    code = "import sys, wrappers.experiment; print('wrappers.experiment.figures' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
