@@ -156,7 +156,7 @@ class TeachApp(App):
         self._evaluating = False
         self._too_small = False
         self._modal = False
-        self._closed = False
+        self._session_closed = False
 
     # -- layout ------------------------------------------------------------------------------
 
@@ -191,22 +191,19 @@ class TeachApp(App):
         self._timer = self.set_interval(1.0 / self.fps, self.tick, name="frame")
 
     def watch_fps(self, fps: float) -> None:
-        if self._ticking and self.is_mounted(self.screen):
+        if self._ticking and self._timer is not None:
             self._start_timer()
         self._show()
 
     def watch_paused(self, paused: bool) -> None:
         self._show()
 
-    def is_mounted(self, widget) -> bool:
-        return widget is not None and widget.is_mounted
-
     # -- the frame tick ------------------------------------------------------------------------
 
     @property
     def running(self) -> bool:
         """True when frames advance (not paused, not evaluating, no modal open, big enough)."""
-        return not (self.paused or self._evaluating or self._modal or self._too_small or self._closed)
+        return not (self.paused or self._evaluating or self._modal or self._too_small or self._session_closed)
 
     @property
     def waiting(self) -> bool:
@@ -339,7 +336,7 @@ class TeachApp(App):
             trained_on=int(self.wrapper.trained_on), retraining=self._retraining, message=self.message)
 
     def _show(self) -> None:
-        if not self.is_running or self._closed:
+        if not self.is_running or self._session_closed:
             return
         try:
             road, status = self.query_one(Road), self.query_one(StatusPanel)
@@ -412,8 +409,8 @@ class TeachApp(App):
 
     def close_session(self) -> None:
         """Close the wrapper (and its recording). Safe to call twice."""
-        if not self._closed:
-            self._closed = True
+        if not self._session_closed:
+            self._session_closed = True
             if self._timer is not None:
                 self._timer.stop()
             self.wrapper.close()

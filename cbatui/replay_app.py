@@ -141,8 +141,7 @@ class ReplayApp(App):
                 self._timer.stop()
             truncated = getattr(self.replay, "truncated", False)
             self._message = (f"end: {self.frames} frames, {self.mismatches} mismatches"
-                             + (" (the recording was cut off mid-line; replayed to its last whole frame)"
-                                if truncated else ""))
+                             + ("; cut off mid-line, replayed to its last whole frame" if truncated else ""))
             self._show()
             return False
         self._last = item
@@ -178,7 +177,11 @@ class ReplayApp(App):
         names = getattr(names, "action_names", ("forward", "left", "right"))
         return names[a] if isinstance(a, int) and 0 <= a < len(names) else str(a)
 
-    def _render(self) -> str:
+    def _road_text(self) -> str:
+        if self._last is None:  # nothing replayed yet: the env has not been reset
+            path = getattr(getattr(self.replay, "recording", None), "path", "")
+            return (f"\n  replay of {path}\n  method {self.method_name}, recorded at {self.record_fps:g} fps, "
+                    f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed")
         render = getattr(self.replay, "render", None)
         if callable(render):
             return render() or ""
@@ -209,7 +212,7 @@ class ReplayApp(App):
             show_confidence=self.method_name != "tg", collisions=self.collisions,
             lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
             autonomy=record.get("autonomy"), trained_on=int(d.get("trained_on") or 0),
-            message=f"x{self.speed:g} · {self.mismatches} mismatches · " + self._message)
+            message=self._message if self.finished else f"x{self.speed:g} · {self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:
         if not self.is_running:
@@ -218,7 +221,7 @@ class ReplayApp(App):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:
             return
-        road.text = self._render()
+        road.text = self._road_text()
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------
@@ -246,9 +249,9 @@ class ReplayApp(App):
         if self._modal:
             return
         self._modal = True
-        self.push_screen(HelpScreen(REPLAY_KEYS_HELP), self._closed)
+        self.push_screen(HelpScreen(REPLAY_KEYS_HELP), self._help_closed)
 
-    def _closed(self, _=None) -> None:
+    def _help_closed(self, _=None) -> None:
         self._modal = False
 
     def on_unmount(self) -> None:

@@ -1,0 +1,230 @@
+"""Recordings: every sample in ``recordings/`` replays decision for decision, through the app and
+headlessly; cut-off, corrupted and foreign files give the documented results."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cba.recording import read_recording
+from cbatui.cli import main
+from cbatui.replay_app import SPEEDS, ReplayApp
+from wrappers.replay import Replay, check_recording
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLES = sorted((ROOT / "recordings").glob("sample-*.jsonl"))
+MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
+
+
+def screen_text(app) -> str:
+    return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
+
+
+def test_there_is_one_small_sample_per_method():
+    assert sorted(p.stem.removeprefix("sample-") for p in SAMPLES) == sorted(MODES)
+    for path in SAMPLES:
+        rec = read_recording(path)
+        assert path.stat().st_size < 2_000_000
+        assert 200 <= len(rec.frames) <= 1000 and not rec.truncated
+        assert rec.header["mode"] == path.stem.removeprefix("sample-")
+        assert "Pilot" in rec.header["made_by"] and "ScriptedDriver" in rec.header["made_by"]
+        assert rec.header["env"]["id"] == "cba/PaperHighway-v0"
+
+
+def test_samples_exercise_their_method():
+    """Each sample holds the kinds of demonstration its method produces, and only those."""
+    expected = {"tg": {"initial", "teacher"}, "ce_s": {"initial", "requested"}, "ce_m": {"initial", "requested"},
+                "cd": {"initial", "corrective"}, "cba": {"initial", "requested", "corrective"}}
+    for path in SAMPLES:
+        mode = path.stem.removeprefix("sample-")
+        kinds = {f["counted_as"] for f in read_recording(path).frames} & {"initial", "requested", "corrective",
+                                                                         "teacher"}
+        assert kinds == expected[mode], mode
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
+def test_sample_replays_headlessly(path, capsys):
+    n = len(read_recording(path).frames)
+    assert main(["replay", "--check", str(path)]) == 0
+    assert capsys.readouterr().out.strip() == f"{n} frames checked, 0 mismatches"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
+async def test_sample_replays_through_the_app(path):
+    frames = read_recording(path).frames
+    app = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert "[@@>" in screen_text(app) or "[**>" in screen_text(app) or app.frames == 0
+        seen = []
+        while app.step():
+            seen.append(app._last)
+            assert app._last.matches, app._last.reason
+        assert app.finished and app.frames == len(frames) and app.mismatches == 0
+        assert [s.record["frame"] for s in seen] == [f["frame"] for f in frames]
+        # the replayed decisions are the recorded ones, decision for decision
+        for step, rec in zip(seen, frames):
+            assert (None if step.decision is None else json.loads(json.dumps(step.decision.to_dict()))) == \
+                rec["decision"]
+        await pilot.pause()
+        assert f"end: {len(frames)} frames, 0 mismatches" in screen_text(app)
+
+
+def _small_recording(tmp_path, frames=40):
+    """A short real session: the app driven by the scripted person (cba, 10 initial demonstrations)."""
+    import asyncio
+
+    from cbatui.app import TeachApp
+    from cbatui.scripted import ScriptedKeys, drive
+    from cbatui.session import make_session
+    from wrappers.highway import ScriptedDriver
+
+    path = tmp_path / "small.jsonl"
+
+    async def go():
+        wrapper = make_session(mode="cba", seed=1, init_demos=10, record=path, made_by="tests/cbatui/test_replay.py")
+        app = TeachApp(wrapper, seed=1, ticking=False)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=1), method="cba"), frames)
+            await app.workers.wait_for_complete()
+
+    asyncio.run(go())
+    return path
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    return _small_recording(tmp_path_factory.mktemp("rec"))
+
+
+def _lines(path):
+    return path.read_bytes().split(b"\n")
+
+
+def test_truncated_recording_replays_to_its_last_whole_frame(small, tmp_path, capsys):
+    data = small.read_bytes()
+    cut = tmp_path / "cut.jsonl"
+    cut.write_bytes(data[: len(data) - 25])  # the last frame loses its end: a crash mid-line
+    k = data[: len(data) - 25].count(b"\n") + 1
+    n = len(read_recording(small).frames)
+    assert main(["replay", "--check", str(cut)]) == 0
+    assert capsys.readouterr().out.strip() == f"{n - 1} frames checked, 0 mismatches, truncated at line {k}"
+
+
+async def test_truncated_recording_in_the_app_says_so(small, tmp_path):
+    data = small.read_bytes()
+    cut = tmp_path / "cut.jsonl"
+    cut.write_bytes(data[:-10])
+    app = ReplayApp(Replay(cut, render_mode="ansi"), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        while app.step():
+            pass
+        await pilot.pause()
+        assert app.frames == len(read_recording(small).frames) - 1 and app.mismatches == 0
+        assert "cut off mid-line" in screen_text(app)
+
+
+@pytest.mark.parametrize("where", ["middle", "header"])
+def test_corrupted_line_is_a_one_line_error_naming_file_and_line(small, tmp_path, capsys, where):
+    lines = _lines(small)
+    i = 5 if where == "middle" else 0
+    lines[i] = lines[i][: len(lines[i]) // 2]  # cut a line in half, not the last one
+    bad = tmp_path / "bad.jsonl"
+    bad.write_bytes(b"\n".join(lines))
+    for argv in (["replay", "--check", str(bad)], ["replay", str(bad)], ["teach", "--resume", str(bad)]):
+        assert main(argv) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1
+        assert err.startswith(f"cbatui: error: {bad}:{i + 1}: ")
+
+
+def test_corrupted_line_through_the_real_entry_point(small, tmp_path):
+    """The same through ``python -m cbatui``: exit code 2, one line on stderr, no traceback."""
+    lines = _lines(small)
+    lines[3] = b'{"type": "frame", "frame": 1, "sta'
+    bad = tmp_path / "bad.jsonl"
+    bad.write_bytes(b"\n".join(lines))
+    proc = subprocess.run([sys.executable, "-m", "cbatui", "replay", "--check", str(bad)], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert len(proc.stderr.splitlines()) == 1
+    assert proc.stderr.startswith(f"cbatui: error: {bad}:4: corrupted line (")
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"hello world\n", "not a recording"),
+    (b'{"type": "header", "schema": 99}\n', "unknown schema version 99"),
+    (b"", "empty file"),
+    (b'{"type": "frame"}\n', "not a recording"),
+])
+def test_files_that_are_not_recordings(tmp_path, capsys, content, words):
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(content)
+    assert main(["replay", "--check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"cbatui: error: {path}:1: ") and words in err and len(err.splitlines()) == 1
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["replay", "--check", str(tmp_path / "nope.jsonl")]) == 2
+    assert "nope.jsonl" in capsys.readouterr().err
+
+
+def test_a_changed_decision_is_a_mismatch_and_fails_the_check(small, tmp_path, capsys):
+    lines = _lines(small)
+    for i, raw in enumerate(lines):
+        rec = json.loads(raw) if raw.strip() else {}
+        if rec.get("type") == "frame" and rec.get("decision") is not None:
+            rec["decision"]["confidence"] = 0.123456
+            lines[i] = json.dumps(rec).encode()
+            frame = rec["frame"]
+            break
+    bad = tmp_path / "changed.jsonl"
+    bad.write_bytes(b"\n".join(lines))
+    assert main(["replay", "--check", str(bad)]) == 1
+    out = capsys.readouterr().out.strip()
+    assert out.startswith(f"{len(read_recording(small).frames)} frames checked, 1 mismatches")
+    assert f"first at frame {frame}" in out
+    result = check_recording(bad)
+    assert result.first_mismatch == frame
+
+
+async def test_replay_keys_pause_step_and_speed(small):
+    app = ReplayApp(Replay(small, render_mode="ansi"), speed=1.0)  # a real timer: 5 fps x speed
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("space")
+        assert app.paused
+        shown = app.frames
+        await pilot.pause(0.3)
+        assert app.frames == shown  # paused: nothing advances
+        await pilot.press("n")
+        assert app.frames == shown + 1
+        await pilot.press("right")
+        assert app.frames == shown + 2
+        await pilot.press("plus", "plus")
+        assert app.speed == 4.0 and app._timer._interval == pytest.approx(1 / 20)
+        await pilot.press("minus")
+        assert app.speed == 2.0
+        for _ in range(10):
+            await pilot.press("plus")
+        assert app.speed == SPEEDS[-1]
+        await pilot.press("space")
+        assert not app.paused
+        await pilot.pause(1.0)
+        assert app.frames > shown + 2 and app.mismatches == 0
+        await pilot.press("question_mark")
+        await pilot.press("escape")
+        await pilot.press("q")
+
+
+def test_replay_speed_must_be_positive(small, capsys):
+    with pytest.raises(SystemExit):
+        main(["replay", "--speed", "0", str(small)])
+    assert "expected a positive number" in capsys.readouterr().err
