@@ -5,9 +5,12 @@ For each classifier and each number of demonstrations it prints:
 - ``decide`` latency, p50 and p99, over many single-state queries;
 - the bare cost of the classifier's own single-sample scoring call (``classifier.score`` on one
   row), measured in the same run on the same queries, and the ratio decide / bare;
+- the same two as thread CPU time (``--json`` only: ``*_cpu_*``): on a busy machine the wall-clock
+  p99 is the scheduler's time slice, not the code;
 - retraining time (classifier plus both thresholds): ``fit`` from scratch, and ``retrain`` after
   ``retrain_every`` (10) new demonstrations, as during teaching (the GMM's BIC search then starts
-  from the previous component counts).
+  from the previous component counts): the median wall time, the worst, and the median CPU time
+  of the process (on a busy machine the wall time grows with the load; the CPU time does not).
 
 The targets of issue 2 (teaching runs at 5 fps, one frame is 200 ms) are checked at the end:
 GMM ``decide`` p99 <= 1 ms at 1000 demonstrations and within 3x of the bare scoring call, and GMM
@@ -85,35 +88,42 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
     t0 = time.perf_counter()
     learner = CBALearner(policy, seed=seed, retrain_every=retrain_every, auto_retrain=False).fit(X[:n], y[:n])
     fit_ms = (time.perf_counter() - t0) * 1e3
-    retrain = []
+    retrain, retrain_cpu = [], []
     for r in range(repeats):  # as during teaching: 10 new demonstrations, then a retrain
         lo = n + r * retrain_every
         for s, a in zip(X[lo:lo + retrain_every], y[lo:lo + retrain_every]):
             learner.demonstrate(s, a, source="teacher")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         learner.retrain()
         retrain.append((time.perf_counter() - t0) * 1e3)
+        retrain_cpu.append((time.process_time() - c0) * 1e3)
     clf = learner._model.classifier
     for q in Q[:50]:  # warm up both paths
         learner.decide(q)
         clf.score(q[None, :])
-    decide_ns, bare_ns = [], []
-    clock = time.perf_counter_ns
+    decide_ns, bare_ns, decide_cpu, bare_cpu = [], [], [], []
+    clock, cpu = time.perf_counter_ns, time.thread_time_ns
     for q in Q:  # interleaved, so that both see the same machine load
-        t0 = clock()
+        c0, t0 = cpu(), clock()
         learner.decide(q)
-        t1 = clock()
+        t1, c1 = clock(), cpu()
         clf.score(q[None, :])
-        t2 = clock()
+        t2, c2 = clock(), cpu()
         decide_ns.append(t1 - t0)
         bare_ns.append(t2 - t1)
+        decide_cpu.append(c1 - c0)
+        bare_cpu.append(c2 - c1)
     d50, d99 = _percentiles(decide_ns)
     b50, b99 = _percentiles(bare_ns)
+    dc50, dc99 = _percentiles(decide_cpu)
+    bc50, bc99 = _percentiles(bare_cpu)
     return {
         "classifier": policy, "demonstrations": n,
         "decide_p50_us": d50, "decide_p99_us": d99, "bare_p50_us": b50, "bare_p99_us": b99,
         "ratio_p50": d50 / b50, "ratio_p99": d99 / b99,
+        "decide_cpu_p50_us": dc50, "decide_cpu_p99_us": dc99, "bare_cpu_p50_us": bc50, "bare_cpu_p99_us": bc99,
         "fit_ms": fit_ms, "retrain_ms": float(np.median(retrain)), "retrain_max_ms": float(np.max(retrain)),
+        "retrain_cpu_ms": float(np.median(retrain_cpu)),
         "components": learner.model_info["components"],
     }
 
@@ -124,6 +134,8 @@ def check_targets(rows):
     for r in rows:
         if r["classifier"] == "gmm" and r["demonstrations"] == 1000:
             out += [("GMM decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
+                    ("GMM decide p99 at 1000, thread CPU time (us)", r["decide_cpu_p99_us"], 1000.0,
+                     r["decide_cpu_p99_us"] <= 1000.0),
                     ("GMM decide / bare score, p99", r["ratio_p99"], 3.0, r["ratio_p99"] <= 3.0),
                     ("GMM decide / bare score, p50", r["ratio_p50"], 3.0, r["ratio_p50"] <= 3.0),
                     ("GMM retrain at 1000 (ms, median)", r["retrain_ms"], 300.0, r["retrain_ms"] <= 300.0),
@@ -172,10 +184,12 @@ def main(argv=None):
 def _print_row(r, header):
     if header:
         print(f"{'classifier':<14}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
-              f"{'ratio p50':>9} {'p99':>5} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} | components")
+              f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} {'cpu':>7} | components")
     print(f"{r['classifier']:<14}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us {r['decide_p99_us']:>6.1f}us | "
-          f"{r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | {r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} | "
-          f"{r['fit_ms']:>8.1f} {r['retrain_ms']:>10.1f} {r['retrain_max_ms']:>7.1f} | {r['components'] or ''}",
+          f"{r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | {r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} "
+          f"{r['decide_cpu_p99_us']:>6.1f}us | "
+          f"{r['fit_ms']:>8.1f} {r['retrain_ms']:>10.1f} {r['retrain_max_ms']:>7.1f} {r['retrain_cpu_ms']:>7.1f} | "
+          f"{r['components'] or ''}",
           flush=True)
 
 
