@@ -1,0 +1,138 @@
+"""`cbatui teach`: options, the default recording path, and --resume continuing a session."""
+
+from __future__ import annotations
+
+from datetime import date
+
+import pytest
+
+from cba.recording import read_recording
+from cbatui.cli import build_parser, main
+from cbatui.cmd_teach import build_app
+from cbatui.scripted import ScriptedKeys, drive
+from cbatui.session import default_record_path, history_from_recording, make_session
+from wrappers.highway import ScriptedDriver
+from wrappers.replay import check_recording
+
+
+def parse(*argv):
+    return build_parser().parse_args(["teach", *argv])
+
+
+def test_defaults_follow_the_issue():
+    args = parse()
+    assert (args.mode, args.fps, args.init_demos, args.seed, args.record, args.resume) == ("cba", None, 300, 0, None,
+                                                                                          None)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--fps", "0"], "expected a positive number"),
+    (["--fps", "-2"], "expected a positive number"),
+    (["--fps", "nan"], "expected a positive number"),
+    (["--init-demos", "-1"], "expected an integer >= 0"),
+    (["--mode", "dagger"], "invalid choice"),
+    (["--autonomy", "1.5"], "expected a number in [0, 1]"),
+])
+def test_bad_options_are_one_line_usage_errors(capsys, argv, words):
+    with pytest.raises(SystemExit) as e:
+        main(["teach", *argv])
+    assert e.value.code == 2
+    assert words in capsys.readouterr().err
+
+
+def test_threshold_only_for_ce_s(tmp_path, capsys):
+    assert main(["teach", "--mode", "cba", "--threshold", "0.8", "--record", str(tmp_path / "r.jsonl")]) == 2
+    assert "--threshold sets the single fixed threshold of ce_s" in capsys.readouterr().err
+    wrapper = make_session(mode="ce_s", threshold=0.8, init_demos=0, record=None)
+    assert wrapper.cba_config["confidence"] == 0.8
+
+
+def test_resume_and_record_do_not_mix(tmp_path, capsys):
+    assert main(["teach", "--resume", "a.jsonl", "--record", "b.jsonl"]) == 2
+    assert "--record cannot be combined" in capsys.readouterr().err
+
+
+def test_existing_record_path_is_refused(tmp_path, capsys):
+    path = tmp_path / "taken.jsonl"
+    path.write_text("x\n")
+    assert main(["teach", "--record", str(path)]) == 2
+    assert "already exists" in capsys.readouterr().err
+
+
+def test_default_record_path_is_dated_and_unique(tmp_path):
+    day = date(2024, 5, 1)
+    first = default_record_path("cd", tmp_path, today=day)
+    assert first == tmp_path / "2024-05-01-cd.jsonl"
+    first.write_text("")
+    second = default_record_path("cd", tmp_path, today=day)
+    assert second == tmp_path / "2024-05-01-cd-2.jsonl"
+    second.write_text("")
+    assert default_record_path("cd", tmp_path, today=day).name == "2024-05-01-cd-3.jsonl"
+
+
+async def test_new_session_from_the_command_line(tmp_path):
+    path = tmp_path / "s.jsonl"
+    app, where = build_app(parse("--mode", "cd", "--init-demos", "4", "--seed", "3", "--record", str(path)),
+                           ticking=False)
+    assert where == str(path)
+    async with app.run_test(size=(80, 24)) as pilot:
+        assert app.fps == 2.0 and app.method_name == "cd"
+        for _ in range(6):
+            app.tick()
+        await pilot.press("q")
+    rec = read_recording(path)
+    assert rec.header["mode"] == "cd" and rec.header["seed"] == 3 and rec.header["initial_demos"] == 4
+    assert rec.header["fps"] == 2.0 and rec.header["made_by"].startswith("cbatui teach")
+    assert len(rec.frames) == 6
+
+
+async def test_resume_continues_where_the_session_stopped(tmp_path):
+    path = tmp_path / "r.jsonl"
+    args = parse("--mode", "cba", "--init-demos", "10", "--record", str(path))
+    app, _ = build_app(args, ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 40)
+        await app.workers.wait_for_complete()
+        demos = app.wrapper.demonstrations
+        obs = app.obs.copy()
+        lanes = dict(app._lanes)
+        await pilot.press("q")
+    assert len(read_recording(path).frames) == 40
+
+    resumed, where = build_app(parse("--resume", str(path)), ticking=False)
+    assert where == str(path)
+    async with resumed.run_test(size=(80, 24)) as pilot:
+        w = resumed.wrapper
+        assert w.demonstrations == demos  # the same training set ...
+        assert (resumed.obs == obs).all()  # ... and the road where it stopped
+        assert resumed.frame == 40 and resumed.method_name == "cba" and resumed.fps == 5.0
+        assert dict(resumed._lanes) == lanes  # the panel's statistics carry on
+        await drive(resumed, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 25)
+        await resumed.workers.wait_for_complete()
+        await pilot.press("q")
+    rec = read_recording(path)
+    assert [f["frame"] for f in rec.frames] == list(range(65))
+    result = check_recording(path)
+    assert (result.frames_checked, result.mismatches, result.truncated) == (65, 0, False)
+
+
+async def test_resume_after_a_crash_mid_line(tmp_path):
+    path = tmp_path / "crash.jsonl"
+    app, _ = build_app(parse("--mode", "ce_m", "--init-demos", "10", "--record", str(path)), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="ce_m"), 20)
+        await app.workers.wait_for_complete()
+        app.close_session()
+    data = path.read_bytes()
+    path.write_bytes(data[:-15])  # kill -9 while the last frame was being written
+    assert history_from_recording(path)["frames"] == 19
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    async with resumed.run_test(size=(80, 24)) as pilot:
+        assert resumed.frame == 19
+        await drive(resumed, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="ce_m"), 5)
+        await resumed.workers.wait_for_complete()
+        await pilot.press("q")
+    rec = read_recording(path)  # the cut-off frame was dropped, the resumed frames follow it
+    assert not rec.truncated and [f["frame"] for f in rec.frames] == list(range(24))
+    result = check_recording(path)
+    assert (result.frames_checked, result.mismatches, result.truncated) == (24, 0, False)
