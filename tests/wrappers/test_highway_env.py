@@ -373,3 +373,13 @@ def test_eval_noise_seed_is_what_evaluate_uses():
 
     evaluate(policy, steps=1)
     np.testing.assert_array_equal(seen[0], obs)
+
+
+def test_configure_takes_effect_at_the_next_reset():
+    env = make(noise_std=0.0, lane_change_steps=3)
+    env.reset(seed=0)
+    env.configure({"lane_change_steps": 5, "noise_std": 2.0})
+    obs, _, _, _, info = env.step(1)
+    assert info["lane_change_steps"] == 3 and np.array_equal(obs, info["true_features"])
+    _, info = env.reset(seed=0)
+    assert info["lane_change_steps"] == 5

@@ -261,6 +261,7 @@ class PaperHighwayEnv(HighwayEnv):
         self.time = 0.0
         self.steps = 0
         self.done = False
+        self._cfg = dict(self.config)  # the config of the running episode, fixed at reset
         self._streams: list[TrafficStream] = []
         self._noise_rng: np.random.Generator | None = None
 
@@ -321,14 +322,14 @@ class PaperHighwayEnv(HighwayEnv):
     # ------------------------------------------------------------------ scene
     @property
     def _ego_speed(self) -> float:
-        return self.config["ego_speed_mph"] * MPH
+        return self._cfg["ego_speed_mph"] * MPH
 
     def _ego_x(self) -> float:
         return _START_X + self._ego_speed * self.time
 
     def _create_road(self) -> None:
         """highway-env's straight road with five lanes; solid lines mark the two shoulders."""
-        length = _START_X + self._ego_speed * DT * self.config["duration"] + 2 * AHEAD_M + 1000.0
+        length = _START_X + self._ego_speed * DT * self._cfg["duration"] + 2 * AHEAD_M + 1000.0
         network = RoadNetwork.straight_road_network(N_LANES, length=length, speed_limit=self._ego_speed)
         lanes = network.graph["0"]["1"]
         lanes[0].line_types = [LineType.CONTINUOUS_LINE, LineType.NONE]
@@ -340,7 +341,7 @@ class PaperHighwayEnv(HighwayEnv):
 
     def _create_vehicles(self) -> None:
         """The agent and the initial traffic; later traffic arrives in :meth:`_advance_traffic`."""
-        lane = self.config["initial_lane"]
+        lane = self._cfg["initial_lane"]
         self._lateral = float(lane)
         self._target = lane
         self._path: list[float] = []
@@ -349,9 +350,9 @@ class PaperHighwayEnv(HighwayEnv):
         ego.check_collisions = False
         self.controlled_vehicles = [ego]
 
-        low, high = self.config["car_speed_range_mph"]
+        low, high = self._cfg["car_speed_range_mph"]
         closing = (self._ego_speed - high * MPH, self._ego_speed - low * MPH)
-        density = self.config["traffic_density"] / 1000.0
+        density = self._cfg["traffic_density"] / 1000.0
         lanes, anchors, speeds = [], [], []
         for lane_id, stream in zip(TRAFFIC_LANES, self._streams_seed.spawn(len(TRAFFIC_LANES))):
             stream = TrafficStream(
@@ -428,6 +429,7 @@ class PaperHighwayEnv(HighwayEnv):
         gym.Env.reset(self, seed=seed)
         if options and "config" in options:
             self.configure(options["config"])
+        self._cfg = dict(self.config)
         entropy = int(self.np_random.integers(0, 2**63 - 1))
         if self.config["segment"] == "evaluation":
             traffic_entropy = EVAL_TRAFFIC_ENTROPY
@@ -459,7 +461,7 @@ class PaperHighwayEnv(HighwayEnv):
                 target = self._target + (-1 if act == LEFT else 1)
                 if 0 <= target < N_LANES:
                     sign = target - self._target
-                    self._path = [self._target + sign * float(o) for o in lane_change_offsets(self.config["lane_change_steps"])]
+                    self._path = [self._target + sign * float(o) for o in lane_change_offsets(self._cfg["lane_change_steps"])]
                     self._target = target
                 else:
                     self._blocked = True
@@ -478,7 +480,7 @@ class PaperHighwayEnv(HighwayEnv):
             self._collision_steps += 1
             info["collision_steps"] = self._collision_steps
         reward = -1.0 if info["collision"] else 0.0
-        truncated = self.steps >= self.config["duration"]
+        truncated = self.steps >= self._cfg["duration"]
         return obs, reward, False, truncated, info
 
     def _lane(self) -> int:
@@ -508,7 +510,7 @@ class PaperHighwayEnv(HighwayEnv):
                     gap_behind[lane_id] = -behind.max() - CAR_LENGTH_M
             else:
                 true[1 + i] = FEATURE_RANGE
-        noise = self._noise_rng.standard_normal(3) * self.config["noise_std"]
+        noise = self._noise_rng.standard_normal(3) * self._cfg["noise_std"]
         obs = true.copy()
         obs[1:] = np.clip(true[1:] + noise, -FEATURE_RANGE, FEATURE_RANGE)
         collision = bool(np.any(in_contact(dx, self._lateral, lanes)))
@@ -523,7 +525,7 @@ class PaperHighwayEnv(HighwayEnv):
             "lateral": float(self._lateral),
             "target_lane": int(self._target),
             "maneuver_steps_left": len(self._path),
-            "lane_change_steps": int(self.config["lane_change_steps"]),
+            "lane_change_steps": int(self._cfg["lane_change_steps"]),
             "blocked": bool(self._blocked),
             "action_taken": int(self._action_taken),
             "cars": cars.reshape(-1, 3),
@@ -619,4 +621,4 @@ class PaperHighwayEnv(HighwayEnv):
         return False
 
     def _is_truncated(self) -> bool:
-        return self.steps >= self.config["duration"]
+        return self.steps >= self._cfg["duration"]
