@@ -44,17 +44,17 @@ RECENT = 100
 
 KEYS_HELP = """\
 Keys
-  ←  →      change lane left / right
-  ↑         keep the lane (forward)
-            While the agent asks for help, the key is the demonstration it asked for.
-            While it drives: cd and cba take the key as a correction of its last
-            decision, tg as a demonstration, ce_s and ce_m ignore it.
-  f         switch between 5 and 2 frames per second
-  space     pause / resume
-  + / -     autonomy knob: ask less / ask more (0.5 = the learned thresholds)
-  e         run the evaluation segment and show lane preference and collisions
-  q         quit (the recording is saved as it goes)
-  ?         this help (escape closes it)
+  ← →    change lane left / right
+  ↑      keep the lane (forward)
+         The agent asks for help: the key is the demonstration it asked for.
+         It drives on its own: cd and cba take the key as a correction of
+         its decision, tg as a demonstration; ce_s and ce_m ignore it.
+  f      switch between 5 and 2 frames per second
+  space  pause / resume
+  + / -  autonomy knob: ask less / ask more (0.5: the learned thresholds)
+  e      evaluation segment: lane preference and collisions of the policy
+  q      quit (the recording is on disk, line by line)
+  ?      this help (escape closes it)
 """
 
 
@@ -99,7 +99,8 @@ class TeachApp(App):
         history: statistics of the frames before this run (a resumed session): ``frames``,
             ``lanes`` (lane -> count), ``collisions``.
 
-    Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba`, `waiting`,
+    Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba` (``info["cba"]`` of
+    the last frame), `last_decision` (the latest `cba.Decision`; a lane change makes none), `waiting`,
     `tick_times` (perf_counter of every tick), `retrains` (finished retrains), `retrain_spans`
     ((start, end) perf_counter of each retrain).
     """
@@ -148,6 +149,7 @@ class TeachApp(App):
         self.collisions = int(history.get("collisions", 0))
         self._recent = deque(maxlen=RECENT)
         self.last_cba = {}
+        self.last_decision = None
         self.message = ""
         self.tick_times: list[float] = []
         self.retrains = 0
@@ -227,6 +229,8 @@ class TeachApp(App):
         self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
         self.frame += 1
         self.last_cba = self.info.get("cba") or {}
+        if cba_field(self.last_cba, "decision") is not None:
+            self.last_decision = cba_field(self.last_cba, "decision")
         self._absorb(key)
         if terminated or truncated:
             self.obs, self.info = self.wrapper.reset()
@@ -314,15 +318,13 @@ class TeachApp(App):
 
     def status_view(self) -> StatusView:
         """The status panel's snapshot of the session now."""
-        cba = self.last_cba
-        decision = cba_field(cba, "decision")
+        decision = self.last_decision
         total = sum(self._lanes.values())
         lanes = tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None
         share = sum(self._recent) / len(self._recent) if self._recent else None
 
         def pick(name):
-            value = cba_field(cba, name)
-            return _finite(value if value is not None else cba_field(decision, name))
+            return _finite(cba_field(decision, name))
 
         return StatusView(
             method=self.method_name, fps=self.fps, frame=self.frame, phase=self._phase(),
@@ -333,7 +335,8 @@ class TeachApp(App):
             boundary=cba_field(decision, "boundary"), distance=pick("distance"),
             distance_threshold=pick("distance_threshold"), show_confidence=self.method_name != "tg",
             collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.autonomy),
-            trained_on=int(self.wrapper.trained_on), retraining=self._retraining, message=self.message)
+            trained_on=int(self.wrapper.trained_on), retraining=self._retraining, message=self.message,
+            decision_current=cba_field(self.last_cba, "decision") is not None)
 
     def _show(self) -> None:
         if not self.is_running or self._session_closed:

@@ -91,6 +91,7 @@ class ReplayApp(App):
         self._recent = deque(maxlen=100)
         self.collisions = 0
         self._last = None
+        self._last_decision = None
         self._message = ""
         self._too_small = False
         self._modal = False
@@ -147,6 +148,8 @@ class ReplayApp(App):
         self._last = item
         self.frames += 1
         record = item.record or {}
+        if record.get("decision") is not None:
+            self._last_decision = record["decision"]
         counted = record.get("counted_as")
         if counted in ("initial", "requested", "corrective", "teacher"):
             self._counts[counted] += 1
@@ -190,7 +193,7 @@ class ReplayApp(App):
 
     def status_view(self) -> StatusView:
         record = (self._last.record if self._last is not None else None) or {}
-        d = record.get("decision") or {}
+        d = self._last_decision or {}
         total = sum(self._lanes.values())
         phase = "replay-end" if self.finished else ("replay-paused" if self.paused else "replay")
         if not self.finished and record.get("counted_as") == "waiting":
@@ -212,6 +215,7 @@ class ReplayApp(App):
             show_confidence=self.method_name != "tg", collisions=self.collisions,
             lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
             autonomy=record.get("autonomy"), trained_on=int(d.get("trained_on") or 0),
+            decision_current=record.get("decision") is not None,
             message=self._message if self.finished else f"x{self.speed:g} · {self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:

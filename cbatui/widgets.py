@@ -23,10 +23,12 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 __all__ = ["StatusView", "status_lines", "Road", "StatusPanel", "TooSmall", "HelpScreen", "EvaluationScreen",
-           "LANE_LABELS", "PHASES", "KEY_GLYPHS"]
+           "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
 
 #: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
-LANE_LABELS = ("shoulder", "left", "centre", "right", "shoulder")
+LANE_LABELS = ("left shoulder", "left", "centre", "right", "right shoulder")
+#: Short lane names for the status panel.
+LANE_SHORT = ("LS", "L", "C", "R", "RS")
 #: Arrow glyphs for the three actions.
 KEY_GLYPHS = {"forward": "↑", "left": "←", "right": "→"}
 
@@ -89,6 +91,8 @@ class StatusView:
     """A retrain runs in the background."""
     message: str = ""
     """The last event in words (what the last key counted as, a mismatch, …)."""
+    decision_current: bool = True
+    """False when this frame made no decision (a lane change runs): the numbers are the last decision's."""
 
 
 def _num(x, fmt="{:.2f}"):
@@ -106,7 +110,7 @@ def status_lines(view: StatusView) -> list[str]:
     """The status panel as plain lines of at most 80 characters (the panel adds the colours).
 
     Example:
-        >>> lines = status_lines(StatusView(method="tg", fps=2.0, frame=3, confidence=0.5))
+        >>> lines = status_lines(StatusView(method="tg", fps=2.0, frame=3, confidence=0.5, show_confidence=False))
         >>> any("confidence" in line for line in lines)
         False
     """
@@ -128,11 +132,11 @@ def status_lines(view: StatusView) -> list[str]:
     lines = [head, words, demos, stats]
     if view.show_confidence:
         b = "" if view.boundary is None else f" (boundary {view.boundary})"
-        lines.append(f"confidence {_num(view.confidence)} vs {_num(view.confidence_threshold)}{b} · "
+        last = "" if view.decision_current else "last decision: "
+        lines.append(f"{last}confidence {_num(view.confidence)} vs {_num(view.confidence_threshold)}{b} · "
                      f"distance {_num(view.distance)} vs {_num(view.distance_threshold)}")
     if view.lanes:
-        parts = [f"{name[:2] if name == 'shoulder' else name[0].upper()} {100 * f:.0f}%"
-                 for name, f in zip(LANE_LABELS, view.lanes)]
+        parts = [f"{name} {100 * f:.0f}%" for name, f in zip(LANE_SHORT, view.lanes)]
         lines.append("lanes " + " | ".join(parts))
     else:
         lines.append("lanes —")
@@ -209,7 +213,7 @@ class EvaluationScreen(ModalScreen[None]):
         rows = [f"Evaluation: {self._steps} timesteps on the evaluation segment, policy on {self._trained_on} demos", ""]
         for name, f in zip(LANE_LABELS, lanes):
             bar = "█" * int(round(40 * float(f)))
-            rows.append(f"{name:>8} {100 * float(f):5.1f}% {bar}")
+            rows.append(f"{name:>14} {100 * float(f):5.1f}% {bar}")
         rows += ["", f"collisions: {float(self.result.get('collision_percent', 0.0)):.1f}% of timesteps",
                  "", "(enter, escape or e closes)"]
         with Vertical(id="eval-box"):

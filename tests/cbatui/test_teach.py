@@ -136,3 +136,50 @@ async def test_resume_after_a_crash_mid_line(tmp_path):
     assert not rec.truncated and [f["frame"] for f in rec.frames] == list(range(24))
     result = check_recording(path)
     assert (result.frames_checked, result.mismatches, result.truncated) == (24, 0, False)
+
+
+KILL_SCRIPT = r"""
+import asyncio, sys
+from cbatui.app import TeachApp
+from cbatui.session import make_session
+
+async def main():
+    wrapper = make_session(mode="ce_m", seed=0, init_demos=20, record=sys.argv[1], made_by="kill -9 test")
+    app = TeachApp(wrapper, fps=40.0, seed=0)  # the real frame timer
+    async with app.run_test(size=(80, 24)) as pilot:
+        while True:
+            await pilot.pause(0.05)
+            if app.waiting:
+                app.simulate_key("up")
+
+asyncio.run(main())
+"""
+
+
+@pytest.mark.slow
+def test_kill_9_loses_at_most_the_frame_in_progress(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "killed.jsonl"
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(path)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if path.exists() and path.read_bytes().count(b"\n") > 60:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode()
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(30)
+    assert proc.returncode == -signal.SIGKILL
+    rec = read_recording(path)  # no error: at most the last line is cut off
+    assert len(rec.frames) >= 55
+    result = check_recording(path)
+    assert result.mismatches == 0 and result.frames_checked == len(rec.frames)
+    assert [f["frame"] for f in rec.frames] == list(range(len(rec.frames)))
