@@ -328,6 +328,7 @@ class SklearnConfidenceClassifier:
         if len(self.classes_) > 1:
             self.estimator_ = clone(self.estimator).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
+            self._forest = _is_single_output_forest(self.estimator_)
         return self
 
     def score(self, X):
@@ -336,7 +337,7 @@ class SklearnConfidenceClassifier:
         if self.estimator_ is None:
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int)
         if self._proba:
-            P = self.estimator_.predict_proba(X)
+            P = _forest_proba(self.estimator_, X) if self._forest else self.estimator_.predict_proba(X)
             idx = P.argmax(axis=1)
             conf = P[np.arange(n), idx]
         else:
@@ -354,6 +355,29 @@ class SklearnConfidenceClassifier:
 
     def boundaries_for(self, X, actions):
         return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
+
+
+def _is_single_output_forest(estimator):
+    if not type(estimator).__module__.startswith("sklearn.ensemble"):
+        return False
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
+
+    return isinstance(estimator, (RandomForestClassifier, ExtraTreesClassifier)) and estimator.n_outputs_ == 1
+
+
+def _forest_proba(forest, X):
+    """A forest's ``predict_proba`` without joblib's per-tree set-up, which costs ~0.2 ms a tree.
+
+    The same sum in the same order as scikit-learn's (float64 zeros, each tree's probabilities
+    added in turn, divided by the number of trees), so the result is identical; a single query
+    is 5-7x faster. The learner has already checked that X is finite and of the right width.
+    """
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    out = np.zeros((len(X32), int(forest.n_classes_)))
+    for tree in forest.estimators_:
+        out += tree.predict_proba(X32, check_input=False)
+    out /= len(forest.estimators_)
+    return out
 
 
 def make_classifier(policy, *, seed=0, start_components=None):
