@@ -251,3 +251,19 @@ class _Scoreless(ClassifierMixin, BaseEstimator):
 def test_a_classifier_with_only_predict_is_rejected():
     with pytest.raises(TypeError, match="got _Scoreless"):
         SklearnConfidenceClassifier(_Scoreless())
+
+
+@pytest.mark.parametrize("forest", ["random-forest", "extra-trees"])
+def test_the_forest_fast_path_gives_exactly_predict_proba(forest):
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    X, y = blobs(THREE, n=40, spread=2.5)
+    policy = forest if forest == "random-forest" else ExtraTreesClassifier(15, random_state=0)
+    clf = make_classifier(policy).fit(X, y)
+    assert clf._forest
+    Q = np.random.default_rng(3).uniform(-5, 10, (200, 2))
+    P = clf.estimator_.predict_proba(Q)
+    a, c, _ = clf.score(Q)
+    np.testing.assert_array_equal(c, P.max(axis=1))
+    np.testing.assert_array_equal(a, clf.estimator_.classes_[P.argmax(axis=1)])
+    np.testing.assert_array_equal(clf.score(Q[:1])[1], P[:1].max(axis=1))
