@@ -1,11 +1,50 @@
-"""`cbatui table1` (being built; see the issue tracker)."""
+"""`cbatui table1`: section 4's classifier comparison (Table 1) and the failure cases of Figures 3 and 5.
 
-from cbatui.cli import CLIError
+Trains each confidence classifier on synthetic 2-D data shaped like the paper's figures and
+prints, per classifier, the share of test points that are correct, misclassified and
+unclassified under the learned thresholds (see `cba.table1` and docs/table1.md).
+"""
+
+from __future__ import annotations
+
+__all__ = ["add_arguments", "run"]
+
+_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+_DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")
 
 
 def add_arguments(parser):
-    pass
+    parser.add_argument("--json", action="store_true",
+                        help="print a JSON list of rows (dataset, classifier, thresholds_mode, correct, "
+                             "misclassified, unclassified, thresholds, ...) instead of tables")
+    parser.add_argument("--classifiers", nargs="+", choices=_CLASSIFIERS, default=list(_CLASSIFIERS),
+                        metavar="NAME", help=f"classifiers to compare (default: all of {', '.join(_CLASSIFIERS)})")
+    parser.add_argument("--datasets", nargs="+", choices=_DATASETS, default=list(_DATASETS), metavar="NAME",
+                        help=f"data sets (default: all of {', '.join(_DATASETS)})")
+    parser.add_argument("--train", type=int, default=500, metavar="N", help="training points per data set (500)")
+    parser.add_argument("--test", type=int, default=1000, metavar="N", help="test points per data set (1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the data and the learners (0)")
+    parser.add_argument("--fixed", type=float, default=None, metavar="TAU",
+                        help="the single fixed threshold for every classifier (default: 0.9 for the GMM and the "
+                             "random forest, 1.0 for the SVMs' margins)")
+    parser.add_argument("--no-distance", action="store_true",
+                        help="count the confidence test alone (default: a point failing the distance test "
+                             "is unclassified too, as in Confident Execution)")
 
 
-def run(args):
-    raise CLIError("'cbatui table1' is not built yet")
+def run(args) -> int:
+    import json
+
+    from cba.table1 import format_rows, run as run_table
+
+    from cbatui.cli import CLIError
+
+    if args.train < 8 or args.test < 2:
+        raise CLIError(f"--train needs at least 8 points and --test at least 2, got {args.train} and {args.test}")
+    rows = run_table(args.classifiers, args.datasets, n_train=args.train, n_test=args.test, seed=args.seed,
+                     distance=not args.no_distance, fixed=args.fixed)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print(format_rows(rows), end="")
+    return 0

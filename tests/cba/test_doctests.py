@@ -20,5 +20,4 @@ def test_doctests(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
     assert result.failed == 0, f"{result.failed} of {result.attempted} doctest examples failed in {name}"
-    if name != "cba.table1":
-        assert result.attempted > 0, f"{name} has no docstring examples"
+    assert result.attempted > 0, f"{name} has no docstring examples"
