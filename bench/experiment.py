@@ -36,15 +36,19 @@ def main(argv=None) -> int:
     total = time.perf_counter() - t0
     print(format_summary(result))
     print()
-    print(f"{'run':<16} {'wall s':>7} {'eval s':>7} {'steps':>7} {'demos':>6} stopped")
+    print(f"{'run':<16} {'wall s':>7} {'cpu s':>7} {'eval s':>7} {'steps':>7} {'demos':>6} stopped")
     for r in result["runs"]:
         label = r["method"] + ("" if r["threshold"] is None else f"@{r['threshold']:g}") + f"/s{r['seed']}"
-        print(f"{label:<16} {r['wall_time_s']:7.1f} {r['eval_time_s']:7.1f} {r['training']['steps']:7d} "
-              f"{r['demonstrations']['total']:6d} {r['stopped']}")
-    cpu = sum(r["wall_time_s"] for r in result["runs"])
+        print(f"{label:<16} {r['wall_time_s']:7.1f} {r['cpu_time_s']:7.1f} {r['eval_time_s']:7.1f} "
+              f"{r['training']['steps']:7d} {r['demonstrations']['total']:6d} {r['stopped']}")
+    cpu = sum(r["cpu_time_s"] for r in result["runs"]) + sum(t["wall_time_s"] for t in result["teacher"])
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    per_seed = total / len(result["seeds"])
     print(f"\nseeds {result['seeds']}, methods {','.join(result['methods'])}: total wall time {total:.1f} s "
-          f"({total / 60:.1f} min) with {result['workers']} workers; sum of run times {cpu:.0f} s; "
-          f"target < 600 s per seed: {'met' if total / len(result['seeds']) < 600 else 'NOT met'}")
+          f"({total / 60:.1f} min) with {result['workers']} workers; CPU time of the runs {cpu:.0f} s "
+          f"(>= {cpu / result['workers']:.0f} s of wall time on {result['workers']} idle cores); "
+          f"load average at the end {load:.1f}")
+    print(f"target < 600 s per seed: {'met' if per_seed < 600 else 'NOT met'} ({per_seed:.0f} s per seed)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)

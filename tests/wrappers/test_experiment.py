@@ -183,6 +183,9 @@ class _Ctx:
         demo = self.learner.correct(action)
         self.log.append(("corrective", demo.state, action))
 
+    def note(self, key, n=1):
+        pass
+
 
 def _learner(method, **kw):
     # forward everywhere except far left: the agent confidently drives forward into anything
@@ -386,7 +389,7 @@ def test_runs_are_deterministic():
     a = run_method("cba", 3, SMALL, domain=TOY)
     b = run_method("cba", 3, SMALL, domain=TOY)
     for r in (a, b):
-        r.pop("wall_time_s"), r.pop("eval_time_s")
+        r.pop("wall_time_s"), r.pop("eval_time_s"), r.pop("cpu_time_s")
     assert a == b
 
 

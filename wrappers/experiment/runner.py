@@ -107,6 +107,8 @@ class _Run:
         self.best_score = math.inf
         self.stale = 0
         self.eval_time = 0.0
+        self.training_lanes = [0] * 5
+        self.stats = {}
         self.next_eval = config.initial_demos + config.eval_every
 
     # -- what teachers call ---------------------------------------------------------------
@@ -125,6 +127,10 @@ class _Run:
         if len(self.learner.demonstrations) >= self.next_eval:
             self.next_eval += self.config.eval_every
             self._evaluate()
+
+    def note(self, key, n=1):
+        """Count something a teacher wants reported (e.g. why the agent asked)."""
+        self.stats[key] = self.stats.get(key, 0) + n
 
     # -- bookkeeping ----------------------------------------------------------------------
 
@@ -148,6 +154,9 @@ class _Run:
         self._in_contact = hit
         self.global_step += 1
         if self.phase == "training":
+            lane = info.get("lane")
+            if lane is not None and 0 <= int(lane) < len(self.training_lanes):
+                self.training_lanes[int(lane)] += 1
             self.steps += 1
             if self.steps % 250 == 0:
                 self._report()
@@ -205,7 +214,7 @@ class _Run:
     # -- the run --------------------------------------------------------------------------
 
     def run(self) -> dict:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cfg = self.config
         if self.teacher_eval is None:
             self.teacher_eval = run_teacher(self.seed, cfg, domain=self.domain)["evaluation"]
@@ -255,10 +264,14 @@ class _Run:
                 self.learner.retrain()
             self._evaluate()
         counts = self.learner.demonstration_counts()
+        last = {k: 0 for k in counts}
+        for d in self.learner.demonstrations[-TIMELINE_INTERVAL:]:
+            last[d.source] += 1
         final = self.evaluations[-1]
         out = {
             "method": self.method, "seed": self.seed, "threshold": self.threshold,
             "demonstrations": {"total": len(self.learner.demonstrations), **counts},
+            "last_100_demonstrations": last,
             "final": {k: final[k] for k in ("demonstrations", "lane_preference", "collision_percent", "tv_distance",
                                              "score")},
             "teacher": {"lane_preference": list(self.teacher_eval["lane_preference"]),
@@ -269,6 +282,8 @@ class _Run:
                 "context_switches": self.context_switches, "teacher_decisions": self.teacher_decisions,
                 "mistakes_seen": dict(judge.counts),
                 "takeovers": getattr(teacher, "takeovers", None),
+                "lane_preference": [n / max(1, self.steps) for n in self.training_lanes],
+                **self.stats,
             },
             "initial": {"steps": self.global_step - self.steps, "collisions": self.collisions["initial"][0],
                         "collision_steps": self.collisions["initial"][1]},
@@ -277,7 +292,8 @@ class _Run:
             "timeline": {"interval": TIMELINE_INTERVAL, "initial_steps": self.global_step - self.steps,
                          **{k: v + [0] * (math.ceil(self.global_step / TIMELINE_INTERVAL) - len(v))
                             for k, v in self.timeline.items()}},
-            "wall_time_s": time.perf_counter() - t0, "eval_time_s": self.eval_time,
+            "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0,
+            "eval_time_s": self.eval_time,
         }
         if hasattr(self.env, "close"):
             self.env.close()
@@ -349,6 +365,21 @@ def _worker(kind, args, config, domain, queue):
         progress = None if queue is None else queue.put
         return run_method(method, seed, config, domain=domain, threshold=threshold, teacher_eval=teacher_eval,
                           progress=progress)
+
+
+def code_version() -> dict:
+    """The git commit of the code that ran, and whether the algorithm or the road had local changes."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=10).stdout.strip() or None
+        dirty = subprocess.run(["git", "status", "--porcelain", "cba", "wrappers/highway", "wrappers/experiment"],
+                               cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit, "dirty": bool(dirty)}
 
 
 def machine_info() -> dict:
@@ -441,7 +472,7 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
             runs = results
     out = {"schema": SCHEMA, "config": config.to_dict(),
            "domain": {"name": domain.name, "env_kwargs": domain.env_kwargs, "teacher_kwargs": domain.teacher_kwargs},
-           "methods": methods, "seeds": seeds, "machine": machine_info(), "workers": workers,
+           "methods": methods, "seeds": seeds, "machine": machine_info(), "code": code_version(), "workers": workers,
            "teacher": [teachers[s] for s in seeds], "runs": runs}
     out["summary"] = summarize(out)
     out["wall_time_s"] = time.perf_counter() - t0

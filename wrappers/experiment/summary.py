@@ -34,6 +34,7 @@ METRICS = {
     "context_switches": lambda r: r["training"]["context_switches"],
     "steps": lambda r: r["training"]["steps"],
     "wall_time_s": lambda r: r["wall_time_s"],
+    "cpu_time_s": lambda r: r.get("cpu_time_s", r["wall_time_s"]),
 }
 
 

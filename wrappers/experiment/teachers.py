@@ -19,7 +19,8 @@
   ========= ==================================================================================
 
 A teacher talks to the running experiment through a small context (see ``runner._Run``):
-``ctx.learner``, ``ctx.demonstrate(state, action, source)`` and ``ctx.correct(action)``.
+``ctx.learner``, ``ctx.demonstrate(state, action, source)``, ``ctx.correct(action)`` and
+``ctx.note(key)`` (a counter that ends up in the run's ``training`` record).
 
 Example:
     >>> from wrappers.experiment.toy import ToyDriver
@@ -212,6 +213,19 @@ class TeacherGuided(SimulatedTeacher):
         return a
 
 
+def _answer(ctx, obs, decision, teacher_action):
+    """Answer a request, counting why the agent asked (low confidence, unfamiliar state) and
+    whether its own action would have been the teacher's."""
+    if not decision.confident:
+        ctx.note("requests_low_confidence")
+    if not decision.familiar:
+        ctx.note("requests_unfamiliar")
+    if decision.action is not None and decision.action == teacher_action:
+        ctx.note("requests_agent_already_right")
+    ctx.demonstrate(obs, teacher_action, "requested")
+    return teacher_action
+
+
 class ConfidentExecutionTeacher(SimulatedTeacher):
     """CE_S / CE_M: the agent asks when unsure; the teacher answers with its action for the true state."""
 
@@ -219,8 +233,7 @@ class ConfidentExecutionTeacher(SimulatedTeacher):
         d = ctx.learner.decide(obs)
         if d.autonomous:
             return d.action
-        ctx.demonstrate(obs, teacher_action, "requested")
-        return teacher_action
+        return _answer(ctx, obs, d, teacher_action)
 
 
 class CorrectiveTeacher(SimulatedTeacher):
@@ -235,8 +248,7 @@ class CorrectiveTeacher(SimulatedTeacher):
         if d.autonomous:
             self._watch(info, d.action, teacher_action)
             return d.action
-        ctx.demonstrate(obs, teacher_action, "requested")
-        return teacher_action
+        return _answer(ctx, obs, d, teacher_action)
 
     def _watch(self, info, action, teacher_action):
         if self.judge.assess(info, action, teacher_action) is not None:
