@@ -271,7 +271,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         if s.size != self._n_features:
             raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} has {s.size} values, "
                              f"expected {self._n_features} for {self.env.observation_space}")
-        if not np.isfinite(s).all():
+        if not (all(map(math.isfinite, s.tolist())) if s.size <= 64 else np.isfinite(s).all()):  # small: faster
             bad = [i for i, v in enumerate(s.tolist()) if not math.isfinite(v)]
             raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} contains NaN or inf "
                              f"(flat positions {bad}): {s.tolist()}")
