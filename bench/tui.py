@@ -10,6 +10,7 @@ Usage::
 
     /work/venv/bin/python bench/tui.py                      # cba, 5 fps, 100 initial demos, 400 frames
     /work/venv/bin/python bench/tui.py --mode cd --fps 2 --frames 200
+    /work/venv/bin/python bench/tui.py --init-demos 300 --frames 700 --policy random-forest
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ async def _run(args) -> dict:
 
     record = Path(tempfile.mkdtemp()) / f"bench-{args.mode}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
+                           policy=args.policy,
                            made_by="bench/tui.py: ScriptedKeys(ScriptedDriver(seed)) through Textual's Pilot")
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed)
     keys = ScriptedKeys(ScriptedDriver(seed=args.seed), method=args.mode)
@@ -69,6 +71,7 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=int, default=400)
     p.add_argument("--init-demos", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", default="gmm", help="the classifier (gmm, random-forest, svm-quadratic, svm-rbf)")
     args = p.parse_args(argv)
     r = _run_sync(args)
     nominal = 1000.0 / args.fps
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
         return (f"n={len(x)} p50={np.percentile(x, 50):.1f} ms p99={np.percentile(x, 99):.1f} ms "
                 f"max={x.max():.1f} ms")
 
-    print(f"mode={args.mode} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
+    print(f"mode={args.mode} policy={args.policy} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
           f"init-demos={args.init_demos} demonstrations={r['counts']}")
     rt = np.array(r["retrain_ms"])
     print(f"retrains in a worker: {r['retrains']}" + (

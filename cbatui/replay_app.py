@@ -92,6 +92,8 @@ class ReplayApp(App):
         self.collisions = 0
         self._last = None
         self._last_decision = None
+        self._trained_on = 0
+        self._autonomy = None
         self._message = ""
         self._too_small = False
         self._modal = False
@@ -150,6 +152,10 @@ class ReplayApp(App):
         record = item.record or {}
         if record.get("decision") is not None:
             self._last_decision = record["decision"]
+        if record.get("model") is not None:
+            self._trained_on = int(record["model"].get("trained_on") or 0)
+        if record.get("autonomy") is not None:
+            self._autonomy = float(record["autonomy"])
         counted = record.get("counted_as")
         if counted in ("initial", "requested", "corrective", "teacher"):
             self._counts[counted] += 1
@@ -163,15 +169,15 @@ class ReplayApp(App):
             if d is not None and counted != "initial":
                 self._recent.append(1 if d.get("autonomous") else 0)
         if item.matches:
-            self._message = f"frame {record.get('frame')}: decision matches the recording"
+            self._message = f"frame {record.get('frame')} matches"
         else:
             self.mismatches += 1
             if self.first_mismatch is None:
                 self.first_mismatch = record.get("frame", item.index)
-            self._message = f"frame {record.get('frame')}: MISMATCH with the recorded decision"
+            self._message = f"frame {record.get('frame')}: MISMATCH ({item.reason or 'differs'})"
         key = record.get("key")
         if key is not None and counted:
-            self._message += f" · key {self._action_name(key)} counted as {counted}"
+            self._message += f" · key {self._action_name(key)}: {counted}"
         self._show()
         return True
 
@@ -214,7 +220,7 @@ class ReplayApp(App):
             boundary=d.get("boundary"), distance=num("distance"), distance_threshold=num("distance_threshold"),
             show_confidence=self.method_name != "tg", collisions=self.collisions,
             lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
-            autonomy=record.get("autonomy"), trained_on=int(d.get("trained_on") or 0),
+            autonomy=self._autonomy, trained_on=self._trained_on,
             decision_current=record.get("decision") is not None,
             message=self._message if self.finished else f"x{self.speed:g} · {self.mismatches} mismatches · {self._message}")
 
