@@ -121,6 +121,7 @@ class GaussianMixtureClassifier:
         self.precisions_cholesky_ = np.array(chols)
         self.log_weights_ = np.array(logw)
         self.component_class_ = np.array(owner)
+        self.class_starts_ = np.flatnonzero(np.r_[True, np.diff(self.component_class_) != 0])
         self.components_ = counts
         self.n_boundaries_ = len(means)
         return self
@@ -153,16 +154,13 @@ class GaussianMixtureClassifier:
     def score(self, X):
         """Return ``(actions, confidences, boundaries)`` for the rows of X."""
         L = self._log_joint(X)
-        n, K = len(L), len(self.classes_)
-        per_class = np.full((n, K), -np.inf)
-        for ci in range(K):
-            per_class[:, ci] = _logsumexp(L[:, self.component_class_ == ci])
-        top = per_class.max(axis=1, keepdims=True)
-        post = np.exp(per_class - top)
-        post /= post.sum(axis=1, keepdims=True)
-        best = post.argmax(axis=1)
+        # components are stored class by class, so one reduceat sums each class's densities
+        # (relative to the row's largest, which is what keeps exp() in range)
+        per_class = np.add.reduceat(np.exp(L - L.max(axis=1, keepdims=True)), self.class_starts_, axis=1)
+        best = per_class.argmax(axis=1)
+        conf = per_class[np.arange(len(L)), best] / per_class.sum(axis=1)
         masked = np.where(self.component_class_[None, :] == best[:, None], L, -np.inf)
-        return self.classes_[best], post[np.arange(n), best], masked.argmax(axis=1)
+        return self.classes_[best], conf, masked.argmax(axis=1)
 
     def boundaries_for(self, X, actions):
         L = self._log_joint(X)
