@@ -267,3 +267,19 @@ def test_the_forest_fast_path_gives_exactly_predict_proba(forest):
     np.testing.assert_array_equal(c, P.max(axis=1))
     np.testing.assert_array_equal(a, clf.estimator_.classes_[P.argmax(axis=1)])
     np.testing.assert_array_equal(clf.score(Q[:1])[1], P[:1].max(axis=1))
+
+
+def test_gmm_confidence_is_the_posterior_with_several_components_per_class():
+    from scipy.special import logsumexp
+
+    X, y = blobs(THREE, n=80, spread=2.0, seed=6)
+    clf = GaussianMixtureClassifier(search=False, start_components={0: 3, 1: 2, 2: 4}).fit(X, y)
+    Q = np.random.default_rng(2).uniform(-30, 40, (500, 2))
+    L = clf._log_joint(Q)
+    per_class = np.stack([logsumexp(L[:, clf.component_class_ == c], axis=1) for c in range(3)], axis=1)
+    post = np.exp(per_class - logsumexp(per_class, axis=1, keepdims=True))
+    a, c, db = clf.score(Q)
+    np.testing.assert_array_equal(a, post.argmax(axis=1))
+    np.testing.assert_allclose(c, post.max(axis=1), rtol=1e-12, atol=1e-15)
+    own = np.where(clf.component_class_[None, :] == a[:, None], L, -np.inf)
+    np.testing.assert_array_equal(db, own.argmax(axis=1))
