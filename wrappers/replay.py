@@ -189,12 +189,21 @@ class Replay:
         if first is None or first.get("type") == "frame":
             w.reset(seed=self.header.get("seed"))
         index = 0
+        self._over = self._recorded_over = False
         for rec in records:
             kind = rec.get("type")
             if kind == "reset":
                 w.reset(seed=rec.get("seed"), options=rec.get("options"))
+                self._over = self._recorded_over = False
             elif kind == "frame":
-                step = self._frame(index, rec)
+                if self._over and not self._recorded_over:
+                    # the replayed episode ended where the recorded one went on: stepping on would be
+                    # undefined behaviour of the env
+                    step = ReplayStep(index, rec, None, False, None, None,
+                                      "the replayed episode ended before the recorded one")
+                else:
+                    step = self._frame(index, rec)
+                self._recorded_over = bool(rec.get("terminated") or rec.get("truncated"))
                 index += 1
                 self.frames_replayed = index
                 self.last_frame = rec
@@ -215,13 +224,10 @@ class Replay:
             w.autonomy = float(rec["autonomy"])
         state = w._state.tolist() if w._state is not None else None
         key = rec.get("key")
-        if rec.get("key_from") == "teacher":
-            self._teacher.key = key
-            obs, _, _, _, info = w.step(None)
-        else:
-            self._teacher.key = None
-            obs, _, _, _, info = w.step(key)
+        self._teacher.key = key if rec.get("key_from") == "teacher" else None
+        obs, _, terminated, truncated, info = w.step(None if rec.get("key_from") == "teacher" else key)
         self._teacher.key = None
+        self._over = bool(terminated or truncated)
         d = info["cba"]["decision"]
         replayed = None if d is None else _as_json(d.to_dict())
         reason = None

@@ -15,9 +15,9 @@ from wrappers import (ConfidenceBasedAutonomy, Replay, ReplayResult, ScriptedTea
                       check_recording, resume)
 
 
-def teach(path, steps=160, *, seeds=(0, None, 5), method="cba", teacher=None, hook=None, **options):
+def teach(path, steps=160, *, seeds=(0, None, 5), method="cba", teacher=None, hook=None, make=None, **options):
     """Record a CartPole session of ``steps`` frames (resets with ``seeds`` in turn); ``hook(env, i)`` runs per step."""
-    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), teacher or ScriptedTeacher(cartpole_expert),
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1", **(make or {})), teacher or ScriptedTeacher(cartpole_expert),
                                   record=path, method=method, **options)
     seeds = list(seeds)
     env.reset(seed=seeds.pop(0))
@@ -34,7 +34,8 @@ def teach(path, steps=160, *, seeds=(0, None, 5), method="cba", teacher=None, ho
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("rec") / "cartpole.jsonl"
-    env = teach(path, 250, initial_demos=15, retrain_every=10, seed=2, record_header={"fps": 10})
+    env = teach(path, 250, initial_demos=15, retrain_every=10, seed=2, record_header={"fps": 10},
+                make={"max_episode_steps": 100})
     return path, env
 
 
@@ -45,6 +46,7 @@ def test_the_recording(recorded):
     assert h["made_by"] == "wrappers.ConfidenceBasedAutonomy" and h["fps"] == 10 and h["mode"] == "cba"
     assert h["seed"] == 0 and h["initial_demos"] == 15
     assert h["env"]["id"] == "CartPole-v1" and "render_mode" not in h["env"]["kwargs"]
+    assert h["env"]["max_episode_steps"] == 100
     assert h["learner"]["seed"] == 2 and h["learner"]["retrain_every"] == 10
     frames = rec.frames
     assert len(frames) == 250 and [f["frame"] for f in frames] == list(range(250))
@@ -56,7 +58,7 @@ def test_the_recording(recorded):
     with_model = [f for f in frames if "model" in f]
     assert len(with_model) > 5 and sum(1 for a, b in zip(models, models[1:]) if a != b) <= len(with_model)
     resets = [r for r in rec.records if r["type"] == "reset"]
-    assert resets[0]["seed"] == 0 and len(resets) >= 2
+    assert [r["seed"] for r in resets[:3]] == [0, None, 5]
     counts = env.demonstration_counts()
     assert counts["requested"] > 0 and counts["corrective"] > 0
     assert sum(1 for f in frames if f["counted_as"] == "corrective") == counts["corrective"]
