@@ -5,7 +5,9 @@ simulated person (`cbatui.scripted.ScriptedKeys` following ``wrappers.highway.Sc
 presses ← ↑ → as the app shows the road, and the frames are ticked by hand (so the script does
 not wait 1/fps per frame). Retrains run in the app's worker thread as in a live session; the
 recording pins down which model each decision used, so the replay is exact however the retrains
-fell. The header's ``made_by`` says all this.
+fell. The header's ``made_by`` says all this, and ``code`` names the commit. A replay compares
+decisions exactly, so a change to cba's numerics (even in the last digit) means running this
+script again.
 
 Usage::
 
@@ -40,7 +42,8 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
                f"retrains in the app's worker thread")
     if path.exists():
         path.unlink()
-    wrapper = make_session(mode=mode, seed=seed, init_demos=init_demos, record=path, made_by=made_by)
+    wrapper = make_session(mode=mode, seed=seed, init_demos=init_demos, record=path, made_by=made_by,
+                           header={"code": _code_version()})
     app = TeachApp(wrapper, seed=seed, ticking=False)
     keys = ScriptedKeys(ScriptedDriver(seed=seed), method=mode)
     async with app.run_test(size=(80, 24)) as pilot:
@@ -49,6 +52,20 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
         counts = wrapper.demonstration_counts()
         await pilot.press("q")
     return {"mode": mode, "frames": frames, "counts": counts, "keys": keys.pressed, "bytes": path.stat().st_size}
+
+
+def _code_version() -> str:
+    """The git commit the recordings were made with (``+dirty`` when cba/ or wrappers/ had local changes)."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cba", "wrappers"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
 
 
 def main(argv=None) -> int:

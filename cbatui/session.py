@@ -39,7 +39,7 @@ def default_record_path(mode: str, folder="recordings", *, today=None) -> Path:
 
 
 def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="gmm", autonomy=0.5, fps=None,
-                 record=None, made_by="cbatui teach", env_kwargs=None, **options):
+                 record=None, made_by="cbatui teach", header=None, env_kwargs=None, **options):
     """A ``wrappers.ConfidenceBasedAutonomy`` around ``cba/PaperHighway-v0`` (ansi), ready for `TeachApp`.
 
     Args:
@@ -52,6 +52,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
         fps: written to the recording's header.
         record: the recording's path (None: no recording).
         made_by: the header's ``made_by`` (how the session was driven).
+        header: further header fields (e.g. ``{"code": <git commit>}``).
         env_kwargs: configuration of the highway env.
         options: further keyword arguments of the wrapper.
     """
@@ -70,7 +71,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
         options["confidence"] = float(threshold)
     env_kwargs = dict(env_kwargs or {})
     env = gymnasium.make(ENV_ID, render_mode="ansi", **env_kwargs)
-    header = {"made_by": made_by, "fps": float(fps if fps is not None else method.default_fps)}
+    header = {**(header or {}), "made_by": made_by, "fps": float(fps if fps is not None else method.default_fps)}
     return ConfidenceBasedAutonomy(
         env, None, record=None if record is None else str(record), record_header=header, initial_demos=init_demos,
         method=method.name, policy=policy, autonomy=autonomy, auto_retrain=False, seed=seed, **options)
