@@ -4,8 +4,15 @@ Runs the experiment as the command does (default protocol, all methods, the CE_S
 processes on every core) and prints the total wall time and, per run, its wall time, the share
 spent in evaluations, its timesteps and demonstrations.
 
+With ``--ceiling`` it instead measures what the classifier can learn from the teacher at all
+(no interaction): behavioural cloning on N teacher-driven demonstrations for several N, evaluated
+on the fixed segment, and how well the 4 observed features determine the teacher's action
+(cross-validated k-nearest-neighbour accuracy and balanced accuracy on the noisy observation, on the noise-free features,
+and on the noise-free features plus the closing speed of the nearest car in each lane).
+
 Usage:
     python bench/experiment.py [--seeds 0] [--method all] [--workers N] [--json FILE]
+    python bench/experiment.py --ceiling [--seeds 0] [--policy gmm]
 """
 
 from __future__ import annotations
@@ -25,7 +32,11 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="also write the experiment's JSON here")
     parser.add_argument("--max-demos", type=int, default=None)
     parser.add_argument("--max-steps", type=int, default=None)
+    parser.add_argument("--ceiling", action="store_true", help="behavioural-cloning ceiling and label ambiguity")
+    parser.add_argument("--policy", default="gmm")
     args = parser.parse_args(argv)
+    if args.ceiling:
+        return ceiling(args)
 
     from wrappers.experiment import ExperimentConfig, format_summary, parse_methods, parse_seeds, run_experiment
 
@@ -52,6 +63,60 @@ def main(argv=None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f)
+    return 0
+
+
+def ceiling(args) -> int:
+    """Behavioural cloning on teacher-driven data, and how far the observed state determines the teacher."""
+    import numpy as np
+    from sklearn.model_selection import cross_val_score
+    from sklearn.neighbors import KNeighborsClassifier
+    from threadpoolctl import threadpool_limits
+
+    from cba import CBALearner
+    from wrappers.experiment import Domain, parse_seeds, tv_distance
+
+    threadpool_limits(1)
+    domain = Domain("highway")
+    sizes = (300, 500, 700, 1000, 1500, 2000)
+    for seed in parse_seeds(args.seeds):
+        env, driver = domain.make_env(), domain.make_driver(seed)
+        obs, info = env.reset(seed=seed)
+        X, T, V, y, action = [], [], [], [], 0
+        while len(X) < max(sizes):
+            if info["action_complete"]:
+                action = int(driver(obs, info))
+                X.append(np.asarray(obs, float))
+                T.append(np.asarray(info["true_features"], float))
+                cars = np.asarray(info["cars"], float).reshape(-1, 3)
+                lane = info["lane"]
+                closing = []
+                for l in (lane - 1, lane, lane + 1):
+                    c = cars[cars[:, 0] == l]
+                    closing.append(float(c[np.argmin(np.abs(c[:, 1])), 2]) if len(c) else 0.0)
+                V.append(closing)
+                y.append(action)
+            obs, _, term, trunc, info = env.step(action)
+            if term or trunc:
+                obs, info = env.reset()
+        X, T, V, y = np.array(X), np.array(T), np.array(V), np.array(y)
+        teacher = domain.evaluate(domain.make_driver(seed), 1000)
+        print(f"seed {seed}: teacher actions forward/left/right = {np.bincount(y, minlength=3) / len(y)}; "
+              f"teacher on the segment: lanes {np.round(teacher['lane_preference'], 2).tolist()}, "
+              f"{teacher['collision_percent']:.1f}% collisions")
+        for name, F in (("noisy observation", X), ("noise-free features", T),
+                        ("noise-free + closing speeds", np.c_[T, V])):
+            F = (F - F.mean(0)) / np.where(F.std(0) > 0, F.std(0), 1)
+            acc = cross_val_score(KNeighborsClassifier(5), F, y, cv=5).mean()
+            bal = cross_val_score(KNeighborsClassifier(5), F, y, cv=5, scoring="balanced_accuracy").mean()
+            print(f"  5-NN predicting the teacher's action from the {name}: accuracy {acc:.3f}, "
+                  f"balanced accuracy {bal:.3f} (always-forward: {np.mean(y == 0):.3f} and 0.333)")
+        for n in sizes:
+            learner = CBALearner(args.policy, method="tg", seed=seed).fit(X[:n], y[:n])
+            ev = domain.evaluate(lambda o, i: learner.act(o), 1000)
+            print(f"  behavioural cloning on {n:4d} teacher-driven demos: {ev['collision_percent']:5.1f}% collisions, "
+                  f"TV {tv_distance(ev['lane_preference'], teacher['lane_preference']):.2f}, "
+                  f"lanes {np.round(ev['lane_preference'], 2).tolist()}", flush=True)
     return 0
 
 
