@@ -53,8 +53,8 @@ def add_arguments(parser):
     parser.add_argument("--fps", type=_positive_float, default=None,
                         help="frames per second (default 5, 2 for cd); the f key switches between 5 and 2")
     parser.add_argument("--init-demos", type=_count, default=300, metavar="N",
-                        help="non-interactive start: N frames where you drive and every frame is a "
-                             "demonstration (default 300, about 60 s at 5 fps; 0 skips it)")
+                        help="non-interactive start: you drive and each frame is a demonstration, N of "
+                             "them (default 300, about 60 s at 5 fps; 0 skips it)")
     parser.add_argument("--threshold", type=float, default=None,
                         help="the single fixed confidence threshold of ce_s (default 0.9)")
     parser.add_argument("--policy", default="gmm", help="the classifier (default gmm)")

@@ -24,7 +24,7 @@ from textual.containers import Vertical
 from textual.reactive import reactive
 from textual.widgets import Footer
 
-from cbatui.app import MIN_SIZE, cba_field
+from cbatui.app import MIN_SIZE
 from cbatui.widgets import HelpScreen, Road, StatusPanel, StatusView, TooSmall
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
