@@ -152,7 +152,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
     header at the first `reset` (``made_by``, ``seed`` of that reset, ``mode`` = the method,
     ``learner`` = the learner's configuration as JSON, ``env`` = ``{"id", "kwargs",
     "max_episode_steps"}`` of ``env.spec`` without ``render_mode``, ``initial_demos``,
-    ``idle_action``, then the ``record_header`` fields such as ``fps``), a ``reset`` record per
+    ``idle_action``, ``learner_state`` (`to_dict` output, only when the learner already had
+    demonstrations, e.g. from `fit` or `restore`), then the ``record_header`` fields such as
+    ``fps``), a ``reset`` record per
     reset and a flushed ``frame`` record per step with the keys of `cba.recording` plus
     ``source``, ``teacher_call`` (``"ask"``/``"correct"``: which teacher question the step posed,
     else null), ``key_from`` (``"step"``: the key was given to `step`; ``"teacher"``: the teacher
@@ -161,6 +163,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
     ``autonomy`` likewise. ``info`` holds the env info's scalar values. The file is closed by
     `close`. A frame whose step fails (bad teacher answer, env error, NaN in the new observation)
     is written before the error is raised when the env was stepped, so nothing is lost.
+    Demonstrations given outside `step` after the first `reset` (calling `fit`, `demonstrate` or
+    `correct` directly) are not recorded, so a replay cannot reproduce them; retrains and autonomy
+    changes from outside are (through the ``model`` and ``autonomy`` records).
 
     Args:
         env: the env; its action space must be ``Discrete``.
@@ -470,8 +475,11 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                    "max_episode_steps": spec.max_episode_steps}
         header = {"made_by": "wrappers.ConfidenceBasedAutonomy"}
         header.update(self._record_header)
-        header.update(seed=seed, mode=self.method.name, learner=self.to_dict()["config"], env=env,
+        state = self.to_dict()
+        header.update(seed=seed, mode=self.method.name, learner=state["config"], env=env,
                       initial_demos=self.initial_demos, idle_action=self.idle_action)
+        if state["demonstrations"]:  # a learner fitted or restored before the recording began
+            header["learner_state"] = {**state, "timestep": self.timestep}
         header.setdefault("fps", self.method.default_fps)
         return header
 

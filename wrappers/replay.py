@@ -103,7 +103,8 @@ class Replay:
 
     The env is made with ``gymnasium.make(header["env"]["id"], **kwargs)`` (``env_overrides``
     update the kwargs; ``render_mode`` is added), the wrapper with the header's learner
-    configuration, ``auto_retrain=False``, ``initial_demos`` and ``idle_action``. Then the records
+    configuration, ``auto_retrain=False``, ``initial_demos`` and ``idle_action`` (and the header's
+    ``learner_state`` restored, when the learner had demonstrations before recording). Then the records
     are replayed in order: a ``reset`` record resets with its seed (and options); before each
     frame the model is synchronised to the frame's ``model`` record (else to the recorded
     decision's ``trained_on``) and the autonomy knob to its ``autonomy``; the frame is then
@@ -156,6 +157,9 @@ class Replay:
         self.wrapper = ConfidenceBasedAutonomy(env, self._teacher, initial_demos=int(h.get("initial_demos") or 0),
                                                idle_action=h.get("idle_action"), **config)
         self.wrapper._record_header = {k: v for k, v in h.items() if k not in ("type", "schema")}
+        if h.get("learner_state"):  # the learner had demonstrations before the recording began
+            self.wrapper.restore(h["learner_state"])
+            self.wrapper._t = int(h["learner_state"].get("timestep", self.wrapper.timestep))
         self.frames_replayed = 0
         self.mismatches = 0
         self.last_frame = None

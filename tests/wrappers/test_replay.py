@@ -5,6 +5,7 @@ from __future__ import annotations
 import doctest
 import json
 import threading
+import time
 
 import gymnasium as gym
 import pytest
@@ -161,16 +162,20 @@ def test_a_retrain_in_a_worker_thread_replays_exactly(tmp_path):
     path = tmp_path / "thread.jsonl"
     workers = []
 
+    def late_retrain(env):
+        time.sleep(0.002)  # let the main loop step on meanwhile: the new model lands mid-frame
+        env.retrain()
+
     def background(env, i):
         if env.retrain_due and not any(w.is_alive() for w in workers):
-            w = threading.Thread(target=env.retrain)
+            w = threading.Thread(target=late_retrain, args=(env,))
             w.start()
             workers.append(w)
 
     teach(path, 200, auto_retrain=False, retrain_every=10, seed=4, hook=background)
     for w in workers:
         w.join()
-    assert len(workers) > 3
+    assert len(workers) >= 2
     assert check_recording(path).mismatches == 0
 
 
@@ -269,6 +274,24 @@ def test_resume_refuses_a_recording_that_does_not_replay(recorded, tmp_path):
     tamper(path, bad, 30, lambda rec: rec.update(decision={**(rec["decision"] or {}), "distance": 123.0}))
     with pytest.raises(ValueError, match="frame 30 does not replay"):
         resume(bad)
+
+
+def test_a_learner_fitted_before_the_recording_replays(tmp_path):
+    path = tmp_path / "fitted.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path, seed=5)
+    env.fit([[0, 0, -0.05, 0], [0, 0, -0.02, 0], [0, 0, 0.02, 0], [0, 0, 0.05, 0]], [0, 0, 1, 1])
+    env.decide([0, 0, 0.01, 0])  # a decision before the recording: the learner's clock is not at 0
+    env.reset(seed=2)
+    for _ in range(60):
+        _, _, terminated, truncated, _ = env.step()
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    header = read_recording(path).header
+    assert len(header["learner_state"]["demonstrations"]) == 4 and header["learner_state"]["timestep"] == 1
+    replay = Replay(path)
+    assert all(step.matches for step in replay)
+    assert replay.wrapper.demonstrations == env.demonstrations
 
 
 def test_replay_needs_an_env_id(tmp_path):
