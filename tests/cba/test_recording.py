@@ -1,0 +1,113 @@
+"""cba.recording: the JSON Lines session format (header, flushed lines, cut-off last line, errors)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cba import CBALearner, Decision
+from cba.recording import FRAME_KEYS, SCHEMA_VERSION, RecordingError, RecordingWriter, jsonable, read_recording
+
+FRAME = {"type": "frame", "frame": 0, "state": [1.0, 2.0], "decision": None, "key": None, "counted_as": None,
+         "action": 0}
+
+
+def write(path, *records, header=None):
+    with RecordingWriter(path, header or {"made_by": "test"}) as w:
+        for r in records:
+            w.write(r)
+    return path
+
+
+def test_header_then_one_line_per_record(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME, {"type": "reset", "seed": 3, "state": [0.0]}, {"type": "note", "x": 1},
+              header={"mode": "cba", "seed": 7})
+    lines = p.read_text().splitlines()
+    assert len(lines) == 4
+    head = json.loads(lines[0])
+    assert head["type"] == "header" and head["schema"] == SCHEMA_VERSION and head["mode"] == "cba" and "created" in head
+    rec = read_recording(p)
+    assert [r["type"] for r in rec.records] == ["frame", "reset", "note"] and len(rec.frames) == 1
+    assert not rec.truncated
+
+
+def test_each_record_is_on_disk_before_close(tmp_path):
+    p = tmp_path / "r.jsonl"
+    w = RecordingWriter(p, {})
+    w.write(FRAME)
+    assert len(read_recording(p).frames) == 1  # flushed, readable while the session runs
+    w.close()
+
+
+def test_a_decision_round_trips(tmp_path):
+    learner = CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+    d = learner.decide([50.0])
+    p = write(tmp_path / "r.jsonl", {**FRAME, "decision": d.to_dict(), "model": learner.model_info})
+    back = read_recording(p).frames[0]
+    assert Decision.from_dict(back["decision"]) == d
+
+
+def test_a_cut_off_last_line_is_dropped_and_reported(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME, {**FRAME, "frame": 1})
+    p.write_bytes(p.read_bytes() + b'{"type": "frame", "fra')
+    rec = read_recording(p)
+    assert rec.truncated and [f["frame"] for f in rec.frames] == [0, 1]
+
+
+def test_resuming_completes_a_cut_off_line_and_appends(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME)
+    p.write_bytes(p.read_bytes() + b'{"type": "fr')
+    with RecordingWriter(p, append=True) as w:
+        w.write({**FRAME, "frame": 1})
+    with pytest.raises(RecordingError, match=r"r.jsonl:3: corrupted line"):
+        read_recording(p)  # the cut-off line stays one bad line in the middle: an error, not silence
+    assert p.read_text().splitlines()[-1].startswith('{"type":"frame","frame":1')
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"", ":1: empty file"),
+    (b"hello\n", ":1: not a recording (the first line is not a JSON header)"),
+    (b'{"type": "frame"}\n', ":1: not a recording (no header with a schema version)"),
+    (b'{"type": "header", "schema": 99}\n', ":1: unknown schema version 99"),
+    (b'{"type": "header", "schema": 1}\nnot json\n{"type": "note"}\n', ":2: corrupted line"),
+    (b'{"type": "header", "schema": 1}\n{"type": "frame", "frame": 0}\n', ":2: corrupted frame, missing state"),
+])
+def test_bad_files_name_the_file_and_line(tmp_path, content, message):
+    p = tmp_path / "bad.jsonl"
+    p.write_bytes(content)
+    with pytest.raises(RecordingError, match="bad.jsonl" + message.replace("(", r"\(").replace(")", r"\)")):
+        read_recording(p)
+
+
+def test_a_recording_error_is_a_value_error():
+    assert issubclass(RecordingError, ValueError)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        read_recording(tmp_path / "nope.jsonl")
+
+
+def test_the_writer_refuses_to_overwrite(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME)
+    with pytest.raises(FileExistsError, match="already exists"):
+        RecordingWriter(p, {})
+
+
+@pytest.mark.parametrize("record, message", [({"frame": 0}, "needs a 'type'"),
+                                             ({"type": "frame", "frame": 0}, "a frame record needs")])
+def test_the_writer_checks_records(tmp_path, record, message):
+    with RecordingWriter(tmp_path / "r.jsonl", {}) as w, pytest.raises(ValueError, match=message):
+        w.write(record)
+
+
+def test_frame_keys():
+    assert FRAME_KEYS == ("frame", "state", "decision", "key", "counted_as", "action")
+
+
+def test_jsonable():
+    v = jsonable({"a": np.float32(1.5), 2: np.arange(3), "b": (math.inf, -math.inf), "c": math.nan,
+                  "d": np.int64(4)})
+    assert v == {"a": 1.5, "2": [0, 1, 2], "b": ["inf", "-inf"], "c": "nan", "d": 4}
+    json.dumps(v)
