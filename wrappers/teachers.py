@@ -125,8 +125,9 @@ class HighwayLaneExpert:
     If the own lane's gap is at least ``safe_gap`` metres, keep the lane (1). Otherwise move to
     the neighbouring lane with the largest gap, if it is larger than the own one and no vehicle
     is alongside there (from ``rear_gap`` metres behind to ``side_gap`` metres ahead); else keep
-    the lane. A tie goes to the right (highway-env rewards the right lanes). On highway-fast-v0 (lateral only, 12 seeded episodes) it crashed in 2, keeping the
-    lane in all 12.
+    the lane. A tie goes to the right (highway-env rewards the right lanes). On highway-fast-v0
+    (lateral actions only, seeds 0-11) it crashed in 2 of 12 episodes; always keeping the lane
+    crashed in all 12.
 
     Args:
         lanes: the env's ``lanes_count`` (highway-fast-v0: 3, highway-v0: 4).

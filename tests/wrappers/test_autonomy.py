@@ -179,8 +179,8 @@ def test_the_teacher_sees_the_raw_observation_and_the_last_info():
 
 # -- the corrector hook ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("method,counted,source", [("cba", "corrective", "correction"), ("cd", "corrective", "correction"),
-                                                    ("tg", "teacher", "teacher")])
+@pytest.mark.parametrize("method,counted,source", [("cba", "corrective", "correction"),
+                                                    ("cd", "corrective", "correction"), ("tg", "teacher", "teacher")])
 def test_correct_is_called_after_an_autonomous_step(method, counted, source):
     teacher = Recorder(corrections=[2])
     env = trained(make(method, teacher, autonomy=1.0))
@@ -309,8 +309,8 @@ OBS_SPACES = [
     (spaces.Discrete(3, start=5), lambda e: 6, [0.0, 1.0, 0.0]),
     (spaces.Tuple((spaces.Box(-1.0, 1.0, (2,)), spaces.Discrete(3))), lambda e: (np.array([0.5, -0.5]), 1),
      [0.5, -0.5, 0.0, 1.0, 0.0]),
-    (spaces.Dict({"b": spaces.Discrete(2), "a": spaces.Box(-1.0, 1.0, (1,))}), lambda e: {"a": np.array([0.25]), "b": 1},
-     [0.25, 0.0, 1.0]),
+    (spaces.Dict({"b": spaces.Discrete(2), "a": spaces.Box(-1.0, 1.0, (1,))}),
+     lambda e: {"a": np.array([0.25]), "b": 1}, [0.25, 0.0, 1.0]),
 ]
 
 
