@@ -216,4 +216,4 @@ def format_rows(rows) -> str:
                 lines.append(f"  {'  paper':<14} {'':<9} {c:>7.1f}% {m:>8.1f}% {u:>8.1f}%   {'':>8} {'':>10}   "
                              f"{'':<18} {t}")
         lines.append("")
-    return "\n".join(lines).rstrip() + "\n"
+    return "\n".join(line.rstrip() for line in lines).rstrip() + "\n"
