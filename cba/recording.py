@@ -74,8 +74,8 @@ class RecordingWriter:
         header: header fields; ``type``, ``schema`` and ``created`` are filled in. Ignored with
             ``append=True``.
         append: continue an existing recording (for a resumed session) instead of starting one;
-            the file must exist and be a readable recording. A cut-off last line is completed
-            with a newline first so that it stays a single bad line.
+            the file must exist and be a readable recording. A cut-off last line (a crash) is
+            removed first, so the file stays readable.
 
     Example:
         >>> import tempfile, os
@@ -90,10 +90,10 @@ class RecordingWriter:
         if append:
             rec = read_recording(self.path)
             self.header = rec.header
-            self._file = open(self.path, "a", encoding="utf-8")
             if rec.truncated:
-                self._file.write("\n")
-                self._file.flush()
+                with open(self.path, "r+b") as f:
+                    f.truncate(f.read().rfind(b"\n") + 1)
+            self._file = open(self.path, "a", encoding="utf-8")
         else:
             if self.path.exists() and self.path.stat().st_size > 0:
                 raise FileExistsError(f"{self.path} already exists; choose another path or resume it")

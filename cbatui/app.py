@@ -263,12 +263,9 @@ class TeachApp(App):
 
     @property
     def retrain_due(self) -> bool:
-        """The wrapper says a retrain is due, or the non-interactive start just ended and the model
-        has not seen all of it (the wrapper retrains then itself when ``auto_retrain`` is on)."""
-        w = self.wrapper
-        if w.retrain_due:
-            return True
-        return not self.initial_phase and w.trained_on < w.demonstration_counts()["initial"]
+        """The wrapper says a retrain is due (every ``retrain_every`` demonstrations, and when the
+        non-interactive start ends)."""
+        return self.wrapper.retrain_due
 
     def _maybe_retrain(self) -> None:
         if not self._retraining and self.retrain_due:

@@ -117,18 +117,23 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
        ``"initial"`` so far) every step is a demonstration: ``action`` if given, else the
        ``teacher(obs, info)`` answer; an answer of None means ``idle_action`` (action 0 unless
        set: "forward" for a person who presses nothing), recorded as the demonstration.
-    3. Otherwise the agent decides (`decide`):
+    3. Otherwise, first: under ``cd``/``cba``, an ``action`` given right after a step in which the
+       agent acted on its own is a **correction of that previous decision** (its state s_c): the
+       teacher saw the agent's action run and says what it should have done. The key is then
+       used up, and the agent decides for the current state as if no key had been given. Then
+       the agent decides (`decide`):
 
        - it acts on its own and no ``action`` is given: the agent's action runs; afterwards the
          teacher object's optional ``correct(obs, action_taken, next_obs, info) -> action | None``
          is called and a non-None answer goes through `teacher_input` (a correction of this
          decision's state under ``cd``/``cba``, a teacher-initiated label of ``obs`` under
          ``tg``; methods that take neither never call it);
-       - it acts on its own and ``action`` is given: `teacher_input`. Under ``cd``/``cba`` it is a
-         correction of the state of the decision in force (this step's: s_c) and the agent's
-         action still runs (Algorithm 2 executes a_p; the correction only labels s_c). Under
-         ``tg`` it labels the current state and the teacher's action runs. Under ``ce_s``/``ce_m``
-         it is ignored (``counted_as == "ignored"``) and the agent's action runs;
+       - it acts on its own and ``action`` is given (and was not used up as a correction above,
+         e.g. the previous step was the teacher's): `teacher_input`. Under ``cd``/``cba`` it
+         corrects this decision's state (s_c) and the agent's action still runs (Algorithm 2
+         executes a_p; a correction only labels s_c). Under ``tg`` it labels the current state and
+         the teacher's action runs. Under ``ce_s``/``ce_m`` it is ignored (``counted_as ==
+         "ignored"``) and the agent's action runs;
        - it asks and ``action`` is given: the requested demonstration; it runs;
        - it asks and no ``action`` is given: ``teacher(obs, info)`` is called (no teacher counts
          as the answer None). An action is the demonstration and runs. None means "no answer
@@ -199,10 +204,10 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         >>> obs, r, term, trunc, info = env.step()       # no key: the agent acts
         >>> info["cba"]["source"], info["cba"]["asked"]
         ('agent', False)
-        >>> obs, r, term, trunc, info = env.step(1)      # a key while it acts: corrects this decision
+        >>> obs, r, term, trunc, info = env.step(1)      # a key after it acted: corrects that decision
         >>> info["cba"]["source"], info["cba"]["counted_as"], env.demonstrations[-1].source
         ('correction', 'corrective', 'corrective')
-        >>> info["cba"]["action"] == info["cba"]["decision"].action   # the agent's action still ran
+        >>> env.demonstrations[-1].step == env.timestep - 1  # labels the previous decision's state
         True
     """
 
@@ -293,6 +298,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         self._initial_finished = done
         return not done
 
+    @property
+    def retrain_due(self) -> bool:
+        """`cba.CBAMixin.retrain_due`, and also True once the initial phase is over while the model
+        has not been trained on all of it (so ``auto_retrain=False`` callers retrain then too)."""
+        if super().retrain_due:
+            return True
+        return (self.initial_demos > 0 and not self.in_initial_phase
+                and self.trained_on < self.demonstration_counts()["initial"])
+
     def restore(self, data):
         """`cba.CBAMixin.restore`, then re-check whether the initial phase is over."""
         super().restore(data)
@@ -366,15 +380,30 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             self.demonstrate(s, execute, source="initial")
             counted = source = "initial"
             running = (execute, "initial", False)
-            if not self.in_initial_phase and self._cba_config["auto_retrain"] and len(self._demos) > self.trained_on:
+            if self._cba_config["auto_retrain"] and self.retrain_due:
                 self.retrain()  # the non-interactive start ends with a model of all of it
         else:
             # 3. Algorithm 2
+            corrected = False
+            if (action is not None and method.corrections and self._running is not None and self._running[2]
+                    and self.last_decision is not None and self.last_decision.autonomous):
+                # the key came while the previous, autonomous action ran: it corrects that decision's s_c.
+                # A retrain it makes due waits until after this step's decision, so that the model of
+                # every decision is the one recorded at the start of its frame (replays rebuild it).
+                auto = self._cba_config["auto_retrain"]
+                self._cba_config["auto_retrain"] = False
+                try:
+                    counted = self.correct(action).source
+                finally:
+                    self._cba_config["auto_retrain"] = auto
+                action, corrected = None, True
             decision = self.decide(s)
+            if corrected and self._cba_config["auto_retrain"] and self.retrain_due:
+                self.retrain()
             if decision.autonomous:
                 autonomous = True
                 teacher_call = "correct" if hook_ok else None
-                execute, source = decision.action, "agent"
+                execute, source = decision.action, "correction" if corrected else "agent"
                 running = (execute, "agent", True)
                 if action is not None:
                     demo = self.teacher_input(s, action)
@@ -392,7 +421,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                     if action is not None:
                         key, key_from = action, "teacher"
                 if action is None:
-                    return self._wait(s, obs, last_info, decision, model_before)
+                    return self._wait(s, obs, last_info, decision, model_before, key, key_from,
+                                      counted if corrected else "waiting")
                 self.demonstrate(s, action, source="requested")
                 execute, source, counted = action, "demonstration", "requested"
                 running = (execute, "demonstration", False)
@@ -446,12 +476,12 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             return None
         return self._valid_action(answer, "the teacher returned")
 
-    def _wait(self, s, obs, info, decision, model_before):
+    def _wait(self, s, obs, info, decision, model_before, key=None, key_from=None, counted="waiting"):
         if self._writer is not None:
-            self._write_frame(s, decision, None, None, "waiting", None, "waiting", "ask", model_before, info,
+            self._write_frame(s, decision, key, key_from, counted, None, "waiting", "ask", model_before, info,
                               0.0, False, False)
         out = dict(info)
-        out["cba"] = self._cba_info("waiting", None, decision, True, "waiting")
+        out["cba"] = self._cba_info("waiting", None, decision, True, counted)
         return copy.deepcopy(obs), 0.0, False, False, out
 
     @staticmethod

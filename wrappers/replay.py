@@ -328,19 +328,8 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
     w = replay.wrapper
     w.teacher = teacher
     w._cba_config["auto_retrain"] = replay._auto_retrain
-    if replay._auto_retrain:
-        ended_initial = (last is not None and last.record.get("counted_as") == "initial"
-                         and not w.in_initial_phase)
-        if w.retrain_due or (ended_initial and len(w.demonstrations) > w.trained_on):
-            w.retrain()
-    if replay.truncated:
-        _drop_cut_off_line(path)
+    if replay._auto_retrain and w.retrain_due:
+        w.retrain()
     w._continue_recording(RecordingWriter(path, append=True), replay.frames_replayed)
     return w
 
-
-def _drop_cut_off_line(path):
-    """Remove a last line that was cut off mid-way (unreadable anyway), so appending keeps the file readable."""
-    with open(path, "r+b") as f:
-        data = f.read()
-        f.truncate(data.rfind(b"\n") + 1)

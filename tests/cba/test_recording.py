@@ -55,14 +55,13 @@ def test_a_cut_off_last_line_is_dropped_and_reported(tmp_path):
     assert rec.truncated and [f["frame"] for f in rec.frames] == [0, 1]
 
 
-def test_resuming_completes_a_cut_off_line_and_appends(tmp_path):
+def test_resuming_drops_a_cut_off_line_and_appends(tmp_path):
     p = write(tmp_path / "r.jsonl", FRAME)
     p.write_bytes(p.read_bytes() + b'{"type": "fr')
     with RecordingWriter(p, append=True) as w:
         w.write({**FRAME, "frame": 1})
-    with pytest.raises(RecordingError, match=r"r.jsonl:3: corrupted line"):
-        read_recording(p)  # the cut-off line stays one bad line in the middle: an error, not silence
-    assert p.read_text().splitlines()[-1].startswith('{"type":"frame","frame":1')
+    rec = read_recording(p)  # the cut-off line (lost in the crash anyway) is gone: the file reads whole
+    assert not rec.truncated and [f["frame"] for f in rec.frames] == [0, 1]
 
 
 @pytest.mark.parametrize("content, message", [

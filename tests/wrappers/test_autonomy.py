@@ -122,14 +122,26 @@ def test_routing_of_a_key(method, autonomy, key, source, counted, executed):
         assert len(env.demonstrations) == n
 
 
-def test_a_correction_labels_the_decision_state_and_the_agent_action_runs():
+def test_a_key_after_an_autonomous_step_corrects_that_steps_state_and_the_agent_acts_on():
     env = trained(make("cba", autonomy=1.0))
+    first, _ = env.reset(seed=0)
+    env.step()  # the agent acts on its own at `first`
+    _, _, _, _, info = env.step(2)  # the key, seen while that action ran
+    assert env.demonstrations[-1].state == tuple(first.tolist())  # s_c: the previous decision's state
+    assert env.demonstrations[-1].source == "corrective" and env.demonstrations[-1].action == 2
+    # the key is used up: the agent decided the current state and its own action ran
+    assert info["cba"]["decision"].action == 0 and env.unwrapped.executed == [0, 0]
+    assert info["cba"]["source"] == "correction"
+
+
+@pytest.mark.parametrize("method", ["ce_m", "ce_s"])
+def test_a_key_after_an_autonomous_step_is_ignored_by_methods_without_corrections(method):
+    env = trained(make(method, autonomy=1.0))
     env.reset(seed=0)
     env.step()
-    before = env.last_obs.tolist()
+    n = len(env.demonstrations)
     _, _, _, _, info = env.step(2)
-    assert info["cba"]["decision"].action == 0 and env.unwrapped.executed == [0, 0]
-    assert env.demonstrations[-1].state == tuple(before)
+    assert len(env.demonstrations) == n and info["cba"]["counted_as"] == "ignored"
 
 
 def test_info_carries_the_decision_numbers():
