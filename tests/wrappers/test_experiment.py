@@ -479,3 +479,13 @@ def test_figures_module_is_loaded_only_on_demand():
     code = "import sys, wrappers.experiment; print('wrappers.experiment.figures' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
+
+
+def test_markdown_table(experiment):
+    from wrappers.experiment import format_markdown
+
+    _, result = experiment
+    lines = format_markdown(result).splitlines()
+    assert len(lines) == 2 + len(result["summary"]["methods"])
+    assert all(line.count("|") == lines[0].count("|") for line in lines)
+    assert any(line.startswith("| cd |") and "| 547 | 0.0 | 278 |" in line for line in lines)

@@ -20,7 +20,7 @@ Example:
 from .domain import DOMAINS, Domain
 from .protocol import BASELINES, METHOD_NAMES, PAPER_METHODS, PAPER_RESULTS, ExperimentConfig, parse_methods, parse_seeds
 from .runner import SCHEMA, learner_options, run_experiment, run_method, run_teacher, tv_distance
-from .summary import format_summary, stats, summarize
+from .summary import format_markdown, format_summary, stats, summarize
 from .teachers import MISTAKES, BetaSchedule, Judge, make_teacher
 
 __all__ = [
@@ -41,6 +41,7 @@ __all__ = [
     "SCHEMA",
     "summarize",
     "format_summary",
+    "format_markdown",
     "stats",
     "Judge",
     "MISTAKES",

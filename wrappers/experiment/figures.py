@@ -135,7 +135,7 @@ def figure9(result, path, *, seed=None, method="cba"):
     for ax, values, label, colour in ((top, req, "requests (CE)", "#3182bd"), (bottom, cor, "corrections (CD)",
                                                                              "#e6550d")):
         ax.bar(x, values, width * 0.9, align="edge", color=colour)
-        ax.bar(x, ini, width * 0.9, align="edge", color="#d9d9d9")
+        ax.bar(x, ini, width * 0.9, bottom=values, align="edge", color="#d9d9d9")
         ax.set_ylabel(label, fontsize=7)
         ax.set_ylim(0, max(5.0, 1.15 * max(values.max(initial=0), 1.0)))
         ax.tick_params(labelsize=6)

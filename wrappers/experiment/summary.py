@@ -18,7 +18,7 @@ import numpy as np
 
 from .protocol import METHOD_NAMES, PAPER_RESULTS
 
-__all__ = ["summarize", "format_summary", "stats", "METRICS", "runs_for"]
+__all__ = ["summarize", "format_summary", "format_markdown", "stats", "METRICS", "runs_for"]
 
 #: Summary metrics: name -> how to read it from one run.
 METRICS = {
@@ -145,4 +145,29 @@ def format_summary(result) -> str:
     n = len(result.get("seeds") or [])
     if n > 1:
         lines.append(f"mean±std over {n} seeds")
+    return "\n".join(lines)
+
+
+def format_markdown(result) -> str:
+    """The results table as Markdown (mean ± std over seeds), the paper's numbers in the last columns.
+
+    Example:
+        >>> print(format_markdown({"runs": [], "summary": {"methods": {}}}).splitlines()[0][:40])
+        | method | demonstrations | initial /
+    """
+    head = ("| method | demonstrations | initial / requested / corrective / teacher | final collision % "
+            "| lane TV to teacher | training collisions (events / steps) | context switches | training steps "
+            "| stopped | paper: demos | paper: collision % | paper: training collisions |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for m, row in result["summary"]["methods"].items():
+        name = m if m != "ce_s" else f"ce_s ({row['threshold']:g})"
+        split = " / ".join(_fmt(row[k]) for k in ("initial", "requested", "corrective", "teacher"))
+        stops = ", ".join(f"{k} ×{row['stopped'].count(k)}" for k in sorted(set(row["stopped"])))
+        paper = PAPER_RESULTS.get(m, {})
+        lines.append(
+            f"| {name} | {_fmt(row['demonstrations'])} | {split} | {_fmt(row['collision_percent'], 1)} "
+            f"| {_fmt(row['tv_distance'], 2)} | {_fmt(row['training_collisions'])} / "
+            f"{_fmt(row['training_collision_steps'])} | {_fmt(row['context_switches'])} | {_fmt(row['steps'])} "
+            f"| {stops} | {paper.get('demonstrations', '–')} | {paper.get('collision_percent', '–')} "
+            f"| {paper.get('training_collisions', '–')} |")
     return "\n".join(lines)
