@@ -184,10 +184,11 @@ def main(argv=None):
 def _print_row(r, header):
     if header:
         print(f"{'classifier':<14}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
-              f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} {'cpu':>7} | components")
-    print(f"{r['classifier']:<14}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us {r['decide_p99_us']:>6.1f}us | "
-          f"{r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | {r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} "
-          f"{r['decide_cpu_p99_us']:>6.1f}us | "
+              f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} "
+              f"{'cpu':>7} | components")
+    print(f"{r['classifier']:<14}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us "
+          f"{r['decide_p99_us']:>6.1f}us | {r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | "
+          f"{r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} {r['decide_cpu_p99_us']:>6.1f}us | "
           f"{r['fit_ms']:>8.1f} {r['retrain_ms']:>10.1f} {r['retrain_max_ms']:>7.1f} {r['retrain_cpu_ms']:>7.1f} | "
           f"{r['components'] or ''}",
           flush=True)
