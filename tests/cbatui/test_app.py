@@ -100,7 +100,7 @@ async def test_request_freezes_the_road_and_a_key_answers_it(tmp_path):
         assert [f["counted_as"] for f in frames] == ["waiting"] * 4 + ["requested"]
 
 
-async def test_cd_key_while_the_agent_acts_corrects_the_decision_in_force(tmp_path):
+async def test_cd_key_while_the_agent_acts_corrects_the_decision_it_saw_run(tmp_path):
     app, path = make_app(tmp_path, "cd", init_demos=12)
     async with app.run_test(size=MIN_SIZE) as pilot:
         await finish_initial_phase(app, pilot)
@@ -110,15 +110,15 @@ async def test_cd_key_while_the_agent_acts_corrects_the_decision_in_force(tmp_pa
             assert app.last_cba["source"] in ("agent", "correction") and not app.waiting
             await pilot.press(("left", "up", "right")[i % 3])
             n = len(app.wrapper.demonstrations)
+            s_c = decision_frames(path)[-1]  # the autonomous decision whose action the key saw run
             app.tick()
             cba = app.last_cba
             assert cba["counted_as"] == "corrective" and cba["source"] == "correction"
             assert len(app.wrapper.demonstrations) == n + 1
             demo = app.wrapper.demonstrations[-1]
             assert (demo.source, demo.action) == ("corrective", (LEFT, FORWARD, RIGHT)[i % 3])
-            # s_c: the state of the autonomous decision in force (this frame's, or the one whose
-            # lane change is still running), never the state of a frame without a decision
-            s_c = decision_frames(path)[-1]
+            # s_c: the state of the last autonomous decision before the key (the one whose action
+            # ran while it was pressed), never the state of a frame without a decision
             assert s_c["decision"]["autonomous"] and list(demo.state) == s_c["state"]
             # the agent's own action still ran (the correction only labels s_c)
             if cba["decision"] is not None:
