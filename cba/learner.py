@@ -39,9 +39,9 @@ import numpy as np
 from sklearn.neighbors import KDTree
 
 from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
-from .methods import METHODS, Method, get_method
+from .methods import Method, get_method
 from .records import Decision, Demonstration
-from .thresholds import CONFIDENCE_RULES, apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
+from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
 
 __all__ = ["CBAMixin", "CBALearner", "CONFIDENCE_MODES"]
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 
-__all__ = ["main", "SUBCOMMANDS"]
+__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "count", "unit_interval"]
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS = {
@@ -24,6 +25,31 @@ SUBCOMMANDS = {
 
 class CLIError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+def _number(text, kind, ok, expected):
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return value
+
+
+def positive_float(text):
+    """argparse type: a finite number > 0."""
+    return _number(text, float, lambda v: v > 0 and math.isfinite(v), "a positive number")
+
+
+def count(text):
+    """argparse type: an integer >= 0."""
+    return _number(text, int, lambda v: v >= 0, "an integer >= 0")
+
+
+def unit_interval(text):
+    """argparse type: a number in [0, 1]."""
+    return _number(text, float, lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]")
 
 
 def build_parser() -> argparse.ArgumentParser:

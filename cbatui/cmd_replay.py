@@ -8,20 +8,9 @@ the file and the line (exit code 2).
 
 from __future__ import annotations
 
-import argparse
-import math
+from cbatui.cli import positive_float
 
 __all__ = ["add_arguments", "run", "check_line"]
-
-
-def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 def add_arguments(parser):
@@ -29,7 +18,7 @@ def add_arguments(parser):
     parser.add_argument("--check", action="store_true",
                         help="re-run the session headlessly from its header and the teacher's keys, verify every "
                              "decision, print one line and exit 0 only if all match")
-    parser.add_argument("--speed", type=_positive_float, default=1.0,
+    parser.add_argument("--speed", type=positive_float, default=1.0,
                         help="playback speed, times the recorded frame rate (default 1)")
 
 

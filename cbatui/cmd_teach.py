@@ -7,58 +7,26 @@ Textual and the wrappers are imported only when the command runs.
 
 from __future__ import annotations
 
-import argparse
-import math
 
-from cbatui.cli import CLIError
+from cbatui.cli import CLIError, count, positive_float, unit_interval
 
 __all__ = ["add_arguments", "run", "build_app", "MODES"]
 
 MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
 
 
-def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def _count(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
-def _unit(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
-    return value
-
-
 def add_arguments(parser):
     parser.add_argument("--mode", choices=MODES, default="cba",
                         help="demonstration selection (section 6.2): tg, ce_s, ce_m, cd or cba (default)")
-    parser.add_argument("--fps", type=_positive_float, default=None,
+    parser.add_argument("--fps", type=positive_float, default=None,
                         help="frames per second (default 5, 2 for cd); the f key switches between 5 and 2")
-    parser.add_argument("--init-demos", type=_count, default=300, metavar="N",
+    parser.add_argument("--init-demos", type=count, default=300, metavar="N",
                         help="non-interactive start: you drive and each frame is a demonstration, N of "
                              "them (default 300, about 60 s at 5 fps; 0 skips it)")
     parser.add_argument("--threshold", type=float, default=None,
                         help="the single fixed confidence threshold of ce_s (default 0.9)")
     parser.add_argument("--policy", default="gmm", help="the classifier (default gmm)")
-    parser.add_argument("--autonomy", type=_unit, default=0.5,
+    parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and the traffic (default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
@@ -66,7 +34,7 @@ def add_arguments(parser):
     parser.add_argument("--resume", metavar="FILE", default=None,
                         help="continue a recorded session where it stopped (appends to FILE; the "
                              "method, seed and learner come from its header)")
-    parser.add_argument("--eval-steps", type=_count, default=1000, metavar="N",
+    parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
                         help="timesteps of the evaluation segment run by the e key (default 1000)")
 
 

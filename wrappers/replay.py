@@ -32,7 +32,6 @@ Example:
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -318,9 +317,7 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
         6
     """
     replay = Replay(path, **replay_options)
-    last = None
     for step in replay:
-        last = step
         if strict and not step.matches:
             replay.wrapper.close()
             raise ValueError(f"{path}: frame {step.index} does not replay as recorded ({step.reason}); "

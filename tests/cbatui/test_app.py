@@ -200,7 +200,10 @@ async def test_the_real_timer_ticks_frames(tmp_path):
     wrapper = make_session(mode="ce_m", seed=0, init_demos=3, record=tmp_path / "t.jsonl")
     app = TeachApp(wrapper, fps=50.0, seed=0)
     async with app.run_test(size=MIN_SIZE) as pilot:
-        await pilot.pause(0.5)
+        for _ in range(200):  # no timing assertion: the timer only has to tick, however busy the machine
+            await pilot.pause(0.05)
+            if app.frame >= 5:
+                break
         assert app.frame >= 5
         assert len(app.tick_times) == app.frame
 
