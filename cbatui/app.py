@@ -193,6 +193,9 @@ class TeachApp(App):
         self._timer = self.set_interval(1.0 / self.fps, self.tick, name="frame")
 
     def watch_fps(self, fps: float) -> None:
+        record_event = getattr(self.wrapper, "record_event", None)
+        if record_event is not None:
+            record_event("fps", fps=fps)
         if self._ticking and self._timer is not None:
             self._start_timer()
         self._show()

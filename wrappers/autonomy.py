@@ -543,6 +543,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         self._frame += 1
         self._writer.write(rec)
 
+    def record_event(self, kind, **fields):
+        """Append an event record ``{"type": kind, "frame": <next frame>, **fields}`` to the recording
+        (e.g. ``record_event("fps", fps=2.0)`` from an app); nothing happens when not recording.
+        Replays skip events; they are there for the person reading the file."""
+        if kind in ("header", "frame", "reset"):
+            raise ValueError(f"record_event: {kind!r} is a record type of its own, not an event")
+        if self._writer is not None:
+            self._writer.write({"type": str(kind), "frame": self._frame, **fields})
+
     def _continue_recording(self, writer, frames_so_far):
         """Append to ``writer`` from frame number ``frames_so_far`` on (used by `wrappers.replay.resume`)."""
         self._writer = writer

@@ -186,6 +186,10 @@ async def test_fps_switching_and_the_timer(tmp_path):
         await pilot.press("f")
         assert app.fps == 2.0 and app._timer._interval == pytest.approx(0.5)
         await pilot.press("space")
+    # the switches are in the recording as events (replays skip them)
+    events = [r for r in read_recording(path).records if r["type"] == "fps"]
+    assert [e["fps"] for e in events] == [5.0, 2.0]
+    assert check_recording(path).mismatches == 0
     other = TeachApp(make_session(mode="cba", seed=0, init_demos=0, record=tmp_path / "x.jsonl"), fps=12.5,
                      ticking=False)
     async with other.run_test(size=MIN_SIZE) as pilot:

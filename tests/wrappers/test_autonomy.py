@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 
 import wrappers.autonomy
 from cba.recording import read_recording
+from wrappers.replay import check_recording
 from wrappers import STEP_SOURCES, ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
 
 INFO_KEYS = {"source", "action", "confidence", "distance", "confidence_threshold", "distance_threshold", "asked",
@@ -509,3 +510,19 @@ def test_confidence_is_none_before_any_model():
     env.reset(seed=0)
     info = env.step()[4]["cba"]
     assert info["confidence"] is None and math.isnan(info["decision"].confidence)
+
+
+def test_record_event_appends_an_event_that_replays_skip(tmp_path):
+    path = tmp_path / "events.jsonl"
+    env = make("cba", env=gym.make("CartPole-v1"), record=path)
+    env.reset(seed=0)
+    env.step(0)
+    env.record_event("fps", fps=2.0)
+    env.step(0)
+    with pytest.raises(ValueError, match="'frame' is a record type"):
+        env.record_event("frame")
+    env.close()
+    records = read_recording(path).records
+    assert [r["type"] for r in records] == ["reset", "frame", "fps", "frame"]
+    assert records[2] == {"type": "fps", "frame": 1, "fps": 2.0}
+    assert check_recording(path).mismatches == 0
