@@ -456,8 +456,24 @@ class CBAMixin:
         cfg = dict(self._cba_config)
         cfg["policy"] = _policy_to_json(cfg["policy"])
         cfg["autonomy"] = self._autonomy
-        return {"format": _FORMAT, "version": _VERSION, "config": cfg,
+        return {"format": _FORMAT, "version": _VERSION, "config": cfg, "timestep": self._t,
                 "demonstrations": [d.to_dict() for d in self._demos], "model": self.model_info}
+
+    @staticmethod
+    def options_from_config(config) -> dict:
+        """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
+        the policy decoded, keys this version does not know dropped.
+
+        Example:
+            >>> CBAMixin.options_from_config({"policy": "gmm", "method": "cd", "future_option": 1})
+            {'policy': 'gmm', 'method': 'cd'}
+        """
+        code = CBAMixin._cba_setup.__code__
+        known = set(code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount])
+        out = {k: v for k, v in dict(config).items() if k in known}
+        if "policy" in out:
+            out["policy"] = _policy_from_json(out["policy"])
+        return out
 
     def save(self, path):
         """Write `to_dict` as JSON to ``path``."""
@@ -469,7 +485,7 @@ class CBAMixin:
         data = _read_learner_json(data)
         self._demos = [Demonstration(tuple(d["state"]), d["action"], d["source"], d["step"])
                        for d in data["demonstrations"]]
-        self._t = max((d.step for d in self._demos), default=0)
+        self._t = int(data.get("timestep", max((d.step for d in self._demos), default=0)))
         self._model = None
         model = data.get("model") or {}
         n = int(model.get("trained_on", len(self._demos)))
@@ -572,9 +588,4 @@ class CBALearner(CBAMixin):
             True
         """
         data = _read_learner_json(source)
-        cfg = dict(data["config"])
-        cfg["policy"] = _policy_from_json(cfg["policy"])
-        known = set(CBAMixin._cba_setup.__code__.co_varnames[1:CBAMixin._cba_setup.__code__.co_argcount
-                                                                + CBAMixin._cba_setup.__code__.co_kwonlyargcount])
-        learner = cls(**{k: v for k, v in cfg.items() if k in known})
-        return learner.restore(data)
+        return cls(**cls.options_from_config(data["config"])).restore(data)

@@ -509,7 +509,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         header.update(seed=seed, mode=self.method.name, learner=state["config"], env=env,
                       initial_demos=self.initial_demos, idle_action=self.idle_action)
         if state["demonstrations"]:  # a learner fitted or restored before the recording began
-            header["learner_state"] = {**state, "timestep": self.timestep}
+            header["learner_state"] = state
         header.setdefault("fps", self.method.default_fps)
         return header
 

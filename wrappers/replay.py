@@ -36,15 +36,12 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 
-from cba.learner import CBAMixin, _policy_from_json
+from cba import CBAMixin
 from cba.recording import RecordingWriter, jsonable, read_recording
 
 from .autonomy import ConfidenceBasedAutonomy
 
 __all__ = ["Replay", "ReplayStep", "ReplayResult", "check_recording", "resume"]
-
-_SETUP_ARGS = set(CBAMixin._cba_setup.__code__.co_varnames[1:CBAMixin._cba_setup.__code__.co_argcount
-                                                            + CBAMixin._cba_setup.__code__.co_kwonlyargcount])
 
 
 @dataclass(frozen=True)
@@ -145,9 +142,7 @@ class Replay:
             if env_spec.get("max_episode_steps") is not None and "max_episode_steps" not in kwargs:
                 kwargs["max_episode_steps"] = env_spec["max_episode_steps"]
             env = gym.make(env_spec["id"], **kwargs)
-        config = {k: v for k, v in (h.get("learner") or {}).items() if k in _SETUP_ARGS}
-        if "policy" in config:
-            config["policy"] = _policy_from_json(config["policy"])
+        config = CBAMixin.options_from_config(h.get("learner") or {})
         if "mode" in h and "method" not in config:
             config["method"] = h["mode"]
         config["auto_retrain"] = False
@@ -158,7 +153,6 @@ class Replay:
         self.wrapper._record_header = {k: v for k, v in h.items() if k not in ("type", "schema")}
         if h.get("learner_state"):  # the learner had demonstrations before the recording began
             self.wrapper.restore(h["learner_state"])
-            self.wrapper._t = int(h["learner_state"].get("timestep", self.wrapper.timestep))
         self.frames_replayed = 0
         self.mismatches = 0
         self.last_frame = None

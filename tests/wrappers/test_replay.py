@@ -167,6 +167,9 @@ def test_a_retrain_in_a_worker_thread_replays_exactly(tmp_path):
         env.retrain()
 
     def background(env, i):
+        if i % 40 == 39:  # however slow the machine, several retrains happen in the 200 steps
+            for w in workers:
+                w.join()
         if env.retrain_due and not any(w.is_alive() for w in workers):
             w = threading.Thread(target=late_retrain, args=(env,))
             w.start()
