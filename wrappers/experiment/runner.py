@@ -415,6 +415,7 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
         raise ValueError("run_experiment needs at least one seed")
     workers = max(1, int(workers or os.cpu_count() or 1))
     jobs = _jobs(methods, seeds, config)
+    code = code_version()  # before the runs: the code the workers import is the code at start
     t0 = time.perf_counter()
     state = {"done": 0, "total": len(jobs) + len(seeds), "running": {}}
 
@@ -472,7 +473,7 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
             runs = results
     out = {"schema": SCHEMA, "config": config.to_dict(),
            "domain": {"name": domain.name, "env_kwargs": domain.env_kwargs, "teacher_kwargs": domain.teacher_kwargs},
-           "methods": methods, "seeds": seeds, "machine": machine_info(), "code": code_version(), "workers": workers,
+           "methods": methods, "seeds": seeds, "machine": machine_info(), "code": code, "workers": workers,
            "teacher": [teachers[s] for s in seeds], "runs": runs}
     out["summary"] = summarize(out)
     out["wall_time_s"] = time.perf_counter() - t0
