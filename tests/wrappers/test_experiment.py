@@ -489,3 +489,13 @@ def test_markdown_table(experiment):
     assert len(lines) == 2 + len(result["summary"]["methods"])
     assert all(line.count("|") == lines[0].count("|") for line in lines)
     assert any(line.startswith("| cd |") and "| 547 | 0.0 | 278 |" in line for line in lines)
+
+
+@pytest.mark.parametrize("module", ["protocol", "teachers", "toy", "domain", "runner", "summary", "figures"])
+def test_doctests(module):
+    import doctest
+    import importlib
+
+    mod = importlib.import_module(f"wrappers.experiment.{module}")
+    failed, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+    assert failed == 0

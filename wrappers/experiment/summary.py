@@ -153,7 +153,7 @@ def format_markdown(result) -> str:
 
     Example:
         >>> print(format_markdown({"runs": [], "summary": {"methods": {}}}).splitlines()[0][:40])
-        | method | demonstrations | initial /
+        | method | demonstrations | initial / re
     """
     head = ("| method | demonstrations | initial / requested / corrective / teacher | final collision % "
             "| lane TV to teacher | training collisions (events / steps) | context switches | training steps "
