@@ -34,14 +34,22 @@ def main(argv=None) -> int:
     parser.add_argument("--max-steps", type=int, default=None)
     parser.add_argument("--ceiling", action="store_true", help="behavioural-cloning ceiling and label ambiguity")
     parser.add_argument("--policy", default="gmm")
+    parser.add_argument("--teacher", action="append", default=[], metavar="KEY=VALUE",
+                        help="a ScriptedDriver option for the simulated teacher, e.g. horizon=5 (repeatable)")
     args = parser.parse_args(argv)
+    args.teacher_kwargs = {}
+    for item in args.teacher:
+        key, _, value = item.partition("=")
+        if not key or not value:
+            parser.error(f"--teacher needs KEY=VALUE, got {item!r}")
+        args.teacher_kwargs[key] = json.loads(value)
     if args.ceiling:
         return ceiling(args)
 
     from wrappers.experiment import ExperimentConfig, format_summary, parse_methods, parse_seeds, run_experiment
 
     kw = {k: v for k, v in (("max_demos", args.max_demos), ("max_steps", args.max_steps)) if v is not None}
-    config = ExperimentConfig(**kw)
+    config = ExperimentConfig(teacher_kwargs=args.teacher_kwargs, **kw)
     t0 = time.perf_counter()
     result = run_experiment(parse_methods(args.method), parse_seeds(args.seeds), config, workers=args.workers)
     total = time.perf_counter() - t0
@@ -77,7 +85,7 @@ def ceiling(args) -> int:
     from wrappers.experiment import Domain, parse_seeds, tv_distance
 
     threadpool_limits(1)
-    domain = Domain("highway")
+    domain = Domain("highway", teacher_kwargs=args.teacher_kwargs)
     sizes = (300, 500, 700, 1000, 1500, 2000)
     for seed in parse_seeds(args.seeds):
         env, driver = domain.make_env(), domain.make_driver(seed)
