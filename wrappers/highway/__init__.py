@@ -4,7 +4,8 @@ Importing this package registers ``cba/PaperHighway-v0`` with gymnasium.
 
 - :class:`PaperHighwayEnv` (``env``): the five-lane road; ``default_config()`` documents the keys.
 - :class:`RoadView`, :func:`render_road` (``render``): the plain-ASCII top-down view.
-- :class:`ScriptedDriver` (``driver``): the simulated teacher, with judgement helpers.
+- :class:`ScriptedDriver` (``driver``): the simulated teacher, with judgement helpers;
+  :class:`FeatureDriver`: one whose action is a function of the noise-free state.
 - :func:`evaluate`, :func:`make_eval_env` (``evaluation``): the paper's evaluation segment.
 - ``geometry``: units, sizes, the contact rule.
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from wrappers.highway.driver import ScriptedDriver
+from wrappers.highway.driver import FeatureDriver, ScriptedDriver
 from wrappers.highway.env import PaperHighwayEnv
 from wrappers.highway.evaluation import ENV_ID, EVAL_NOISE_SEED, EVAL_STEPS, evaluate, make_eval_env
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
@@ -35,6 +36,7 @@ __all__ = [
     "EVAL_NOISE_SEED",
     "EVAL_STEPS",
     "FEATURE_RANGE",
+    "FeatureDriver",
     "PaperHighwayEnv",
     "RoadView",
     "ScriptedDriver",

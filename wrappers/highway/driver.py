@@ -48,11 +48,22 @@ from wrappers.highway.geometry import (
     LEFT,
     N_LANES,
     RIGHT,
+    TRAFFIC_LANES,
     lane_change_offsets,
     lateral_overlap,
 )
 
-__all__ = ["BLOCKED_COST", "CHANGE_COST", "CONTACT_COST", "HEADWAY_COST", "LANE_COST", "NEAR_COST", "ScriptedDriver"]
+__all__ = [
+    "BLOCKED_COST",
+    "CHANGE_COST",
+    "CONTACT_COST",
+    "FEATURE_LANE_RANK",
+    "HEADWAY_COST",
+    "LANE_COST",
+    "NEAR_COST",
+    "FeatureDriver",
+    "ScriptedDriver",
+]
 
 CONTACT_COST = 10_000.0
 """Cost of one step in contact with a car; larger than any sum of the other costs over a horizon."""
@@ -261,6 +272,134 @@ class ScriptedDriver:
             else:  # beyond a shoulder: the env drives forward, but it is a pointless key to press
                 costs[action] = costs[FORWARD] + BLOCKED_COST
         return costs
+
+
+FEATURE_LANE_RANK: tuple[int, ...] = (2, 1, 0, 4, 3)
+"""`FeatureDriver`'s preference rank of lanes 0..4 (0 best): centre, left lane, left shoulder,
+right shoulder, right lane (the paper's teacher, as in `LANE_COST`)."""
+
+
+class FeatureDriver:
+    """A teacher whose action is a function of the noise-free state ``info["true_features"]`` only.
+
+    The state is (lane, d_l, d_c, d_r): the agent's lane 0..4 and the signed distance [units of
+    2.5 m, clipped to +-25] to the nearest car in each traffic lane 1..3 (ahead > 0). The rules
+    are those a person reading the paper's screen could follow:
+
+    - in a traffic lane whose car is *close* ahead (``-behind < d < close``), move to the
+      adjacent lane that is *clear* (no car in ``-behind < d < clear``; the shoulders always
+      are), the better one by `FEATURE_LANE_RANK`; failing that to one that is *safe*
+      (no car in ``-behind < d < safe``); failing that keep the lane;
+    - otherwise keep the lane, except: from the left shoulder return to the left lane, from the
+      left or the right lane move to the centre when it is clear, and from the right shoulder
+      move to the right lane when the right lane is clear and the centre safe; for these
+      optional moves a car that has just passed must be ``settle`` behind (it may hide one ahead).
+
+    Its safety judgement (`would_collide`) looks at the whole road: it is a `ScriptedDriver`'s
+    prediction with perfect perception. `acceptable_actions` is the rule's own action (the
+    labels are consistent), or, when that action is on a collision course, every action that
+    is not.
+
+    Args:
+        seed: seed of the generator behind ``inconsistency``.
+        inconsistency: probability (0..1) of a uniform pick among the acceptable actions.
+        close: distance ahead [units] below which the car in the agent's lane is "close" (> 0).
+        clear: distance ahead [units] a lane must be free of cars to move into it (>= safe).
+        safe: the smaller free distance ahead [units] accepted when no lane is clear (> 0).
+        behind: a car this far behind [units] or more no longer matters (> 0) when escaping.
+        settle: the same for the optional moves back to a better lane (> 0).
+
+    Example:
+        >>> d = FeatureDriver()
+        >>> info = {"true_features": [2.0, 25.0, 6.0, 3.0]}   # centre, a car 15 m ahead
+        >>> d(None, info)                                      # the left lane is free: go left
+        1
+        >>> info["true_features"] = [2.0, 5.0, 6.0, 25.0]      # the left lane is not
+        >>> d(None, info)
+        2
+        >>> d(None, {"true_features": [0.0, 25.0, 25.0, 25.0]})  # back from the left shoulder
+        2
+    """
+
+    def __init__(self, seed: int = 0, *, inconsistency: float = 0.0, close: float = 10.0, clear: float = 12.0,
+                 safe: float = 7.0, behind: float = 2.5, settle: float = 5.0) -> None:
+        if not 0.0 <= inconsistency <= 1.0:
+            raise ValueError(f"FeatureDriver: inconsistency must be in [0, 1], got {inconsistency!r}")
+        for name, value in (("close", close), ("clear", clear), ("safe", safe), ("behind", behind),
+                            ("settle", settle)):
+            if not value > 0:
+                raise ValueError(f"FeatureDriver: {name} must be > 0, got {value!r}")
+        if clear < safe:
+            raise ValueError(f"FeatureDriver: clear ({clear!r}) must be >= safe ({safe!r})")
+        self.seed = seed
+        self.inconsistency = float(inconsistency)
+        self.close, self.clear, self.safe, self.behind = float(close), float(clear), float(safe), float(behind)
+        self.settle = float(settle)
+        self.rng = np.random.default_rng(seed)
+        self._planner = ScriptedDriver(seed)
+
+    # ------------------------------------------------------------------ policy
+    def __call__(self, obs, info: dict) -> int:
+        """The rule's action for ``info["true_features"]`` (``obs`` is ignored)."""
+        if self.inconsistency > 0 and self.rng.random() < self.inconsistency:
+            choices = self.acceptable_actions(info)
+            return int(choices[self.rng.integers(len(choices))])
+        return self.rule_action(info["true_features"])
+
+    def rule_action(self, features) -> int:
+        """The action of the rules for the noise-free state ``(lane, d_l, d_c, d_r)``.
+
+        Example:
+            >>> FeatureDriver().rule_action([3.0, 25.0, 25.0, 25.0])   # right lane, centre clear
+            1
+        """
+        f = np.asarray(features, dtype=float).reshape(-1)
+        if f.shape != (4,):
+            raise ValueError(f"FeatureDriver: features must be (lane, d_l, d_c, d_r), got shape {f.shape}")
+        lane = int(round(f[0]))
+        if not 0 <= lane < N_LANES:
+            raise ValueError(f"FeatureDriver: lane must be 0..{N_LANES - 1}, got {f[0]!r}")
+        dist = {l: float(f[1 + i]) for i, l in enumerate(TRAFFIC_LANES)}
+
+        def free(l: int, ahead: float, behind: float = self.behind) -> bool:
+            return l not in dist or not -behind < dist[l] < ahead
+
+        if lane in dist and -self.behind < dist[lane] < self.close:
+            moves = sorted((FEATURE_LANE_RANK[lane + s], a, lane + s)
+                           for a, s in ((LEFT, -1), (RIGHT, 1)) if 0 <= lane + s < N_LANES)
+            for ahead in (self.clear, self.safe):
+                for _, action, target in moves:
+                    if free(target, ahead):
+                        return action
+            return FORWARD
+        if lane == 0 and free(1, self.clear, self.settle):
+            return RIGHT
+        if lane in (1, 3) and free(2, self.clear, self.settle):
+            return RIGHT if lane == 1 else LEFT
+        if lane == 4 and free(3, self.clear, self.settle) and free(2, self.safe):
+            return LEFT
+        return FORWARD
+
+    # ------------------------------------------------------------------ judgement
+    def preferred_action(self, info: dict) -> int:
+        """The rule's action, without inconsistency."""
+        return self.rule_action(info["true_features"])
+
+    def would_collide(self, info: dict, action: int) -> bool:
+        """True if, after ``action``, no way of driving avoids touching a car (`ScriptedDriver.would_collide`)."""
+        return self._planner.would_collide(info, action)
+
+    def acceptable_actions(self, info: dict) -> tuple[int, ...]:
+        """The rule's action; if that is on a collision course, the actions that are not (if any)."""
+        own = self.preferred_action(info)
+        if not self.would_collide(info, own):
+            return (own,)
+        safe = tuple(a for a in range(3) if a != own and not self.would_collide(info, a))
+        return safe or (own,)
+
+    def is_mistake(self, info: dict, action: int) -> bool:
+        """True if ``action`` is not one this driver would accept here (a teacher would correct it)."""
+        return _check_action(action) not in self.acceptable_actions(info)
 
 
 def _check_action(action) -> int:
