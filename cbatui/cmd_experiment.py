@@ -45,6 +45,9 @@ def add_arguments(parser):
                    help="CE_S's fixed thresholds to sweep; the best is reported (default 0.8,0.9,0.95,0.99)")
     g.add_argument("--teacher-inconsistency", type=float, default=0.0,
                    help="chance the scripted teacher picks among equally good actions at random (default 0)")
+    g.add_argument("--driver", default="planner", choices=("planner", "feature"),
+                   help="the highway's scripted teacher: planner (ScriptedDriver, plans over every car; default) "
+                        "or feature (FeatureDriver, a function of the noise-free state)")
     g.add_argument("--domain", default="highway", choices=("highway", "toy"),
                    help="highway (the paper's road, default) or toy (a tiny stand-in for tests)")
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
@@ -62,7 +65,8 @@ def _config(args):
     return ExperimentConfig(policy=args.policy, initial_demos=args.initial_demos, eval_every=args.eval_every,
                             eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
-                            ce_s_thresholds=thresholds, teacher_kwargs=teacher)
+                            ce_s_thresholds=thresholds, teacher_kwargs=teacher,
+                            driver=getattr(args, "driver", "planner"))
 
 
 class _Progress:
@@ -110,7 +114,7 @@ def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
     for key in ("method", "seeds", "policy", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
-                "quiet_decisions", "patience", "ce_s_thresholds", "teacher_inconsistency", "domain", "workers",
+                "quiet_decisions", "patience", "ce_s_thresholds", "teacher_inconsistency", "driver", "domain", "workers",
                 "json", "plots"):
         value = getattr(args, key, None)
         if value is not None:
@@ -133,7 +137,7 @@ def run(args) -> int:
         parent = os.path.dirname(os.path.abspath(args.json))
         if not os.path.isdir(parent):
             raise CLIError(f"--json: directory {parent} does not exist")
-    domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs)
+    domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, config.driver)
     progress = None if args.no_progress else _Progress()
     try:
         result = run_experiment(methods, seeds, config, domain=domain, workers=args.workers, progress=progress)

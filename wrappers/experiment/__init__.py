@@ -17,7 +17,7 @@ Example:
     ['cd', 'ce_m']
 """
 
-from .domain import DOMAINS, Domain
+from .domain import DOMAINS, DRIVERS, Domain
 from .protocol import BASELINES, METHOD_NAMES, PAPER_METHODS, PAPER_RESULTS, ExperimentConfig, parse_methods, parse_seeds
 from .runner import SCHEMA, learner_options, run_experiment, run_method, run_teacher, tv_distance
 from .summary import format_markdown, format_summary, stats, summarize
@@ -32,6 +32,7 @@ __all__ = [
     "parse_methods",
     "parse_seeds",
     "Domain",
+    "DRIVERS",
     "DOMAINS",
     "run_method",
     "run_teacher",

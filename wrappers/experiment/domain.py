@@ -17,12 +17,15 @@ from __future__ import annotations
 import inspect
 from dataclasses import dataclass, field
 
-__all__ = ["Domain", "DOMAINS", "ENV_ID"]
+__all__ = ["Domain", "DOMAINS", "DRIVERS", "ENV_ID"]
 
 #: The Gymnasium id of the paper's highway.
 ENV_ID = "cba/PaperHighway-v0"
 #: The domains a `Domain` can name.
 DOMAINS = ("highway", "toy")
+#: The highway's teachers: ``"planner"`` (`wrappers.highway.ScriptedDriver`, plans over every car)
+#: or ``"feature"`` (`wrappers.highway.FeatureDriver`, a function of the noise-free state).
+DRIVERS = ("planner", "feature")
 
 
 @dataclass(frozen=True)
@@ -42,10 +45,14 @@ class Domain:
     """Configuration for the environment."""
     teacher_kwargs: dict = field(default_factory=dict)
     """Options for the scripted driver (e.g. ``inconsistency``)."""
+    driver: str = "planner"
+    """The highway's teacher, one of `DRIVERS` (the toy domain has only its `ToyDriver`)."""
 
     def __post_init__(self):
         if self.name not in DOMAINS:
             raise ValueError(f"unknown domain {self.name!r}; expected one of {DOMAINS}")
+        if self.driver not in DRIVERS:
+            raise ValueError(f"unknown driver {self.driver!r}; expected one of {DRIVERS}")
 
     def make_env(self):
         """A new training environment (seed it with ``reset(seed=...)``)."""
@@ -65,9 +72,10 @@ class Domain:
             from .toy import ToyDriver
 
             return ToyDriver(seed, **self.teacher_kwargs)
-        from wrappers.highway import ScriptedDriver
+        from wrappers.highway import FeatureDriver, ScriptedDriver
 
-        return ScriptedDriver(seed, **self.teacher_kwargs)
+        cls = FeatureDriver if self.driver == "feature" else ScriptedDriver
+        return cls(seed, **self.teacher_kwargs)
 
     def evaluate(self, policy, steps) -> dict:
         """Lane preference and collision percentage of ``policy(obs, info)`` on the fixed evaluation segment."""

@@ -105,8 +105,13 @@ class ExperimentConfig:
     """Extra configuration for the environment (``gymnasium.make(..., **env_kwargs)``)."""
     teacher_kwargs: dict = field(default_factory=dict)
     """Extra options for the scripted driver (e.g. ``inconsistency``)."""
+    driver: str = "planner"
+    """The highway's teacher: ``"planner"`` (`wrappers.highway.ScriptedDriver`) or ``"feature"``
+    (`wrappers.highway.FeatureDriver`, whose action is a function of the noise-free state)."""
 
     def __post_init__(self):
+        if self.driver not in ("planner", "feature"):
+            raise ValueError(f"ExperimentConfig.driver must be 'planner' or 'feature', got {self.driver!r}")
         for name in ("initial_demos", "retrain_every", "eval_every", "eval_steps", "max_demos", "max_steps",
                      "quiet_decisions", "patience", "takeover_decisions", "hg_max_takeover", "oscillation_window"):
             _positive_int(name, getattr(self, name))

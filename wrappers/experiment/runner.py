@@ -314,7 +314,7 @@ def run_method(method, seed, config=None, *, domain=None, threshold=None, teache
         progress: called with a small dict now and then (and at every evaluation).
     """
     config = config or ExperimentConfig()
-    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs, config.driver)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     return _Run(method, seed, config, domain, threshold=threshold, teacher_eval=teacher_eval,
@@ -330,7 +330,7 @@ def run_teacher(seed, config=None, *, domain=None) -> dict:
         1.0
     """
     config = config or ExperimentConfig()
-    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs, config.driver)
     t0 = time.perf_counter()
     driver = domain.make_driver(seed)
     ev = domain.evaluate(driver, config.eval_steps)
@@ -406,7 +406,7 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
     from .summary import summarize
 
     config = config or ExperimentConfig()
-    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs)
+    domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs, config.driver)
     methods, seeds = list(methods), [int(s) for s in seeds]
     bad = [m for m in methods if m not in METHOD_NAMES]
     if bad or not methods:
@@ -472,7 +472,8 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
             drain()
             runs = results
     out = {"schema": SCHEMA, "config": config.to_dict(),
-           "domain": {"name": domain.name, "env_kwargs": domain.env_kwargs, "teacher_kwargs": domain.teacher_kwargs},
+           "domain": {"name": domain.name, "env_kwargs": domain.env_kwargs, "teacher_kwargs": domain.teacher_kwargs,
+                      "driver": domain.driver},
            "methods": methods, "seeds": seeds, "machine": machine_info(), "code": code, "workers": workers,
            "teacher": [teachers[s] for s in seeds], "runs": runs}
     out["summary"] = summarize(out)
