@@ -12,7 +12,7 @@ and on the noise-free features plus the closing speed of the nearest car in each
 
 Usage:
     python bench/experiment.py [--seeds 0] [--method all] [--workers N] [--json FILE]
-    python bench/experiment.py --ceiling [--seeds 0] [--policy gmm]
+    python bench/experiment.py --ceiling [--seeds 0] [--policy gmm] [--driver feature]
 """
 
 from __future__ import annotations
@@ -35,7 +35,9 @@ def main(argv=None) -> int:
     parser.add_argument("--ceiling", action="store_true", help="behavioural-cloning ceiling and label ambiguity")
     parser.add_argument("--policy", default="gmm")
     parser.add_argument("--teacher", action="append", default=[], metavar="KEY=VALUE",
-                        help="a ScriptedDriver option for the simulated teacher, e.g. horizon=5 (repeatable)")
+                        help="a driver option for the simulated teacher, e.g. horizon=5 (repeatable)")
+    parser.add_argument("--driver", default="planner", choices=("planner", "feature"),
+                        help="the teacher: planner (ScriptedDriver, default) or feature (FeatureDriver)")
     args = parser.parse_args(argv)
     args.teacher_kwargs = {}
     for item in args.teacher:
@@ -49,7 +51,7 @@ def main(argv=None) -> int:
     from wrappers.experiment import ExperimentConfig, format_summary, parse_methods, parse_seeds, run_experiment
 
     kw = {k: v for k, v in (("max_demos", args.max_demos), ("max_steps", args.max_steps)) if v is not None}
-    config = ExperimentConfig(teacher_kwargs=args.teacher_kwargs, **kw)
+    config = ExperimentConfig(teacher_kwargs=args.teacher_kwargs, driver=args.driver, **kw)
     t0 = time.perf_counter()
     result = run_experiment(parse_methods(args.method), parse_seeds(args.seeds), config, workers=args.workers)
     total = time.perf_counter() - t0
@@ -85,7 +87,7 @@ def ceiling(args) -> int:
     from wrappers.experiment import Domain, parse_seeds, tv_distance
 
     threadpool_limits(1)
-    domain = Domain("highway", teacher_kwargs=args.teacher_kwargs)
+    domain = Domain("highway", teacher_kwargs=args.teacher_kwargs, driver=args.driver)
     sizes = (300, 500, 700, 1000, 1500, 2000)
     for seed in parse_seeds(args.seeds):
         env, driver = domain.make_env(), domain.make_driver(seed)
