@@ -7,8 +7,9 @@ spent in evaluations, its timesteps and demonstrations.
 With ``--ceiling`` it instead measures what the classifier can learn from the teacher at all
 (no interaction): behavioural cloning on N teacher-driven demonstrations for several N, evaluated
 on the fixed segment, and how well the 4 observed features determine the teacher's action
-(cross-validated k-nearest-neighbour accuracy and balanced accuracy on the noisy observation, on the noise-free features,
-and on the noise-free features plus the closing speed of the nearest car in each lane).
+(cross-validated k-nearest-neighbour accuracy and balanced accuracy, and a decision tree's balanced
+accuracy, on the noisy observation, on the noise-free features, and on the noise-free features plus
+the closing speed of the nearest car in each lane). ``--driver feature`` uses `FeatureDriver`.
 
 Usage:
     python bench/experiment.py [--seeds 0] [--method all] [--workers N] [--json FILE]
@@ -81,6 +82,7 @@ def ceiling(args) -> int:
     import numpy as np
     from sklearn.model_selection import cross_val_score
     from sklearn.neighbors import KNeighborsClassifier
+    from sklearn.tree import DecisionTreeClassifier
     from threadpoolctl import threadpool_limits
 
     from cba import CBALearner
@@ -121,6 +123,9 @@ def ceiling(args) -> int:
             bal = cross_val_score(KNeighborsClassifier(5), F, y, cv=5, scoring="balanced_accuracy").mean()
             print(f"  5-NN predicting the teacher's action from the {name}: accuracy {acc:.3f}, "
                   f"balanced accuracy {bal:.3f} (always-forward: {np.mean(y == 0):.3f} and 0.333)")
+            tree = cross_val_score(DecisionTreeClassifier(random_state=0), F, y, cv=5,
+                                   scoring="balanced_accuracy").mean()
+            print(f"  a decision tree from the {name}: balanced accuracy {tree:.3f}")
         for n in sizes:
             learner = CBALearner(args.policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wrappers  # noqa: F401
-from wrappers.highway import ScriptedDriver, evaluate
+from wrappers.highway import FeatureDriver, ScriptedDriver, evaluate
 from wrappers.highway.driver import CONTACT_COST
 from wrappers.highway.geometry import FORWARD, LEFT, RIGHT
 
@@ -179,3 +179,95 @@ def test_bad_action_to_judge(action):
     _, info = road([])
     with pytest.raises(ValueError, match="action"):
         ScriptedDriver().would_collide(info, action)
+
+
+# --------------------------------------------------------------------------- a teacher of the state
+def _features_only(driver, info):
+    """The driver's action when it is shown nothing but the noise-free features."""
+    return driver(None, {"true_features": np.asarray(info["true_features"]).copy()})
+
+
+def test_feature_driver_is_a_function_of_the_noise_free_features():
+    """Two roads with the same features but different traffic beyond them get the same action."""
+    d = FeatureDriver()
+    # a car 15 m ahead in the centre; the left lane free
+    _, a = road([(2, 15.0, 5.0)])
+    _, b = road([(2, 15.0, 15.0), (2, 40.0, 15.0), (1, -40.0, 10.0)])
+    assert np.allclose(a["true_features"][[0, 2]], b["true_features"][[0, 2]])
+    b["true_features"][1] = a["true_features"][1]
+    assert d(None, a) == d(None, b) == _features_only(d, a)
+    # the action changes with the features, so it is not constant
+    assert d(None, a) == LEFT
+    _, c = road([])
+    assert d(None, c) == FORWARD
+
+
+@pytest.mark.parametrize(
+    "features, action",
+    [
+        ((2, 25, 25, 25), FORWARD),    # nothing close: keep the lane
+        ((2, 25, 5, 25), LEFT),        # close ahead: the left lane first
+        ((2, 4, 5, 25), RIGHT),        # the left lane is taken: the right lane
+        ((2, 4, 5, 3), FORWARD),       # nowhere to go
+        ((1, 25, 25, 25), RIGHT),      # the left lane: move to a clear centre
+        ((1, 5, 3, 25), LEFT),         # boxed in on the left lane: the left shoulder
+        ((0, 25, 25, 25), RIGHT),      # back from the left shoulder
+        ((0, -3, 25, 25), FORWARD),    # ... but not right behind a car that just passed
+        ((3, 25, 25, 25), LEFT),       # from the right lane to the centre
+        ((4, 25, 25, 25), LEFT),       # back from the right shoulder
+        ((4, 25, 25, 4), FORWARD),     # ... not while the right lane is taken
+    ],
+)
+def test_feature_driver_rules(features, action):
+    assert FeatureDriver().rule_action(features) == action
+
+
+def test_feature_driver_judgement_uses_the_whole_road():
+    d = FeatureDriver()
+    _, info = road([(2, 7.0, 15.0), (1, 7.0, 15.0), (3, 7.0, 15.0)])
+    assert d.would_collide(info, FORWARD)
+    assert d.acceptable_actions(info) == (FORWARD, LEFT, RIGHT)  # all unsafe: only the own (forward) ...
+    _, info = road([(2, 12.0, 15.0)])
+    assert not d.would_collide(info, FORWARD)  # ... here there is still time to move out
+    # the rule's own action is the only acceptable one while it is safe
+    own = d(None, info)
+    assert d.acceptable_actions(info) == (own,) and own == LEFT
+    assert d.is_mistake(info, FORWARD) and not d.is_mistake(info, LEFT)
+
+
+def test_feature_driver_inconsistency_is_seeded_and_within_the_acceptable():
+    _, info = road([(2, 50.0, 15.0)])
+    a = [FeatureDriver(seed=3, inconsistency=1.0)(None, info) for _ in range(5)]
+    d = FeatureDriver(seed=3, inconsistency=1.0)
+    assert [d(None, info) for _ in range(1)] == a[:1]
+    assert set(a) <= set(FeatureDriver().acceptable_actions(info))
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"inconsistency": 2.0}, "inconsistency"),
+        ({"close": 0.0}, "close"),
+        ({"settle": -1.0}, "settle"),
+        ({"clear": 5.0, "safe": 7.0}, "clear"),
+    ],
+)
+def test_feature_driver_bad_arguments(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        FeatureDriver(**kwargs)
+
+
+def test_feature_driver_bad_features():
+    with pytest.raises(ValueError, match="features"):
+        FeatureDriver().rule_action([2.0, 1.0])
+    with pytest.raises(ValueError, match="lane"):
+        FeatureDriver().rule_action([7.0, 1.0, 1.0, 1.0])
+
+
+@pytest.mark.slow
+def test_feature_driver_on_the_evaluation_segment():
+    """Not collision-free (the features hide cars), but far better than driving straight (28.7%)."""
+    result = evaluate(FeatureDriver())
+    assert result["collision_percent"] < 2.0
+    p = result["lane_preference"]
+    assert p[3] < min(p[0], p[1], p[2])   # the right lane is the least used
