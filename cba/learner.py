@@ -211,7 +211,7 @@ class CBAMixin:
         n = self._cba_config["n_features"]
         if n is not None and s.size != n:
             raise ValueError(f"state has length {s.size}, expected {n}")
-        if not np.all(np.isfinite(s)):
+        if not (all(map(math.isfinite, s.tolist())) if s.size <= 64 else np.isfinite(s).all()):  # small: faster
             raise ValueError(f"state contains NaN or inf: {s.tolist()}")
         return s
 
@@ -238,6 +238,10 @@ class CBAMixin:
         s = self._check_state(state)
         if self._cba_config["n_features"] is None:
             self._cba_config["n_features"] = s.size
+        return self._decide_checked(s)
+
+    def _decide_checked(self, s) -> Decision:
+        """`decide` for a state already checked (a flat finite float array of the right length)."""
         self._t += 1
         d = self._query(s, self._model)
         self.last_decision = d

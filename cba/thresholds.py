@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from sklearn.neighbors import KDTree
 
@@ -115,13 +117,13 @@ def apply_autonomy(autonomy, confidence_threshold, distance_threshold, confidenc
     lo, hi = confidence_bounds
     tc, td = float(confidence_threshold), float(distance_threshold)
     if a < 0.5:
-        if np.isfinite(tc):
+        if math.isfinite(tc):
             tc = tc + (1.0 - 2.0 * a) * (max(hi, tc) - tc)
-        if np.isfinite(td):
+        if math.isfinite(td):
             td = td * 2.0 * a
     elif a > 0.5:
-        if np.isfinite(tc):
+        if math.isfinite(tc):
             tc = tc - (2.0 * a - 1.0) * (tc - min(lo, tc))
-        if np.isfinite(td):
+        if math.isfinite(td):
             td = td / (2.0 - 2.0 * a)
     return tc, td

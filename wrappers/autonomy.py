@@ -397,7 +397,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                 finally:
                     self._cba_config["auto_retrain"] = auto
                 action, corrected = None, True
-            decision = self.decide(s)
+            decision = self._decide_checked(s)  # s was checked when the env returned it
             if corrected and self._cba_config["auto_retrain"] and self.retrain_due:
                 self.retrain()
             if decision.autonomous:
