@@ -110,3 +110,33 @@ def test_smoke_every_method_on_the_real_highway(tmp_path):
     # every method starts from the same 300 teacher demonstrations, so the first evaluation is shared
     firsts = {json.dumps(r["evaluations"][0]["lane_preference"]) for r in result["runs"]}
     assert len(firsts) == 1
+
+
+def test_driver_option_reaches_the_teacher(monkeypatch):
+    """``--driver feature`` reaches the config (recorded in the JSON), the domain, and its driver."""
+    import wrappers.experiment
+    from wrappers.highway import FeatureDriver, ScriptedDriver
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def fake(methods, seeds, config, *, domain, workers, progress):
+        seen.append((config, domain))
+        raise Stop
+
+    monkeypatch.setattr(wrappers.experiment, "run_experiment", fake)
+    for argv, name, cls in (([], "planner", ScriptedDriver), (["--driver", "feature"], "feature", FeatureDriver)):
+        with pytest.raises(Stop):
+            main(["experiment", "--method", "cba", *TINY, *argv])
+        config, domain = seen[-1]
+        assert config.driver == domain.driver == name and config.to_dict()["driver"] == name
+        assert type(domain.make_driver(0)) is cls
+
+
+def test_driver_option_rejects_the_toy_domain_and_unknown_names(capsys):
+    assert main(["experiment", "--domain", "toy", "--driver", "feature", *TINY]) == 2
+    assert "toy domain" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["experiment", "--driver", "person", *TINY])

@@ -499,3 +499,45 @@ def test_doctests(module):
     mod = importlib.import_module(f"wrappers.experiment.{module}")
     failed, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
     assert failed == 0
+
+
+# --------------------------------------------------------------------------- the teacher's driver
+def test_driver_option_reaches_the_teacher(monkeypatch):
+    from wrappers.highway import FeatureDriver, ScriptedDriver
+
+    assert type(Domain("highway").make_driver(0)) is ScriptedDriver
+    driver = Domain("highway", teacher_kwargs={"inconsistency": 0.1}, driver="feature").make_driver(4)
+    assert type(driver) is FeatureDriver and driver.inconsistency == 0.1 and driver.seed == 4
+    # a run's judge is built from the driver that ExperimentConfig.driver names
+    import wrappers.experiment.runner as runner
+
+    class Stop(Exception):
+        pass
+
+    captured = []
+
+    def spy(driver, **kwargs):
+        captured.append(driver)
+        raise Stop
+
+    monkeypatch.setattr(runner, "Judge", spy)
+    for name, cls in (("feature", FeatureDriver), ("planner", ScriptedDriver)):
+        with pytest.raises(Stop):
+            run_method("cba", 0, ExperimentConfig(driver=name), teacher_eval={"lane_preference": [0.2] * 5,
+                                                                              "collision_percent": 0.0})
+        assert type(captured[-1]) is cls
+
+
+def test_driver_option_is_recorded_and_checked():
+    assert ExperimentConfig().to_dict()["driver"] == "planner"
+    assert ExperimentConfig(driver="feature").to_dict()["driver"] == "feature"
+    with pytest.raises(ValueError, match="driver"):
+        ExperimentConfig(driver="person")
+    with pytest.raises(ValueError, match="unknown driver"):
+        Domain("highway", driver="person")
+    with pytest.raises(ValueError, match="toy domain"):
+        Domain("toy", driver="feature")
+    result = run_experiment(["cd"], [0], ExperimentConfig(initial_demos=20, eval_every=10, eval_steps=20,
+                                                          max_demos=30, max_steps=40, quiet_decisions=10),
+                            domain=Domain("toy"), workers=1)
+    assert result["domain"]["driver"] == "planner" and result["config"]["driver"] == "planner"

@@ -226,7 +226,7 @@ def test_feature_driver_judgement_uses_the_whole_road():
     d = FeatureDriver()
     _, info = road([(2, 7.0, 15.0), (1, 7.0, 15.0), (3, 7.0, 15.0)])
     assert d.would_collide(info, FORWARD)
-    assert d.acceptable_actions(info) == (FORWARD, LEFT, RIGHT)  # all unsafe: only the own (forward) ...
+    assert d.acceptable_actions(info) == (d(None, info),)  # all unsafe: only the own action ...
     _, info = road([(2, 12.0, 15.0)])
     assert not d.would_collide(info, FORWARD)  # ... here there is still time to move out
     # the rule's own action is the only acceptable one while it is safe

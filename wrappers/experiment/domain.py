@@ -53,6 +53,8 @@ class Domain:
             raise ValueError(f"unknown domain {self.name!r}; expected one of {DOMAINS}")
         if self.driver not in DRIVERS:
             raise ValueError(f"unknown driver {self.driver!r}; expected one of {DRIVERS}")
+        if self.name == "toy" and self.driver != "planner":
+            raise ValueError(f"the toy domain has only its ToyDriver; driver {self.driver!r} needs the highway")
 
     def make_env(self):
         """A new training environment (seed it with ``reset(seed=...)``)."""
