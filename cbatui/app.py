@@ -35,7 +35,7 @@ from textual.worker import Worker, WorkerState
 
 from cbatui.widgets import EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
 
-__all__ = ["TeachApp", "MIN_SIZE", "KEYS_HELP", "cba_field"]
+__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "cba_field"]
 
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
@@ -82,7 +82,33 @@ def _finite(x):
     return x
 
 
-class TeachApp(App):
+class RoadApp(App):
+    """What the teaching and the replay app share: the road over the status panel, the keys in the
+    footer, and the message asking for a larger terminal below `MIN_SIZE` (``_too_small``)."""
+
+    CSS_PATH = "app.tcss"
+    ENABLE_COMMAND_PALETTE = False
+    _too_small = False
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="main"):
+            yield Road(id="road")
+            yield StatusPanel(id="status")
+        yield TooSmall(id="too-small")
+        yield Footer(compact=True)
+
+    def on_resize(self, event) -> None:
+        self._check_size(event.size.width, event.size.height)
+
+    def _check_size(self, width, height) -> None:
+        small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
+        self._too_small = small
+        self.screen.set_class(small, "too-small")
+        if small:
+            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
+
+
+class TeachApp(RoadApp):
     """Teach an agent on the road by keyboard through a `ConfidenceBasedAutonomy` wrapper.
 
     Args:
@@ -105,9 +131,7 @@ class TeachApp(App):
     ((start, end) perf_counter of each retrain).
     """
 
-    CSS_PATH = "app.tcss"
     TITLE = "cba-teach"
-    ENABLE_COMMAND_PALETTE = False
     BINDINGS = [
         Binding("left", "teach('left')", "Left"),
         Binding("up", "teach('forward')", "Keep"),
@@ -162,13 +186,6 @@ class TeachApp(App):
 
     # -- layout ------------------------------------------------------------------------------
 
-    def compose(self) -> ComposeResult:
-        with Vertical(id="main"):
-            yield Road(id="road")
-            yield StatusPanel(id="status")
-        yield TooSmall(id="too-small")
-        yield Footer(compact=True)
-
     def on_mount(self) -> None:
         if self.obs is None:
             self.obs, self.info = self.wrapper.reset(seed=self._seed)
@@ -176,16 +193,6 @@ class TeachApp(App):
         self._show()
         if self._ticking:
             self._start_timer()
-
-    def on_resize(self, event) -> None:
-        self._check_size(event.size.width, event.size.height)
-
-    def _check_size(self, width, height) -> None:
-        small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
-        self._too_small = small
-        self.screen.set_class(small, "too-small")
-        if small:
-            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
 
     def _start_timer(self) -> None:
         if self._timer is not None:

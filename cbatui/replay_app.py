@@ -18,14 +18,11 @@ from __future__ import annotations
 import math
 from collections import Counter, deque
 
-from textual.app import App, ComposeResult
 from textual.binding import Binding
-from textual.containers import Vertical
 from textual.reactive import reactive
-from textual.widgets import Footer
 
-from cbatui.app import MIN_SIZE
-from cbatui.widgets import HelpScreen, Road, StatusPanel, StatusView, TooSmall
+from cbatui.app import RoadApp
+from cbatui.widgets import HelpScreen, Road, StatusPanel, StatusView
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
 
@@ -44,7 +41,7 @@ with the recorded one; a mismatch is shown on the last line of the panel.
 """
 
 
-class ReplayApp(App):
+class ReplayApp(RoadApp):
     """Show a `wrappers.replay.Replay` frame by frame.
 
     Args:
@@ -55,9 +52,7 @@ class ReplayApp(App):
     Public state: `frames` (frames shown), `mismatches`, `first_mismatch`, `finished`.
     """
 
-    CSS_PATH = "app.tcss"
     TITLE = "cba-teach replay"
-    ENABLE_COMMAND_PALETTE = False
     BINDINGS = [
         Binding("space", "pause", "Pause"),
         Binding("n,right", "step", "Step"),
@@ -98,28 +93,12 @@ class ReplayApp(App):
         self._too_small = False
         self._modal = False
 
-    def compose(self) -> ComposeResult:
-        with Vertical(id="main"):
-            yield Road(id="road")
-            yield StatusPanel(id="status")
-        yield TooSmall(id="too-small")
-        yield Footer(compact=True)
-
     def on_mount(self) -> None:
         self._iter = iter(self.replay)
-        self.on_resize_size(self.size.width, self.size.height)
+        self._check_size(self.size.width, self.size.height)
         self._show()
         if self._ticking:
             self._start_timer()
-
-    def on_resize(self, event) -> None:
-        self.on_resize_size(event.size.width, event.size.height)
-
-    def on_resize_size(self, width, height) -> None:
-        self._too_small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
-        self.screen.set_class(self._too_small, "too-small")
-        if self._too_small:
-            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
 
     def _start_timer(self) -> None:
         if self._timer is not None:
