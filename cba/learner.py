@@ -39,11 +39,13 @@ import numpy as np
 from sklearn.neighbors import KDTree
 
 from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
-from .methods import Method, get_method
+from .methods import METHODS, Method, get_method
 from .records import Decision, Demonstration
+from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
+                    read_json_file, software_versions)
 from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
 
-__all__ = ["CBAMixin", "CBALearner", "CONFIDENCE_MODES"]
+__all__ = ["CBAMixin", "CBALearner", "CONFIDENCE_MODES", "OPTION_NAMES", "MAX_ABS_STATE"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
@@ -51,6 +53,13 @@ CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max":
 _FORMAT = "cba-learner"
 _VERSION = 1
 _DEFAULT = object()
+
+#: States are refused beyond this magnitude: squared distances of larger values overflow to inf.
+MAX_ABS_STATE = 1e100
+
+#: The options of `CBAMixin._cba_setup` (what a saved ``config`` may set; other keys are dropped).
+OPTION_NAMES = ("policy", "method", "confidence", "distance_factor", "retrain_every", "auto_retrain", "autonomy",
+                "holdout", "confidence_std", "actions", "n_features", "seed")
 
 
 @dataclass(frozen=True)
@@ -93,6 +102,8 @@ class CBAMixin:
     def _cba_setup(self, policy="gmm", *, method="cba", confidence=_DEFAULT, distance_factor=_DEFAULT,
                    retrain_every=10, auto_retrain=True, autonomy=0.5, holdout=0.25, confidence_std=1.0,
                    actions=None, n_features=None, seed=0):
+        if not isinstance(method, str):
+            raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
         m = get_method(method)
         if confidence is _DEFAULT:
             confidence = m.confidence
@@ -111,17 +122,35 @@ class CBAMixin:
             raise ValueError(f"a fixed confidence threshold must be finite, got {confidence}")
         if distance_factor is not None and not (isinstance(distance_factor, numbers.Real) and distance_factor >= 0):
             raise ValueError(f"distance_factor must be a number >= 0 or None, got {distance_factor!r}")
-        if not (isinstance(retrain_every, numbers.Integral) and retrain_every >= 1):
+        if distance_factor is not None and not math.isfinite(distance_factor):
+            raise ValueError(f"distance_factor must be finite, got {distance_factor!r}")
+        if not (_integer(retrain_every) and retrain_every >= 1):
             raise ValueError(f"retrain_every must be an integer >= 1, got {retrain_every!r}")
-        if not 0.0 < holdout < 1.0:
-            raise ValueError(f"holdout must be in (0, 1), got {holdout}")
-        if isinstance(actions, numbers.Integral):
+        if not (_real(holdout) and 0.0 < holdout < 1.0):
+            raise ValueError(f"holdout must be a number in (0, 1), got {holdout!r}")
+        if not (_real(confidence_std) and confidence_std >= 0):
+            raise ValueError(f"confidence_std must be a finite number >= 0, got {confidence_std!r}")
+        if not (_integer(seed) and seed >= 0):
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        if n_features is not None and not (_integer(n_features) and n_features >= 1):
+            raise ValueError(f"n_features must be an integer >= 1 or None, got {n_features!r}")
+        if not isinstance(auto_retrain, bool):
+            raise ValueError(f"auto_retrain must be True or False, got {auto_retrain!r}")
+        if _integer(actions):
+            if actions < 1:
+                raise ValueError(f"actions must be a number of actions >= 1 or a list of actions, got {actions!r}")
             actions = range(int(actions))
+        elif actions is not None:
+            if isinstance(actions, (str, bytes, dict)) or not hasattr(actions, "__iter__"):
+                raise ValueError(f"actions must be a number of actions or a list of integers, got {actions!r}")
+            actions = list(actions)
+            if not actions or not all(_integer(a) for a in actions):
+                raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
         self._cba_config = dict(policy=policy, method=m.name, confidence=confidence, distance_factor=distance_factor,
                                 retrain_every=int(retrain_every), auto_retrain=bool(auto_retrain), holdout=float(holdout),
                                 confidence_std=float(confidence_std),
                                 actions=None if actions is None else sorted(int(a) for a in actions),
-                                n_features=n_features, seed=int(seed))
+                                n_features=None if n_features is None else int(n_features), seed=int(seed))
         self.method: Method = m
         self._autonomy = 0.5
         self.autonomy = autonomy
@@ -211,8 +240,12 @@ class CBAMixin:
         n = self._cba_config["n_features"]
         if n is not None and s.size != n:
             raise ValueError(f"state has length {s.size}, expected {n}")
-        if not (all(map(math.isfinite, s.tolist())) if s.size <= 64 else np.isfinite(s).all()):  # small: faster
-            raise ValueError(f"state contains NaN or inf: {s.tolist()}")
+        if not (all(-MAX_ABS_STATE <= x <= MAX_ABS_STATE for x in s.tolist()) if s.size <= 64  # small: faster
+                else bool((np.abs(s) <= MAX_ABS_STATE).all())):
+            if not np.isfinite(s).all():
+                raise ValueError(f"state contains NaN or inf: {s.tolist()}")
+            raise ValueError(f"state values must lie within +-{MAX_ABS_STATE:g} (larger ones overflow the "
+                             f"distances), got {s.tolist()}")
         return s
 
     def _check_action(self, action) -> int:
@@ -267,6 +300,9 @@ class CBAMixin:
         else:
             tc = -math.inf
         tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
+        if math.isnan(c) or math.isnan(dist) or math.isinf(dist):
+            raise ValueError(f"the policy's confidence ({c}) or distance ({dist}) for this state is not a finite "
+                             f"number; state values must lie within +-{MAX_ABS_STATE:g}")
         return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)
 
     def demonstrate(self, state, action, *, source=None) -> Demonstration:
@@ -362,6 +398,8 @@ class CBAMixin:
         except (TypeError, ValueError):
             raise ValueError("fit() states must be numbers") from None
         y = list(actions)
+        if X.ndim == 2 and len(X) == 0 and not y:
+            raise ValueError("fit() needs at least one demonstration, got none")
         if X.ndim != 2 or len(X) != len(y):
             raise ValueError(f"fit() needs a 2-D array of states and one action per state, got shape {X.shape} "
                              f"and {len(y)} actions")
@@ -386,6 +424,11 @@ class CBAMixin:
         Safe to call from a worker thread: the new model replaces the old one in a single step.
         ``components`` (``{action: k}``) fixes the GMM's component counts, as a replay does.
         """
+        if upto is not None and not (_integer(upto) and 0 <= upto <= len(self._demos)):
+            raise ValueError(f"retrain(upto) must be an integer in [0, {len(self._demos)}] (the number of "
+                             f"demonstrations), got {upto!r}")
+        if components is not None:
+            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
         with self._lock:
             demos = self._demos[: len(self._demos) if upto is None else int(upto)]
             if not demos:
@@ -402,6 +445,9 @@ class CBAMixin:
 
     def sync_model(self, trained_on, components=None):
         """Make the model in force the one trained on the first ``trained_on`` demonstrations (for replays)."""
+        if not (_integer(trained_on) and 0 <= trained_on <= len(self._demos)):
+            raise ValueError(f"sync_model(trained_on) must be an integer in [0, {len(self._demos)}] (the number of "
+                             f"demonstrations), got {trained_on!r}")
         m = self._model
         if trained_on == 0:
             self._model = None
@@ -458,25 +504,34 @@ class CBAMixin:
     def to_dict(self) -> dict:
         """Configuration, demonstrations and what pins the model down, as JSON-ready data (no pickle)."""
         cfg = dict(self._cba_config)
-        cfg["policy"] = _policy_to_json(cfg["policy"])
+        cfg["policy"] = policy_to_json(cfg["policy"])
         cfg["autonomy"] = self._autonomy
-        return {"format": _FORMAT, "version": _VERSION, "config": cfg, "timestep": self._t,
-                "demonstrations": [d.to_dict() for d in self._demos], "model": self.model_info}
+        return {"format": _FORMAT, "version": _VERSION, "versions": software_versions(), "config": cfg,
+                "timestep": self._t, "demonstrations": [d.to_dict() for d in self._demos], "model": self.model_info}
 
     @staticmethod
-    def options_from_config(config) -> dict:
+    def options_from_config(config, where="") -> dict:
         """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
-        the policy decoded, keys this version does not know dropped.
+        the policy decoded from the table of `cba.saved` (a file never names code), keys this
+        version does not know dropped, and every value checked as the constructor checks it.
+
+        Raises:
+            ValueError: a value the constructor would refuse; the message starts with ``where``.
 
         Example:
             >>> CBAMixin.options_from_config({"policy": "gmm", "method": "cd", "future_option": 1})
             {'policy': 'gmm', 'method': 'cd'}
         """
-        code = CBAMixin._cba_setup.__code__
-        known = set(code.co_varnames[1:code.co_argcount + code.co_kwonlyargcount])
-        out = {k: v for k, v in dict(config).items() if k in known}
+        prefix = f"{where}: " if where else ""
+        if not isinstance(config, dict):
+            raise ValueError(f"{prefix}the learner configuration must be an object, got {type(config).__name__}")
+        out = {k: v for k, v in config.items() if k in OPTION_NAMES}
         if "policy" in out:
-            out["policy"] = _policy_from_json(out["policy"])
+            out["policy"] = policy_from_json(out["policy"], where)
+        try:
+            CBAMixin()._cba_setup(**out)  # the constructor's own checks, on a throwaway object
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"{prefix}learner configuration: {e}") from None
         return out
 
     def save(self, path):
@@ -484,17 +539,30 @@ class CBAMixin:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1))
         return path
 
-    def restore(self, data):
-        """Replace demonstrations and model with those of `to_dict` output (or a saved file's path)."""
-        data = _read_learner_json(data)
-        self._demos = [Demonstration(tuple(d["state"]), d["action"], d["source"], d["step"])
-                       for d in data["demonstrations"]]
-        self._t = int(data.get("timestep", max((d.step for d in self._demos), default=0)))
+    def restore(self, data, *, where=None):
+        """Replace demonstrations and model with those of `to_dict` output (or a saved file's path).
+
+        Everything is checked before anything changes: a bad ``data`` raises ValueError naming
+        ``where`` (the file) and the field, and leaves the learner as it was.
+        """
+        if isinstance(data, (str, Path)):
+            where, data = str(data), _read_learner_file(data)
+        where = "learner data" if where is None else where
+        check_saved_learner(data, where)
+        cfg = self._cba_config
+        try:
+            demos = check_demonstrations(data.get("demonstrations", []), cfg["n_features"], cfg["actions"])
+            t = data.get("timestep", max((d[3] for d in demos), default=0))
+            n, components = check_model_info(data.get("model") or {}, len(demos))
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+        self._demos = [Demonstration(*d) for d in demos]
+        if demos and cfg["n_features"] is None:
+            cfg["n_features"] = len(demos[0][0])
+        self._t = int(t)
         self._model = None
-        model = data.get("model") or {}
-        n = int(model.get("trained_on", len(self._demos)))
         if n:
-            self.retrain(n, components=model.get("components"))
+            self.retrain(n, components=components)
         return self
 
 
@@ -519,45 +587,16 @@ def _set_seed(clf, seed):
         clf.random_state = seed
 
 
-def _policy_to_json(policy):
-    if isinstance(policy, str):
-        return policy
-    est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
-    if isinstance(est, GaussianMixtureClassifier):
-        return {"class": "cba.classifiers.GaussianMixtureClassifier", "params": est.get_params()}
-    cls = type(est)
-    params = est.get_params(deep=False)
-    try:
-        json.dumps(params)
-    except TypeError:
-        raise ValueError(f"cannot save a learner whose policy {cls.__name__} has parameters that are not plain "
-                         f"JSON values; use a named policy or simple parameters") from None
-    return {"class": f"{cls.__module__}.{cls.__qualname__}", "params": params}
+def _integer(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 
 
-def _policy_from_json(spec):
-    if isinstance(spec, str):
-        return spec
-    import importlib
-
-    module, _, name = spec["class"].rpartition(".")
-    if not (module.startswith("sklearn.") or module == "cba.classifiers"):
-        raise ValueError(f"refusing to load policy class {spec['class']!r}: only scikit-learn and cba classes are allowed")
-    return getattr(importlib.import_module(module), name)(**spec["params"])
+def _real(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _read_learner_json(data):
-    if isinstance(data, (str, Path)):
-        path = Path(data)
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not a saved learner (line {e.lineno}: {e.msg})") from None
-    if not isinstance(data, dict) or data.get("format") != _FORMAT:
-        raise ValueError("not a saved cba learner (missing format 'cba-learner')")
-    if data.get("version") != _VERSION:
-        raise ValueError(f"saved learner has version {data.get('version')!r}; this cba reads version {_VERSION}")
-    return data
+def _read_learner_file(path):
+    return read_json_file(path, "saved learner")
 
 
 class CBALearner(CBAMixin):
@@ -583,6 +622,9 @@ class CBALearner(CBAMixin):
     def load(cls, source):
         """A learner from `save` output (path) or `to_dict` output; retrains and decides the same.
 
+        The file is data only: its policy comes from the table of `cba.saved`, every field is
+        checked, and anything wrong is a ValueError naming the file and the field.
+
         Example:
             >>> import tempfile, os
             >>> a = CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
@@ -591,5 +633,7 @@ class CBALearner(CBAMixin):
             >>> a.decide([5.2]) == b.decide([5.2])
             True
         """
-        data = _read_learner_json(source)
-        return cls(**cls.options_from_config(data["config"])).restore(data)
+        where = str(source) if isinstance(source, (str, Path)) else "learner data"
+        data = _read_learner_file(source) if isinstance(source, (str, Path)) else source
+        check_saved_learner(data, where)
+        return cls(**cls.options_from_config(data["config"], where)).restore(data, where=where)

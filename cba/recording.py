@@ -19,8 +19,13 @@ The terminal app and `wrappers.RecordSession` write this format, `wrappers.Repla
   - ``"reset"``: an episode began: ``seed`` (or null), ``state``.
   - any other type is an event a reader may skip.
 
+Writers also stamp the header with ``versions`` (cba-teach, numpy, scikit-learn, Python; see
+`cba.saved.software_versions`).
+
 Readers ignore keys they do not know. A last line cut off mid-way (a crash, ``kill -9``) is
 dropped and reported as ``truncated``; a bad line anywhere else is an error naming file and line.
+A line longer than `MAX_LINE_BYTES` is an error too (a reader never takes an endless line into
+memory). Reading a file never runs code: see `cba.saved` for what a header may name.
 
 Example:
     >>> import tempfile, os
@@ -42,15 +47,55 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-__all__ = ["SCHEMA_VERSION", "FRAME_KEYS", "RecordingError", "RecordingWriter", "Recording", "read_recording", "jsonable"]
+__all__ = ["SCHEMA_VERSION", "FRAME_KEYS", "MAX_LINE_BYTES", "RecordingError", "RecordingWriter", "Recording",
+           "read_recording", "check_writable", "jsonable"]
 
 SCHEMA_VERSION = 1
 #: Keys every frame record has.
 FRAME_KEYS = ("frame", "state", "decision", "key", "counted_as", "action")
+#: The longest line a reader takes (a header with a large ``learner_state`` is the longest line).
+MAX_LINE_BYTES = 64 * 2**20
 
 
 class RecordingError(ValueError):
     """A file that is not a readable recording; the message names the file and the line."""
+
+
+def check_writable(path, what="recording"):
+    """Make sure a new file can be written at ``path`` before a session starts, without leaving one.
+
+    Creates the folder, then writes one byte and removes it again (for a device such as
+    ``/dev/full`` the byte is written to it, which is how a full device is found).
+
+    Raises:
+        FileExistsError: a non-empty file is there already.
+        ValueError: a folder is there, or the file cannot be written (the message says why).
+
+    Example:
+        >>> check_writable("/dev/full")
+        Traceback (most recent call last):
+        ...
+        ValueError: cannot write the recording to /dev/full: No space left on device
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"cannot write the {what} to {path}: it is a folder")
+    existed = path.exists()
+    if existed and path.is_file() and path.stat().st_size > 0:
+        raise FileExistsError(f"{path} already exists; choose another path or resume it")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK, 0o644)
+        try:
+            os.write(fd, b"\n")
+        finally:
+            os.close(fd)
+        if not existed:
+            path.unlink()
+        elif path.is_file():
+            os.truncate(path, 0)
+    except OSError as e:
+        raise ValueError(f"cannot write the {what} to {path}: {e.strerror or e}") from None
 
 
 def jsonable(value):
@@ -87,26 +132,52 @@ class RecordingWriter:
 
     def __init__(self, path, header=None, *, append=False):
         self.path = Path(path)
+        self.frames_written = 0
+        self.failed = None
         if append:
             rec = read_recording(self.path)
             self.header = rec.header
-            if rec.truncated:
-                with open(self.path, "r+b") as f:
-                    f.truncate(f.read().rfind(b"\n") + 1)
+            with open(self.path, "r+b") as f:
+                if rec.truncated:  # drop the cut-off line
+                    f.truncate(rec.end)
+                else:  # a complete last line without its newline gets one, so the next record is a line of its own
+                    f.seek(0, os.SEEK_END)
+                    if f.tell() > 0:
+                        f.seek(-1, os.SEEK_END)
+                        if f.read(1) != b"\n":
+                            f.write(b"\n")
             self._file = open(self.path, "a", encoding="utf-8")
         else:
             if self.path.exists() and self.path.stat().st_size > 0:
                 raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            from .saved import software_versions
+
             self.header = {"type": "header", "schema": SCHEMA_VERSION,
-                           "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), **(header or {})}
+                           "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                           "versions": software_versions(), **(header or {})}
             self.header["type"], self.header["schema"] = "header", SCHEMA_VERSION
             self._file = open(self.path, "a", encoding="utf-8")
             self._line(self.header)
 
     def _line(self, record):
-        self._file.write(json.dumps(jsonable(record), separators=(",", ":")) + "\n")
-        self._file.flush()
+        if self.failed is not None:
+            raise OSError(self.failed)
+        line = json.dumps(jsonable(record), separators=(",", ":")) + "\n"
+        try:
+            self._file.write(line)
+            self._file.flush()
+        except OSError as e:
+            # what reached the disk stays readable: at worst a cut-off last line, which readers drop
+            self.failed = (f"could not write to the recording {self.path} ({e.strerror or e}); it holds the "
+                           f"records before this one")
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            raise OSError(e.errno, self.failed) from None
+        if record.get("type") == "frame":
+            self.frames_written += 1
 
     def write(self, record: dict):
         """Append one record (a dict with a ``type``) and flush it."""
@@ -120,9 +191,16 @@ class RecordingWriter:
 
     def close(self):
         if not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+            try:
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            except OSError:
+                pass  # os.fsync refuses devices and pipes; a failed flush is reported by _line
+            finally:
+                try:
+                    self._file.close()
+                except OSError:
+                    pass
 
     def __enter__(self):
         return self
@@ -143,6 +221,17 @@ class Recording:
     """Every record after the header (frames, resets, other events), in file order."""
     truncated: bool = False
     """True when the last line was cut off mid-way and was dropped."""
+    lines: list = field(default_factory=list)
+    """The line number (1-based) of each record, in step with `records`."""
+    end: int = 0
+    """Byte offset just after the last whole line (where a cut-off line starts)."""
+
+    def line_of(self, record) -> int | None:
+        """The line number of ``record`` (one of `records`), or None."""
+        for r, n in zip(self.records, self.lines):
+            if r is record:
+                return n
+        return None
 
     @property
     def frames(self) -> list:
@@ -150,46 +239,72 @@ class Recording:
         return [r for r in self.records if r.get("type") == "frame"]
 
 
+def _lines(f, path):
+    """``(line number, bytes, ends with a newline)`` for each line, each at most `MAX_LINE_BYTES`."""
+    n = 0
+    while True:
+        raw = f.readline(MAX_LINE_BYTES + 1)
+        if not raw:
+            return
+        n += 1
+        if len(raw) > MAX_LINE_BYTES:
+            raise RecordingError(f"{path}:{n}: line longer than {MAX_LINE_BYTES // 2**20} MiB, not a recording")
+        yield n, raw, raw.endswith(b"\n")
+
+
 def read_recording(path) -> Recording:
     """Read and check a recording.
 
     Raises:
-        RecordingError: not a recording, an unknown schema version, or a corrupted line (not the
-            last one); the message is ``"<path>:<line>: <what is wrong>"``.
+        RecordingError: not a recording, an unknown schema version, a corrupted line (not the
+            last one), or a line longer than `MAX_LINE_BYTES`; the message is
+            ``"<path>:<line>: <what is wrong>"``.
         FileNotFoundError: no such file.
     """
     path = Path(path)
-    data = path.read_bytes()
-    lines = data.split(b"\n")
-    ends_cleanly = data.endswith(b"\n")
-    if ends_cleanly:
-        lines = lines[:-1]
-    if not lines or not lines[0].strip():
+    if path.is_dir():
+        raise RecordingError(f"{path}: is a folder, not a recording")
+    records, lines, truncated, header, end = [], [], False, None, 0
+    with open(path, "rb") as f:
+        pending = None  # a line that failed to parse; an error unless it is the cut-off last line
+        for i, raw, whole in _lines(f, path):
+            if pending is not None:
+                raise pending
+            try:
+                obj = json.loads(raw.decode("utf-8"))
+                if not isinstance(obj, dict):
+                    raise ValueError("not a JSON object")
+            except (ValueError, UnicodeDecodeError, RecursionError) as e:
+                if i == 1:
+                    what = "empty file, not a recording" if not raw.strip() else \
+                        "not a recording (the first line is not a JSON header)"
+                    raise RecordingError(f"{path}:1: {what}") from None
+                why = "nested too deeply" if isinstance(e, RecursionError) else str(e)
+                pending = RecordingError(f"{path}:{i}: corrupted line ({why})")
+                if not whole:  # the last line, cut off: dropped
+                    truncated = True
+                continue
+            end += len(raw)
+            if i == 1:
+                _check_header(obj, path)
+                header = obj
+                continue
+            if obj.get("type") == "frame":
+                missing = [k for k in FRAME_KEYS if k not in obj]
+                if missing:
+                    raise RecordingError(f"{path}:{i}: corrupted frame, missing {', '.join(missing)}")
+            records.append(obj)
+            lines.append(i)
+        if pending is not None and not truncated:
+            raise pending
+    if header is None:
         raise RecordingError(f"{path}:1: empty file, not a recording")
-    records, truncated = [], False
-    header = None
-    for i, raw in enumerate(lines, start=1):
-        last = i == len(lines)
-        try:
-            obj = json.loads(raw.decode("utf-8"))
-            if not isinstance(obj, dict):
-                raise ValueError("not a JSON object")
-        except (ValueError, UnicodeDecodeError) as e:
-            if last and not ends_cleanly and i > 1:
-                truncated = True
-                break
-            what = "not a recording (the first line is not a JSON header)" if i == 1 else f"corrupted line ({e})"
-            raise RecordingError(f"{path}:{i}: {what}") from None
-        if i == 1:
-            if obj.get("type") != "header" or "schema" not in obj:
-                raise RecordingError(f"{path}:1: not a recording (no header with a schema version)")
-            if obj["schema"] != SCHEMA_VERSION:
-                raise RecordingError(f"{path}:1: unknown schema version {obj['schema']!r} (this version reads {SCHEMA_VERSION})")
-            header = obj
-            continue
-        if obj.get("type") == "frame":
-            missing = [k for k in FRAME_KEYS if k not in obj]
-            if missing:
-                raise RecordingError(f"{path}:{i}: corrupted frame, missing {', '.join(missing)}")
-        records.append(obj)
-    return Recording(path, header, records, truncated)
+    return Recording(path, header, records, truncated, lines, end)
+
+
+def _check_header(obj, path):
+    if obj.get("type") != "header" or "schema" not in obj:
+        raise RecordingError(f"{path}:1: not a recording (no header with a schema version)")
+    schema = obj["schema"]
+    if isinstance(schema, bool) or not isinstance(schema, int) or schema != SCHEMA_VERSION:
+        raise RecordingError(f"{path}:1: unknown schema version {schema!r} (this version reads {SCHEMA_VERSION})")

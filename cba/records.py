@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 
 __all__ = ["Decision", "Demonstration", "SOURCES"]
@@ -92,8 +93,11 @@ class Demonstration:
         object.__setattr__(self, "state", tuple(float(x) for x in self.state))
         if not all(math.isfinite(x) for x in self.state):
             raise ValueError(f"Demonstration state must be finite, got {self.state}")
-        object.__setattr__(self, "action", int(self.action))
-        object.__setattr__(self, "step", int(self.step))
+        for name in ("action", "step"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+                raise ValueError(f"Demonstration {name} must be an integer, got {v!r}")
+            object.__setattr__(self, name, int(v))
 
     def to_dict(self) -> dict:
         """A JSON-ready dict."""

@@ -37,7 +37,8 @@ from gymnasium.error import ResetNeeded
 from gymnasium.spaces.utils import flatdim, flatten
 
 from cba import CBAMixin
-from cba.recording import RecordingWriter
+from cba.learner import MAX_ABS_STATE
+from cba.recording import RecordingWriter, check_writable
 
 __all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "observation_flattener"]
 
@@ -229,6 +230,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             if path.exists() and path.stat().st_size > 0:
                 raise FileExistsError(f"{path} already exists; choose another path or resume it "
                                       f"(wrappers.replay.resume)")
+            check_writable(path)  # a read-only folder or a full disk is found now, not at the first frame
         # env.spec.make() rebuilds the wrapper (check_env does): with the same teacher and options,
         # but never writing to the same recording
         gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, teacher=teacher, record=None,
@@ -263,6 +265,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         self._running = None        # (action, source, autonomous) of an action still in progress
         self._action_complete = True
         self._broken = None
+        self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
 
     # -- validation ---------------------------------------------------------------------------
 
@@ -281,9 +284,11 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         if s.size != self._n_features:
             raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} has {s.size} values, "
                              f"expected {self._n_features} for {self.env.observation_space}")
-        if not (all(map(math.isfinite, s.tolist())) if s.size <= 64 else np.isfinite(s).all()):  # small: faster
-            bad = [i for i, v in enumerate(s.tolist()) if not math.isfinite(v)]
-            raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} contains NaN or inf "
+        m = MAX_ABS_STATE
+        if not (all(-m <= v <= m for v in s.tolist()) if s.size <= 64 else bool((np.abs(s) <= m).all())):  # small: faster
+            bad = [i for i, v in enumerate(s.tolist()) if not -m <= v <= m]
+            what = "NaN or inf" if not np.isfinite(s).all() else f"values beyond +-{m:g}, which overflow distances"
+            raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} contains {what} "
                              f"(flat positions {bad}): {s.tolist()}")
         return s
 
@@ -307,9 +312,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         return (self.initial_demos > 0 and not self.in_initial_phase
                 and self.trained_on < self.demonstration_counts()["initial"])
 
-    def restore(self, data):
+    def restore(self, data, *, where=None):
         """`cba.CBAMixin.restore`, then re-check whether the initial phase is over."""
-        super().restore(data)
+        super().restore(data, where=where)
         self._initial_finished = self.initial_demos == 0
         return self
 
@@ -324,6 +329,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         self._running = None
         self._action_complete = True
         self._broken = None
+        self._ended = None
         if self._record_path is not None and self._writer is None:
             self._writer = RecordingWriter(self._record_path, self._header(seed))
         if self._writer is not None:
@@ -339,10 +345,16 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         Raises:
             ValueError: ``action`` or the teacher's answer is not an action of the space, or the
                 new observation contains NaN/inf (the frame is recorded first).
-            gymnasium.error.ResetNeeded: before the first `reset`.
+            gymnasium.error.ResetNeeded: before the first `reset`, and after a step that returned
+                ``terminated`` or ``truncated`` until the next `reset`.
+            OSError: the recording could not be written (the env stepped; the frame is lost and the
+                recording holds every frame before it).
         """
         if self._state is None:
             raise ResetNeeded("ConfidenceBasedAutonomy: call reset() before step()")
+        if self._ended is not None:
+            raise ResetNeeded(f"ConfidenceBasedAutonomy: the episode is over (the last step returned "
+                              f"{self._ended}=True); call reset() before step()")
         if self._broken is not None:
             raise ValueError(self._broken)
         if action is not None:
@@ -433,35 +445,45 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             self._write_frame(s, decision, key, key_from, counted, execute, source, teacher_call, model_before,
                               {"error": f"{type(e).__name__}: {e}"}, None, None, None)
             raise
+        ended = "terminated" if terminated else ("truncated" if truncated else None)
         if key is None and autonomous and hook_ok and self.teacher is not None:
             correct = getattr(self.teacher, "correct", None)
             if correct is not None:
-                answer = correct(obs, execute, obs2, info2)
-                if answer is not None:
-                    try:
+                try:
+                    answer = correct(obs, execute, obs2, info2)
+                    if answer is not None:
                         answer = self._valid_action(answer, "teacher.correct() returned")
-                    except ValueError:
+                except BaseException:
+                    # the env has stepped: record the frame as it happened (no correction), then raise
+                    try:
                         self._write_frame(s, decision, None, None, counted, execute, source, teacher_call,
                                           model_before, info2, reward, terminated, truncated)
-                        self._advance(obs2, info2, running)
-                        raise
+                    finally:
+                        self._advance(obs2, info2, running, ended)
+                    raise
+                if answer is not None:
                     key, key_from = answer, "teacher"
                     demo = self.teacher_input(s, answer)
                     counted = "ignored" if demo is None else demo.source
                     if demo is not None:
                         source = _COUNTED_SOURCE[demo.source]
         if recording:
-            self._write_frame(s, decision, key, key_from, counted, execute, source, teacher_call, model_before,
-                              info2, reward, terminated, truncated)
-        self._advance(obs2, info2, running)
+            try:
+                self._write_frame(s, decision, key, key_from, counted, execute, source, teacher_call,
+                                  model_before, info2, reward, terminated, truncated)
+            except OSError:
+                self._advance(obs2, info2, running, ended)
+                raise
+        self._advance(obs2, info2, running, ended)
         info = dict(info2)
         info["cba"] = self._cba_info(source, execute, decision, asked, counted)
         return obs2, reward, terminated, truncated, info
 
-    def _advance(self, obs2, info2, running):
+    def _advance(self, obs2, info2, running, ended=None):
         self._obs, self._info = obs2, info2
         self._action_complete = bool(info2.get("action_complete", True))
         self._running = running
+        self._ended = ended
         try:
             self._state = self._flatten_checked(obs2, "step()")
         except ValueError as e:
@@ -563,6 +585,11 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
     def last_obs(self):
         """The env's current observation (what the next `step` decides on), None before `reset`."""
         return self._obs
+
+    @property
+    def last_state(self):
+        """The flat vector the learner sees for `last_obs` (a float array), None before `reset`."""
+        return self._state
 
     @property
     def last_info(self) -> dict:

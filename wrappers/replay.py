@@ -16,6 +16,14 @@ Inside:
 It works for any env registered with Gymnasium (CartPole recorded from plain Python, or the
 terminal app's ``cba/PaperHighway-v0``).
 
+A recording is data: nothing in it is imported or called by name. The header's env must be an id
+already registered (no ``module:Env`` form, which would make gymnasium import the module), with
+plain JSON keyword arguments and no string that reads as a dotted Python path (some envs import
+what such a string names, e.g. highway-env's ``other_vehicles_type``); its learner's policy comes
+from the table in `cba.saved`; ``learner_state`` is an inline object, never a path. Every field a
+replay uses is checked, and a bad one is a `cba.recording.RecordingError` (a ValueError) that
+names the file and the line.
+
 Example:
     >>> import gymnasium as gym, os, tempfile
     >>> from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
@@ -26,22 +34,26 @@ Example:
     ...     _ = env.step()
     >>> env.close()
     >>> check_recording(path)
-    ReplayResult(frames_checked=30, mismatches=0, truncated=False, first_mismatch=None, detail=None)
+    ReplayResult(frames_checked=30, mismatches=0, truncated=False, first_mismatch=None, detail=None, line=None,
+                 version_differences=())
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import numbers
+import re
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 
-from cba import CBAMixin
-from cba.recording import RecordingWriter, jsonable, read_recording
+from cba import CBAMixin, METHODS
+from cba.recording import RecordingError, RecordingWriter, jsonable, read_recording
+from cba.saved import check_model_info, version_differences
 
 from .autonomy import ConfidenceBasedAutonomy
 
-__all__ = ["Replay", "ReplayStep", "ReplayResult", "check_recording", "resume"]
+__all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "resume"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +91,20 @@ class ReplayResult:
     """Index (= ``frame`` number in the wrapper's recordings) of the first mismatching frame."""
     detail: str | None = None
     """What differed at the first mismatch (or the error that stopped the replay)."""
+    line: int | None = None
+    """The file's line number of the first mismatching frame."""
+    version_differences: tuple = field(default=())
+    """How the versions the file was made with differ from this machine's (``"numpy 2.3.0 (here
+    2.4.6)"``, ...); empty when they agree or the file has no ``versions``."""
+
+
+class ReplayMismatch(ValueError):
+    """`resume` with ``strict=True`` met a frame that does not replay as recorded."""
+
+    def __init__(self, path, index, line, reason):
+        self.path, self.index, self.line, self.reason = path, index, line, reason
+        super().__init__(f"{path}:{line}: frame {index} does not replay as recorded ({reason}); "
+                         f"resume(strict=False) continues anyway")
 
 
 class _FrameTeacher:
@@ -116,8 +142,9 @@ class Replay:
         **env_overrides: keyword arguments for ``gymnasium.make`` that replace the recorded ones.
 
     Raises:
-        cba.recording.RecordingError: not a readable recording.
-        ValueError: the header has no env id (and no ``make_env`` was given).
+        cba.recording.RecordingError: not a readable recording, or a header field that is wrong
+            (the env id, its kwargs, the learner, ``learner_state``, ...); while iterating, a frame
+            whose fields cannot be replayed. The message is ``"<path>:<line>: ..."``.
 
     Example:
         See the module docstring; ``for step in Replay(path): assert step.matches``.
@@ -129,30 +156,44 @@ class Replay:
         self.recording = read_recording(path)
         h = self.recording.header
         self.header = h
-        env_spec = h.get("env") or {}
+        at = f"{self.recording.path}:1"
+        fields = _header_fields(h, at)
+        config = CBAMixin.options_from_config(fields["learner"], f"{at}: learner")
+        if fields["mode"] is not None and "method" not in config:
+            config["method"] = fields["mode"]
+        config["auto_retrain"] = False
+        self._auto_retrain = fields["learner"].get("auto_retrain", True) is not False
         if make_env is not None:
             env = make_env()
         else:
-            if not env_spec.get("id"):
-                raise ValueError(f"{self.recording.path}: the header names no env (env.id); pass make_env=")
+            env_spec = fields["env"]
+            if env_spec.get("id") is None:
+                raise RecordingError(f"{at}: the header names no env (env.id); pass make_env=")
             kwargs = dict(env_spec.get("kwargs") or {})
             kwargs.update(env_overrides)
             if render_mode is not None:
                 kwargs["render_mode"] = render_mode
             if env_spec.get("max_episode_steps") is not None and "max_episode_steps" not in kwargs:
                 kwargs["max_episode_steps"] = env_spec["max_episode_steps"]
-            env = gym.make(env_spec["id"], **kwargs)
-        config = CBAMixin.options_from_config(h.get("learner") or {})
-        if "mode" in h and "method" not in config:
-            config["method"] = h["mode"]
-        config["auto_retrain"] = False
-        self._auto_retrain = bool((h.get("learner") or {}).get("auto_retrain", True))
+            try:
+                env = gym.make(env_spec["id"], **kwargs)
+            except Exception as e:  # noqa: BLE001 - the file's env settings, reported as a bad header
+                raise RecordingError(f"{at}: env {env_spec['id']!r} cannot be made with the recorded "
+                                     f"settings: {type(e).__name__}: {e}") from None
         self._teacher = _FrameTeacher()
-        self.wrapper = ConfidenceBasedAutonomy(env, self._teacher, initial_demos=int(h.get("initial_demos") or 0),
-                                               idle_action=h.get("idle_action"), **config)
+        try:
+            self.wrapper = ConfidenceBasedAutonomy(env, self._teacher, initial_demos=fields["initial_demos"],
+                                                   idle_action=fields["idle_action"], **config)
+        except (ValueError, TypeError) as e:
+            env.close()
+            raise RecordingError(f"{at}: {e}") from None
         self.wrapper._record_header = {k: v for k, v in h.items() if k not in ("type", "schema")}
-        if h.get("learner_state"):  # the learner had demonstrations before the recording began
-            self.wrapper.restore(h["learner_state"])
+        if fields["learner_state"]:  # the learner had demonstrations before the recording began
+            try:
+                self.wrapper.restore(fields["learner_state"], where=f"{at}: learner_state")
+            except ValueError as e:
+                self.wrapper.close()
+                raise RecordingError(str(e)) from None
         self.frames_replayed = 0
         self.mismatches = 0
         self.last_frame = None
@@ -187,10 +228,19 @@ class Replay:
             w.reset(seed=self.header.get("seed"))
         index = 0
         self._over = self._recorded_over = False
-        for rec in records:
+        for rec, line in zip(records, self.recording.lines):
             kind = rec.get("type")
+            at = f"{self.recording.path}:{line}"
             if kind == "reset":
-                w.reset(seed=rec.get("seed"), options=rec.get("options"))
+                seed, options = rec.get("seed"), rec.get("options")
+                if seed is not None and not (_int(seed) and seed >= 0):
+                    raise RecordingError(f"{at}: reset seed must be an integer >= 0 or null, got {seed!r}")
+                if options is not None and not isinstance(options, dict):
+                    raise RecordingError(f"{at}: reset options must be an object or null, got {options!r}")
+                try:
+                    w.reset(seed=seed, options=options)
+                except (ValueError, TypeError) as e:
+                    raise RecordingError(f"{at}: reset: {e}") from None
                 self._over = self._recorded_over = False
             elif kind == "frame":
                 if self._over and not self._recorded_over:
@@ -199,8 +249,11 @@ class Replay:
                     step = ReplayStep(index, rec, None, False, None, None,
                                       "the replayed episode ended before the recorded one")
                 else:
-                    step = self._frame(index, rec)
-                self._recorded_over = bool(rec.get("terminated") or rec.get("truncated"))
+                    try:
+                        step = self._frame(index, rec)
+                    except (ValueError, TypeError) as e:
+                        raise RecordingError(f"{at}: frame {index}: {e}") from None
+                self._recorded_over = rec.get("terminated") is True or rec.get("truncated") is True
                 index += 1
                 self.frames_replayed = index
                 self.last_frame = rec
@@ -212,17 +265,23 @@ class Replay:
         w = self.wrapper
         model = rec.get("model")
         recorded = rec.get("decision")
+        n = len(w.demonstrations)
+        if recorded is not None and not isinstance(recorded, dict):
+            raise ValueError(f"decision must be an object or null, got {recorded!r}")
         if model is not None:
-            w.sync_model(int(model["trained_on"]), model.get("components"))
-        elif recorded is not None and recorded.get("trained_on") is not None and \
-                int(recorded["trained_on"]) != w.trained_on:
-            w.sync_model(int(recorded["trained_on"]))
+            w.sync_model(*check_model_info(model, n))
+        elif recorded is not None and recorded.get("trained_on") is not None:
+            trained_on = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0]
+            if trained_on != w.trained_on:
+                w.sync_model(trained_on)
         if rec.get("autonomy") is not None:
-            w.autonomy = float(rec["autonomy"])
-        state = w._state.tolist() if w._state is not None else None
-        key = rec.get("key")
-        self._teacher.key = key if rec.get("key_from") == "teacher" else None
-        obs, _, terminated, truncated, info = w.step(None if rec.get("key_from") == "teacher" else key)
+            w.autonomy = rec["autonomy"]
+        key, key_from = rec.get("key"), rec.get("key_from")
+        if key_from not in (None, "step", "teacher"):
+            raise ValueError(f"key_from must be \"step\", \"teacher\" or null, got {key_from!r}")
+        state = w.last_state.tolist() if w.last_state is not None else None
+        self._teacher.key = key if key_from == "teacher" else None
+        obs, _, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
         self._teacher.key = None
         self._over = bool(terminated or truncated)
         d = info["cba"]["decision"]
@@ -241,6 +300,83 @@ def _as_json(value):
     return json.loads(json.dumps(jsonable(value)))
 
 
+def _int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+# a string such as "highway_env.vehicle.behavior.IDMVehicle": some envs import what it names
+_DOTTED_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)+$")
+
+
+def _no_code_names(value, where, depth=0):
+    if depth > 20:
+        raise RecordingError(f"{where}: nested too deeply")
+    if isinstance(value, str):
+        if _DOTTED_PATH.match(value) or ":" in value and _DOTTED_PATH.match(value.replace(":", ".")):
+            raise RecordingError(f"{where}: {value!r} reads as a Python path; a recording's env settings may not "
+                                 f"name code (some envs import it)")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _no_code_names(v, f"{where}.{k}", depth + 1)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _no_code_names(v, f"{where}[{i}]", depth + 1)
+    elif not (value is None or isinstance(value, (bool, int, float))):
+        raise RecordingError(f"{where}: not a JSON value")
+
+
+def _header_fields(h, at) -> dict:
+    """The header fields a replay uses, checked (see the module docstring); RecordingError otherwise."""
+    env = h.get("env")
+    if env is None:
+        env = {}
+    if not isinstance(env, dict):
+        raise RecordingError(f"{at}: env must be an object {{id, kwargs, max_episode_steps}}, got {env!r}")
+    env_id = env.get("id")
+    if env_id is not None:
+        if not isinstance(env_id, str):
+            raise RecordingError(f"{at}: env.id must be a string, got {env_id!r}")
+        if ":" in env_id:
+            raise RecordingError(f"{at}: env.id {env_id!r} names a module to import (module:Env); a recording "
+                                 f"may only name an env that is already registered")
+        import wrappers  # noqa: F401  (registers the project's envs)
+
+        if env_id not in gym.registry:
+            raise RecordingError(f"{at}: env.id {env_id!r} is not a registered env (register it, or pass make_env=)")
+    kwargs = env.get("kwargs")
+    if kwargs is not None and not isinstance(kwargs, dict):
+        raise RecordingError(f"{at}: env.kwargs must be an object, got {kwargs!r}")
+    _no_code_names(kwargs, f"{at}: env.kwargs")
+    mes = env.get("max_episode_steps")
+    if mes is not None and not (_int(mes) and mes >= 1):
+        raise RecordingError(f"{at}: env.max_episode_steps must be an integer >= 1 or null, got {mes!r}")
+    learner = h.get("learner")
+    if learner is None:
+        learner = {}
+    if not isinstance(learner, dict):
+        raise RecordingError(f"{at}: learner must be an object, got {learner!r}")
+    mode = h.get("mode")
+    if mode is not None and mode not in METHODS:
+        raise RecordingError(f"{at}: mode must be one of {tuple(METHODS)}, got {mode!r}")
+    initial = h.get("initial_demos")
+    if initial is None:
+        initial = 0
+    if not (_int(initial) and initial >= 0):
+        raise RecordingError(f"{at}: initial_demos must be an integer >= 0, got {initial!r}")
+    idle = h.get("idle_action")
+    if idle is not None and not _int(idle):
+        raise RecordingError(f"{at}: idle_action must be an integer or null, got {idle!r}")
+    seed = h.get("seed")
+    if seed is not None and not (_int(seed) and seed >= 0):
+        raise RecordingError(f"{at}: seed must be an integer >= 0 or null, got {seed!r}")
+    state = h.get("learner_state")
+    if state is not None and not isinstance(state, dict):
+        raise RecordingError(f"{at}: learner_state must be an inline object (a saved learner), got "
+                             f"{type(state).__name__}; a recording never names a file to open")
+    return {"env": env, "learner": learner, "mode": mode, "initial_demos": int(initial), "idle_action": idle,
+            "learner_state": state}
+
+
 def check_recording(path, **replay_options) -> ReplayResult:
     """Replay a whole recording headlessly and compare every frame.
 
@@ -256,8 +392,9 @@ def check_recording(path, **replay_options) -> ReplayResult:
     """
     replay = Replay(path, **replay_options)
     checked = mismatches = 0
-    first = detail = None
+    first = detail = line = None
     it = iter(replay)
+    frame_lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
     while True:
         try:
             step = next(it)
@@ -265,16 +402,19 @@ def check_recording(path, **replay_options) -> ReplayResult:
             break
         except Exception as e:  # noqa: BLE001 - reported as the check's result
             if first is None:
-                first, detail = checked, f"replay stopped: {type(e).__name__}: {e}"
+                first, detail = checked, f"replay stopped: {e}" if isinstance(e, RecordingError) else \
+                    f"replay stopped: {type(e).__name__}: {e}"
+                line = frame_lines[checked] if checked < len(frame_lines) else None
             mismatches += 1
             break
         checked += 1
         if not step.matches:
             mismatches += 1
             if first is None:
-                first, detail = step.index, step.reason
+                first, detail, line = step.index, step.reason, frame_lines[step.index]
     replay.wrapper.close()
-    return ReplayResult(checked, mismatches, replay.truncated, first, detail)
+    return ReplayResult(checked, mismatches, replay.truncated, first, detail, line,
+                        tuple(version_differences(replay.header.get("versions"))))
 
 
 def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBasedAutonomy:
@@ -311,11 +451,14 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
         6
     """
     replay = Replay(path, **replay_options)
-    for step in replay:
-        if strict and not step.matches:
-            replay.wrapper.close()
-            raise ValueError(f"{path}: frame {step.index} does not replay as recorded ({step.reason}); "
-                             f"resume(strict=False) continues anyway")
+    lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
+    try:
+        for step in replay:
+            if strict and not step.matches:
+                raise ReplayMismatch(path, step.index, lines[step.index], step.reason)
+    except BaseException:
+        replay.wrapper.close()
+        raise
     w = replay.wrapper
     w.teacher = teacher
     w._cba_config["auto_retrain"] = replay._auto_retrain

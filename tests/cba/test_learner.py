@@ -476,8 +476,8 @@ def test_a_failed_fit_does_not_change_the_learner():
     (dict(distance_factor="3"), ValueError, "distance_factor must be a number >= 0 or None"),
     (dict(retrain_every=0), ValueError, "retrain_every must be an integer >= 1, got 0"),
     (dict(retrain_every=2.5), ValueError, "retrain_every must be an integer >= 1, got 2.5"),
-    (dict(holdout=0.0), ValueError, "holdout must be in \\(0, 1\\), got 0.0"),
-    (dict(holdout=1.0), ValueError, "holdout must be in \\(0, 1\\), got 1.0"),
+    (dict(holdout=0.0), ValueError, "holdout must be a number in \\(0, 1\\), got 0.0"),
+    (dict(holdout=1.0), ValueError, "holdout must be a number in \\(0, 1\\), got 1.0"),
 ])
 def test_bad_options(kw, exc, message):
     with pytest.raises(exc, match=message):
@@ -586,7 +586,7 @@ def test_load_from_a_dict_and_restore():
     ('{"format": "something"}', "missing format 'cba-learner'"),
     ('{"format": "cba-learner", "version": 99}', "version 99"),
     ('{"format": "cba-learner", "version": 1, "config": {"policy": {"class": "os.system", "params": {}}}, '
-     '"demonstrations": []}', "refusing to load policy class 'os.system'"),
+     '"demonstrations": []}', "unknown policy class 'os.system'"),
 ])
 def test_load_rejects_files_that_are_not_saved_learners(tmp_path, content, message):
     path = tmp_path / "bad.json"
@@ -600,7 +600,7 @@ def test_save_refuses_policies_it_cannot_write_as_json(tmp_path):
 
     learner = trained()
     learner._cba_config["policy"] = BaggingClassifier(LogisticRegression())
-    with pytest.raises(ValueError, match="cannot save a learner whose policy BaggingClassifier"):
+    with pytest.raises(ValueError, match="cannot save a policy of class sklearn.ensemble._bagging.BaggingClassifier"):
         learner.save(tmp_path / "x.json")
 
 
