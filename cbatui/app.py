@@ -183,6 +183,8 @@ class TeachApp(RoadApp):
         self._too_small = False
         self._modal = False
         self._session_closed = False
+        self.write_error = None
+        """Why the recording could not be written (a full disk), once that happened; the app then stops."""
 
     # -- layout ------------------------------------------------------------------------------
 
@@ -201,8 +203,12 @@ class TeachApp(RoadApp):
 
     def watch_fps(self, fps: float) -> None:
         record_event = getattr(self.wrapper, "record_event", None)
-        if record_event is not None:
-            record_event("fps", fps=fps)
+        if record_event is not None and not self._session_closed:
+            try:
+                record_event("fps", fps=fps)
+            except OSError as e:
+                self._recording_failed(e)
+                return
         if self._ticking and self._timer is not None:
             self._start_timer()
         self._show()
@@ -236,16 +242,30 @@ class TeachApp(RoadApp):
             return
         self.tick_times.append(time.perf_counter())
         key, self._key = self._key, None  # None: no key (the wrapper drives forward in the initial phase)
-        self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
+        try:
+            self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
+        except OSError as e:
+            self._recording_failed(e)
+            return
         self.frame += 1
         self.last_cba = self.info.get("cba") or {}
         if cba_field(self.last_cba, "decision") is not None:
             self.last_decision = cba_field(self.last_cba, "decision")
         self._absorb(key)
         if terminated or truncated:
-            self.obs, self.info = self.wrapper.reset()
+            try:
+                self.obs, self.info = self.wrapper.reset()
+            except OSError as e:
+                self._recording_failed(e)
+                return
         self._maybe_retrain()
         self._show()
+
+    def _recording_failed(self, error) -> None:
+        """The recording cannot be written (the disk is full): stop, keeping what was written."""
+        self.write_error = " ".join(str(error).split())
+        self.close_session()
+        self.exit(self.frame, return_code=1)
 
     def _absorb(self, key) -> None:
         cba = self.last_cba

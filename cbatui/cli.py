@@ -12,7 +12,7 @@ import importlib
 import math
 import sys
 
-__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "count", "unit_interval"]
+__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "finite_float", "count", "unit_interval"]
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS = {
@@ -42,6 +42,11 @@ def positive_float(text):
     return _number(text, float, lambda v: v > 0 and math.isfinite(v), "a positive number")
 
 
+def finite_float(text):
+    """argparse type: a finite number."""
+    return _number(text, float, math.isfinite, "a finite number")
+
+
 def count(text):
     """argparse type: an integer >= 0."""
     return _number(text, int, lambda v: v >= 0, "an integer >= 0")
@@ -50,6 +55,12 @@ def count(text):
 def unit_interval(text):
     """argparse type: a number in [0, 1]."""
     return _number(text, float, lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]")
+
+
+def _one_line(error) -> str:
+    if isinstance(error, OSError) and error.filename is not None and error.strerror:
+        return f"{error.filename}: {error.strerror}"
+    return " ".join(str(error).split())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,9 +89,8 @@ def main(argv=None) -> int:
         return 0
     try:
         return int(_load(args._module).run(args) or 0)
-    except (CLIError, ValueError, TypeError, FileNotFoundError, FileExistsError, PermissionError,
-            IsADirectoryError) as e:
-        print(f"cbatui: error: {e}", file=sys.stderr)
+    except (CLIError, ValueError, TypeError, OSError) as e:
+        print(f"cbatui: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -122,6 +122,27 @@ def _command(args) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
+def _check_output(path):
+    """--json is checked before the run (which takes minutes): a folder, a missing or read-only
+    folder, or a full device is a one-line error now."""
+    from cba.recording import check_writable
+    from cbatui.cli import CLIError
+
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise CLIError(f"--json: directory {parent} does not exist")
+    if os.path.isdir(path):
+        raise CLIError(f"--json: {path} is a folder; give a file name")
+    if os.path.isfile(path) and os.path.getsize(path) > 0:
+        if not os.access(path, os.W_OK):
+            raise CLIError(f"--json: {path} is not writable")
+        return  # an existing results file is replaced at the end
+    try:
+        check_writable(path, "results")
+    except ValueError as e:
+        raise CLIError(f"--json: {e}") from None
+
+
 def run(args) -> int:
     import json
 
@@ -134,9 +155,7 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
     if args.json:
-        parent = os.path.dirname(os.path.abspath(args.json))
-        if not os.path.isdir(parent):
-            raise CLIError(f"--json: directory {parent} does not exist")
+        _check_output(args.json)
     domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, config.driver)
     progress = None if args.no_progress else _Progress()
     try:

@@ -1,16 +1,19 @@
 """`cbatui replay FILE`: play a recorded session back; ``--check`` re-runs it headlessly and verifies it.
 
-``--check`` prints one line, ``N frames checked, M mismatches`` (with ``, truncated at line K``
-when the file was cut off mid-line), and exits 0 only when every decision matched. A file that
-is not a recording, has an unknown schema or a corrupted line ends in a one-line error naming
-the file and the line (exit code 2).
+``--check`` prints one line, ``N frames checked, M mismatches`` (with the first mismatch's frame,
+line and reason, and ``, truncated at line K`` when the file was cut off mid-line), and exits 0
+only when every decision matched; a file made with other versions of cba-teach, numpy,
+scikit-learn or Python says so on a line before it. A frame that cannot be replayed (a recorded
+key the env does not take) stops the replay and counts as a mismatch, in the player as in
+``--check``. A file that is not a recording, has an unknown schema, a corrupted line or a bad
+header ends in a one-line error naming the file and the line (exit code 2).
 """
 
 from __future__ import annotations
 
 from cbatui.cli import positive_float
 
-__all__ = ["add_arguments", "run", "check_line"]
+__all__ = ["add_arguments", "run", "check_line", "versions_line"]
 
 
 def add_arguments(parser):
@@ -32,7 +35,11 @@ def check_line(result, path) -> str:
     """
     line = f"{result.frames_checked} frames checked, {result.mismatches} mismatches"
     if result.mismatches and result.first_mismatch is not None:
-        line += f" (first at frame {_frame_of(result.first_mismatch)})"
+        where = f"frame {_frame_of(result.first_mismatch)}"
+        if getattr(result, "line", None) is not None:
+            where += f", line {result.line}"
+        detail = getattr(result, "detail", None)
+        line += f" (first at {where}" + (f": {' '.join(str(detail).split())}" if detail else "") + ")"
     truncated = result.truncated
     if truncated:
         k = truncated if isinstance(truncated, int) and not isinstance(truncated, bool) else _last_line(path)
@@ -52,9 +59,24 @@ def _frame_of(mismatch):
 
 def _last_line(path) -> int:
     """The number of the (cut-off) last line of a file."""
+    n, last = 0, b"\n"
     with open(path, "rb") as f:
-        data = f.read()
-    return data.count(b"\n") + (0 if data.endswith(b"\n") else 1)
+        while chunk := f.read(2**20):
+            n += chunk.count(b"\n")
+            last = chunk[-1:]
+    return n + (0 if last == b"\n" else 1)
+
+
+def versions_line(differences) -> str | None:
+    """The line ``--check`` prints first when the file was made with other versions.
+
+    Example:
+        >>> versions_line(["numpy 2.3.0 (here 2.4.6)"])
+        'made with other versions: numpy 2.3.0 (here 2.4.6); floats may differ in the last digits'
+    """
+    if not differences:
+        return None
+    return f"made with other versions: {', '.join(differences)}; floats may differ in the last digits"
 
 
 def run(args) -> int:
@@ -65,12 +87,22 @@ def run(args) -> int:
         from wrappers.replay import check_recording
 
         result = check_recording(args.file)
+        first = versions_line(result.version_differences)
+        if first:
+            print(first)
         print(check_line(result, args.file))
         return 0 if result.mismatches == 0 else 1
+    from cba.saved import version_differences
     from cbatui.replay_app import ReplayApp
     from wrappers.replay import Replay
 
-    app = ReplayApp(Replay(args.file, render_mode="ansi"), speed=args.speed)
+    replay = Replay(args.file, render_mode="ansi")
+    app = ReplayApp(replay, speed=args.speed)
     app.run()
+    first = versions_line(version_differences(replay.header.get("versions")))
+    if first:
+        print(f"cbatui: {first}")
+    if app.error is not None:
+        print(f"cbatui: replay stopped after {app.frames} frames: {app.error}")
     print(f"cbatui: replayed {app.frames} frames, {app.mismatches} mismatches")
     return 0 if app.mismatches == 0 else 1

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 __all__ = ["add_arguments", "run"]
 
+#: The most points --train or --test takes (the SVMs are quadratic in the training set).
+MAX_POINTS = 100_000
 _CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 _DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")
 
@@ -41,6 +43,8 @@ def run(args) -> int:
 
     if args.train < 8 or args.test < 2:
         raise CLIError(f"--train needs at least 8 points and --test at least 2, got {args.train} and {args.test}")
+    if args.train > MAX_POINTS or args.test > MAX_POINTS:
+        raise CLIError(f"--train and --test take at most {MAX_POINTS} points, got {args.train} and {args.test}")
     rows = run_table(args.classifiers, args.datasets, n_train=args.train, n_test=args.test, seed=args.seed,
                      distance=not args.no_distance, fixed=args.fixed)
     if args.json:

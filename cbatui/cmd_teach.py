@@ -7,8 +7,10 @@ Textual and the wrappers are imported only when the command runs.
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 
-from cbatui.cli import CLIError, count, positive_float, unit_interval
+from cbatui.cli import CLIError, count, finite_float, positive_float, unit_interval
 
 __all__ = ["add_arguments", "run", "build_app", "MODES"]
 
@@ -23,8 +25,9 @@ def add_arguments(parser):
     parser.add_argument("--init-demos", type=count, default=300, metavar="N",
                         help="non-interactive start: you drive and each frame is a demonstration, N of "
                              "them (default 300, about 60 s at 5 fps; 0 skips it)")
-    parser.add_argument("--threshold", type=float, default=None,
-                        help="the single fixed confidence threshold of ce_s (default 0.9)")
+    parser.add_argument("--threshold", type=finite_float, default=None,
+                        help="the single fixed confidence threshold of ce_s (default 0.9): in [0, 1] for gmm and "
+                             "random-forest (a probability), >= 0 for the SVMs (a margin)")
     parser.add_argument("--policy", default="gmm", help="the classifier (default gmm)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
@@ -34,6 +37,9 @@ def add_arguments(parser):
     parser.add_argument("--resume", metavar="FILE", default=None,
                         help="continue a recorded session where it stopped (appends to FILE; the "
                              "method, seed and learner come from its header)")
+    parser.add_argument("--allow-mismatch", action="store_true",
+                        help="with --resume: continue even when the recording does not replay exactly (made "
+                             "with other versions, say); the continued session then differs from the recorded one")
     parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
                         help="timesteps of the evaluation segment run by the e key (default 1000)")
 
@@ -46,11 +52,18 @@ def build_app(args, *, ticking=True):
     from cbatui.session import default_record_path, history_from_recording, make_session
     from wrappers.highway import evaluate
 
+    allow_mismatch = getattr(args, "allow_mismatch", False)
+    if allow_mismatch and args.resume is None:
+        raise CLIError("--allow-mismatch applies to --resume FILE only")
     if args.resume is not None:
-        from wrappers.replay import resume
+        from wrappers.replay import ReplayMismatch, resume
 
         history = history_from_recording(args.resume)
-        wrapper, obs, info = _resumed(resume(args.resume, render_mode="ansi"))
+        try:
+            wrapper, obs, info = _resumed(resume(args.resume, render_mode="ansi", strict=not allow_mismatch))
+        except ReplayMismatch as e:
+            raise CLIError(f"{e.path}:{e.line}: frame {e.index} does not replay as recorded ({e.reason}); "
+                           f"add --allow-mismatch to continue anyway") from None
         fps = args.fps if args.fps is not None else _header_fps(wrapper)
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                        evaluate_steps=args.eval_steps, history=history)
@@ -67,6 +80,11 @@ def build_app(args, *, ticking=True):
 def run(args) -> int:
     app, where = build_app(args)
     app.run()
+    where = Path(where).resolve()
+    if app.write_error is not None:
+        print(f"cbatui: error: {app.write_error}; stopped after {app.frame} frames, the recording in {where} "
+              f"holds the frames before it", file=sys.stderr)
+        return 1
     print(f"cbatui: {app.frame} frames; recording in {where}")
     return 0
 

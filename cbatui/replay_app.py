@@ -92,6 +92,8 @@ class ReplayApp(RoadApp):
         self._message = ""
         self._too_small = False
         self._modal = False
+        self.error = None
+        """Why the replay stopped early (a frame that cannot be replayed), else None."""
 
     def on_mount(self) -> None:
         self._iter = iter(self.replay)
@@ -118,14 +120,13 @@ class ReplayApp(RoadApp):
         try:
             item = next(self._iter)
         except StopIteration:
-            self.finished = True
-            if self._timer is not None:
-                self._timer.stop()
-            truncated = getattr(self.replay, "truncated", False)
-            self._message = (f"end: {self.frames} frames, {self.mismatches} mismatches"
-                             + ("; cut off mid-line, replayed to its last whole frame" if truncated else ""))
-            self._show()
-            return False
+            return self._end()
+        except Exception as e:  # noqa: BLE001 - a frame that cannot be replayed ends it, as --check counts it
+            self.mismatches += 1
+            if self.first_mismatch is None:
+                self.first_mismatch = self.frames
+            self.error = " ".join(str(e).split())
+            return self._end(f"stopped at frame {self.frames}: {self.error}")
         self._last = item
         self.frames += 1
         record = item.record or {}
@@ -159,6 +160,16 @@ class ReplayApp(RoadApp):
             self._message += f" · key {self._action_name(key)}: {counted}"
         self._show()
         return True
+
+    def _end(self, why=None) -> bool:
+        self.finished = True
+        if self._timer is not None:
+            self._timer.stop()
+        truncated = getattr(self.replay, "truncated", False)
+        self._message = why or (f"end: {self.frames} frames, {self.mismatches} mismatches"
+                                + ("; cut off mid-line, replayed to its last whole frame" if truncated else ""))
+        self._show()
+        return False
 
     def _action_name(self, a):
         names = getattr(getattr(self.replay, "env", None), "unwrapped", None)

@@ -11,6 +11,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 from datetime import date as _date
 from pathlib import Path
 
@@ -68,6 +69,10 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
     if threshold is not None:
         if method.name != "ce_s":
             raise ValueError(f"--threshold sets the single fixed threshold of ce_s; mode {method.name} does not use one")
+        low, high = (0.0, 1.0) if policy in ("gmm", "random-forest") else (0.0, math.inf)
+        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not low <= threshold <= high:
+            what = "a probability in [0, 1]" if high == 1.0 else "a margin >= 0"
+            raise ValueError(f"--threshold for policy {policy} is {what}, got {threshold!r}")
         options["confidence"] = float(threshold)
     env_kwargs = dict(env_kwargs or {})
     env = gymnasium.make(ENV_ID, render_mode="ansi", **env_kwargs)

@@ -156,19 +156,22 @@ def parse_seeds(text) -> list[int]:
     try:
         for part in str(text).split(","):
             part = part.strip()
-            if "-" in part:
-                lo, hi = (int(p) for p in part.split("-", 1))
-                if lo < 0 or hi < lo:
-                    raise ValueError
-                out.update(range(lo, hi + 1))
-            else:
-                v = int(part)
-                if v < 0:
-                    raise ValueError
-                out.add(v)
+            lo, hi = (int(p) for p in part.split("-", 1)) if "-" in part else (int(part), int(part))
+            if lo < 0 or hi < lo:
+                raise ValueError
+            if hi > MAX_SEED or hi - lo + 1 + len(out) > MAX_SEEDS:
+                raise OverflowError
+            out.update(range(lo, hi + 1))
     except ValueError:
         raise ValueError(f"seeds must look like '0', '0-4' or '0,2,5-7', got {text!r}") from None
+    except OverflowError:
+        raise ValueError(f"seeds: at most {MAX_SEEDS} seeds, each at most {MAX_SEED}, got {text!r}") from None
     return sorted(out)
+
+
+#: Bounds of `parse_seeds`: every seed is a run of minutes, and numpy seeds are 32-bit here.
+MAX_SEEDS = 1000
+MAX_SEED = 2**32 - 1
 
 
 def parse_methods(text) -> list[str]:
