@@ -248,7 +248,8 @@ def _lines(f, path):
             return
         n += 1
         if len(raw) > MAX_LINE_BYTES:
-            raise RecordingError(f"{path}:{n}: line longer than {MAX_LINE_BYTES // 2**20} MiB, not a recording")
+            size = f"{MAX_LINE_BYTES // 2**20} MiB" if MAX_LINE_BYTES >= 2**20 else f"{MAX_LINE_BYTES} bytes"
+            raise RecordingError(f"{path}:{n}: line longer than {size}, not a recording")
         yield n, raw, raw.endswith(b"\n")
 
 

@@ -74,6 +74,15 @@ def _is_json(value, depth=0) -> bool:
     return False
 
 
+def _plain(value):
+    """Tuples as lists and dict keys as strings (what JSON makes of them), other values as they are."""
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value
+
+
 def _class_of(name, where):
     if not isinstance(name, str):
         raise _Invalid(where, f"a policy class must be a name, got {name!r}")
@@ -109,9 +118,7 @@ def policy_to_json(policy):
         raise ValueError(f"cannot save a policy of class {type(est).__module__}.{type(est).__qualname__}: a saved "
                          f"learner or recording may name one of {', '.join(sorted(POLICY_CLASSES))} "
                          f"or {', '.join(CLASSIFIER_NAMES)}")
-    params = est.get_params(deep=False)
-    if isinstance(params.get("start_components"), dict):
-        params["start_components"] = {str(k): v for k, v in params["start_components"].items()}
+    params = _plain(est.get_params(deep=False))
     if not _is_json(params):
         raise ValueError(f"cannot save a learner whose policy {name} has parameters that are not plain "
                          f"JSON values; use a named policy or simple parameters")
@@ -280,7 +287,9 @@ def check_saved_learner(data, where=""):
             raise _Invalid("version", f"saved learner has version {_short(v)}; this cba reads version {_VERSION}")
         if not isinstance(data.get("config"), dict):
             raise _Invalid("config", f"must be an object, got {_short(data.get('config'))}")
-        demos = check_demonstrations(data.get("demonstrations", []))
+        n_features = data["config"].get("n_features")
+        demos = check_demonstrations(data.get("demonstrations", []),
+                                     n_features if _int(n_features) and n_features >= 1 else None)
         t = data.get("timestep", max((d[3] for d in demos), default=0))
         if not (_int(t) and t >= 0):
             raise _Invalid("timestep", f"must be an integer >= 0, got {_short(t)}")

@@ -110,3 +110,139 @@ def test_jsonable():
                   "d": np.int64(4)})
     assert v == {"a": 1.5, "2": [0, 1, 2], "b": ["inf", "-inf"], "c": "nan", "d": 4}
     json.dumps(v)
+
+
+# -- resuming never loses data ------------------------------------------------------------------
+
+def test_resuming_a_file_whose_last_line_has_no_newline_keeps_that_line(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME)
+    p.write_bytes(p.read_bytes().rstrip(b"\n"))  # a complete last line, without its newline
+    assert len(read_recording(p).frames) == 1 and not read_recording(p).truncated
+    with RecordingWriter(p, append=True) as w:
+        w.write({**FRAME, "frame": 1})
+    rec = read_recording(p)
+    assert [f["frame"] for f in rec.frames] == [0, 1] and not rec.truncated
+
+
+def test_resuming_a_header_only_file_without_newline_keeps_the_header(tmp_path):
+    p = tmp_path / "h.jsonl"
+    RecordingWriter(p, {"mode": "cd"}).close()
+    p.write_bytes(p.read_bytes().rstrip(b"\n"))
+    with RecordingWriter(p, append=True) as w:
+        w.write(FRAME)
+    rec = read_recording(p)
+    assert rec.header["mode"] == "cd" and len(rec.frames) == 1
+
+
+def test_record_line_numbers(tmp_path):
+    p = write(tmp_path / "r.jsonl", {"type": "reset", "seed": 1, "state": [0.0]}, FRAME, {**FRAME, "frame": 1})
+    rec = read_recording(p)
+    assert rec.lines == [2, 3, 4] and rec.line_of(rec.frames[1]) == 4
+    assert rec.end == p.stat().st_size
+
+
+# -- bad files: one error naming the file and the line ------------------------------------------
+
+def test_a_line_of_nested_brackets_is_a_corrupted_line(tmp_path):
+    p = write(tmp_path / "r.jsonl", FRAME)
+    with open(p, "ab") as f:
+        f.write(b"[" * 100_000 + b"\n")
+        f.write(json.dumps(FRAME).encode() + b"\n")
+    with pytest.raises(RecordingError, match=r"r.jsonl:3: corrupted line \(nested too deeply\)"):
+        read_recording(p)
+
+
+def test_an_endless_line_is_refused(tmp_path, monkeypatch):
+    import cba.recording
+
+    with pytest.raises(RecordingError, match="/dev/zero:1: line longer than 64 MiB"):
+        read_recording("/dev/zero")
+    monkeypatch.setattr(cba.recording, "MAX_LINE_BYTES", 400)
+    p = write(tmp_path / "r.jsonl", {**FRAME, "state": [1.0] * 100})
+    with pytest.raises(RecordingError, match="r.jsonl:2: line longer than"):
+        read_recording(p)
+
+
+@pytest.mark.parametrize("schema", ["true", "1.0", '"1"', "null"])
+def test_a_schema_must_be_the_integer_one(tmp_path, schema):
+    p = tmp_path / "r.jsonl"
+    p.write_text('{"type": "header", "schema": ' + schema + '}\n')
+    with pytest.raises(RecordingError, match="r.jsonl:1: unknown schema version"):
+        read_recording(p)
+
+
+def test_a_folder_is_not_a_recording(tmp_path):
+    with pytest.raises(RecordingError, match="is a folder"):
+        read_recording(tmp_path)
+
+
+def test_headers_are_stamped_with_versions(tmp_path):
+    from cba.saved import software_versions
+
+    assert read_recording(write(tmp_path / "r.jsonl")).header["versions"] == software_versions()
+
+
+# -- unwritable or full output ------------------------------------------------------------------
+
+def test_a_full_device_fails_with_one_clear_error_and_then_refuses_writes():
+    with pytest.raises(OSError, match="could not write to the recording /dev/full"):
+        RecordingWriter("/dev/full", {})
+
+
+def test_a_write_that_fails_mid_session_keeps_what_was_written(tmp_path):
+    p = tmp_path / "r.jsonl"
+    w = RecordingWriter(p, {})
+    w.write(FRAME)
+
+    class Full:
+        def __init__(self, f):
+            self.f, self.closed = f, False
+
+        def write(self, text):
+            self.f.write(text[: len(text) // 2])  # half a line reaches the disk
+            self.f.flush()
+            raise OSError(28, "No space left on device")
+
+        def flush(self):
+            pass
+
+        def close(self):
+            self.closed = True
+            self.f.close()
+
+    w._file = Full(w._file)
+    with pytest.raises(OSError, match="No space left on device.*holds the records before this one"):
+        w.write({**FRAME, "frame": 1})
+    with pytest.raises(OSError, match="could not write"):
+        w.write({**FRAME, "frame": 2})
+    w.close()
+    rec = read_recording(p)
+    assert len(rec.frames) == 1 and rec.truncated and w.frames_written == 1
+
+
+@pytest.mark.parametrize("target, message", [
+    ("/dev/full", "No space left on device"),
+    ("/proc/cba-test.jsonl", "cannot write the recording"),
+    ("file/inside.jsonl", "cannot write the recording"),
+    (".", "it is a folder"),
+])
+def test_check_writable(tmp_path, target, message):
+    from cba.recording import check_writable
+
+    (tmp_path / "file").write_text("x")
+    path = target if target.startswith("/") else tmp_path / target
+    with pytest.raises(ValueError, match=message):
+        check_writable(path)
+
+
+def test_check_writable_leaves_nothing_behind(tmp_path):
+    from cba.recording import check_writable
+
+    check_writable(tmp_path / "new" / "r.jsonl")
+    assert not (tmp_path / "new" / "r.jsonl").exists()
+    (tmp_path / "empty.jsonl").write_text("")
+    check_writable(tmp_path / "empty.jsonl")
+    assert (tmp_path / "empty.jsonl").read_text() == ""
+    (tmp_path / "full.jsonl").write_text("{}\n")
+    with pytest.raises(FileExistsError):
+        check_writable(tmp_path / "full.jsonl")
