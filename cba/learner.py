@@ -40,7 +40,7 @@ from sklearn.neighbors import KDTree
 
 from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .methods import METHODS, Method, get_method
-from .records import Decision, Demonstration
+from .records import MAX_ABS_STATE, Decision, Demonstration
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
                     read_json_file, software_versions)
 from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
@@ -53,9 +53,6 @@ CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max":
 _FORMAT = "cba-learner"
 _VERSION = 1
 _DEFAULT = object()
-
-#: States are refused beyond this magnitude: squared distances of larger values overflow to inf.
-MAX_ABS_STATE = 1e100
 
 #: The options of `CBAMixin._cba_setup` (what a saved ``config`` may set; other keys are dropped).
 OPTION_NAMES = ("policy", "method", "confidence", "distance_factor", "retrain_every", "auto_retrain", "autonomy",
@@ -510,13 +507,15 @@ class CBAMixin:
                 "timestep": self._t, "demonstrations": [d.to_dict() for d in self._demos], "model": self.model_info}
 
     @staticmethod
-    def options_from_config(config, where="") -> dict:
+    def options_from_config(config, where="", field="config") -> dict:
         """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
         the policy decoded from the table of `cba.saved` (a file never names code), keys this
         version does not know dropped, and every value checked as the constructor checks it.
 
         Raises:
-            ValueError: a value the constructor would refuse; the message starts with ``where``.
+            ValueError: a value the constructor would refuse; the message starts with ``where``
+                (the file) and names the ``field`` (``config`` in a saved learner, ``learner`` in
+                a recording's header).
 
         Example:
             >>> CBAMixin.options_from_config({"policy": "gmm", "method": "cd", "future_option": 1})
@@ -524,14 +523,15 @@ class CBAMixin:
         """
         prefix = f"{where}: " if where else ""
         if not isinstance(config, dict):
-            raise ValueError(f"{prefix}the learner configuration must be an object, got {type(config).__name__}")
+            raise ValueError(f"{prefix}{field}: the learner configuration must be an object, "
+                             f"got {type(config).__name__}")
         out = {k: v for k, v in config.items() if k in OPTION_NAMES}
         if "policy" in out:
-            out["policy"] = policy_from_json(out["policy"], where)
+            out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy")
         try:
             CBAMixin()._cba_setup(**out)  # the constructor's own checks, on a throwaway object
         except (ValueError, TypeError) as e:
-            raise ValueError(f"{prefix}learner configuration: {e}") from None
+            raise ValueError(f"{prefix}{field}: learner configuration: {e}") from None
         return out
 
     def save(self, path):

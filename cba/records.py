@@ -6,12 +6,15 @@ import math
 import numbers
 from dataclasses import asdict, dataclass
 
-__all__ = ["Decision", "Demonstration", "SOURCES"]
+__all__ = ["Decision", "Demonstration", "SOURCES", "MAX_ABS_STATE"]
 
 #: Where a demonstration came from: the non-interactive start, an answer to the agent's
 #: request (Confident Execution), a correction of an autonomous action (Corrective
 #: Demonstration, labels s_c), or the teacher's own initiative (teacher-guided).
 SOURCES = ("initial", "requested", "corrective", "teacher")
+
+#: States are refused beyond this magnitude: squared distances of larger values overflow to inf.
+MAX_ABS_STATE = 1e100
 
 
 @dataclass(frozen=True)

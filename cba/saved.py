@@ -26,7 +26,7 @@ import platform
 from pathlib import Path
 
 from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier
-from .records import SOURCES
+from .records import MAX_ABS_STATE, SOURCES
 
 __all__ = ["POLICY_CLASSES", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
            "check_demonstrations", "check_model_info", "read_json_file", "software_versions", "version_differences"]
@@ -250,8 +250,9 @@ def check_demonstrations(items, n_features=None, actions=None, where="demonstrat
         if missing:
             raise _Invalid(at, f"missing {', '.join(missing)}")
         s = d["state"]
-        if not (isinstance(s, list) and s and all(_real(x) for x in s)):
-            raise _Invalid(f"{at}.state", f"must be a non-empty list of finite numbers, got {_short(s)}")
+        if not (isinstance(s, list) and s and all(_real(x) and abs(x) <= MAX_ABS_STATE for x in s)):
+            raise _Invalid(f"{at}.state", f"must be a non-empty list of numbers within +-{MAX_ABS_STATE:g}, "
+                                          f"got {_short(s)}")
         if n_features is not None and len(s) != n_features:
             raise _Invalid(f"{at}.state", f"has length {len(s)}, expected {n_features}")
         n_features = len(s)

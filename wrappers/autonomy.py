@@ -37,7 +37,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.spaces.utils import flatdim, flatten
 
 from cba import CBAMixin
-from cba.learner import MAX_ABS_STATE
+from cba.records import MAX_ABS_STATE
 from cba.recording import RecordingWriter, check_writable
 
 __all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "observation_flattener"]

@@ -158,7 +158,10 @@ class Replay:
         self.header = h
         at = f"{self.recording.path}:1"
         fields = _header_fields(h, at)
-        config = CBAMixin.options_from_config(fields["learner"], f"{at}: learner")
+        try:
+            config = CBAMixin.options_from_config(fields["learner"], at, "learner")
+        except ValueError as e:
+            raise RecordingError(str(e)) from None
         if fields["mode"] is not None and "method" not in config:
             config["method"] = fields["mode"]
         config["auto_retrain"] = False
@@ -356,7 +359,7 @@ def _header_fields(h, at) -> dict:
     if not isinstance(learner, dict):
         raise RecordingError(f"{at}: learner must be an object, got {learner!r}")
     mode = h.get("mode")
-    if mode is not None and mode not in METHODS:
+    if mode is not None and not (isinstance(mode, str) and mode in METHODS):
         raise RecordingError(f"{at}: mode must be one of {tuple(METHODS)}, got {mode!r}")
     initial = h.get("initial_demos")
     if initial is None:

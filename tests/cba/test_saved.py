@@ -269,7 +269,7 @@ def real_file(tmp_path_factory):
     return data, [p for p in _paths(data) if p]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(__import__("os").environ.get("FUZZ", 150)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_any_value_in_any_field_loads_or_names_the_file(tmp_path, real_file, data):
     original, paths = real_file
@@ -293,7 +293,7 @@ def test_any_value_in_any_field_loads_or_names_the_file(tmp_path, real_file, dat
     assert path.read_bytes() == before
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(__import__("os").environ.get("FUZZ", 100)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(blob=st.binary(max_size=300))
 def test_any_bytes_load_or_name_the_file(tmp_path, blob):
     path = tmp_path / "bytes.json"
