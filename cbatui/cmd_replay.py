@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from cbatui.cli import positive_float
 
-__all__ = ["add_arguments", "run", "check_line", "versions_line"]
+__all__ = ["add_arguments", "run", "check_line", "versions_line", "player_report"]
 
 
 def add_arguments(parser):
@@ -92,17 +92,26 @@ def run(args) -> int:
             print(first)
         print(check_line(result, args.file))
         return 0 if result.mismatches == 0 else 1
-    from cba.saved import version_differences
     from cbatui.replay_app import ReplayApp
     from wrappers.replay import Replay
 
-    replay = Replay(args.file, render_mode="ansi")
-    app = ReplayApp(replay, speed=args.speed)
+    app = ReplayApp(Replay(args.file, render_mode="ansi"), speed=args.speed)
     app.run()
-    first = versions_line(version_differences(replay.header.get("versions")))
+    lines, code = player_report(app)
+    print("\n".join(lines))
+    return code
+
+
+def player_report(app) -> tuple[list[str], int]:
+    """What ``cbatui replay FILE`` prints after the player closes, and its exit code: 0 only when
+    every frame shown matched and none failed to replay (the same verdict as ``--check``)."""
+    from cba.saved import version_differences
+
+    lines = []
+    first = versions_line(version_differences(app.header.get("versions")))
     if first:
-        print(f"cbatui: {first}")
+        lines.append(f"cbatui: {first}")
     if app.error is not None:
-        print(f"cbatui: replay stopped after {app.frames} frames: {app.error}")
-    print(f"cbatui: replayed {app.frames} frames, {app.mismatches} mismatches")
-    return 0 if app.mismatches == 0 else 1
+        lines.append(f"cbatui: replay stopped after {app.frames} frames: {app.error}")
+    lines.append(f"cbatui: replayed {app.frames} frames, {app.mismatches} mismatches")
+    return lines, 0 if app.mismatches == 0 else 1

@@ -139,10 +139,10 @@ class ReplayApp(RoadApp):
         counted = record.get("counted_as")
         if counted in ("initial", "requested", "corrective", "teacher"):
             self._counts[counted] += 1
-        info = record.get("info") or item.info or {}
+        info = record.get("info") if isinstance(record.get("info"), dict) else (item.info or {})
         if counted != "waiting" and record.get("action") is not None:
-            if info.get("lane") is not None:
-                self._lanes[int(info["lane"])] += 1
+            if isinstance(info.get("lane"), int):  # the file's info is shown, not trusted
+                self._lanes[info["lane"]] += 1
             if info.get("collision"):
                 self.collisions += 1
             d = record.get("decision")

@@ -95,9 +95,9 @@ def history_from_recording(path) -> dict:
         frames += 1
         if r.get("counted_as") == "waiting" or r.get("action") is None:
             continue
-        info = r.get("info") or {}
-        if info.get("lane") is not None:
-            lanes[int(info["lane"])] = lanes.get(int(info["lane"]), 0) + 1
+        info = r.get("info") if isinstance(r.get("info"), dict) else {}
+        if isinstance(info.get("lane"), int) and not isinstance(info["lane"], bool):
+            lanes[info["lane"]] = lanes.get(info["lane"], 0) + 1
         if info.get("collision"):
             collisions += 1
     return {"frames": frames, "lanes": lanes, "collisions": collisions}
