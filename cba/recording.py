@@ -169,8 +169,8 @@ class RecordingWriter:
             self._file.flush()
         except OSError as e:
             # what reached the disk stays readable: at worst a cut-off last line, which readers drop
-            self.failed = (f"could not write to the recording {self.path} ({e.strerror or e}); it holds the "
-                           f"records before this one")
+            self.failed = (f"could not write to the recording {self.path} ({e.strerror or e}); it holds "
+                           f"the records before this one")
             try:
                 self._file.close()
             except OSError:

@@ -263,7 +263,8 @@ class TeachApp(RoadApp):
 
     def _recording_failed(self, error) -> None:
         """The recording cannot be written (the disk is full): stop, keeping what was written."""
-        self.write_error = " ".join(str(error).split())
+        text = error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+        self.write_error = " ".join(text.split())
         self.close_session()
         self.exit(self.frame, return_code=1)
 

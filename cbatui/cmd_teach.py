@@ -82,8 +82,7 @@ def run(args) -> int:
     app.run()
     where = Path(where).resolve()
     if app.write_error is not None:
-        print(f"cbatui: error: {app.write_error}; stopped after {app.frame} frames, the recording in {where} "
-              f"holds the frames before it", file=sys.stderr)
+        print(f"cbatui: error: {app.write_error}; stopped at frame {app.frame}", file=sys.stderr)
         return 1
     print(f"cbatui: {app.frame} frames; recording in {where}")
     return 0

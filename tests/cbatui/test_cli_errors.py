@@ -224,8 +224,8 @@ def test_the_teach_command_reports_a_full_disk(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(TeachApp, "run", run)
     assert main(["teach", "--record", str(tmp_path / "r.jsonl")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("cbatui: error: could not write to the recording X (No space left on device); "
-                          "stopped after 7 frames") and "\n" not in err
+    assert err == ("cbatui: error: could not write to the recording X (No space left on device); stopped at "
+                   "frame 7")
 
 
 @pytest.mark.parametrize("target, words", [
