@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     if args.ceiling:
         return ceiling(args)
 
-    from wrappers.experiment import ExperimentConfig, format_summary, parse_methods, parse_seeds, run_experiment
+    from experiments.section6 import ExperimentConfig, format_summary, parse_methods, parse_seeds, run_experiment
 
     kw = {k: v for k, v in (("max_demos", args.max_demos), ("max_steps", args.max_steps)) if v is not None}
     config = ExperimentConfig(teacher_kwargs=args.teacher_kwargs, driver=args.driver, **kw)
@@ -86,7 +86,7 @@ def ceiling(args) -> int:
     from threadpoolctl import threadpool_limits
 
     from cba import CBALearner
-    from wrappers.experiment import Domain, parse_seeds, tv_distance
+    from experiments.section6 import Domain, parse_seeds, tv_distance
 
     threadpool_limits(1)
     domain = Domain("highway", teacher_kwargs=args.teacher_kwargs, driver=args.driver)

@@ -5,7 +5,7 @@
 - `make_classifier`, `GaussianMixtureClassifier`, `SklearnConfidenceClassifier`: C : s -> (a, c, db).
 - `distance_threshold`, `boundary_thresholds`, `apply_autonomy`: the thresholds of section 4.
 - `METHODS`: the presets tg, ce_s, ce_m, cd, cba of section 6.2.
-- `recording`: the JSON Lines session format shared by the terminal app and the wrappers.
+- `saved`: what a saved learner may name and hold (checked; a file never names code).
 
 Example:
     >>> from cba import CBALearner
@@ -18,7 +18,7 @@ Example:
 from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
 from .methods import METHODS, Method, get_method
-from . import recording
+from . import saved
 from .records import SOURCES, Decision, Demonstration
 from .thresholds import apply_autonomy, boundary_thresholds, distance_threshold, mean_nearest_neighbour_distance
 
@@ -40,5 +40,5 @@ __all__ = [
     "boundary_thresholds",
     "distance_threshold",
     "mean_nearest_neighbour_distance",
-    "recording",
+    "saved",
 ]

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from sklearn.base import clone
 
 __all__ = [
     "GaussianMixtureClassifier",
@@ -324,6 +323,8 @@ class SklearnConfidenceClassifier:
         self.n_boundaries_ = len(self.classes_)
         self.estimator_ = None
         if len(self.classes_) > 1:
+            from sklearn.base import clone
+
             self.estimator_ = clone(self.estimator).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)

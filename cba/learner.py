@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sklearn.neighbors import KDTree
 
 from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .methods import METHODS, Method, get_method
@@ -489,6 +488,8 @@ class CBAMixin:
                                                  cfg["confidence_std"])
         elif conf is not None:
             single = float(conf)
+        from sklearn.neighbors import KDTree
+
         tree = KDTree(X)
         factor = cfg["distance_factor"]
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)

@@ -19,6 +19,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import numbers
@@ -28,14 +29,16 @@ from pathlib import Path
 from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier
 from .records import MAX_ABS_STATE, SOURCES
 
-__all__ = ["POLICY_CLASSES", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
+__all__ = ["POLICY_CLASSES", "policy_classes", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
            "check_demonstrations", "check_model_info", "read_json_file", "software_versions", "version_differences"]
 
 #: A saved learner larger than this is refused (it would be read into memory whole).
 MAX_FILE_BYTES = 256 * 2**20
 
 
-def _policy_classes() -> dict:
+@functools.cache
+def policy_classes() -> dict:
+    """`POLICY_CLASSES`, built on first use (importing scikit-learn's estimators takes a second)."""
     from sklearn.ensemble import ExtraTreesClassifier, GradientBoostingClassifier, RandomForestClassifier
     from sklearn.linear_model import LogisticRegression
     from sklearn.naive_bayes import GaussianNB
@@ -49,8 +52,11 @@ def _policy_classes() -> dict:
     return {cls.__name__: cls for cls in classes}
 
 
-#: The classes a file may name as its policy, by class name (the whole list: nothing else is made).
-POLICY_CLASSES = _policy_classes()
+def __getattr__(name):
+    if name == "POLICY_CLASSES":
+        #: The classes a file may name as its policy, by class name (the whole list: nothing else is made).
+        return policy_classes()
+    raise AttributeError(f"module 'cba.saved' has no attribute {name!r}")
 
 
 class _Invalid(ValueError):
@@ -86,15 +92,15 @@ def _plain(value):
 def _class_of(name, where):
     if not isinstance(name, str):
         raise _Invalid(where, f"a policy class must be a name, got {name!r}")
-    cls = POLICY_CLASSES.get(name)
+    cls = policy_classes().get(name)
     if cls is None:
         # files written before version 0.2 gave the module path; accept it only when it is that
         # class's real module path (a string comparison: nothing is imported)
         module, _, short = name.rpartition(".")
-        cls = POLICY_CLASSES.get(short)
+        cls = policy_classes().get(short)
         if cls is None or module not in (cls.__module__, cls.__module__.rsplit(".", 1)[0]):
             raise _Invalid(where, f"unknown policy class {name!r}; a file may name one of "
-                                  f"{', '.join(sorted(POLICY_CLASSES))}")
+                                  f"{', '.join(sorted(policy_classes()))}")
     return cls
 
 
@@ -114,9 +120,9 @@ def policy_to_json(policy):
         return policy
     est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
     name = type(est).__name__
-    if POLICY_CLASSES.get(name) is not type(est):
+    if policy_classes().get(name) is not type(est):
         raise ValueError(f"cannot save a policy of class {type(est).__module__}.{type(est).__qualname__}: a saved "
-                         f"learner or recording may name one of {', '.join(sorted(POLICY_CLASSES))} "
+                         f"learner or recording may name one of {', '.join(sorted(policy_classes()))} "
                          f"or {', '.join(CLASSIFIER_NAMES)}")
     params = _plain(est.get_params(deep=False))
     if not _is_json(params):

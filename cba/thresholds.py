@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from sklearn.neighbors import KDTree
 
 __all__ = [
     "mean_nearest_neighbour_distance",
@@ -38,7 +37,10 @@ def mean_nearest_neighbour_distance(states, tree=None) -> float:
     X = np.asarray(states, dtype=float)
     if len(X) < 2:
         return 0.0
-    tree = tree if tree is not None else KDTree(X)
+    if tree is None:
+        from sklearn.neighbors import KDTree
+
+        tree = KDTree(X)
     dist, _ = tree.query(X, k=2)
     return float(dist[:, 1].mean())
 

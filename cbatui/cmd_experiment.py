@@ -2,7 +2,7 @@
 
 Runs the chosen methods (tg, ce_s, ce_m, cd, cba, and the baselines dagger, hg-dagger) for each
 seed in parallel processes, prints a compact summary, and optionally writes every number to
-``--json`` and Figures 8 and 9 to ``--plots``. The harness is `wrappers.experiment`; this module
+``--json`` and Figures 8 and 9 to ``--plots``. The harness is `experiments.section6`; this module
 only parses options and prints.
 
 Example:
@@ -55,7 +55,7 @@ def add_arguments(parser):
 
 def _config(args):
     from cbatui.cli import CLIError
-    from wrappers.experiment import ExperimentConfig
+    from experiments.section6 import ExperimentConfig
 
     try:
         thresholds = tuple(float(t) for t in str(args.ce_s_thresholds).split(",") if t.strip())
@@ -125,7 +125,7 @@ def _command(args) -> str:
 def _check_output(path):
     """--json is checked before the run (which takes minutes): a folder, a missing or read-only
     folder, or a full device is a one-line error now."""
-    from cba.recording import check_writable
+    from wrappers.recording import check_writable
     from cbatui.cli import CLIError
 
     parent = os.path.dirname(os.path.abspath(path))
@@ -147,7 +147,7 @@ def run(args) -> int:
     import json
 
     from cbatui.cli import CLIError
-    from wrappers.experiment import Domain, format_summary, parse_methods, parse_seeds, run_experiment
+    from experiments.section6 import Domain, format_summary, parse_methods, parse_seeds, run_experiment
 
     methods = parse_methods(args.method)
     seeds = parse_seeds(args.seeds)
@@ -172,7 +172,7 @@ def run(args) -> int:
             json.dump(result, f)
         print(f"wrote {args.json}")
     if args.plots:
-        from wrappers.experiment.figures import make_figures
+        from experiments.section6.figures import make_figures
 
         for path in make_figures(result, args.plots):
             print(f"wrote {path}")

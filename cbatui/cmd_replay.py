@@ -80,7 +80,7 @@ def versions_line(differences) -> str | None:
 
 
 def run(args) -> int:
-    from cba.recording import read_recording
+    from wrappers.recording import read_recording
 
     read_recording(args.file)  # a bad file fails here, before anything heavy starts
     if args.check:

@@ -2,7 +2,7 @@
 
 Trains each confidence classifier on synthetic 2-D data shaped like the paper's figures and
 prints, per classifier, the share of test points that are correct, misclassified and
-unclassified under the learned thresholds (see `cba.table1` and docs/table1.md).
+unclassified under the learned thresholds (see `experiments.section4` and docs/table1.md).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def add_arguments(parser):
 def run(args) -> int:
     import json
 
-    from cba.table1 import format_rows, run as run_table
+    from experiments.section4 import format_rows, run as run_table
 
     from cbatui.cli import CLIError
 

@@ -15,10 +15,7 @@ import math
 from datetime import date as _date
 from pathlib import Path
 
-__all__ = ["ENV_ID", "make_session", "default_record_path", "history_from_recording"]
-
-#: The env the app teaches on.
-ENV_ID = "cba/PaperHighway-v0"
+__all__ = ["make_session", "default_record_path", "history_from_recording"]
 
 
 def default_record_path(mode: str, folder="recordings", *, today=None) -> Path:
@@ -59,8 +56,8 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
     """
     import gymnasium
 
-    import wrappers  # noqa: F401  (registers cba/PaperHighway-v0)
     from cba import get_method
+    from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
@@ -87,7 +84,7 @@ def history_from_recording(path) -> dict:
 
     Frames where the agent waited for help (no time step) count as frames but not as timesteps.
     """
-    from cba.recording import read_recording
+    from wrappers.recording import read_recording
 
     rec = read_recording(path)
     lanes, collisions, frames = {}, 0, 0

@@ -9,7 +9,7 @@ familiar, and otherwise asks its teacher.
 Inside:
 
 - `ConfidenceBasedAutonomy`: the wrapper (with an optional JSON Lines recording, see
-  `cba.recording`);
+  `wrappers.recording`);
 - `STEP_SOURCES`: the values of ``info["cba"]["source"]``;
 - `observation_flattener`: the function that turns an observation into the learner's flat vector.
 
@@ -38,7 +38,7 @@ from gymnasium.spaces.utils import flatdim, flatten
 
 from cba import CBAMixin
 from cba.records import MAX_ABS_STATE
-from cba.recording import RecordingWriter, check_writable
+from wrappers.recording import RecordingWriter, check_writable
 
 __all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "observation_flattener"]
 
@@ -154,14 +154,14 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
     those (gymnasium's flatten). `step` and `reset` return the env's own observation; the learner
     sees the flat vector. NaN or inf in an observation is a ValueError.
 
-    **Recording.** With ``record=path`` a JSON Lines recording (`cba.recording`) is written: the
+    **Recording.** With ``record=path`` a JSON Lines recording (`wrappers.recording`) is written: the
     header at the first `reset` (``made_by``, ``seed`` of that reset, ``mode`` = the method,
     ``learner`` = the learner's configuration as JSON, ``env`` = ``{"id", "kwargs",
     "max_episode_steps"}`` of ``env.spec`` without ``render_mode``, ``initial_demos``,
     ``idle_action``, ``learner_state`` (`to_dict` output, only when the learner already had
     demonstrations, e.g. from `fit` or `restore`), then the ``record_header`` fields such as
     ``fps``), a ``reset`` record per
-    reset and a flushed ``frame`` record per step with the keys of `cba.recording` plus
+    reset and a flushed ``frame`` record per step with the keys of `wrappers.recording` plus
     ``source``, ``teacher_call`` (``"ask"``/``"correct"``: which teacher question the step posed,
     else null), ``key_from`` (``"step"``: the key was given to `step`; ``"teacher"``: the teacher
     object answered), ``reward``, ``terminated``, ``truncated``. ``model`` is written on the first

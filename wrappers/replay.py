@@ -1,4 +1,4 @@
-"""The replay engine: re-run a recorded session (`cba.recording`) and check it, or resume it.
+"""The replay engine: re-run a recorded session (`wrappers.recording`) and check it, or resume it.
 
 A recording's header says which env (``env.id``/``kwargs``) and which learner (``learner``)
 were used; each frame says which model was in force (``model``), where the autonomy knob stood
@@ -21,7 +21,7 @@ already registered (no ``module:Env`` form, which would make gymnasium import th
 plain JSON keyword arguments and no string that reads as a dotted Python path (some envs import
 what such a string names, e.g. highway-env's ``other_vehicles_type``); its learner's policy comes
 from the table in `cba.saved`; ``learner_state`` is an inline object, never a path. Every field a
-replay uses is checked, and a bad one is a `cba.recording.RecordingError` (a ValueError) that
+replay uses is checked, and a bad one is a `wrappers.recording.RecordingError` (a ValueError) that
 names the file and the line.
 
 Example:
@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 
 from cba import CBAMixin, METHODS
-from cba.recording import RecordingError, RecordingWriter, jsonable, read_recording
+from wrappers.recording import RecordingError, RecordingWriter, jsonable, read_recording
 from cba.saved import check_model_info, version_differences
 
 from .autonomy import ConfidenceBasedAutonomy
@@ -142,7 +142,7 @@ class Replay:
         **env_overrides: keyword arguments for ``gymnasium.make`` that replace the recorded ones.
 
     Raises:
-        cba.recording.RecordingError: not a readable recording, or a header field that is wrong
+        wrappers.recording.RecordingError: not a readable recording, or a header field that is wrong
             (the env id, its kwargs, the learner, ``learner_state``, ...); while iterating, a frame
             whose fields cannot be replayed. The message is ``"<path>:<line>: ..."``.
 
@@ -151,8 +151,6 @@ class Replay:
     """
 
     def __init__(self, path, *, render_mode=None, make_env=None, **env_overrides):
-        import wrappers  # noqa: F401  (registers the project's envs)
-
         self.recording = read_recording(path)
         h = self.recording.header
         self.header = h
@@ -328,6 +326,21 @@ def _no_code_names(value, where, depth=0):
         raise RecordingError(f"{where}: not a JSON value")
 
 
+#: Packages whose import registers envs a recording may name (a table of our code, never read from
+#: a file): highway-env's ``highway-v0``, ``highway-fast-v0``, ...
+ENV_PACKAGES = ("highway_env",)
+
+
+def _register_known_packages():
+    import importlib
+
+    for name in ENV_PACKAGES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+
+
 def _header_fields(h, at) -> dict:
     """The header fields a replay uses, checked (see the module docstring); RecordingError otherwise."""
     env = h.get("env")
@@ -342,8 +355,8 @@ def _header_fields(h, at) -> dict:
         if ":" in env_id:
             raise RecordingError(f"{at}: env.id {env_id!r} names a module to import (module:Env); a recording "
                                  f"may only name an env that is already registered")
-        import wrappers  # noqa: F401  (registers the project's envs)
-
+        if env_id not in gym.registry:
+            _register_known_packages()
         if env_id not in gym.registry:
             raise RecordingError(f"{at}: env.id {env_id!r} is not a registered env (register it, or pass make_env=)")
     kwargs = env.get("kwargs")
@@ -427,7 +440,7 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
     of the last frame (its current observation and info are `ConfidenceBasedAutonomy.last_obs` /
     ``last_info``), the recorded ``auto_retrain`` setting back (with a retrain now if one was due
     at the end, as the live session did it), and writes new frames to ``path``
-    (`cba.recording.RecordingWriter` with ``append=True``). A last line cut off by a crash is
+    (`wrappers.recording.RecordingWriter` with ``append=True``). A last line cut off by a crash is
     removed first (it could not be read; leaving it would make it a bad line in the middle).
 
     Args:

@@ -11,7 +11,7 @@ Inside:
   requests and corrects the agent's autonomous actions where they differ from its own;
 - the experts `cartpole_expert`, `mountaincar_expert` and `HighwayLaneExpert` (lateral actions of
   highway-env's ``highway-v0``/``highway-fast-v0`` with the Kinematics observation);
-- `ReplayTeacher`: the keys of a recording (`cba.recording`), in order.
+- `ReplayTeacher`: the keys of a recording (`wrappers.recording`), in order.
 
 Example:
     >>> teacher = ScriptedTeacher(cartpole_expert)
@@ -27,7 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 
 __all__ = ["Teacher", "ScriptedTeacher", "ReplayTeacher", "cartpole_expert", "mountaincar_expert",
            "HighwayLaneExpert"]
@@ -201,11 +201,11 @@ class ReplayTeacher:
     at other moments still gets the recorded demonstrations in order.
 
     Args:
-        path: a recording (`cba.recording`; a cut-off last line is dropped).
+        path: a recording (`wrappers.recording`; a cut-off last line is dropped).
 
     Example:
         >>> import tempfile, os
-        >>> from cba.recording import RecordingWriter
+        >>> from wrappers.recording import RecordingWriter
         >>> p = os.path.join(tempfile.mkdtemp(), "r.jsonl")
         >>> with RecordingWriter(p, {"mode": "cba"}) as w:
         ...     w.write({"type": "frame", "frame": 0, "state": [0.0], "decision": None, "key": 1,

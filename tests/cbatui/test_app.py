@@ -11,7 +11,7 @@ import threading
 
 import pytest
 
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 from cbatui.app import MIN_SIZE, TeachApp
 from cbatui.session import make_session
 from cbatui.widgets import EvaluationScreen, HelpScreen

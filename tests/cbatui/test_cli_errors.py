@@ -10,7 +10,7 @@ import sys
 import gymnasium as gym
 import pytest
 
-from cba.recording import RecordingWriter, read_recording
+from wrappers.recording import RecordingWriter, read_recording
 from cbatui.app import TeachApp
 from cbatui.cli import main
 from cbatui.cmd_replay import player_report
@@ -234,10 +234,10 @@ def test_the_teach_command_reports_a_full_disk(tmp_path, monkeypatch, capsys):
     ("missing/out.json", "does not exist"),
 ])
 def test_experiment_checks_json_before_the_run(tmp_path, capsys, monkeypatch, target, words):
-    import wrappers.experiment
+    import experiments.section6
 
     ran = []
-    monkeypatch.setattr(wrappers.experiment, "run_experiment", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr(experiments.section6, "run_experiment", lambda *a, **k: ran.append(1))
     path = target if target.startswith("/") else str(tmp_path / target)
     assert main(["experiment", "--domain", "toy", "--method", "cba", "--json", path, "--no-progress"]) == 2
     assert words in one_line_error(capsys, "--json: ")

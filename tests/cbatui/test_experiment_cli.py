@@ -104,7 +104,7 @@ def test_smoke_every_method_on_the_real_highway(tmp_path):
                "--no-progress", "--json", str(out)])
     assert rc == 0
     result = json.loads(out.read_text())
-    from wrappers.experiment import METHOD_NAMES
+    from experiments.section6 import METHOD_NAMES
 
     _check_result(result, list(METHOD_NAMES), [0], result["config"])
     # every method starts from the same 300 teacher demonstrations, so the first evaluation is shared
@@ -114,7 +114,7 @@ def test_smoke_every_method_on_the_real_highway(tmp_path):
 
 def test_driver_option_reaches_the_teacher(monkeypatch):
     """``--driver feature`` reaches the config (recorded in the JSON), the domain, and its driver."""
-    import wrappers.experiment
+    import experiments.section6
     from wrappers.highway import FeatureDriver, ScriptedDriver
 
     class Stop(Exception):
@@ -126,7 +126,7 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
         seen.append((config, domain))
         raise Stop
 
-    monkeypatch.setattr(wrappers.experiment, "run_experiment", fake)
+    monkeypatch.setattr(experiments.section6, "run_experiment", fake)
     for argv, name, cls in (([], "planner", ScriptedDriver), (["--driver", "feature"], "feature", FeatureDriver)):
         with pytest.raises(Stop):
             main(["experiment", "--method", "cba", *TINY, *argv])

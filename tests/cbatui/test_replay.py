@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 from cbatui.cli import main
 from cbatui.replay_app import SPEEDS, ReplayApp
 from wrappers.replay import Replay, check_recording

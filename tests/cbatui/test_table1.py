@@ -71,6 +71,6 @@ def test_bad_choices_are_usage_errors(capsys, args):
 
 def test_the_subcommand_module_imports_no_algorithm():
     code = ("import sys, cbatui.cmd_table1; "
-            "print(sorted(m for m in ('numpy', 'sklearn', 'cba', 'cba.table1', 'textual') if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'sklearn', 'cba', 'experiments.section4', 'textual') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -6,7 +6,7 @@ from datetime import date
 
 import pytest
 
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 from cbatui.cli import build_parser, main
 from cbatui.cmd_teach import build_app
 from cbatui.scripted import ScriptedKeys, drive

@@ -15,7 +15,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env
 
 import wrappers.autonomy
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 from wrappers.replay import check_recording
 from wrappers import STEP_SOURCES, ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
 

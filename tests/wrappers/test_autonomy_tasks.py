@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cba.recording import read_recording
+from wrappers.recording import read_recording
 from wrappers import check_recording
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

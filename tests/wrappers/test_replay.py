@@ -11,7 +11,7 @@ import gymnasium as gym
 import pytest
 
 import wrappers.replay
-from cba.recording import FRAME_KEYS, RecordingError, read_recording
+from wrappers.recording import FRAME_KEYS, RecordingError, read_recording
 from wrappers import (ConfidenceBasedAutonomy, Replay, ReplayResult, ScriptedTeacher, cartpole_expert,
                       check_recording, resume)
 

@@ -14,7 +14,7 @@ from gymnasium.error import ResetNeeded
 from hypothesis import HealthCheck, given, settings
 
 from cba import CBALearner
-from cba.recording import RecordingError, read_recording
+from wrappers.recording import RecordingError, read_recording
 from wrappers import ConfidenceBasedAutonomy, Replay, ScriptedTeacher, cartpole_expert, check_recording, resume
 
 TRACE_MODULE = "cba_hostile_trace_module"

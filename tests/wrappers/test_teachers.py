@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import wrappers.teachers
-from cba.recording import RecordingWriter
+from wrappers.recording import RecordingWriter
 from wrappers import (ConfidenceBasedAutonomy, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher, Teacher,
                       cartpole_expert, mountaincar_expert)
 
@@ -133,7 +133,7 @@ def test_replay_teacher_for_a_different_learner_gives_the_answers_in_order(tmp_p
     _session(tmp_path / "a.jsonl", 100, ScriptedTeacher(cartpole_expert), method="cba")
     teacher = ReplayTeacher(tmp_path / "a.jsonl")
     answers = [teacher([0.0] * 4, {}) for _ in range(5)]
-    from cba.recording import read_recording
+    from wrappers.recording import read_recording
 
     asked = [f["key"] for f in read_recording(tmp_path / "a.jsonl").frames if f["teacher_call"] == "ask"][:5]
     assert answers == asked

@@ -1,6 +1,7 @@
 """The CBA paper's highway (section 6.1) on highway-env, its evaluation protocol and a scripted teacher.
 
-Importing this package registers ``cba/PaperHighway-v0`` with gymnasium.
+``cba/PaperHighway-v0`` (`wrappers.ENV_ID`) is registered by ``import wrappers``, with an
+entry-point string: this package is imported when the env is made.
 
 - :class:`PaperHighwayEnv` (``env``): the five-lane road; ``default_config()`` documents the keys.
 - :class:`RoadView`, :func:`render_road` (``render``): the plain-ASCII top-down view.
@@ -20,11 +21,11 @@ Example:
 
 from __future__ import annotations
 
-import gymnasium as gym
 
+from wrappers import ENV_ID
 from wrappers.highway.driver import FeatureDriver, ScriptedDriver
 from wrappers.highway.env import PaperHighwayEnv
-from wrappers.highway.evaluation import ENV_ID, EVAL_NOISE_SEED, EVAL_STEPS, evaluate, make_eval_env
+from wrappers.highway.evaluation import EVAL_NOISE_SEED, EVAL_STEPS, evaluate, make_eval_env
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
 from wrappers.highway.render import RoadView, render_road
 
@@ -45,5 +46,4 @@ __all__ = [
     "render_road",
 ]
 
-if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="wrappers.highway.env:PaperHighwayEnv")
+

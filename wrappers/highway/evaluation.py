@@ -19,11 +19,11 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from wrappers import ENV_ID
 from wrappers.highway.geometry import FORWARD, N_LANES
 
-__all__ = ["EVAL_NOISE_SEED", "EVAL_STEPS", "ENV_ID", "evaluate", "make_eval_env"]
+__all__ = ["EVAL_NOISE_SEED", "EVAL_STEPS", "evaluate", "make_eval_env"]
 
-ENV_ID = "cba/PaperHighway-v0"
 EVAL_STEPS = 1000
 """The paper's evaluation length in steps (200 simulated seconds)."""
 EVAL_NOISE_SEED = 61
@@ -44,8 +44,6 @@ def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, no
         >>> env.unwrapped.config["segment"]
         'evaluation'
     """
-    import wrappers.highway  # noqa: F401  (registers the env id)
-
     config: dict[str, Any] = {"segment": "evaluation", "duration": int(steps)}
     if noise_std is not None:
         config["noise_std"] = noise_std

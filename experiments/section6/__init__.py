@@ -4,13 +4,13 @@
   evaluate every 100 for 1000 timesteps, stopping rules, caps, the CE_S sweep).
 - `run_method` (one method and seed), `run_teacher` (the teacher bar), `run_experiment` (every
   method and seed, in parallel processes), `summarize` / `format_summary`.
-- `Judge` and the simulated teachers (`wrappers.experiment.teachers`), the same judgement for
+- `Judge` and the simulated teachers (`experiments.section6.teachers`), the same judgement for
   every method.
 - `Domain`: the paper's highway, or the tiny `toy` road the unit tests use.
-- `wrappers.experiment.figures`: Figure 8 and Figure 9 (matplotlib, imported only there).
+- `experiments.section6.figures`: Figure 8 and Figure 9 (matplotlib, imported only there).
 
 Example:
-    >>> from wrappers.experiment import Domain, ExperimentConfig, run_experiment
+    >>> from experiments.section6 import Domain, ExperimentConfig, run_experiment
     >>> cfg = ExperimentConfig(initial_demos=40, eval_every=20, eval_steps=50, max_demos=70, max_steps=200)
     >>> result = run_experiment(["ce_m", "cd"], [0], cfg, domain=Domain("toy"), workers=1)
     >>> sorted(result["summary"]["methods"])

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .classifiers import CLASSIFIER_NAMES
-from .learner import CBALearner
+from cba.classifiers import CLASSIFIER_NAMES
+from cba.learner import CBALearner
 
 __all__ = [
     "DATASETS",

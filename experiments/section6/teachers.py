@@ -23,7 +23,7 @@ A teacher talks to the running experiment through a small context (see ``runner.
 ``ctx.note(key)`` (a counter that ends up in the run's ``training`` record).
 
 Example:
-    >>> from wrappers.experiment.toy import ToyDriver
+    >>> from experiments.section6.toy import ToyDriver
     >>> judge = Judge(ToyDriver(seed=0))
     >>> info = {"true_features": [2.0, 25.0, 1.0, 25.0], "lane": 2, "action_complete": True}
     >>> judge.assess(info, agent_action=0, teacher_action=1)   # driving into the car ahead
@@ -80,7 +80,7 @@ class Judge:
         oscillation_window: decisions within which a reversed lane change is an oscillation.
 
     Example:
-        >>> from wrappers.experiment.toy import ToyDriver
+        >>> from experiments.section6.toy import ToyDriver
         >>> judge = Judge(ToyDriver(seed=0), lane_patience=1)
         >>> info = {"true_features": [2.0, 25.0, 25.0, 25.0], "lane": 2, "action_complete": True}
         >>> [judge.assess(info, 0, 1) for _ in range(3)]      # kept the lane: tolerated once
@@ -321,8 +321,8 @@ def make_teacher(method, judge, config, rng) -> SimulatedTeacher:
     """The simulated teacher of ``method`` (one of ``METHOD_NAMES``).
 
     Example:
-        >>> from wrappers.experiment.protocol import ExperimentConfig
-        >>> from wrappers.experiment.toy import ToyDriver
+        >>> from experiments.section6.protocol import ExperimentConfig
+        >>> from experiments.section6.toy import ToyDriver
         >>> t = make_teacher("cba", Judge(ToyDriver(seed=0)), ExperimentConfig(), np.random.default_rng(0))
         >>> type(t).__name__, t.stop_rules
         ('CBATeacher', ('quiet',))

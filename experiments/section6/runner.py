@@ -2,7 +2,7 @@
 
 One run follows section 6.1: the scripted teacher drives for ``initial_demos`` decisions (the
 non-interactive start, the same for every method of a seed), the learner is fitted on them, and
-then the method's simulated teacher (`wrappers.experiment.teachers`) takes part until its
+then the method's simulated teacher (`experiments.section6.teachers`) takes part until its
 stopping rule fires or a hard cap is hit. The policy is evaluated on the fixed evaluation segment
 after the start, every ``eval_every`` demonstrations, and at the end.
 
@@ -12,7 +12,7 @@ context switches (a decision with teacher input after one without), the teacher'
 and a timeline per 100 timesteps (Figure 9).
 
 Example:
-    >>> from wrappers.experiment import Domain, ExperimentConfig
+    >>> from experiments.section6 import Domain, ExperimentConfig
     >>> cfg = ExperimentConfig(initial_demos=40, eval_every=20, eval_steps=50, max_demos=80, max_steps=300)
     >>> run = run_method("cba", 0, cfg, domain=Domain("toy"))
     >>> sum(run["demonstrations"][k] for k in ("initial", "requested", "corrective", "teacher")) == run["demonstrations"]["total"]
@@ -375,7 +375,7 @@ def code_version() -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=10).stdout.strip() or None
-        dirty = subprocess.run(["git", "status", "--porcelain", "cba", "wrappers/highway", "wrappers/experiment"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "cba", "wrappers/highway", "experiments/section6"],
                                cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}

@@ -1,4 +1,4 @@
-"""The experiment harness (wrappers.experiment) on the tiny toy road: protocol, judge, teachers, runner."""
+"""The experiment harness (experiments.section6) on the tiny toy road: protocol, judge, teachers, runner."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cba import CBALearner
-from wrappers.experiment import (
+from experiments.section6 import (
     Domain,
     ExperimentConfig,
     Judge,
@@ -22,14 +22,14 @@ from wrappers.experiment import (
     summarize,
     tv_distance,
 )
-from wrappers.experiment.teachers import (
+from experiments.section6.teachers import (
     CBATeacher,
     ConfidentExecutionTeacher,
     CorrectiveTeacher,
     HGDAggerTeacher,
     TeacherGuided,
 )
-from wrappers.experiment.toy import ToyDriver, ToyRoad, toy_evaluate
+from experiments.section6.toy import ToyDriver, ToyRoad, toy_evaluate
 
 TOY = Domain("toy")
 SMALL = ExperimentConfig(initial_demos=60, eval_every=20, eval_steps=100, max_demos=120, max_steps=400,
@@ -457,7 +457,7 @@ def test_ce_s_best_is_the_lowest_score():
 
 
 def test_figures(experiment, tmp_path):
-    from wrappers.experiment.figures import figure8, figure9, make_figures
+    from experiments.section6.figures import figure8, figure9, make_figures
 
     _, result = experiment
     paths = make_figures(result, tmp_path / "plots")
@@ -476,13 +476,13 @@ def test_figures_module_is_loaded_only_on_demand():
     import subprocess
     import sys
 
-    code = "import sys, wrappers.experiment; print('wrappers.experiment.figures' in sys.modules)"
+    code = "import sys, experiments.section6; print('experiments.section6.figures' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
 
 
 def test_markdown_table(experiment):
-    from wrappers.experiment import format_markdown
+    from experiments.section6 import format_markdown
 
     _, result = experiment
     lines = format_markdown(result).splitlines()
@@ -496,7 +496,7 @@ def test_doctests(module):
     import doctest
     import importlib
 
-    mod = importlib.import_module(f"wrappers.experiment.{module}")
+    mod = importlib.import_module(f"experiments.section6.{module}")
     failed, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
     assert failed == 0
 
@@ -509,7 +509,7 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
     driver = Domain("highway", teacher_kwargs={"inconsistency": 0.1}, driver="feature").make_driver(4)
     assert type(driver) is FeatureDriver and driver.inconsistency == 0.1 and driver.seed == 4
     # a run's judge is built from the driver that ExperimentConfig.driver names
-    import wrappers.experiment.runner as runner
+    import experiments.section6.runner as runner
 
     class Stop(Exception):
         pass

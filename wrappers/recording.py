@@ -151,7 +151,7 @@ class RecordingWriter:
             if self.path.exists() and self.path.stat().st_size > 0:
                 raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            from .saved import software_versions
+            from cba.saved import software_versions
 
             self.header = {"type": "header", "schema": SCHEMA_VERSION,
                            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

@@ -1,10 +1,10 @@
-"""cba.table1: the synthetic data of section 4 and the evaluation behind ``cbatui table1``."""
+"""experiments.section4: the synthetic data of section 4 and the evaluation behind ``cbatui table1``."""
 
 import numpy as np
 import pytest
 
 from cba import CBALearner
-from cba.table1 import DATASETS, FIXED_THRESHOLDS, THRESHOLD_MODES, evaluate, format_rows, make_dataset, run
+from experiments.section4 import DATASETS, FIXED_THRESHOLDS, THRESHOLD_MODES, evaluate, format_rows, make_dataset, run
 
 
 @pytest.mark.parametrize("name", DATASETS)

@@ -13,7 +13,7 @@ here needs a display.
 
 Example:
     >>> import os, tempfile
-    >>> from wrappers.experiment import Domain, ExperimentConfig, run_experiment
+    >>> from experiments.section6 import Domain, ExperimentConfig, run_experiment
     >>> cfg = ExperimentConfig(initial_demos=40, eval_every=20, eval_steps=50, max_demos=70, max_steps=200)
     >>> result = run_experiment(["cba"], [0], cfg, domain=Domain("toy"), workers=1)
     >>> paths = make_figures(result, tempfile.mkdtemp())

@@ -2,7 +2,7 @@
 
 A `Domain` is plain data (it crosses process boundaries): ``Domain("highway")`` is the paper's
 road (``cba/PaperHighway-v0``, `wrappers.highway.ScriptedDriver`, `wrappers.highway.evaluate`);
-``Domain("toy")`` is the tiny stand-in of `wrappers.experiment.toy` that the unit tests use.
+``Domain("toy")`` is the tiny stand-in of `experiments.section6.toy` that the unit tests use.
 
 Example:
     >>> d = Domain("toy")
@@ -17,10 +17,10 @@ from __future__ import annotations
 import inspect
 from dataclasses import dataclass, field
 
-__all__ = ["Domain", "DOMAINS", "DRIVERS", "ENV_ID"]
+__all__ = ["Domain", "DOMAINS", "DRIVERS"]
 
 #: The Gymnasium id of the paper's highway.
-ENV_ID = "cba/PaperHighway-v0"
+from wrappers import ENV_ID
 #: The domains a `Domain` can name.
 DOMAINS = ("highway", "toy")
 #: The highway's teachers: ``"planner"`` (`wrappers.highway.ScriptedDriver`, plans over every car)
@@ -63,8 +63,6 @@ class Domain:
 
             return ToyRoad(**self.env_kwargs)
         import gymnasium
-
-        import wrappers  # noqa: F401  (registers cba/PaperHighway-v0)
 
         return gymnasium.make(ENV_ID, **self.env_kwargs)
 

@@ -1,4 +1,4 @@
-"""cba.recording: the JSON Lines session format (header, flushed lines, cut-off last line, errors)."""
+"""wrappers.recording: the JSON Lines session format (header, flushed lines, cut-off last line, errors)."""
 
 import json
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cba import CBALearner, Decision
-from cba.recording import FRAME_KEYS, SCHEMA_VERSION, RecordingError, RecordingWriter, jsonable, read_recording
+from wrappers.recording import FRAME_KEYS, SCHEMA_VERSION, RecordingError, RecordingWriter, jsonable, read_recording
 
 FRAME = {"type": "frame", "frame": 0, "state": [1.0, 2.0], "decision": None, "key": None, "counted_as": None,
          "action": 0}
@@ -153,11 +153,11 @@ def test_a_line_of_nested_brackets_is_a_corrupted_line(tmp_path):
 
 
 def test_an_endless_line_is_refused(tmp_path, monkeypatch):
-    import cba.recording
+    import wrappers.recording
 
     with pytest.raises(RecordingError, match="/dev/zero:1: line longer than 64 MiB"):
         read_recording("/dev/zero")
-    monkeypatch.setattr(cba.recording, "MAX_LINE_BYTES", 400)
+    monkeypatch.setattr(wrappers.recording, "MAX_LINE_BYTES", 400)
     p = write(tmp_path / "r.jsonl", {**FRAME, "state": [1.0] * 100})
     with pytest.raises(RecordingError, match="r.jsonl:2: line longer than"):
         read_recording(p)
@@ -227,7 +227,7 @@ def test_a_write_that_fails_mid_session_keeps_what_was_written(tmp_path):
     (".", "it is a folder"),
 ])
 def test_check_writable(tmp_path, target, message):
-    from cba.recording import check_writable
+    from wrappers.recording import check_writable
 
     (tmp_path / "file").write_text("x")
     path = target if target.startswith("/") else tmp_path / target
@@ -236,7 +236,7 @@ def test_check_writable(tmp_path, target, message):
 
 
 def test_check_writable_leaves_nothing_behind(tmp_path):
-    from cba.recording import check_writable
+    from wrappers.recording import check_writable
 
     check_writable(tmp_path / "new" / "r.jsonl")
     assert not (tmp_path / "new" / "r.jsonl").exists()
