@@ -40,6 +40,9 @@ def check_line(result, path) -> str:
             where += f", line {result.line}"
         detail = getattr(result, "detail", None)
         line += f" (first at {where}" + (f": {' '.join(str(detail).split())}" if detail else "") + ")"
+    drift = getattr(result, "max_drift", 0.0)
+    if drift:
+        line += f", floats within {drift:.1e} of the recorded ones"
     truncated = result.truncated
     if truncated:
         k = truncated if isinstance(truncated, int) and not isinstance(truncated, bool) else _last_line(path)

@@ -35,7 +35,7 @@ Example:
     >>> env.close()
     >>> check_recording(path)
     ReplayResult(frames_checked=30, mismatches=0, truncated=False, first_mismatch=None, detail=None, line=None,
-                 version_differences=())
+                 max_drift=0.0, version_differences=())
 """
 
 from __future__ import annotations
@@ -67,14 +67,18 @@ class ReplayStep:
     decision: object
     """The replayed `cba.Decision` (None when no decision was made)."""
     matches: bool
-    """The replayed decision equals the recorded one (exactly, as JSON dicts; None == None), and so
-    do the state the learner saw and the executed action."""
+    """The replayed decision matches the recorded one (its action, boundary, ``autonomous`` and
+    ``trained_on`` exactly, its floats within `FLOAT_TOLERANCE`; None == None), and so do the
+    state the learner saw (within the tolerance), the executed action and the step's source."""
     obs: object
     """The observation after the replayed step."""
     info: dict
     """The info of the replayed step (with ``info["cba"]``)."""
     reason: str | None = None
     """What differed, when `matches` is False."""
+    drift: float = 0.0
+    """The largest relative difference of a float (confidence, distance, thresholds, state) from
+    the recorded one; up to `FLOAT_TOLERANCE` it counts as a match."""
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,8 @@ class ReplayResult:
     """What differed at the first mismatch (or the error that stopped the replay)."""
     line: int | None = None
     """The file's line number of the first mismatching frame."""
+    max_drift: float = 0.0
+    """The largest relative float difference seen in frames that matched (see `ReplayStep.drift`)."""
     version_differences: tuple = field(default=())
     """How the versions the file was made with differ from this machine's (``"numpy 2.3.0 (here
     2.4.6)"``, ...); empty when they agree or the file has no ``versions``."""
@@ -287,18 +293,69 @@ class Replay:
         self._over = bool(terminated or truncated)
         d = info["cba"]["decision"]
         replayed = None if d is None else _as_json(d.to_dict())
-        reason = None
-        if replayed != recorded:
-            reason = f"decision {replayed} != recorded {recorded}"
-        elif rec.get("state") is not None and state != rec["state"]:
-            reason = f"state {state} != recorded {rec['state']}"
-        elif info["cba"]["action"] != rec.get("action"):
+        drift = 0.0
+        reason, drift = _compare_decision(replayed, recorded)
+        if reason is None and rec.get("state") is not None:
+            r, dr = _compare_floats(state, rec["state"])
+            reason, drift = (f"state {state} != recorded {rec['state']}" if r else None), max(drift, dr)
+        if reason is None and info["cba"]["action"] != rec.get("action"):
             reason = f"action {info['cba']['action']} != recorded {rec.get('action')}"
-        return ReplayStep(index, rec, d, reason is None, obs, info, reason)
+        if reason is None and "source" in rec and info["cba"]["source"] != rec["source"]:
+            reason = f"source {info['cba']['source']!r} != recorded {rec['source']!r}"
+        return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift)
 
 
 def _as_json(value):
     return json.loads(json.dumps(jsonable(value)))
+
+
+#: Relative tolerance of a float in a replay (a confidence, a distance, a threshold, the state):
+#: another CPU or BLAS may differ in the last digits. Discrete fields must match exactly.
+FLOAT_TOLERANCE = 1e-9
+#: The fields of a decision that must match exactly.
+DISCRETE_FIELDS = ("action", "boundary", "autonomous", "trained_on")
+
+
+def _drift(a, b):
+    """``(matches, relative drift)`` of two recorded numbers (``"inf"``/``"nan"`` strings compare exactly)."""
+    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) \
+            or not isinstance(b, (int, float)):
+        return a == b, 0.0
+    if a == b:
+        return True, 0.0
+    scale = max(abs(a), abs(b))
+    drift = abs(a - b) / scale
+    return drift <= FLOAT_TOLERANCE or abs(a - b) <= 1e-300, drift
+
+
+def _compare_floats(xs, ys):
+    """``(differs, largest relative drift)`` of two lists of numbers."""
+    if not isinstance(xs, list) or not isinstance(ys, list) or len(xs) != len(ys):
+        return True, 0.0
+    worst, differs = 0.0, False
+    for x, y in zip(xs, ys):
+        ok, drift = _drift(x, y)
+        differs |= not ok
+        worst = max(worst, drift)
+    return differs, worst
+
+
+def _compare_decision(replayed, recorded):
+    """``(reason or None, largest relative drift)``: discrete fields exactly, floats within tolerance."""
+    if replayed is None or recorded is None:
+        return (None if replayed is recorded else f"decision {replayed} != recorded {recorded}"), 0.0
+    worst = 0.0
+    for key in sorted(set(replayed) | set(recorded)):
+        a, b = replayed.get(key), recorded.get(key)
+        if key in DISCRETE_FIELDS:
+            ok = a == b and type(a) is type(b) if isinstance(a, bool) or isinstance(b, bool) else a == b
+            drift = 0.0
+        else:
+            ok, drift = _drift(a, b)
+        if not ok:
+            return f"decision {key} {a!r} != recorded {b!r} (decision {replayed})", drift
+        worst = max(worst, drift)
+    return None, worst
 
 
 def _int(v) -> bool:
@@ -409,6 +466,7 @@ def check_recording(path, **replay_options) -> ReplayResult:
     replay = Replay(path, **replay_options)
     checked = mismatches = 0
     first = detail = line = None
+    drift = 0.0
     it = iter(replay)
     frame_lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
     while True:
@@ -424,12 +482,14 @@ def check_recording(path, **replay_options) -> ReplayResult:
             mismatches += 1
             break
         checked += 1
+        if step.matches:
+            drift = max(drift, step.drift)
         if not step.matches:
             mismatches += 1
             if first is None:
                 first, detail, line = step.index, step.reason, frame_lines[step.index]
     replay.wrapper.close()
-    return ReplayResult(checked, mismatches, replay.truncated, first, detail, line,
+    return ReplayResult(checked, mismatches, replay.truncated, first, detail, line, drift,
                         tuple(version_differences(replay.header.get("versions"))))
 
 

@@ -14,7 +14,6 @@ Example:
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass, field
 
 __all__ = ["Domain", "DOMAINS", "DRIVERS"]
@@ -85,11 +84,4 @@ class Domain:
             return toy_evaluate(policy, steps, **self.env_kwargs)
         from wrappers.highway import evaluate
 
-        kwargs = {}
-        if self.env_kwargs:
-            params = inspect.signature(evaluate).parameters
-            if "config" in params:
-                kwargs["config"] = dict(self.env_kwargs)
-            elif any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-                kwargs.update(self.env_kwargs)
-        return evaluate(policy, steps=steps, **kwargs)
+        return evaluate(policy, steps=steps, config=dict(self.env_kwargs))

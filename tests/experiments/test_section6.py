@@ -541,3 +541,15 @@ def test_driver_option_is_recorded_and_checked():
                                                           max_demos=30, max_steps=40, quiet_decisions=10),
                             domain=Domain("toy"), workers=1)
     assert result["domain"]["driver"] == "planner" and result["config"]["driver"] == "planner"
+
+
+def test_env_settings_reach_the_evaluation(monkeypatch):
+    import wrappers.highway.evaluation as evaluation
+
+    made = []
+    real = evaluation.make_eval_env
+    monkeypatch.setattr(evaluation, "make_eval_env", lambda **kw: made.append(kw) or real(**kw))
+    Domain("highway", {"noise_std": 0.0}).evaluate(lambda obs, info: 0, 5)
+    assert made and made[0]["config"] == {"noise_std": 0.0}
+    env = real(steps=5, config={"noise_std": 0.0, "segment": "training"})
+    assert env.unwrapped.config["noise_std"] == 0.0 and env.unwrapped.config["segment"] == "evaluation"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import doctest
 import json
+import re
 import threading
 import time
 
@@ -314,3 +315,52 @@ def test_replay_needs_an_env_id(tmp_path):
 def test_doctests():
     result = doctest.testmod(wrappers.replay, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0 and result.attempted > 0
+
+
+# -- float noise: discrete fields exactly, floats within a relative tolerance -------------------
+
+def _perturbed(path, tmp_path, edit):
+    lines = path.read_bytes().split(b"\n")
+    changed = None
+    for i, raw in enumerate(lines):
+        rec = json.loads(raw) if raw.strip() else {}
+        if rec.get("type") == "frame" and rec.get("decision") is not None and \
+                isinstance(rec["decision"].get("confidence"), float) and rec["decision"]["confidence"] > 0.1:
+            edit(rec)
+            lines[i] = json.dumps(rec).encode()
+            changed = rec["frame"]
+            break
+    out = tmp_path / "perturbed.jsonl"
+    out.write_bytes(b"\n".join(lines))
+    return out, changed
+
+
+@pytest.mark.parametrize("edit, matches", [
+    (lambda r: r["decision"].update(confidence=r["decision"]["confidence"] * (1 + 1e-12)), True),
+    (lambda r: r["decision"].update(distance=r["decision"]["distance"] * (1 - 3e-10)), True),
+    (lambda r: r["state"].__setitem__(0, r["state"][0] * (1 + 1e-11) + 1e-300), True),
+    (lambda r: r["decision"].update(confidence=r["decision"]["confidence"] * (1 + 1e-6)), False),
+    (lambda r: r["decision"].update(autonomous=not r["decision"]["autonomous"]), False),
+    (lambda r: r["decision"].update(autonomous=int(r["decision"]["autonomous"])), False),
+    (lambda r: r["decision"].update(boundary=r["decision"]["boundary"] + 1), False),
+    (lambda r: r["decision"].update(trained_on=r["decision"]["trained_on"] + 0.0 + 1), False),
+    (lambda r: r.update(source="teacher"), False),
+])
+def test_floats_drift_within_a_tolerance_discrete_fields_match_exactly(recorded, tmp_path, edit, matches):
+    path, frame = _perturbed(recorded[0], tmp_path, edit)
+    result = check_recording(path)
+    if matches:
+        assert result.mismatches == 0, result.detail
+        assert 0 < result.max_drift <= wrappers.replay.FLOAT_TOLERANCE
+    else:
+        assert result.mismatches >= 1 and result.first_mismatch == frame
+
+
+def test_check_line_reports_the_drift(recorded, tmp_path, capsys):
+    from cbatui.cli import main
+
+    path, _ = _perturbed(recorded[0], tmp_path, lambda r: r["decision"].update(
+        confidence=r["decision"]["confidence"] * (1 + 2e-12)))
+    assert main(["replay", "--check", str(path)]) == 0
+    out = capsys.readouterr().out.strip()
+    assert re.fullmatch(r"250 frames checked, 0 mismatches, floats within (2\.0|1\.9)e-12 of the recorded ones", out)

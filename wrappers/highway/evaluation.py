@@ -30,7 +30,8 @@ EVAL_NOISE_SEED = 61
 """``reset(seed=...)`` of every evaluation run: fixes the observation noise."""
 
 
-def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, noise_std: float | None = None) -> gym.Env:
+def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, noise_std: float | None = None,
+                  config: dict | None = None) -> gym.Env:
     """The evaluation segment as a gymnasium env (reset it with ``seed=EVAL_NOISE_SEED``).
 
     Args:
@@ -38,25 +39,28 @@ def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, no
             only sees more of it).
         render_mode: as for ``cba/PaperHighway-v0``.
         noise_std: observation noise [distance units]; ``None`` keeps the env's default.
+        config: further settings of ``cba/PaperHighway-v0`` (e.g. the training env's), applied
+            to the evaluation env too; its ``segment`` and ``duration`` are the evaluation's.
 
     Example:
         >>> env = make_eval_env(steps=10)
         >>> env.unwrapped.config["segment"]
         'evaluation'
     """
-    config: dict[str, Any] = {"segment": "evaluation", "duration": int(steps)}
+    settings: dict[str, Any] = {**(config or {}), "segment": "evaluation", "duration": int(steps)}
     if noise_std is not None:
-        config["noise_std"] = noise_std
-    return gym.make(ENV_ID, render_mode=render_mode, **config)
+        settings["noise_std"] = noise_std
+    return gym.make(ENV_ID, render_mode=render_mode, **settings)
 
 
-def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS) -> dict:
+def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS, *, config: dict | None = None) -> dict:
     """Drive ``policy`` over the evaluation segment and return the paper's two metrics.
 
     Args:
         policy: ``policy(obs, info) -> action`` (0 forward, 1 left, 2 right). It is called only
             when ``info["action_complete"]`` is True; otherwise the car keeps doing what it does.
         steps: how many steps to drive (>= 1; the paper uses 1000).
+        config: env settings (e.g. the training env's ``noise_std``), as for `make_eval_env`.
 
     Returns:
         ``{"lane_preference": [five fractions of the steps, lane 0 (left shoulder) first],
@@ -67,7 +71,7 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS)
     if not callable(policy):
         raise TypeError(f"evaluate requires a callable policy(obs, info) -> action, got {type(policy).__name__}")
     steps = int(steps)
-    env = make_eval_env(steps=steps)
+    env = make_eval_env(steps=steps, config=config)
     try:
         obs, info = env.reset(seed=EVAL_NOISE_SEED)
         lanes = np.zeros(N_LANES, dtype=np.int64)
