@@ -30,7 +30,7 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.reactive import reactive
-from textual.widgets import Footer
+from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
 from cbatui.widgets import EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
@@ -99,6 +99,21 @@ class RoadApp(App):
 
     def on_resize(self, event) -> None:
         self._check_size(event.size.width, event.size.height)
+
+    def screen_text(self) -> str:
+        """The text the active screen shows: each displayed text widget's content, top to bottom
+        (the road, the panel, a modal's text), then the footer's keys; for tests and tools that
+        read the screen through Textual's public API."""
+        parts = []
+        for widget in self.screen.query(Static):
+            if all(node.display for node in widget.ancestors_with_self if hasattr(node, "display")):
+                content = widget.render()
+                parts.append(getattr(content, "plain", None) or str(content))
+        if any(footer.display for footer in self.screen.query(Footer)):
+            keys = [f"{self.get_key_display(b.binding)} {b.binding.description}"
+                    for b in self.active_bindings.values() if b.binding.show and b.binding.description]
+            parts.append(" ".join(keys))
+        return "\n".join(parts)
 
     def _check_size(self, width, height) -> None:
         small = width < MIN_SIZE[0] or height < MIN_SIZE[1]

@@ -161,6 +161,11 @@ class ReplayApp(RoadApp):
         self._show()
         return True
 
+    @property
+    def last_step(self):
+        """The `wrappers.replay.ReplayStep` shown last (None before the first frame)."""
+        return self._last
+
     def _end(self, why=None) -> bool:
         self.finished = True
         if self._timer is not None:

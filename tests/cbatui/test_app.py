@@ -28,7 +28,7 @@ def make_app(tmp_path, mode="cba", *, init_demos=0, fps=None, **options):
 
 
 def screen_text(app) -> str:
-    return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
+    return app.screen_text()
 
 
 async def tick_until(app, pilot, predicate, limit=200):
@@ -58,7 +58,7 @@ async def test_initial_phase_every_frame_is_a_demonstration(tmp_path):
     app, path = make_app(tmp_path, "cba", init_demos=6)
     async with app.run_test(size=MIN_SIZE) as pilot:
         assert "initial demonstrations 0/6" in screen_text(app)
-        state = app.wrapper._state.tolist()
+        state = app.wrapper.last_state.tolist()
         await pilot.press("left")
         app.tick()
         demo = app.wrapper.demonstrations[-1]
@@ -134,7 +134,7 @@ async def test_tg_key_is_a_teacher_demonstration_that_is_executed(tmp_path):
         await finish_initial_phase(app, pilot)
         assert await tick_until(app, pilot, lambda: app.info["action_complete"])
         assert "confidence" not in screen_text(app)  # no confidence feedback in tg
-        state = app.wrapper._state.tolist()
+        state = app.wrapper.last_state.tolist()
         await pilot.press("left")
         app.tick()
         cba = app.last_cba

@@ -203,13 +203,13 @@ async def test_a_disk_that_fills_up_stops_the_app_with_one_line(tmp_path, monkey
     async with app.run_test(size=(80, 24)):
         for _ in range(5):
             app.tick()
-        writer = wrapper._writer
+        from wrappers.recording import RecordingWriter
 
-        def full(record):
+        def full(self, record):
             raise OSError(28, f"could not write to the recording {path} (No space left on device); it holds "
                               f"the records before this one")
 
-        monkeypatch.setattr(writer, "_line", full)
+        monkeypatch.setattr(RecordingWriter, "write", full)
         app.tick()
     assert app.write_error is not None and "No space left on device" in app.write_error
     assert app.return_code == 1 and app.frame == 5

@@ -21,7 +21,7 @@ MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
 
 
 def screen_text(app) -> str:
-    return "\n".join(strip.text for strip in app.screen._compositor.render_strips())
+    return app.screen_text()
 
 
 def test_there_is_one_small_sample_per_method():
@@ -61,11 +61,14 @@ async def test_sample_replays_through_the_app(path):
     app = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.pause()
-        assert "[@@>" in screen_text(app) or "[**>" in screen_text(app) or app.frames == 0
+        assert app.frames == 0 and f"replay of {path}" in screen_text(app)  # before the first frame
         seen = []
+        assert app.step()
+        seen.append(app.last_step)
+        assert "[@@>" in screen_text(app) or "[**>" in screen_text(app)  # the road, with the agent on it
         while app.step():
-            seen.append(app._last)
-            assert app._last.matches, app._last.reason
+            seen.append(app.last_step)
+            assert app.last_step.matches, app.last_step.reason
         assert app.finished and app.frames == len(frames) and app.mismatches == 0
         assert [s.record["frame"] for s in seen] == [f["frame"] for f in frames]
         # the replayed decisions are the recorded ones, decision for decision

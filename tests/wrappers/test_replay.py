@@ -81,7 +81,9 @@ def test_replay_steps_and_properties(recorded):
     assert [s.index for s in steps] == list(range(250)) and all(s.matches for s in steps)
     assert steps[20].decision.to_dict() == steps[20].record["decision"]
     assert replay.wrapper.demonstrations == env.demonstrations  # the same training set, in order
-    assert replay.wrapper.model_info == env.model_info or replay.wrapper.trained_on <= env.trained_on
+    last = next(s.record["decision"]["trained_on"] for s in reversed(steps) if s.record["decision"] is not None)
+    assert replay.wrapper.trained_on == last  # the model of the last recorded decision ...
+    assert env.trained_on in (last, len(env.demonstrations))  # ... the live one may have retrained after it
     with pytest.raises(RuntimeError, match="iterated once"):
         list(replay)
 
