@@ -49,7 +49,7 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
     async with app.run_test(size=(80, 24)) as pilot:
         await drive(app, pilot, keys, frames)
         await app.workers.wait_for_complete()
-        counts = wrapper.demonstration_counts()
+        counts = wrapper.learner.demonstration_counts()
         await pilot.press("q")
     return {"mode": mode, "frames": frames, "counts": counts, "keys": keys.pressed, "bytes": path.stat().st_size}
 

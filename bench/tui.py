@@ -53,7 +53,7 @@ async def _run(args) -> dict:
             await asyncio.sleep(0.005)
         frames, retrains, spans = app.frame, app.retrains, list(app.retrain_spans)
         ticks = np.array(app.tick_times)
-        counts = wrapper.demonstration_counts()
+        counts = wrapper.learner.demonstration_counts()
         await app.workers.wait_for_complete()
     iv = np.diff(ticks) * 1000.0
     mid = ticks[1:]

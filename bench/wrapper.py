@@ -75,7 +75,7 @@ def measure(n, steps, repeat, seed=0):
     bare_env = gym.make("CartPole-v1")
     wrapper = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), autonomy=1.0, seed=seed)
     t = time.perf_counter()
-    wrapper.fit(X, y)
+    wrapper.learner.fit(X, y)
     fit_s = time.perf_counter() - t
     tmp = Path(tempfile.mkdtemp())
     rng = np.random.default_rng(seed)
@@ -91,7 +91,7 @@ def measure(n, steps, repeat, seed=0):
     bare.i = 0
 
     def decide():
-        wrapper.decide(states[decide.i % steps])
+        wrapper.learner.decide(states[decide.i % steps])
         decide.i += 1
         return False
 
@@ -107,7 +107,7 @@ def measure(n, steps, repeat, seed=0):
     loop = {"obs": None}
 
     def decide_then_bare():
-        loop["obs"], _, term, trunc, _ = loop_env.step(wrapper.decide(loop["obs"]).action)
+        loop["obs"], _, term, trunc, _ = loop_env.step(wrapper.learner.decide(loop["obs"]).action)
         return term or trunc
 
     def loop_reset():
@@ -121,10 +121,10 @@ def measure(n, steps, repeat, seed=0):
         rows["decide>bare"].append(timed(decide_then_bare, loop_reset, steps))
         rows["wrapper"].append(timed(wrapped(wrapper), lambda: wrapper.reset(seed=next(seeds)), steps))
         rec = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), autonomy=1.0, seed=seed, record=tmp / f"r{r}.jsonl")
-        rec.restore(wrapper.to_dict())
+        rec.restore(wrapper.learner.to_dict())
         rows["wrapper+record"].append(timed(wrapped(rec), lambda: rec.reset(seed=next(seeds)), steps))
         rec.close()
-    out = {"demonstrations": n, "fit_s": fit_s, "components": wrapper.model_info["components"]}
+    out = {"demonstrations": n, "fit_s": fit_s, "components": wrapper.learner.model_info["components"]}
     for k, v in rows.items():
         out[f"{k}_wall_us"] = statistics.median(w for w, _ in v) / 1e3
         out[f"{k}_cpu_us"] = statistics.median(c for _, c in v) / 1e3

@@ -1,6 +1,8 @@
 """Confidence-Based Autonomy (Chernova & Veloso, JAIR 2009): the algorithm, with numpy and scikit-learn only.
 
-- `CBALearner` / `CBAMixin`: Algorithm 2 (Confident Execution + Corrective Demonstration).
+- `CBALearner` / `CBAMixin`: T, the classifier and the thresholds; `decide`, `demonstrate`, `correct`.
+- `Algorithm2`: the algorithm's time step as a state machine over a learner (the one copy of it).
+- `CBAOptions`: a learner's configuration, frozen and validated.
 - `Decision`, `Demonstration`: frozen records of a policy query and a training point.
 - `make_classifier`, `GaussianMixtureClassifier`, `SklearnConfidenceClassifier`: C : s -> (a, c, db).
 - `distance_threshold`, `boundary_thresholds`, `apply_autonomy`: the thresholds of section 4.
@@ -15,14 +17,20 @@ Example:
     (1, True)
 """
 
+from .algorithm2 import Algorithm2, Phase, Step
 from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
+from .options import CBAOptions
 from .methods import METHODS, Method, get_method
 from . import saved
 from .records import SOURCES, Decision, Demonstration
 from .thresholds import apply_autonomy, boundary_thresholds, distance_threshold, mean_nearest_neighbour_distance
 
 __all__ = [
+    "Algorithm2",
+    "Phase",
+    "Step",
+    "CBAOptions",
     "CBALearner",
     "CBAMixin",
     "CONFIDENCE_MODES",

@@ -1,7 +1,10 @@
-"""Algorithm 2 of the paper: Confident Execution plus Corrective Demonstration.
+"""The learner of Algorithm 2: the training set T, the classifier C and the two thresholds.
 
-`CBAMixin` holds the whole algorithm so that any class can inherit it (the Gymnasium wrapper and
-the terminal app do); `CBALearner` is the plain class. One time step of Algorithm 2 is::
+`CBAMixin` holds the learner so that any class can inherit it; `CBALearner` is the plain class
+(the Gymnasium wrapper holds one). Its primitives are the lines of Algorithm 2 that touch T, C and
+the thresholds; `cba.Algorithm2` strings them into the algorithm's time step (initial phase,
+action completion, waiting, "a key right after an autonomous step corrects it"). Used alone, one
+time step is::
 
     d = learner.decide(s)            # lines 7-9: (a_p, c, db), nearest-neighbour distance, the test
     if d.autonomous:
@@ -38,24 +41,18 @@ from pathlib import Path
 import numpy as np
 
 from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
-from .methods import METHODS, Method, get_method
+from .methods import Method, get_method
+from .options import CONFIDENCE_MODES, OPTION_NAMES, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
                     read_json_file, software_versions)
 from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
 
-__all__ = ["CBAMixin", "CBALearner", "CONFIDENCE_MODES", "OPTION_NAMES", "MAX_ABS_STATE"]
+__all__ = ["CBAMixin", "CBALearner", "CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "MAX_ABS_STATE"]
 
-#: The confidence settings that name a multiple-threshold rule.
-CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
 
 _FORMAT = "cba-learner"
 _VERSION = 1
-_DEFAULT = object()
-
-#: The options of `CBAMixin._cba_setup` (what a saved ``config`` may set; other keys are dropped).
-OPTION_NAMES = ("policy", "method", "confidence", "distance_factor", "retrain_every", "auto_retrain", "autonomy",
-                "holdout", "confidence_std", "actions", "n_features", "seed")
 
 
 @dataclass(frozen=True)
@@ -75,81 +72,32 @@ class _Model:
 class CBAMixin:
     """Confidence-Based Autonomy as a mixin: call `_cba_setup` from your ``__init__``.
 
-    Options (all keyword-only in `_cba_setup`):
-        policy: ``"gmm"`` (default), ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, or a
-            scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned).
-        method: ``"cba"`` (default), ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: sets the defaults of
-            ``confidence`` and ``distance_factor`` and what `teacher_input` means.
-        confidence: ``"multiple"`` (mean of misclassified confidences per boundary),
-            ``"multiple-max"``, ``"multiple-std"`` (mean + ``confidence_std`` standard deviations), a
-            float (one fixed threshold, CE_S), or ``None`` (no confidence test).
-        distance_factor: tau_dist = factor x mean nearest-neighbour distance (default 3), or ``None``
-            (no distance test).
-        retrain_every: retrain after this many new demonstrations (default 10).
-        auto_retrain: retrain inside `demonstrate`/`correct` when due (default True). With False,
-            `retrain_due` tells the caller to run `retrain` itself (e.g. in a worker thread).
-        autonomy: the sliding control, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask).
-        holdout: share of demonstrations held out to set the multiple thresholds (default 0.25).
-        actions: the known actions (an int n means 0..n-1); others are rejected. None: any int.
-        seed: makes every retrain deterministic (the split and the classifier's initialisation
-            depend only on the seed and how many demonstrations there are).
+    The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
+    ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
+    ``confidence_std``, ``actions``, ``n_features``, ``seed``). The mixin gives any class the
+    learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`,
+    `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
+
+    Example:
+        >>> class Agent(CBAMixin):
+        ...     def __init__(self, name):
+        ...         self.name = name
+        ...         self._cba_setup("gmm", method="cd", seed=1)
+        >>> agent = Agent("r2").fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+        >>> agent.act([5.5]), agent.options.method
+        (1, 'cd')
     """
 
-    def _cba_setup(self, policy="gmm", *, method="cba", confidence=_DEFAULT, distance_factor=_DEFAULT,
-                   retrain_every=10, auto_retrain=True, autonomy=0.5, holdout=0.25, confidence_std=1.0,
-                   actions=None, n_features=None, seed=0):
-        if not isinstance(method, str):
-            raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
-        m = get_method(method)
-        if confidence is _DEFAULT:
-            confidence = m.confidence
-        if distance_factor is _DEFAULT:
-            distance_factor = 3.0 if m.distance else None
-        if isinstance(policy, str):
-            make_classifier(policy)  # validates the name
-        elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")
-                  or isinstance(policy, (GaussianMixtureClassifier, SklearnConfidenceClassifier))):
-            raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
-                            f"decision_function, got {type(policy).__name__}")
-        if isinstance(confidence, bool) or not (
-                confidence is None or confidence in CONFIDENCE_MODES or isinstance(confidence, numbers.Real)):
-            raise ValueError(f"confidence must be one of {tuple(CONFIDENCE_MODES)}, a number or None, got {confidence!r}")
-        if isinstance(confidence, numbers.Real) and not math.isfinite(confidence):
-            raise ValueError(f"a fixed confidence threshold must be finite, got {confidence}")
-        if distance_factor is not None and not (isinstance(distance_factor, numbers.Real) and distance_factor >= 0):
-            raise ValueError(f"distance_factor must be a number >= 0 or None, got {distance_factor!r}")
-        if distance_factor is not None and not math.isfinite(distance_factor):
-            raise ValueError(f"distance_factor must be finite, got {distance_factor!r}")
-        if not (_integer(retrain_every) and retrain_every >= 1):
-            raise ValueError(f"retrain_every must be an integer >= 1, got {retrain_every!r}")
-        if not (_real(holdout) and 0.0 < holdout < 1.0):
-            raise ValueError(f"holdout must be a number in (0, 1), got {holdout!r}")
-        if not (_real(confidence_std) and confidence_std >= 0):
-            raise ValueError(f"confidence_std must be a finite number >= 0, got {confidence_std!r}")
-        if not (_integer(seed) and seed >= 0):
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        if n_features is not None and not (_integer(n_features) and n_features >= 1):
-            raise ValueError(f"n_features must be an integer >= 1 or None, got {n_features!r}")
-        if not isinstance(auto_retrain, bool):
-            raise ValueError(f"auto_retrain must be True or False, got {auto_retrain!r}")
-        if _integer(actions):
-            if actions < 1:
-                raise ValueError(f"actions must be a number of actions >= 1 or a list of actions, got {actions!r}")
-            actions = range(int(actions))
-        elif actions is not None:
-            if isinstance(actions, (str, bytes, dict)) or not hasattr(actions, "__iter__"):
-                raise ValueError(f"actions must be a number of actions or a list of integers, got {actions!r}")
-            actions = list(actions)
-            if not actions or not all(_integer(a) for a in actions):
-                raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
-        self._cba_config = dict(policy=policy, method=m.name, confidence=confidence, distance_factor=distance_factor,
-                                retrain_every=int(retrain_every), auto_retrain=bool(auto_retrain), holdout=float(holdout),
-                                confidence_std=float(confidence_std),
-                                actions=None if actions is None else sorted(int(a) for a in actions),
-                                n_features=None if n_features is None else int(n_features), seed=int(seed))
+    def _cba_setup(self, policy="gmm", **options):
+        """Set the learner up with `cba.CBAOptions` (``policy`` and ``**options``, or a `CBAOptions`
+        as ``policy``), validated once."""
+        if isinstance(policy, CBAOptions):
+            self._options = policy.replace(**options) if options else policy
+        else:
+            self._options = CBAOptions(policy, **options)
+        m = get_method(self._options.method)
         self.method: Method = m
-        self._autonomy = 0.5
-        self.autonomy = autonomy
+        self._autonomy = self._options.autonomy
         self._demos: list[Demonstration] = []
         self._model: _Model | None = None
         self._t = 0
@@ -163,9 +111,14 @@ class CBAMixin:
     # -- configuration ----------------------------------------------------------------------
 
     @property
+    def options(self) -> CBAOptions:
+        """The learner's configuration (frozen; ``n_features`` is filled in by the first state)."""
+        return self._options
+
+    @property
     def cba_config(self) -> dict:
-        """The learner's configuration (what `save` writes and `CBALearner(**config)` takes)."""
-        return dict(self._cba_config)
+        """`options` as a dict (what `save` writes and `CBALearner(**config)` takes)."""
+        return self._options.to_dict()
 
     @property
     def autonomy(self) -> float:
@@ -177,6 +130,15 @@ class CBAMixin:
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
             raise ValueError(f"autonomy must be a number in [0, 1], got {value!r}")
         self._autonomy = float(value)
+
+    @property
+    def auto_retrain(self) -> bool:
+        """Whether `demonstrate`/`correct` retrain inline when due (else the caller runs `retrain`)."""
+        return self._options.auto_retrain
+
+    @auto_retrain.setter
+    def auto_retrain(self, value):
+        self._options = self._options.replace(auto_retrain=value)
 
     @property
     def demonstrations(self) -> tuple[Demonstration, ...]:
@@ -198,13 +160,19 @@ class CBAMixin:
     @property
     def retrain_due(self) -> bool:
         """True when ``retrain_every`` demonstrations have arrived since the model was trained."""
-        return len(self._demos) - self.trained_on >= self._cba_config["retrain_every"]
+        return len(self._demos) - self.trained_on >= self._options.retrain_every
 
     @property
     def trained_on(self) -> int:
         """How many demonstrations the model in force was trained on (0: none yet)."""
         m = self._model
         return 0 if m is None else m.trained_on
+
+    @property
+    def model(self):
+        """The model in force: an immutable object with ``trained_on`` and ``components`` that is
+        replaced (a new identity) by every retrain; None before the first."""
+        return self._model
 
     @property
     def model_info(self) -> dict:
@@ -233,7 +201,7 @@ class CBAMixin:
             raise ValueError(f"state must be a sequence of numbers, got {state!r}") from None
         if s.ndim != 1 or s.size == 0:
             raise ValueError(f"state must be a flat vector, got shape {s.shape}")
-        n = self._cba_config["n_features"]
+        n = self._options.n_features
         if n is not None and s.size != n:
             raise ValueError(f"state has length {s.size}, expected {n}")
         if not (all(-MAX_ABS_STATE <= x <= MAX_ABS_STATE for x in s.tolist()) if s.size <= 64  # small: faster
@@ -247,9 +215,9 @@ class CBAMixin:
     def _check_action(self, action) -> int:
         if isinstance(action, bool) or not isinstance(action, numbers.Integral):
             raise ValueError(f"action must be an integer, got {action!r}")
-        known = self._cba_config["actions"]
+        known = self._options.actions
         if known is not None and int(action) not in known:
-            raise ValueError(f"action {action!r} is not one of the known actions {known}")
+            raise ValueError(f"action {action!r} is not one of the known actions {list(known)}")
         return int(action)
 
     # -- Algorithm 2 --------------------------------------------------------------------------
@@ -265,8 +233,8 @@ class CBAMixin:
             False
         """
         s = self._check_state(state)
-        if self._cba_config["n_features"] is None:
-            self._cba_config["n_features"] = s.size
+        if self._options.n_features is None:
+            self._options = self._options.replace(n_features=s.size)
         return self._decide_checked(s)
 
     def _decide_checked(self, s) -> Decision:
@@ -301,8 +269,12 @@ class CBAMixin:
                              f"number; state values must lie within +-{MAX_ABS_STATE:g}")
         return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)
 
-    def demonstrate(self, state, action, *, source=None) -> Demonstration:
+    def demonstrate(self, state, action, *, source=None, retrain=True) -> Demonstration:
         """Label ``state`` with the teacher's ``action`` (lines 15-18).
+
+        With ``auto_retrain`` the classifier and thresholds are retrained when due (lines 17-18);
+        ``retrain=False`` leaves that to the caller (`cba.Algorithm2` defers a retrain so that each
+        decision uses the model that was in force when its time step began).
 
         ``source`` defaults to ``"requested"`` when the agent's last decision asked and has not
         been answered yet, else ``"teacher"`` (a teacher-initiated demonstration). Use
@@ -321,11 +293,13 @@ class CBAMixin:
         demo = Demonstration(tuple(s.tolist()), a, source, self._t)
         self._awaiting = False
         self._executing_autonomous = False
-        self._add(demo)
+        self._add(demo, retrain)
         return demo
 
-    def correct(self, action) -> Demonstration:
+    def correct(self, action, *, retrain=True) -> Demonstration:
         """A corrective demonstration: label s_c, the state of the last autonomous decision (lines 22-26).
+
+        ``retrain`` as for `demonstrate`.
 
         Raises:
             ValueError: when the action being executed is not an autonomous one (nothing to correct).
@@ -342,7 +316,7 @@ class CBAMixin:
         if not self._executing_autonomous:
             raise ValueError("correct() applies while an autonomous action runs; the last action was the teacher's")
         demo = Demonstration(tuple(self._s_c.tolist()), a, "corrective", self._s_c_step)
-        self._add(demo)
+        self._add(demo, retrain)
         return demo
 
     def teacher_input(self, state, action) -> Demonstration | None:
@@ -401,15 +375,15 @@ class CBAMixin:
                              f"and {len(y)} actions")
         for row, a in zip(X, y):
             s = self._check_state(row)
-            if self._cba_config["n_features"] is None:
-                self._cba_config["n_features"] = s.size
+            if self._options.n_features is None:
+                self._options = self._options.replace(n_features=s.size)
             self._demos.append(Demonstration(tuple(s.tolist()), self._check_action(a), source, self._t))
         self.retrain()
         return self
 
-    def _add(self, demo):
+    def _add(self, demo, retrain=True):
         self._demos.append(demo)
-        if self._cba_config["auto_retrain"] and self.retrain_due:
+        if retrain and self._options.auto_retrain and self.retrain_due:
             self.retrain()
 
     # -- training ---------------------------------------------------------------------------
@@ -453,28 +427,28 @@ class CBAMixin:
         return self
 
     def _classifier(self, start, fixed):
-        cfg = self._cba_config
-        clf = make_classifier(cfg["policy"], seed=0, start_components=start)
+        cfg = self._options
+        clf = make_classifier(cfg.policy, seed=0, start_components=start)
         if fixed and isinstance(clf, GaussianMixtureClassifier):
             clf.search = False
         return clf
 
     def _build(self, demos, start, fixed) -> _Model:
-        cfg = self._cba_config
+        cfg = self._options
         n = len(demos)
         X = np.array([d.state for d in demos])
         y = np.array([d.action for d in demos])
-        rng = np.random.default_rng([cfg["seed"], n])
+        rng = np.random.default_rng([cfg.seed, n])
         seed = int(rng.integers(2**31 - 1))
         clf = self._classifier(start, fixed)
         _set_seed(clf, seed)
         clf.fit(X, y)
         components = getattr(clf, "components_", None)
         thresholds = single = None
-        conf = cfg["confidence"]
+        conf = cfg.confidence
         if isinstance(conf, str):
             thresholds = np.zeros(clf.n_boundaries_)
-            h = int(round(cfg["holdout"] * n))
+            h = int(round(cfg.holdout * n))
             if n >= 4 and 1 <= h < n:
                 idx = rng.permutation(n)
                 test, train = idx[:h], idx[h:]
@@ -485,13 +459,13 @@ class CBAMixin:
                 wrong = a_m != y[test]
                 b = clf.boundaries_for(X[test], a_m)
                 thresholds = boundary_thresholds(clf.n_boundaries_, b, c, wrong, CONFIDENCE_MODES[conf],
-                                                 cfg["confidence_std"])
+                                                 cfg.confidence_std)
         elif conf is not None:
             single = float(conf)
         from sklearn.neighbors import KDTree
 
         tree = KDTree(X)
-        factor = cfg["distance_factor"]
+        factor = cfg.distance_factor
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
         train_conf = clf.score(X)[1]
         return _Model(clf, thresholds, single, _Nearest(X), dist, (float(train_conf.min()), float(train_conf.max())), n,
@@ -501,7 +475,7 @@ class CBAMixin:
 
     def to_dict(self) -> dict:
         """Configuration, demonstrations and what pins the model down, as JSON-ready data (no pickle)."""
-        cfg = dict(self._cba_config)
+        cfg = self._options.to_dict()
         cfg["policy"] = policy_to_json(cfg["policy"])
         cfg["autonomy"] = self._autonomy
         return {"format": _FORMAT, "version": _VERSION, "versions": software_versions(), "config": cfg,
@@ -530,7 +504,7 @@ class CBAMixin:
         if "policy" in out:
             out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy")
         try:
-            CBAMixin()._cba_setup(**out)  # the constructor's own checks, on a throwaway object
+            CBAOptions(**out)  # the constructor's own checks
         except (ValueError, TypeError) as e:
             raise ValueError(f"{prefix}{field}: learner configuration: {e}") from None
         return out
@@ -550,16 +524,16 @@ class CBAMixin:
             where, data = str(data), _read_learner_file(data)
         where = "learner data" if where is None else where
         check_saved_learner(data, where)
-        cfg = self._cba_config
+        cfg = self._options
         try:
-            demos = check_demonstrations(data.get("demonstrations", []), cfg["n_features"], cfg["actions"])
+            demos = check_demonstrations(data.get("demonstrations", []), cfg.n_features, cfg.actions)
             t = data.get("timestep", max((d[3] for d in demos), default=0))
             n, components = check_model_info(data.get("model") or {}, len(demos))
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
         self._demos = [Demonstration(*d) for d in demos]
-        if demos and cfg["n_features"] is None:
-            cfg["n_features"] = len(demos[0][0])
+        if demos and cfg.n_features is None:
+            self._options = cfg.replace(n_features=len(demos[0][0]))
         self._t = int(t)
         self._model = None
         if n:
@@ -615,8 +589,8 @@ class CBALearner(CBAMixin):
         self._cba_setup(policy, **options)
 
     def __repr__(self):
-        c = self._cba_config
-        return (f"CBALearner({c['policy']!r}, method={c['method']!r}, confidence={c['confidence']!r}, "
+        c = self._options
+        return (f"CBALearner({c.policy!r}, method={c.method!r}, confidence={c.confidence!r}, "
                 f"demonstrations={len(self._demos)})")
 
     @classmethod

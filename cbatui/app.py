@@ -3,7 +3,7 @@
 `TeachApp` holds no algorithm. Every frame tick it hands the key pressed since the last tick (or
 nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the road;
 the app shows ``env.render()`` and a status panel built from ``info["cba"]`` and the wrapper's
-counts. When the wrapper says a retrain is due, `TeachApp` runs ``wrapper.retrain()`` in a
+counts. When the wrapper says a retrain is due, `TeachApp` runs ``wrapper.learner.retrain()`` in a
 thread worker, so the road never waits for it.
 
 What a key means is the wrapper's business (the method decides): while the agent waits for help
@@ -167,7 +167,7 @@ class TeachApp(RoadApp):
                  evaluate_steps=1000, history=None):
         super().__init__()
         method = getattr(wrapper, "method", None)
-        self.method_name = getattr(method, "name", None) or str(wrapper.cba_config["method"])
+        self.method_name = getattr(method, "name", None) or str(wrapper.learner.cba_config["method"])
         default_fps = float(getattr(method, "default_fps", 5.0))
         fps = default_fps if fps is None else fps
         if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (fps > 0 and math.isfinite(fps)):
@@ -321,9 +321,9 @@ class TeachApp(RoadApp):
     @work(thread=True, group="retrain", exit_on_error=False)
     def _retrain(self) -> int:
         t0 = time.perf_counter()
-        self.wrapper.retrain()
+        self.wrapper.learner.retrain()
         self.retrain_spans.append((t0, time.perf_counter()))
-        return self.wrapper.trained_on
+        return self.wrapper.learner.trained_on
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
         worker = event.worker
@@ -338,7 +338,7 @@ class TeachApp(RoadApp):
             self._evaluating = False
             if event.state == WorkerState.SUCCESS:
                 self._modal = True
-                self.push_screen(EvaluationScreen(worker.result, trained_on=self.wrapper.trained_on,
+                self.push_screen(EvaluationScreen(worker.result, trained_on=self.wrapper.learner.trained_on,
                                                   steps=self._evaluate_steps), self._modal_closed)
             elif event.state == WorkerState.ERROR:
                 self.notify(f"evaluation failed: {worker.error}", severity="error", timeout=10)
@@ -371,14 +371,14 @@ class TeachApp(RoadApp):
 
         return StatusView(
             method=self.method_name, fps=self.fps, frame=self.frame, phase=self._phase(),
-            counts=self.wrapper.demonstration_counts(),
+            counts=self.wrapper.learner.demonstration_counts(),
             initial_target=int(getattr(self.wrapper, "initial_demos", 0) or 0),
             autonomous_share=share, recent=len(self._recent),
             confidence=pick("confidence"), confidence_threshold=pick("confidence_threshold"),
             boundary=cba_field(decision, "boundary"), distance=pick("distance"),
             distance_threshold=pick("distance_threshold"), show_confidence=self.method_name != "tg",
-            collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.autonomy),
-            trained_on=int(self.wrapper.trained_on), retraining=self._retraining, message=self.message,
+            collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.learner.autonomy),
+            trained_on=int(self.wrapper.learner.trained_on), retraining=self._retraining, message=self.message,
             decision_current=cba_field(self.last_cba, "decision") is not None)
 
     def _show(self) -> None:
@@ -412,8 +412,8 @@ class TeachApp(RoadApp):
 
     def action_autonomy(self, delta: float) -> None:
         """Move the autonomy knob by ``delta`` within [0, 1]."""
-        self.wrapper.autonomy = min(1.0, max(0.0, round(float(self.wrapper.autonomy) + float(delta), 2)))
-        self.message = f"autonomy knob {self.wrapper.autonomy:.2f}"
+        self.wrapper.learner.autonomy = min(1.0, max(0.0, round(float(self.wrapper.learner.autonomy) + float(delta), 2)))
+        self.message = f"autonomy knob {self.wrapper.learner.autonomy:.2f}"
         self._show()
 
     def action_evaluate(self) -> None:
@@ -423,7 +423,7 @@ class TeachApp(RoadApp):
             return
         if self._evaluating or self._too_small:
             return
-        if self.wrapper.trained_on == 0:
+        if self.wrapper.learner.trained_on == 0:
             self.notify("no policy to evaluate yet: give some demonstrations first")
             return
         self._evaluating = True
@@ -433,7 +433,7 @@ class TeachApp(RoadApp):
 
     @work(thread=True, group="evaluate", exit_on_error=False)
     def _run_evaluation(self) -> dict:
-        act = self.wrapper.act
+        act = self.wrapper.learner.act
         return self._evaluate(lambda obs, info: act(obs), steps=self._evaluate_steps)
 
     def action_help(self) -> None:

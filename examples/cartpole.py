@@ -73,15 +73,15 @@ def main(argv=None):
     env = make_teaching_env(args.seed, args.record)
     for episode in range(args.episodes):
         steps, asked = teach_episode(env, seed=episode)
-        lengths = evaluate(env.act)
-        print(f"episode {episode + 1}: {steps} steps, asked {asked} times; {len(env.demonstrations)} "
+        lengths = evaluate(env.learner.act)
+        print(f"episode {episode + 1}: {steps} steps, asked {asked} times; {len(env.learner.demonstrations)} "
               f"demonstrations so far; alone: {sum(n == 500 for n in lengths)}/10 episodes kept the pole up "
               f"(shortest {min(lengths)} steps)")
         if min(lengths) == 500:
             break
     env.close()
-    counts = env.demonstration_counts()
-    print(f"needed {len(env.demonstrations)} demonstrations ({counts['requested']} requested, "
+    counts = env.learner.demonstration_counts()
+    print(f"needed {len(env.learner.demonstrations)} demonstrations ({counts['requested']} requested, "
           f"{counts['corrective']} corrections) in {episode + 1} teaching episodes")
     return 0 if min(lengths) == 500 else 1
 

@@ -84,10 +84,10 @@ def main(argv=None):
     for episode in range(args.episodes):
         steps, asked, crashed = teach_episode(env, seed=episode)
         print(f"episode {episode + 1}: {steps} steps, asked {asked} times{', crashed' if crashed else ''}; "
-              f"{len(env.demonstrations)} demonstrations so far")
+              f"{len(env.learner.demonstrations)} demonstrations so far")
     env.close()
     seeds = range(100, 100 + args.eval)
-    for name, policy in [("learned policy", lambda obs: env.act(obs.reshape(-1))), ("always IDLE", lambda obs: 1),
+    for name, policy in [("learned policy", lambda obs: env.learner.act(obs.reshape(-1))), ("always IDLE", lambda obs: 1),
                          ("the teacher", HighwayLaneExpert(lanes=3))]:
         steps, crashes, agree = evaluate(policy, seeds)
         print(f"{name:>15}: {crashes}/{len(seeds)} episodes crashed, {steps} steps, "

@@ -64,16 +64,16 @@ def main(argv=None):
     env = make_teaching_env(args.seed, args.record)
     for episode in range(args.episodes):
         steps, reached = teach_episode(env, seed=episode)
-        results = evaluate(env.act)
+        results = evaluate(env.learner.act)
         flags = sum(r for _, r in results)
         print(f"episode {episode + 1}: {steps} steps ({'flag' if reached else 'no flag'}); "
-              f"{len(env.demonstrations)} demonstrations so far; alone: reached the flag in {flags}/10 "
+              f"{len(env.learner.demonstrations)} demonstrations so far; alone: reached the flag in {flags}/10 "
               f"(slowest {max(n for n, _ in results)} steps)")
         if flags == len(results):
             break
     env.close()
-    counts = env.demonstration_counts()
-    print(f"needed {len(env.demonstrations)} demonstrations ({counts['requested']} requested, "
+    counts = env.learner.demonstration_counts()
+    print(f"needed {len(env.learner.demonstrations)} demonstrations ({counts['requested']} requested, "
           f"{counts['corrective']} corrections) in {episode + 1} teaching episodes")
     return 0 if flags == len(results) else 1
 

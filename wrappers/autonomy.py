@@ -1,10 +1,9 @@
 """`ConfidenceBasedAutonomy`: Algorithm 2 of the paper for any discrete-action Gymnasium task.
 
-The wrapper is a `gymnasium.Wrapper` and a `cba.CBAMixin` at once: the learner's whole API
-(`decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`, `sync_model`,
-`demonstrations`, `autonomy`, `to_dict`, `save`, `restore`) is on the wrapper itself, and every
-`step` is one time step of Algorithm 2: the agent acts when it is confident and the state is
-familiar, and otherwise asks its teacher.
+The wrapper is a `gymnasium.Wrapper` that holds a `cba.CBALearner` (``env.learner``: ``act``,
+``fit``, ``demonstrations``, ``autonomy``, ``save``, ...) and drives `cba.Algorithm2`, the one
+implementation of the algorithm's time step: every `step` is one time step of Algorithm 2, in
+which the agent acts when it is confident and the state is familiar, and otherwise asks its teacher.
 
 Inside:
 
@@ -36,22 +35,30 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from gymnasium.spaces.utils import flatdim, flatten
 
-from cba import CBAMixin
+from cba import Algorithm2, CBALearner, CBAMixin
+from cba.algorithm2 import STEP_SOURCES
 from cba.records import MAX_ABS_STATE
 from wrappers.recording import RecordingWriter, check_writable
 
 __all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "observation_flattener"]
 
-#: What happened in a step, as ``info["cba"]["source"]``: the agent acted on its own (``agent``),
-#: it asked and the teacher answered (``demonstration``), the agent acted and the teacher's input
-#: corrected that decision (``correction``), the teacher's own input under the teacher-guided
-#: method (``teacher``), the agent asked and no answer came (``waiting``: the env was not
-#: stepped), or the non-interactive start (``initial``).
-STEP_SOURCES = ("agent", "demonstration", "correction", "teacher", "waiting", "initial")
-
-_COUNTED_SOURCE = {"corrective": "correction", "teacher": "teacher", "requested": "demonstration",
-                   "initial": "initial"}
 _SCALARS = (bool, int, float, str, np.bool_, np.integer, np.floating)
+
+
+def _check_learner(learner, options, actions, n_features):
+    if not isinstance(learner, CBAMixin):
+        raise TypeError(f"ConfidenceBasedAutonomy learner must be a cba.CBALearner, got {type(learner).__name__}")
+    if options:
+        raise ValueError(f"ConfidenceBasedAutonomy: give a learner or learner options, not both "
+                         f"(got learner= and {', '.join(sorted(options))})")
+    known = learner.options.actions
+    if known is not None and not set(known) <= set(actions):
+        raise ValueError(f"ConfidenceBasedAutonomy: the learner's actions {list(known)} are not all actions of the "
+                         f"env ({actions})")
+    n = learner.options.n_features
+    if n is not None and n != n_features:
+        raise ValueError(f"ConfidenceBasedAutonomy: the learner takes states of length {n}, the env's flat "
+                         f"observation has {n_features}")
 
 
 def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
@@ -102,18 +109,24 @@ def _check_observation_space(space, top, owner):
                     f"got {space}{where}")
 
 
-class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAMixin):
+class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Confidence-Based Autonomy around a discrete-action env: each `step` is one time step of Algorithm 2.
 
+    The wrapper holds a `cba.CBALearner` as `learner` (the training set, the classifier, the
+    thresholds: ``env.learner.act(obs)``, ``env.learner.demonstrations``, ``env.learner.fit``,
+    ``env.learner.save``) and drives `cba.Algorithm2` (`loop`), the one implementation of the
+    algorithm's time step, with the env's states, the teacher's input and the env's
+    ``info["action_complete"]``.
+
     **What ``step(action=None)`` does.** ``action`` is the teacher's own input for this step (a key
-    pressed, an action of the wrapped env) or None (no input):
+    pressed, an action of the wrapped env) or None (no input). `cba.Algorithm2.step` says who acts:
 
     1. If the env's last step reported ``info["action_complete"] == False`` (an env whose actions
        take several steps, such as a lane change; envs without the key are always complete), no
        decision is made: the running action is passed to the env again, and a given ``action`` (or
        the answer of ``teacher.correct`` when the running action is the agent's) goes through
-       `teacher_input`: a correction of that autonomous decision's state when the method takes
-       corrections (``cd``, ``cba``), a teacher-initiated demonstration under ``tg``, else ignored.
+       ``learner.teacher_input``: a correction of that autonomous decision's state when the method
+       takes corrections (``cd``, ``cba``), a teacher-initiated demonstration under ``tg``, else ignored.
     2. During the initial phase (fewer than ``initial_demos`` demonstrations of source
        ``"initial"`` so far) every step is a demonstration: ``action`` if given, else the
        ``teacher(obs, info)`` answer; an answer of None means ``idle_action`` (action 0 unless
@@ -122,15 +135,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
        agent acted on its own is a **correction of that previous decision** (its state s_c): the
        teacher saw the agent's action run and says what it should have done. The key is then
        used up, and the agent decides for the current state as if no key had been given. Then
-       the agent decides (`decide`):
+       the agent decides:
 
        - it acts on its own and no ``action`` is given: the agent's action runs; afterwards the
          teacher object's optional ``correct(obs, action_taken, next_obs, info) -> action | None``
-         is called and a non-None answer goes through `teacher_input` (a correction of this
+         is called and a non-None answer goes through ``teacher_input`` (a correction of this
          decision's state under ``cd``/``cba``, a teacher-initiated label of ``obs`` under
          ``tg``; methods that take neither never call it);
        - it acts on its own and ``action`` is given (and was not used up as a correction above,
-         e.g. the previous step was the teacher's): `teacher_input`. Under ``cd``/``cba`` it
+         e.g. the previous step was the teacher's): ``teacher_input``. Under ``cd``/``cba`` it
          corrects this decision's state (s_c) and the agent's action still runs (Algorithm 2
          executes a_p; a correction only labels s_c). Under ``tg`` it labels the current state and
          the teacher's action runs. Under ``ce_s``/``ce_m`` it is ignored (``counted_as ==
@@ -152,14 +165,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
 
     **Observations.** ``Box`` of any shape (flattened), ``Discrete`` (one-hot), ``Tuple``/``Dict`` of
     those (gymnasium's flatten). `step` and `reset` return the env's own observation; the learner
-    sees the flat vector. NaN or inf in an observation is a ValueError.
+    sees the flat vector (`last_state`). NaN, inf or values beyond +-1e100 in an observation are a
+    ValueError.
 
     **Recording.** With ``record=path`` a JSON Lines recording (`wrappers.recording`) is written: the
     header at the first `reset` (``made_by``, ``seed`` of that reset, ``mode`` = the method,
     ``learner`` = the learner's configuration as JSON, ``env`` = ``{"id", "kwargs",
     "max_episode_steps"}`` of ``env.spec`` without ``render_mode``, ``initial_demos``,
-    ``idle_action``, ``learner_state`` (`to_dict` output, only when the learner already had
-    demonstrations, e.g. from `fit` or `restore`), then the ``record_header`` fields such as
+    ``idle_action``, ``learner_state`` (``learner.to_dict()``, only when the learner already had
+    demonstrations, e.g. from ``fit`` or ``restore``), then the ``record_header`` fields such as
     ``fps``), a ``reset`` record per
     reset and a flushed ``frame`` record per step with the keys of `wrappers.recording` plus
     ``source``, ``teacher_call`` (``"ask"``/``"correct"``: which teacher question the step posed,
@@ -167,32 +181,36 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
     object answered), ``reward``, ``terminated``, ``truncated``. ``model`` is written on the first
     frame and whenever the model in force changed (it is the model the frame's decision used);
     ``autonomy`` likewise. ``info`` holds the env info's scalar values. The file is closed by
-    `close`. A frame whose step fails (bad teacher answer, env error, NaN in the new observation)
-    is written before the error is raised when the env was stepped, so nothing is lost.
-    Demonstrations given outside `step` after the first `reset` (calling `fit`, `demonstrate` or
-    `correct` directly) are not recorded, so a replay cannot reproduce them; retrains and autonomy
-    changes from outside are (through the ``model`` and ``autonomy`` records).
+    `close`. A frame whose step fails (bad teacher answer, a teacher whose ``correct`` raises, env
+    error, NaN in the new observation) is written before the error is raised when the env was
+    stepped, so nothing is lost.
+    Demonstrations given to the learner directly after the first `reset` (calling
+    ``learner.fit``, ``demonstrate`` or ``correct``) are not recorded, so a replay cannot
+    reproduce them; retrains and autonomy changes from outside are (through the ``model`` and
+    ``autonomy`` records).
 
     Args:
         env: the env; its action space must be ``Discrete``.
         teacher: ``teacher(obs, info) -> action | None``, called when the agent asks and during
             the initial phase; may also have ``correct(obs, action_taken, next_obs, info)``.
             None: only the actions given to `step` teach.
+        learner: a `cba.CBALearner` to use (its ``actions`` must be the space's, its
+            ``n_features`` the flat observation's or None); None: one is made from ``**learner_options``.
         record: a path for a new recording (must not exist yet), or None.
         record_header: extra header fields (e.g. ``{"fps": 5}``, ``{"made_by": "my-script"}``).
         initial_demos: how many non-interactive demonstrations to take first (the paper's
             non-interactive start); 0 starts interactively.
         idle_action: the demonstration when the teacher answers None during the initial phase
             (default: the space's first action, 0).
-        **learner_options: everything `cba.CBAMixin._cba_setup` takes: ``policy``, ``method``
-            (``tg``, ``ce_s``, ``ce_m``, ``cd``, ``cba``), ``confidence``, ``distance_factor``,
+        **learner_options: `cba.CBAOptions` for a new learner: ``policy``, ``method`` (``tg``,
+            ``ce_s``, ``ce_m``, ``cd``, ``cba``), ``confidence``, ``distance_factor``,
             ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``, ``seed``, ...
             ``actions`` defaults to the action space's actions, ``n_features`` to the flat size.
 
     Raises:
         TypeError: a non-Discrete action space, an observation space that cannot be flattened,
-            or a teacher that is not callable.
-        ValueError: a bad learner option or ``initial_demos``.
+            a teacher that is not callable, or a ``learner`` that is not a `cba.CBAMixin`.
+        ValueError: a bad learner option, ``learner`` together with options, or ``initial_demos``.
         FileExistsError: ``record`` exists already (use `wrappers.replay.resume` to continue it).
 
     Example:
@@ -200,20 +218,20 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
 
         >>> import gymnasium as gym
         >>> env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), method="cba", autonomy=1.0)
-        >>> _ = env.fit([[0, 0, -0.1, 0], [0, 0, 0.1, 0]], [0, 1])
+        >>> _ = env.learner.fit([[0, 0, -0.1, 0], [0, 0, 0.1, 0]], [0, 1])
         >>> obs, _ = env.reset(seed=0)
         >>> obs, r, term, trunc, info = env.step()       # no key: the agent acts
         >>> info["cba"]["source"], info["cba"]["asked"]
         ('agent', False)
         >>> obs, r, term, trunc, info = env.step(1)      # a key after it acted: corrects that decision
-        >>> info["cba"]["source"], info["cba"]["counted_as"], env.demonstrations[-1].source
+        >>> info["cba"]["source"], info["cba"]["counted_as"], env.learner.demonstrations[-1].source
         ('correction', 'corrective', 'corrective')
-        >>> env.demonstrations[-1].step == env.timestep - 1  # labels the previous decision's state
+        >>> env.learner.demonstrations[-1].step == env.learner.timestep - 1  # the previous decision's state
         True
     """
 
-    def __init__(self, env, teacher=None, *, record=None, record_header=None, initial_demos=0, idle_action=None,
-                 **learner_options):
+    def __init__(self, env, teacher=None, *, learner=None, record=None, record_header=None, initial_demos=0,
+                 idle_action=None, **learner_options):
         space = env.action_space
         if not isinstance(space, spaces.Discrete):
             raise TypeError(f"ConfidenceBasedAutonomy requires a Discrete action space, got {space}")
@@ -225,6 +243,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             raise ValueError(f"initial_demos must be an integer >= 0, got {initial_demos!r}")
         if record_header is not None and not isinstance(record_header, dict):
             raise TypeError(f"record_header must be a dict, got {type(record_header).__name__}")
+        actions = list(range(int(space.start), int(space.start) + int(space.n)))
+        n_features = flatdim(env.observation_space)
+        if learner is None:
+            options = dict(learner_options)
+            options.setdefault("actions", actions)
+            options.setdefault("n_features", n_features)
+            learner = CBALearner(**options)
+        else:
+            _check_learner(learner, learner_options, actions, n_features)
         if record is not None:
             path = Path(record)
             if path.exists() and path.stat().st_size > 0:
@@ -237,32 +264,32 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                                                  record_header=record_header, initial_demos=initial_demos,
                                                  idle_action=idle_action, **learner_options)
         gym.Wrapper.__init__(self, env)
-        self._actions = range(int(space.start), int(space.start) + int(space.n))
+        self._actions = range(actions[0], actions[-1] + 1)
         if idle_action is None:
             idle_action = int(space.start)
         self.idle_action = self._valid_action(idle_action, "idle_action")
-        options = dict(learner_options)
-        options.setdefault("actions", list(self._actions))
-        options.setdefault("n_features", flatdim(env.observation_space))
-        self._cba_setup(**options)
+        self.learner = learner
+        """The `cba.CBALearner`: T, the classifier and the thresholds."""
+        if learner.options.n_features is None:
+            learner._options = learner.options.replace(n_features=n_features)
+        self.loop = Algorithm2(learner, initial_demos=int(initial_demos), idle_action=self.idle_action)
+        """The `cba.Algorithm2` state machine each `step` drives."""
         self.teacher = teacher
         self.initial_demos = int(initial_demos)
         self._flat = flat
-        self._n_features = self._cba_config["n_features"]
-        self._initial_finished = self.initial_demos == 0
+        self._n_features = n_features
         # recording
         self._record_path = None if record is None else Path(record)
         self._record_header = dict(record_header or {})
         self._writer = None
         self._frame = 0
-        self._rec_model = None      # the model object last written (identity)
+        self._rec_model = None      # the model last written (identity of learner.model_info's source)
         self._rec_autonomy = None
         self._rec_force = True      # write model and autonomy on the next frame
         # per-episode state
         self._obs = None
         self._state = None
         self._info = {}
-        self._running = None        # (action, source, autonomous) of an action still in progress
         self._action_complete = True
         self._broken = None
         self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
@@ -292,31 +319,23 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                              f"(flat positions {bad}): {s.tolist()}")
         return s
 
-    # -- the initial phase ----------------------------------------------------------------------
+    # -- the algorithm's state ------------------------------------------------------------------
+
+    @property
+    def method(self):
+        """The learner's method (`cba.Method`)."""
+        return self.learner.method
 
     @property
     def in_initial_phase(self) -> bool:
         """True while fewer than ``initial_demos`` demonstrations of source ``"initial"`` exist."""
-        if self._initial_finished:
-            return False
-        done = sum(1 for d in self._demos if d.source == "initial") >= self.initial_demos
-        self._initial_finished = done
-        return not done
+        return self.loop.in_initial_phase
 
     @property
     def retrain_due(self) -> bool:
-        """`cba.CBAMixin.retrain_due`, and also True once the initial phase is over while the model
+        """``learner.retrain_due``, and also True once the initial phase is over while the model
         has not been trained on all of it (so ``auto_retrain=False`` callers retrain then too)."""
-        if super().retrain_due:
-            return True
-        return (self.initial_demos > 0 and not self.in_initial_phase
-                and self.trained_on < self.demonstration_counts()["initial"])
-
-    def restore(self, data, *, where=None):
-        """`cba.CBAMixin.restore`, then re-check whether the initial phase is over."""
-        super().restore(data, where=where)
-        self._initial_finished = self.initial_demos == 0
-        return self
+        return self.loop.retrain_due
 
     # -- gymnasium API --------------------------------------------------------------------------
 
@@ -326,7 +345,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         obs, info = self.env.reset(seed=seed, options=options)
         s = self._flatten_checked(obs, "reset()")
         self._obs, self._state, self._info = obs, s, info
-        self._running = None
+        self.loop.reset()
         self._action_complete = True
         self._broken = None
         self._ended = None
@@ -360,129 +379,46 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         if action is not None:
             action = self._valid_action(action, "step() action")
         s, obs, last_info = self._state, self._obs, self._info
-        recording = self._writer is not None
-        model_before = self._model if recording else None
-        decision = None
-        asked = False
-        key, key_from = action, (None if action is None else "step")
-        counted = None
-        teacher_call = None
-        autonomous = False
-        method = self.method
-        hook_ok = method.corrections or method.teacher_initiated
-
-        if not self._action_complete and self._running is not None:
-            # 1. an action still in progress: no decision, pass it again
-            running = self._running
-            execute, source, autonomous = running
-            teacher_call = "correct" if autonomous and hook_ok else None
-            if action is not None:
-                demo = self.teacher_input(s, action)
-                counted = "ignored" if demo is None else demo.source
-                if demo is not None:
-                    source = _COUNTED_SOURCE[demo.source]
-        elif self.in_initial_phase:
-            # 2. the non-interactive start
-            teacher_call = "ask"
-            if action is None:
-                action = self._ask(obs, last_info)
-                if action is not None:
-                    key, key_from = action, "teacher"
-            execute = self.idle_action if action is None else action
-            self.demonstrate(s, execute, source="initial")
-            counted = source = "initial"
-            running = (execute, "initial", False)
-            if self._cba_config["auto_retrain"] and self.retrain_due:
-                self.retrain()  # the non-interactive start ends with a model of all of it
-        else:
-            # 3. Algorithm 2
-            corrected = False
-            if (action is not None and method.corrections and self._running is not None and self._running[2]
-                    and self.last_decision is not None and self.last_decision.autonomous):
-                # the key came while the previous, autonomous action ran: it corrects that decision's s_c.
-                # A retrain it makes due waits until after this step's decision, so that the model of
-                # every decision is the one recorded at the start of its frame (replays rebuild it).
-                auto = self._cba_config["auto_retrain"]
-                self._cba_config["auto_retrain"] = False
-                try:
-                    counted = self.correct(action).source
-                finally:
-                    self._cba_config["auto_retrain"] = auto
-                action, corrected = None, True
-            decision = self._decide_checked(s)  # s was checked when the env returned it
-            if corrected and self._cba_config["auto_retrain"] and self.retrain_due:
-                self.retrain()
-            if decision.autonomous:
-                autonomous = True
-                teacher_call = "correct" if hook_ok else None
-                execute, source = decision.action, "correction" if corrected else "agent"
-                running = (execute, "agent", True)
-                if action is not None:
-                    demo = self.teacher_input(s, action)
-                    counted = "ignored" if demo is None else demo.source
-                    if demo is not None:
-                        source = _COUNTED_SOURCE[demo.source]
-                        if demo.source == "teacher":
-                            execute, autonomous = action, False
-                            running = (execute, "teacher", False)
-            else:
-                asked = True
-                teacher_call = "ask"
-                if action is None:
-                    action = self._ask(obs, last_info)
-                    if action is not None:
-                        key, key_from = action, "teacher"
-                if action is None:
-                    return self._wait(s, obs, last_info, decision, model_before, key, key_from,
-                                      counted if corrected else "waiting")
-                self.demonstrate(s, action, source="requested")
-                execute, source, counted = action, "demonstration", "requested"
-                running = (execute, "demonstration", False)
-
+        model_before = self.learner.model if self._writer is not None else None
+        step = self.loop.step(s, action, action_complete=self._action_complete,
+                              ask=lambda: self._ask(obs, last_info), checked=True)
+        if step.waiting:
+            return self._wait(s, obs, last_info, step, model_before)
         try:
-            obs2, reward, terminated, truncated, info2 = self.env.step(execute)
+            obs2, reward, terminated, truncated, info2 = self.env.step(step.action)
         except Exception as e:
-            self._write_frame(s, decision, key, key_from, counted, execute, source, teacher_call, model_before,
-                              {"error": f"{type(e).__name__}: {e}"}, None, None, None)
+            self._write_frame(s, step, model_before, {"error": f"{type(e).__name__}: {e}"}, None, None, None)
             raise
         ended = "terminated" if terminated else ("truncated" if truncated else None)
-        if key is None and autonomous and hook_ok and self.teacher is not None:
+        if step.teacher_call == "correct" and step.key is None and self.teacher is not None:
             correct = getattr(self.teacher, "correct", None)
             if correct is not None:
                 try:
-                    answer = correct(obs, execute, obs2, info2)
+                    answer = correct(obs, step.action, obs2, info2)
                     if answer is not None:
                         answer = self._valid_action(answer, "teacher.correct() returned")
                 except BaseException:
                     # the env has stepped: record the frame as it happened (no correction), then raise
                     try:
-                        self._write_frame(s, decision, None, None, counted, execute, source, teacher_call,
-                                          model_before, info2, reward, terminated, truncated)
+                        self._write_frame(s, step, model_before, info2, reward, terminated, truncated)
                     finally:
-                        self._advance(obs2, info2, running, ended)
+                        self._advance(obs2, info2, ended)
                     raise
-                if answer is not None:
-                    key, key_from = answer, "teacher"
-                    demo = self.teacher_input(s, answer)
-                    counted = "ignored" if demo is None else demo.source
-                    if demo is not None:
-                        source = _COUNTED_SOURCE[demo.source]
-        if recording:
+                step = self.loop.after_action(step, s, answer)  # lines 21-26
+        if self._writer is not None:
             try:
-                self._write_frame(s, decision, key, key_from, counted, execute, source, teacher_call,
-                                  model_before, info2, reward, terminated, truncated)
+                self._write_frame(s, step, model_before, info2, reward, terminated, truncated)
             except OSError:
-                self._advance(obs2, info2, running, ended)
+                self._advance(obs2, info2, ended)
                 raise
-        self._advance(obs2, info2, running, ended)
+        self._advance(obs2, info2, ended)
         info = dict(info2)
-        info["cba"] = self._cba_info(source, execute, decision, asked, counted)
+        info["cba"] = self._cba_info(step)
         return obs2, reward, terminated, truncated, info
 
-    def _advance(self, obs2, info2, running, ended=None):
+    def _advance(self, obs2, info2, ended=None):
         self._obs, self._info = obs2, info2
         self._action_complete = bool(info2.get("action_complete", True))
-        self._running = running
         self._ended = ended
         try:
             self._state = self._flatten_checked(obs2, "step()")
@@ -498,24 +434,24 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
             return None
         return self._valid_action(answer, "the teacher returned")
 
-    def _wait(self, s, obs, info, decision, model_before, key=None, key_from=None, counted="waiting"):
+    def _wait(self, s, obs, info, step, model_before):
         if self._writer is not None:
-            self._write_frame(s, decision, key, key_from, counted, None, "waiting", "ask", model_before, info,
-                              0.0, False, False)
+            self._write_frame(s, step, model_before, info, 0.0, False, False)
         out = dict(info)
-        out["cba"] = self._cba_info("waiting", None, decision, True, counted)
+        out["cba"] = self._cba_info(step)
         return copy.deepcopy(obs), 0.0, False, False, out
 
     @staticmethod
-    def _cba_info(source, action, d, asked, counted):
+    def _cba_info(step):
+        d = step.decision
         if d is None:
-            return {"source": source, "action": action, "confidence": None, "distance": None,
-                    "confidence_threshold": None, "distance_threshold": None, "asked": asked,
-                    "counted_as": counted, "decision": None}
+            return {"source": step.source, "action": step.action, "confidence": None, "distance": None,
+                    "confidence_threshold": None, "distance_threshold": None, "asked": step.asked,
+                    "counted_as": step.counted_as, "decision": None}
         conf = None if math.isnan(d.confidence) else d.confidence  # NaN: no model yet
-        return {"source": source, "action": action, "confidence": conf, "distance": d.distance,
+        return {"source": step.source, "action": step.action, "confidence": conf, "distance": d.distance,
                 "confidence_threshold": d.confidence_threshold, "distance_threshold": d.distance_threshold,
-                "asked": asked, "counted_as": counted, "decision": d}
+                "asked": step.asked, "counted_as": step.counted_as, "decision": d}
 
     # -- recording ------------------------------------------------------------------------------
 
@@ -527,7 +463,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
                    "max_episode_steps": spec.max_episode_steps}
         header = {"made_by": "wrappers.ConfidenceBasedAutonomy"}
         header.update(self._record_header)
-        state = self.to_dict()
+        state = self.learner.to_dict()
         header.update(seed=seed, mode=self.method.name, learner=state["config"], env=env,
                       initial_demos=self.initial_demos, idle_action=self.idle_action)
         if state["demonstrations"]:  # a learner fitted or restored before the recording began
@@ -535,14 +471,14 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         header.setdefault("fps", self.method.default_fps)
         return header
 
-    def _write_frame(self, s, decision, key, key_from, counted, action, source, teacher_call, model_before, info,
-                     reward, terminated, truncated):
+    def _write_frame(self, s, step, model_before, info, reward, terminated, truncated):
         if self._writer is None:
             return
+        decision = step.decision
         rec = {"type": "frame", "frame": self._frame, "state": s.tolist(),
                "decision": None if decision is None else decision.to_dict(),
-               "key": key, "counted_as": counted, "action": action, "source": source,
-               "teacher_call": teacher_call, "key_from": key_from,
+               "key": step.key, "counted_as": step.counted_as, "action": step.action, "source": step.source,
+               "teacher_call": step.teacher_call, "key_from": step.key_from,
                "reward": None if reward is None else float(reward),
                "terminated": None if terminated is None else bool(terminated),
                "truncated": None if truncated is None else bool(truncated),
@@ -551,16 +487,17 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         # retrain in another thread swapped it in between (then the decision's own model)
         model = model_before
         if decision is not None and (0 if model is None else model.trained_on) != decision.trained_on:
-            model = self._model
+            model = self.learner.model
         if self._rec_force or model is not self._rec_model:
             info_m = {"trained_on": 0, "components": None} if model is None else {
                 "trained_on": model.trained_on,
                 "components": None if model.components is None else {str(k): v for k, v in model.components.items()}}
             rec["model"] = info_m
             self._rec_model = model
-        if self._rec_force or self._autonomy != self._rec_autonomy:
-            rec["autonomy"] = self._autonomy
-            self._rec_autonomy = self._autonomy
+        autonomy = self.learner.autonomy
+        if self._rec_force or autonomy != self._rec_autonomy:
+            rec["autonomy"] = autonomy
+            self._rec_autonomy = autonomy
         self._rec_force = False
         self._frame += 1
         self._writer.write(rec)
@@ -574,8 +511,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         if self._writer is not None:
             self._writer.write({"type": str(kind), "frame": self._frame, **fields})
 
-    def _continue_recording(self, writer, frames_so_far):
-        """Append to ``writer`` from frame number ``frames_so_far`` on (used by `wrappers.replay.resume`)."""
+    def continue_recording(self, writer, frames_so_far):
+        """Append frames to ``writer`` (a `wrappers.recording.RecordingWriter` with ``append=True``),
+        numbered from ``frames_so_far`` on; `wrappers.replay.resume` uses it after the replay."""
         self._writer = writer
         self._record_path = writer.path
         self._frame = int(frames_so_far)
@@ -616,6 +554,6 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs, CBAM
         super().close()
 
     def __repr__(self):
-        c = self._cba_config
-        return (f"<ConfidenceBasedAutonomy{self.env} method={c['method']!r} policy={c['policy']!r} "
-                f"demonstrations={len(self._demos)}>")
+        c = self.learner.options
+        return (f"<ConfidenceBasedAutonomy{self.env} method={c.method!r} policy={c.policy!r} "
+                f"demonstrations={len(self.learner.demonstrations)}>")

@@ -169,7 +169,8 @@ class Replay:
         if fields["mode"] is not None and "method" not in config:
             config["method"] = fields["mode"]
         config["auto_retrain"] = False
-        self._auto_retrain = fields["learner"].get("auto_retrain", True) is not False
+        self.auto_retrain = fields["learner"].get("auto_retrain", True) is not False
+        """The recorded learner's ``auto_retrain`` (the replay itself retrains only where the file says)."""
         if make_env is not None:
             env = make_env()
         else:
@@ -189,15 +190,16 @@ class Replay:
                                      f"settings: {type(e).__name__}: {e}") from None
         self._teacher = _FrameTeacher()
         try:
-            self.wrapper = ConfidenceBasedAutonomy(env, self._teacher, initial_demos=fields["initial_demos"],
-                                                   idle_action=fields["idle_action"], **config)
+            self.wrapper = ConfidenceBasedAutonomy(
+                env, self._teacher, initial_demos=fields["initial_demos"], idle_action=fields["idle_action"],
+                record_header={k: v for k, v in h.items() if k not in ("type", "schema")}, **config)
         except (ValueError, TypeError) as e:
             env.close()
             raise RecordingError(f"{at}: {e}") from None
-        self.wrapper._record_header = {k: v for k, v in h.items() if k not in ("type", "schema")}
         if fields["learner_state"]:  # the learner had demonstrations before the recording began
             try:
-                self.wrapper.restore(fields["learner_state"], where=f"{at}: learner_state")
+                self.wrapper.learner.restore(fields["learner_state"], where=f"{at}: learner_state")
+                self.wrapper.loop.restart_initial_phase_check()
             except ValueError as e:
                 self.wrapper.close()
                 raise RecordingError(str(e)) from None
@@ -272,17 +274,18 @@ class Replay:
         w = self.wrapper
         model = rec.get("model")
         recorded = rec.get("decision")
-        n = len(w.demonstrations)
+        learner = w.learner
+        n = len(learner.demonstrations)
         if recorded is not None and not isinstance(recorded, dict):
             raise ValueError(f"decision must be an object or null, got {recorded!r}")
         if model is not None:
-            w.sync_model(*check_model_info(model, n))
+            learner.sync_model(*check_model_info(model, n))
         elif recorded is not None and recorded.get("trained_on") is not None:
             trained_on = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0]
-            if trained_on != w.trained_on:
-                w.sync_model(trained_on)
+            if trained_on != learner.trained_on:
+                learner.sync_model(trained_on)
         if rec.get("autonomy") is not None:
-            w.autonomy = rec["autonomy"]
+            learner.autonomy = rec["autonomy"]
         key, key_from = rec.get("key"), rec.get("key_from")
         if key_from not in (None, "step", "teacher"):
             raise ValueError(f"key_from must be \"step\", \"teacher\" or null, got {key_from!r}")
@@ -520,7 +523,7 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
         ...     _ = env.step()
         >>> env.close()
         >>> env = resume(path, teacher=ScriptedTeacher(cartpole_expert))
-        >>> len(env.demonstrations)
+        >>> len(env.learner.demonstrations)
         5
         >>> _ = env.step(); env.close()
         >>> check_recording(path).frames_checked
@@ -537,9 +540,9 @@ def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBa
         raise
     w = replay.wrapper
     w.teacher = teacher
-    w._cba_config["auto_retrain"] = replay._auto_retrain
-    if replay._auto_retrain and w.retrain_due:
-        w.retrain()
-    w._continue_recording(RecordingWriter(path, append=True), replay.frames_replayed)
+    w.learner.auto_retrain = replay.auto_retrain
+    if replay.auto_retrain and w.retrain_due:
+        w.learner.retrain()
+    w.continue_recording(RecordingWriter(path, append=True), replay.frames_replayed)
     return w
 

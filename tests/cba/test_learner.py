@@ -599,7 +599,7 @@ def test_save_refuses_policies_it_cannot_write_as_json(tmp_path):
     from sklearn.ensemble import BaggingClassifier
 
     learner = trained()
-    learner._cba_config["policy"] = BaggingClassifier(LogisticRegression())
+    learner._options = learner.options.replace(policy=BaggingClassifier(LogisticRegression()))
     with pytest.raises(ValueError, match="cannot save a policy of class sklearn.ensemble._bagging.BaggingClassifier"):
         learner.save(tmp_path / "x.json")
 

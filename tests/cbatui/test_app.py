@@ -46,7 +46,7 @@ async def finish_initial_phase(app, pilot):
     app._maybe_retrain()
     await app.workers.wait_for_complete()
     await pilot.pause()
-    assert app.wrapper.trained_on > 0
+    assert app.wrapper.learner.trained_on > 0
 
 
 def decision_frames(path):
@@ -61,17 +61,17 @@ async def test_initial_phase_every_frame_is_a_demonstration(tmp_path):
         state = app.wrapper.last_state.tolist()
         await pilot.press("left")
         app.tick()
-        demo = app.wrapper.demonstrations[-1]
+        demo = app.wrapper.learner.demonstrations[-1]
         assert (demo.action, demo.source, list(demo.state)) == (LEFT, "initial", state)
         assert app.last_cba["counted_as"] == "initial"
         # the lane change runs for a few frames; afterwards no key means forward
         assert await tick_until(app, pilot, lambda: app.info["action_complete"])
-        n = len(app.wrapper.demonstrations)
+        n = len(app.wrapper.learner.demonstrations)
         app.tick()
-        assert len(app.wrapper.demonstrations) == n + 1
-        assert app.wrapper.demonstrations[-1].action == FORWARD
+        assert len(app.wrapper.learner.demonstrations) == n + 1
+        assert app.wrapper.learner.demonstrations[-1].action == FORWARD
         await finish_initial_phase(app, pilot)
-        assert app.wrapper.demonstration_counts()["initial"] == 6
+        assert app.wrapper.learner.demonstration_counts()["initial"] == 6
 
 
 async def test_request_freezes_the_road_and_a_key_answers_it(tmp_path):
@@ -93,7 +93,7 @@ async def test_request_freezes_the_road_and_a_key_answers_it(tmp_path):
         assert not app.waiting
         assert (app.last_cba["source"], app.last_cba["counted_as"], app.last_cba["action"]) == (
             "demonstration", "requested", RIGHT)
-        demo = app.wrapper.demonstrations[-1]
+        demo = app.wrapper.learner.demonstrations[-1]
         assert (demo.source, demo.action, list(demo.state)) == ("requested", RIGHT, obs_before.tolist())
         assert "agent asks for help" not in screen_text(app)
         frames = read_recording(path).frames
@@ -109,13 +109,13 @@ async def test_cd_key_while_the_agent_acts_corrects_the_decision_it_saw_run(tmp_
             app.tick()  # the agent drives: cd never asks
             assert app.last_cba["source"] in ("agent", "correction") and not app.waiting
             await pilot.press(("left", "up", "right")[i % 3])
-            n = len(app.wrapper.demonstrations)
+            n = len(app.wrapper.learner.demonstrations)
             s_c = decision_frames(path)[-1]  # the autonomous decision whose action the key saw run
             app.tick()
             cba = app.last_cba
             assert cba["counted_as"] == "corrective" and cba["source"] == "correction"
-            assert len(app.wrapper.demonstrations) == n + 1
-            demo = app.wrapper.demonstrations[-1]
+            assert len(app.wrapper.learner.demonstrations) == n + 1
+            demo = app.wrapper.learner.demonstrations[-1]
             assert (demo.source, demo.action) == ("corrective", (LEFT, FORWARD, RIGHT)[i % 3])
             # s_c: the state of the last autonomous decision before the key (the one whose action
             # ran while it was pressed), never the state of a frame without a decision
@@ -124,8 +124,8 @@ async def test_cd_key_while_the_agent_acts_corrects_the_decision_it_saw_run(tmp_
             if cba["decision"] is not None:
                 assert cba["action"] == cba["decision"].action
             corrections += 1
-        assert app.wrapper.demonstration_counts()["corrective"] == corrections == 12
-        assert app.wrapper.demonstration_counts()["requested"] == 0
+        assert app.wrapper.learner.demonstration_counts()["corrective"] == corrections == 12
+        assert app.wrapper.learner.demonstration_counts()["requested"] == 0
 
 
 async def test_tg_key_is_a_teacher_demonstration_that_is_executed(tmp_path):
@@ -139,9 +139,9 @@ async def test_tg_key_is_a_teacher_demonstration_that_is_executed(tmp_path):
         app.tick()
         cba = app.last_cba
         assert (cba["source"], cba["counted_as"], cba["action"]) == ("teacher", "teacher", LEFT)
-        demo = app.wrapper.demonstrations[-1]
+        demo = app.wrapper.learner.demonstrations[-1]
         assert (demo.source, demo.action, list(demo.state)) == ("teacher", LEFT, state)
-        assert app.wrapper.demonstration_counts()["requested"] == 0
+        assert app.wrapper.learner.demonstration_counts()["requested"] == 0
 
 
 @pytest.mark.parametrize("mode", ["ce_s", "ce_m"])
@@ -151,11 +151,11 @@ async def test_ce_ignores_keys_while_the_agent_acts(tmp_path, mode):
         await finish_initial_phase(app, pilot)
         for key in ("left", "right", "up"):
             assert await tick_until(app, pilot, lambda: app.info["action_complete"])
-            n = len(app.wrapper.demonstrations)
+            n = len(app.wrapper.learner.demonstrations)
             await pilot.press(key)
             app.tick()
             assert app.last_cba["counted_as"] == "ignored" and app.last_cba["source"] == "agent"
-            assert len(app.wrapper.demonstrations) == n
+            assert len(app.wrapper.learner.demonstrations) == n
         await pilot.pause(0)
         assert "counted as ignored" in screen_text(app)
 
@@ -172,7 +172,7 @@ async def test_keys_pressed_while_nothing_advances_are_dropped(tmp_path):
         assert not app.paused
         app.tick()
         assert app.waiting  # the key pressed while paused did not answer the request
-        assert app.wrapper.demonstrations == ()
+        assert app.wrapper.learner.demonstrations == ()
 
 
 async def test_fps_switching_and_the_timer(tmp_path):
@@ -232,12 +232,12 @@ async def test_autonomy_knob_moves_and_is_recorded(tmp_path):
     app, path = make_app(tmp_path, "cba", init_demos=3)
     async with app.run_test(size=MIN_SIZE) as pilot:
         await pilot.press("plus")
-        assert app.wrapper.autonomy == pytest.approx(0.55)
+        assert app.wrapper.learner.autonomy == pytest.approx(0.55)
         await pilot.press("minus", "minus", "minus")
-        assert app.wrapper.autonomy == pytest.approx(0.40)
+        assert app.wrapper.learner.autonomy == pytest.approx(0.40)
         for _ in range(20):
             await pilot.press("plus")
-        assert app.wrapper.autonomy == 1.0
+        assert app.wrapper.learner.autonomy == 1.0
         app.tick()
         await pilot.pause(0)
         assert "autonomy knob 1.00" in screen_text(app)
@@ -265,7 +265,7 @@ async def test_help_screen_and_footer(tmp_path):
 async def test_retrain_runs_in_a_worker_while_frames_advance(tmp_path):
     app, path = make_app(tmp_path, "cd", init_demos=10)
     gate, started = threading.Event(), threading.Event()
-    real = app.wrapper.retrain
+    real = app.wrapper.learner.retrain
     ui_thread = threading.get_ident()
 
     def slow_retrain(*args, **kwargs):
@@ -274,7 +274,7 @@ async def test_retrain_runs_in_a_worker_while_frames_advance(tmp_path):
         gate.wait(10)
         return real(*args, **kwargs)
 
-    app.wrapper.retrain = slow_retrain
+    app.wrapper.learner.retrain = slow_retrain
     async with app.run_test(size=MIN_SIZE) as pilot:
         assert await tick_until(app, pilot, lambda: started.is_set(), limit=60)
         frame = app.frame
@@ -286,7 +286,7 @@ async def test_retrain_runs_in_a_worker_while_frames_advance(tmp_path):
         gate.set()
         await app.workers.wait_for_complete()
         await pilot.pause()
-        assert app.retrains == 1 and app.wrapper.trained_on >= 10
+        assert app.retrains == 1 and app.wrapper.learner.trained_on >= 10
 
 
 async def test_evaluate_key_shows_the_result(tmp_path):

@@ -160,7 +160,7 @@ def test_resume_says_how_to_continue_after_a_mismatch(tmp_path, capsys):
 
     app, _ = build_app(build_parser().parse_args(["teach", "--resume", str(path), "--allow-mismatch"]),
                        ticking=False)
-    assert app.frame == 12 and len(app.wrapper.demonstrations) == 5  # 5 initial, then the agent waits
+    assert app.frame == 12 and len(app.wrapper.learner.demonstrations) == 5  # 5 initial, then the agent waits
     app.wrapper.close()
     assert main(["teach", "--allow-mismatch"]) == 2
     one_line_error(capsys, "--allow-mismatch applies to --resume FILE only")
@@ -264,7 +264,7 @@ def test_values_out_of_range_are_one_line_errors(tmp_path, capsys, argv, words):
 
 def test_a_large_threshold_is_fine_for_an_svm_margin(tmp_path):
     w = make_session(mode="ce_s", policy="svm-rbf", threshold=2.0, init_demos=0, record=None)
-    assert w.cba_config["confidence"] == 2.0
+    assert w.learner.cba_config["confidence"] == 2.0
     w.close()
 
 

@@ -44,7 +44,7 @@ def test_threshold_only_for_ce_s(tmp_path, capsys):
     assert main(["teach", "--mode", "cba", "--threshold", "0.8", "--record", str(tmp_path / "r.jsonl")]) == 2
     assert "--threshold sets the single fixed threshold of ce_s" in capsys.readouterr().err
     wrapper = make_session(mode="ce_s", threshold=0.8, init_demos=0, record=None)
-    assert wrapper.cba_config["confidence"] == 0.8
+    assert wrapper.learner.cba_config["confidence"] == 0.8
 
 
 def test_resume_and_record_do_not_mix(tmp_path, capsys):
@@ -93,7 +93,7 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
     async with app.run_test(size=(80, 24)) as pilot:
         await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 40)
         await app.workers.wait_for_complete()
-        demos = app.wrapper.demonstrations
+        demos = app.wrapper.learner.demonstrations
         obs = app.obs.copy()
         lanes = dict(app._lanes)
         await pilot.press("q")
@@ -103,7 +103,7 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
     assert where == str(path)
     async with resumed.run_test(size=(80, 24)) as pilot:
         w = resumed.wrapper
-        assert w.demonstrations == demos  # the same training set ...
+        assert w.learner.demonstrations == demos  # the same training set ...
         assert (resumed.obs == obs).all()  # ... and the road where it stopped
         assert resumed.frame == 40 and resumed.method_name == "cba" and resumed.fps == 5.0
         assert dict(resumed._lanes) == lanes  # the panel's statistics carry on

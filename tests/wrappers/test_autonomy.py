@@ -8,6 +8,8 @@ import math
 import warnings
 
 import gymnasium as gym
+
+from cba import CBALearner
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -76,7 +78,7 @@ class Recorder:
 
 def trained(env, action=0):
     """Give the learner a model that answers ``action`` near the fake env's states (and 1 far away)."""
-    env.fit([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0], [0.3, 0.0], [5.0, 5.0], [5.1, 5.0], [5.2, 5.0], [5.3, 5.0]],
+    env.learner.fit([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0], [0.3, 0.0], [5.0, 5.0], [5.1, 5.0], [5.2, 5.0], [5.3, 5.0]],
             [action] * 4 + [1] * 4)
     return env
 
@@ -107,7 +109,7 @@ def test_routing_of_a_key(method, autonomy, key, source, counted, executed):
     env = trained(make(method, autonomy=autonomy))
     env.reset(seed=0)
     state = env.last_obs.tolist()
-    n = len(env.demonstrations)
+    n = len(env.learner.demonstrations)
     _, _, _, _, info = env.step(key)
     cba = info["cba"]
     assert set(cba) == INFO_KEYS
@@ -116,11 +118,11 @@ def test_routing_of_a_key(method, autonomy, key, source, counted, executed):
     expected = cba["decision"].action if executed == "agent" else executed
     assert cba["action"] == expected == env.unwrapped.executed[-1]
     if counted in ("corrective", "teacher", "requested"):
-        demo = env.demonstrations[-1]
+        demo = env.learner.demonstrations[-1]
         assert (demo.source, demo.action, list(demo.state)) == (counted, key, state)
-        assert len(env.demonstrations) == n + 1
+        assert len(env.learner.demonstrations) == n + 1
     else:
-        assert len(env.demonstrations) == n
+        assert len(env.learner.demonstrations) == n
 
 
 def test_a_key_after_an_autonomous_step_corrects_that_steps_state_and_the_agent_acts_on():
@@ -128,8 +130,8 @@ def test_a_key_after_an_autonomous_step_corrects_that_steps_state_and_the_agent_
     first, _ = env.reset(seed=0)
     env.step()  # the agent acts on its own at `first`
     _, _, _, _, info = env.step(2)  # the key, seen while that action ran
-    assert env.demonstrations[-1].state == tuple(first.tolist())  # s_c: the previous decision's state
-    assert env.demonstrations[-1].source == "corrective" and env.demonstrations[-1].action == 2
+    assert env.learner.demonstrations[-1].state == tuple(first.tolist())  # s_c: the previous decision's state
+    assert env.learner.demonstrations[-1].source == "corrective" and env.learner.demonstrations[-1].action == 2
     # the key is used up: the agent decided the current state and its own action ran
     assert info["cba"]["decision"].action == 0 and env.unwrapped.executed == [0, 0]
     assert info["cba"]["source"] == "correction"
@@ -140,9 +142,9 @@ def test_a_key_after_an_autonomous_step_is_ignored_by_methods_without_correction
     env = trained(make(method, autonomy=1.0))
     env.reset(seed=0)
     env.step()
-    n = len(env.demonstrations)
+    n = len(env.learner.demonstrations)
     _, _, _, _, info = env.step(2)
-    assert len(env.demonstrations) == n and info["cba"]["counted_as"] == "ignored"
+    assert len(env.learner.demonstrations) == n and info["cba"]["counted_as"] == "ignored"
 
 
 def test_info_carries_the_decision_numbers():
@@ -167,10 +169,10 @@ def test_no_answer_waits_without_stepping_the_env():
         assert info["cba"]["action"] is None and info["cba"]["asked"] is True
         assert (reward, terminated, truncated) == (0.0, False, False)
         assert np.array_equal(obs, obs0) and obs is not obs0  # the same observation, a new object
-    assert env.unwrapped.executed == [] and env.timestep == 2
+    assert env.unwrapped.executed == [] and env.learner.timestep == 2
     _, _, _, _, info = env.step()
     assert info["cba"]["source"] == "demonstration" and env.unwrapped.executed == [2]
-    assert len(teacher.calls) == 3 and env.demonstrations[-1].source == "requested"
+    assert len(teacher.calls) == 3 and env.learner.demonstrations[-1].source == "requested"
 
 
 def test_no_teacher_means_waiting_until_a_key_is_given():
@@ -203,7 +205,7 @@ def test_correct_is_called_after_an_autonomous_step(method, counted, source):
     assert seen_obs.tolist() == obs0.tolist() and seen_next.tolist() == obs1.tolist() and taken == 0
     assert env.unwrapped.executed == [0]  # the agent's action ran
     assert (info["cba"]["counted_as"], info["cba"]["source"]) == (counted, source)
-    demo = env.demonstrations[-1]
+    demo = env.learner.demonstrations[-1]
     assert (demo.source, demo.action, list(demo.state)) == (counted, 2, obs0.tolist())
 
 
@@ -221,7 +223,7 @@ def test_correct_is_not_called_when_a_key_was_given_or_the_agent_asked():
     env = trained(make("cba", teacher, autonomy=1.0))
     env.reset(seed=0)
     env.step(1)
-    env.autonomy = 0.0
+    env.learner.autonomy = 0.0
     env.step()
     assert teacher.correct_calls == [] and len(teacher.calls) == 1
 
@@ -239,8 +241,8 @@ def test_initial_phase_demonstrates_then_decides():
                         info["cba"]["asked"], info["cba"]["confidence"]))
     assert sources == [("initial", "initial", None, False, None)] * 3
     assert env.unwrapped.executed == [2, 1, 0]  # the teacher's answer, idle for None, the given key
-    assert [d.action for d in env.demonstrations] == [2, 1, 0]
-    assert env.trained_on == 3 and not env.in_initial_phase  # retrained when the phase ended
+    assert [d.action for d in env.learner.demonstrations] == [2, 1, 0]
+    assert env.learner.trained_on == 3 and not env.in_initial_phase  # retrained when the phase ended
     _, _, _, _, info = env.step(1)
     assert info["cba"]["decision"] is not None
 
@@ -250,7 +252,7 @@ def test_initial_phase_without_teacher_uses_action_0():
     env.reset(seed=0)
     env.step()
     env.step()
-    assert env.unwrapped.executed == [0, 0] and env.demonstration_counts()["initial"] == 2
+    assert env.unwrapped.executed == [0, 0] and env.learner.demonstration_counts()["initial"] == 2
 
 
 # -- actions that take several steps (action_complete) --------------------------------------------
@@ -273,7 +275,7 @@ def test_no_decision_while_an_action_runs():
     env.reset(seed=0)
     decisions = [env.step()[4]["cba"]["decision"] is not None for _ in range(6)]
     assert decisions == [True, False, False, True, False, False]
-    assert env.timestep == 2 and env.unwrapped.executed == [0] * 6
+    assert env.learner.timestep == 2 and env.unwrapped.executed == [0] * 6
 
 
 @pytest.mark.parametrize("method,counted", [("cba", "corrective"), ("cd", "corrective"), ("ce_m", "ignored"),
@@ -288,19 +290,19 @@ def test_a_key_while_an_autonomous_action_runs(method, counted):
     assert info["cba"]["decision"] is None and info["cba"]["counted_as"] == counted
     assert env.unwrapped.executed == [0, 0]  # the running action continues
     if counted == "corrective":  # the state of the decision, not the current one
-        assert list(env.demonstrations[-1].state) == decided_on
+        assert list(env.learner.demonstrations[-1].state) == decided_on
     elif counted == "teacher":
-        assert list(env.demonstrations[-1].state) == now
+        assert list(env.learner.demonstrations[-1].state) == now
 
 
 def test_a_key_while_a_demonstrated_action_runs_is_ignored_except_tg():
     env = trained(make("cba", autonomy=0.0, env=multi_step_env(2)))
     env.reset(seed=0)
     env.step(2)
-    n = len(env.demonstrations)
+    n = len(env.learner.demonstrations)
     info = env.step(1)[4]
     assert info["cba"]["counted_as"] == "ignored" and info["cba"]["source"] == "demonstration"
-    assert len(env.demonstrations) == n and env.unwrapped.executed == [2, 2]
+    assert len(env.learner.demonstrations) == n and env.unwrapped.executed == [2, 2]
 
 
 def test_correct_is_called_while_an_autonomous_action_runs():
@@ -311,7 +313,7 @@ def test_correct_is_called_while_an_autonomous_action_runs():
     env.step()
     info = env.step()[4]
     assert len(teacher.correct_calls) == 2 and info["cba"]["counted_as"] == "corrective"
-    assert list(env.demonstrations[-1].state) == decided_on
+    assert list(env.learner.demonstrations[-1].state) == decided_on
 
 
 # -- observations ---------------------------------------------------------------------------------
@@ -331,9 +333,9 @@ OBS_SPACES = [
 def test_observations_are_flattened(space, obs_fn, flat):
     env = make("cba", env=FakeEnv(observation_space=space, obs_fn=obs_fn))
     obs, _ = env.reset(seed=0)
-    assert env.cba_config["n_features"] == len(flat)
+    assert env.learner.cba_config["n_features"] == len(flat)
     env.step(1)
-    assert list(env.demonstrations[-1].state) == pytest.approx(flat)
+    assert list(env.learner.demonstrations[-1].state) == pytest.approx(flat)
 
 
 @pytest.mark.parametrize("space", [spaces.Box(-1.0, 1.0, (3,)), spaces.Dict({"x": spaces.Box(-1.0, 1.0, (2,)),
@@ -481,14 +483,16 @@ def test_an_env_error_is_recorded_then_raised(tmp_path):
 
 # -- the learner's API is on the wrapper ----------------------------------------------------------
 
-def test_learner_api_on_the_wrapper(tmp_path):
+def test_the_wrapper_holds_its_learner(tmp_path):
     env = trained(make("cba", seed=3))
-    assert env.act([5.1, 5.0]) == 1
-    data = env.to_dict()
-    other = make("cba", seed=3).restore(data)
-    assert other.decide([0.1, 0.0]) == env.decide([0.1, 0.0])
-    assert env.cba_config["actions"] == [0, 1, 2] and env.cba_config["seed"] == 3
-    env.save(tmp_path / "l.json")
+    assert isinstance(env.learner, CBALearner) and env.loop.learner is env.learner
+    assert env.learner.act([5.1, 5.0]) == 1
+    data = env.learner.to_dict()
+    other = make("cba", seed=3)
+    other.learner.restore(data)
+    assert other.learner.decide([0.1, 0.0]) == env.learner.decide([0.1, 0.0])
+    assert env.learner.cba_config["actions"] == [0, 1, 2] and env.learner.cba_config["seed"] == 3
+    env.learner.save(tmp_path / "l.json")
     assert "ConfidenceBasedAutonomy" in repr(env)
 
 
@@ -526,3 +530,17 @@ def test_record_event_appends_an_event_that_replays_skip(tmp_path):
     assert [r["type"] for r in records] == ["reset", "frame", "fps", "frame"]
     assert records[2] == {"type": "fps", "frame": 1, "fps": 2.0}
     assert check_recording(path).mismatches == 0
+
+
+def test_a_given_learner_is_used_and_checked():
+    learner = CBALearner(method="cd", seed=4)
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner=learner)
+    assert env.learner is learner and learner.options.n_features == 4 and env.method.name == "cd"
+    with pytest.raises(ValueError, match="give a learner or learner options, not both"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner=CBALearner(), seed=3)
+    with pytest.raises(ValueError, match="actions \\[0, 1, 2\\] are not all actions"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner=CBALearner(actions=3))
+    with pytest.raises(ValueError, match="states of length 2"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner=CBALearner(n_features=2))
+    with pytest.raises(TypeError, match="must be a cba.CBALearner"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner="gmm")

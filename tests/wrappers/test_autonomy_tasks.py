@@ -28,13 +28,13 @@ def test_cartpole_policy_keeps_the_pole_up_alone(capsys):
     cartpole = example("cartpole")
     env = cartpole.make_teaching_env(seed=0)
     asked = [cartpole.teach_episode(env, seed=episode) for episode in range(3)]
-    lengths = cartpole.evaluate(env.act)  # seeds 100..109, never seen while teaching
-    counts = env.demonstration_counts()
-    print(f"CartPole: {len(env.demonstrations)} demonstrations ({counts}) -> alone: {lengths}")
+    lengths = cartpole.evaluate(env.learner.act)  # seeds 100..109, never seen while teaching
+    counts = env.learner.demonstration_counts()
+    print(f"CartPole: {len(env.learner.demonstrations)} demonstrations ({counts}) -> alone: {lengths}")
     assert lengths == [500] * 10
     assert counts["requested"] > 0 and counts["corrective"] > 0
     assert asked[-1][1] / asked[-1][0] < asked[0][1] / asked[0][0]  # it asks less as it learns
-    assert len(env.demonstrations) < sum(steps for steps, _ in asked)  # it acted alone on part of the steps
+    assert len(env.learner.demonstrations) < sum(steps for steps, _ in asked)  # it acted alone on part of the steps
 
 
 def test_mountaincar_policy_reaches_the_flag_alone():
@@ -42,8 +42,8 @@ def test_mountaincar_policy_reaches_the_flag_alone():
     env = mountaincar.make_teaching_env(seed=0)
     for episode in range(4):
         mountaincar.teach_episode(env, seed=episode)
-    results = mountaincar.evaluate(env.act)
-    print(f"MountainCar: {len(env.demonstrations)} demonstrations -> alone: {results}")
+    results = mountaincar.evaluate(env.learner.act)
+    print(f"MountainCar: {len(env.learner.demonstrations)} demonstrations -> alone: {results}")
     assert all(reached for _, reached in results) and len(results) == 10
 
 
@@ -63,10 +63,10 @@ def test_highway_fast_lateral_policy_beats_keeping_the_lane(tmp_path):
     highway = example("highway")
     path = tmp_path / "highway.jsonl"
     env = highway.make_teaching_env(seed=0, record=path)
-    assert env.cba_config["n_features"] == 25  # the 5 x 5 Kinematics observation, flattened
+    assert env.learner.cba_config["n_features"] == 25  # the 5 x 5 Kinematics observation, flattened
     requests = [highway.teach_episode(env, seed=e) for e in range(8)]
     env.close()
-    learned = highway.evaluate(lambda obs: env.act(obs.reshape(-1)))
+    learned = highway.evaluate(lambda obs: env.learner.act(obs.reshape(-1)))
     idle = highway.evaluate(lambda obs: 1)
     print(f"highway: requests per episode {requests}; learned {learned}; idle {idle}")
     assert learned[2] > idle[2]  # chooses the teacher's action more often than keeping the lane

@@ -61,7 +61,7 @@ def test_the_recording(recorded):
     assert len(with_model) > 5 and sum(1 for a, b in zip(models, models[1:]) if a != b) <= len(with_model)
     resets = [r for r in rec.records if r["type"] == "reset"]
     assert [r["seed"] for r in resets[:3]] == [0, None, 5]
-    counts = env.demonstration_counts()
+    counts = env.learner.demonstration_counts()
     assert counts["requested"] > 0 and counts["corrective"] > 0
     assert sum(1 for f in frames if f["counted_as"] == "corrective") == counts["corrective"]
 
@@ -76,14 +76,14 @@ def test_replay_steps_and_properties(recorded):
     path, env = recorded
     replay = Replay(path)
     assert replay.recording.header["mode"] == "cba" and isinstance(replay.wrapper, ConfidenceBasedAutonomy)
-    assert replay.wrapper.cba_config["auto_retrain"] is False
+    assert replay.wrapper.learner.cba_config["auto_retrain"] is False
     steps = list(replay)
     assert [s.index for s in steps] == list(range(250)) and all(s.matches for s in steps)
     assert steps[20].decision.to_dict() == steps[20].record["decision"]
-    assert replay.wrapper.demonstrations == env.demonstrations  # the same training set, in order
+    assert replay.wrapper.learner.demonstrations == env.learner.demonstrations  # the same training set, in order
     last = next(s.record["decision"]["trained_on"] for s in reversed(steps) if s.record["decision"] is not None)
-    assert replay.wrapper.trained_on == last  # the model of the last recorded decision ...
-    assert env.trained_on in (last, len(env.demonstrations))  # ... the live one may have retrained after it
+    assert replay.wrapper.learner.trained_on == last  # the model of the last recorded decision ...
+    assert env.learner.trained_on in (last, len(env.learner.demonstrations))  # ... the live one may have retrained after it
     with pytest.raises(RuntimeError, match="iterated once"):
         list(replay)
 
@@ -152,8 +152,8 @@ def test_retrains_at_odd_times_from_outside_replay_exactly(tmp_path):
     path = tmp_path / "odd.jsonl"
 
     def every_7(env, i):
-        if i % 7 == 6 and len(env.demonstrations) > env.trained_on:
-            env.retrain()
+        if i % 7 == 6 and len(env.learner.demonstrations) > env.learner.trained_on:
+            env.learner.retrain()
 
     env = teach(path, 200, auto_retrain=False, retrain_every=10, seed=1, hook=every_7)
     trained = {f["model"]["trained_on"] for f in read_recording(path).frames if "model" in f}
@@ -167,7 +167,7 @@ def test_a_retrain_in_a_worker_thread_replays_exactly(tmp_path):
 
     def late_retrain(env):
         time.sleep(0.002)  # let the main loop step on meanwhile: the new model lands mid-frame
-        env.retrain()
+        env.learner.retrain()
 
     def background(env, i):
         if i % 40 == 39:  # however slow the machine, several retrains happen in the 200 steps
@@ -215,7 +215,7 @@ def test_keys_given_to_step_replay(tmp_path):
         env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), None, record=path, method=method, retrain_every=5)
         obs, _ = env.reset(seed=3)
         for i in range(120):
-            key = cartpole_expert(obs) if i % 2 == 0 or env.trained_on == 0 else None
+            key = cartpole_expert(obs) if i % 2 == 0 or env.learner.trained_on == 0 else None
             obs, _, terminated, truncated, info = env.step(key)
             if terminated or truncated:
                 obs, _ = env.reset()
@@ -230,9 +230,9 @@ def test_autonomy_changes_are_recorded_and_replayed(tmp_path):
 
     def knob(env, i):
         if i == 60:
-            env.autonomy = 0.8
+            env.learner.autonomy = 0.8
         if i == 90:
-            env.autonomy = 0.2
+            env.learner.autonomy = 0.2
 
     teach(path, 130, hook=knob)
     frames = read_recording(path).frames
@@ -245,7 +245,7 @@ def test_resume_continues_the_recording(tmp_path):
     teach(path, 100, seed=3)
     before = read_recording(path)
     env = resume(path, teacher=ScriptedTeacher(cartpole_expert))
-    assert len(env.demonstrations) == len(
+    assert len(env.learner.demonstrations) == len(
         [f for f in before.frames if f["counted_as"] in ("initial", "requested", "corrective", "teacher")])
     assert env.last_obs is not None and env.record_header["seed"] == before.header["seed"]
     for _ in range(80):
@@ -285,8 +285,8 @@ def test_resume_refuses_a_recording_that_does_not_replay(recorded, tmp_path):
 def test_a_learner_fitted_before_the_recording_replays(tmp_path):
     path = tmp_path / "fitted.jsonl"
     env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path, seed=5)
-    env.fit([[0, 0, -0.05, 0], [0, 0, -0.02, 0], [0, 0, 0.02, 0], [0, 0, 0.05, 0]], [0, 0, 1, 1])
-    env.decide([0, 0, 0.01, 0])  # a decision before the recording: the learner's clock is not at 0
+    env.learner.fit([[0, 0, -0.05, 0], [0, 0, -0.02, 0], [0, 0, 0.02, 0], [0, 0, 0.05, 0]], [0, 0, 1, 1])
+    env.learner.decide([0, 0, 0.01, 0])  # a decision before the recording: the learner's clock is not at 0
     env.reset(seed=2)
     for _ in range(60):
         _, _, terminated, truncated, _ = env.step()
@@ -297,7 +297,7 @@ def test_a_learner_fitted_before_the_recording_replays(tmp_path):
     assert len(header["learner_state"]["demonstrations"]) == 4 and header["learner_state"]["timestep"] == 1
     replay = Replay(path)
     assert all(step.matches for step in replay)
-    assert replay.wrapper.demonstrations == env.demonstrations
+    assert replay.wrapper.learner.demonstrations == env.learner.demonstrations
 
 
 def test_replay_needs_an_env_id(tmp_path):

@@ -172,7 +172,7 @@ def test_a_teacher_whose_correct_raises_loses_no_frame(tmp_path):
     path = tmp_path / "flaky.jsonl"
     teacher = Flaky(3)
     env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), teacher, record=path, method="cd", autonomy=1.0, seed=0)
-    env.fit([[0, 0, -0.1, 0], [0, 0, 0.1, 0]], [0, 1])
+    env.learner.fit([[0, 0, -0.1, 0], [0, 0, 0.1, 0]], [0, 1])
     env.reset(seed=0)
     steps = raised = 0
     while steps < 20:
@@ -200,16 +200,16 @@ def test_stepping_after_the_episode_ended_is_refused_until_reset():
         if terminated or truncated:
             break
     assert terminated
-    n = len(env.demonstrations)
+    n = len(env.learner.demonstrations)
     for _ in range(2):
         with pytest.raises(ResetNeeded, match="the episode is over .*terminated=True.*call reset"):
             env.step()
         with pytest.raises(ResetNeeded):
             env.step(0)
-    assert len(env.demonstrations) == n
+    assert len(env.learner.demonstrations) == n
     env.reset(seed=1)
     env.step()
-    assert len(env.demonstrations) == n + 1
+    assert len(env.learner.demonstrations) == n + 1
 
 
 # -- property: any JSON value in any field, any bytes -------------------------------------------

@@ -113,7 +113,7 @@ def test_replay_teacher_reproduces_a_session(tmp_path, method):
                      seed=1)
     teacher = ReplayTeacher(tmp_path / "a.jsonl")
     second = _session(tmp_path / "b.jsonl", 150, teacher, method=method, initial_demos=5, seed=1)
-    assert second.demonstrations == first.demonstrations and len(first.demonstrations) > 20
+    assert second.learner.demonstrations == first.learner.demonstrations and len(first.learner.demonstrations) > 20
     assert teacher.exhausted and teacher.remaining == 0
 
 
@@ -126,7 +126,7 @@ def test_replay_teacher_reproduces_waiting(tmp_path):
 
     first = _session(tmp_path / "a.jsonl", 80, hesitant)
     second = _session(tmp_path / "b.jsonl", 80, ReplayTeacher(tmp_path / "a.jsonl"))
-    assert second.demonstrations == first.demonstrations and second.timestep == first.timestep
+    assert second.learner.demonstrations == first.learner.demonstrations and second.learner.timestep == first.learner.timestep
 
 
 def test_replay_teacher_for_a_different_learner_gives_the_answers_in_order(tmp_path):

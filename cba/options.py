@@ -1,0 +1,151 @@
+"""`CBAOptions`: a learner's configuration, frozen and validated once.
+
+Example:
+    >>> CBAOptions(method="cd").distance_factor is None     # cd never asks: no distance test
+    True
+    >>> CBAOptions(holdout=1.5)
+    Traceback (most recent call last):
+    ...
+    ValueError: holdout must be a number in (0, 1), got 1.5
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+
+from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
+from .methods import METHODS, get_method
+
+__all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT"]
+
+#: The confidence settings that name a multiple-threshold rule.
+CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
+
+
+class _Default:
+    def __repr__(self):
+        return "DEFAULT"
+
+
+#: "Take the method's default" for ``confidence`` and ``distance_factor``.
+DEFAULT = _Default()
+
+
+def _integer(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _real(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclass(frozen=True)
+class CBAOptions:
+    """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
+
+    policy: object = "gmm"
+    """``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn
+    classifier instance with ``predict_proba``/``decision_function`` (cloned, never changed)."""
+    method: str = "cba"
+    """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and
+    ``distance_factor`` and what a teacher's key means (`cba.METHODS`)."""
+    confidence: object = DEFAULT
+    """``"multiple"`` (mean of misclassified confidences per boundary), ``"multiple-max"``,
+    ``"multiple-std"``, a float (one fixed threshold, CE_S), or None (no confidence test)."""
+    distance_factor: object = DEFAULT
+    """tau_dist = factor x mean nearest-neighbour distance (3 by default), or None (no distance test)."""
+    retrain_every: int = 10
+    """Retrain after this many new demonstrations (section 6.1 uses 10)."""
+    auto_retrain: bool = True
+    """Retrain inside `demonstrate`/`correct` when due; False: the caller runs `retrain` (a thread)."""
+    autonomy: float = 0.5
+    """The sliding control: 0 always ask, 0.5 the learned thresholds, 1 never ask."""
+    holdout: float = 0.25
+    """Share of demonstrations held out to set the multiple thresholds."""
+    confidence_std: float = 1.0
+    """k of ``"multiple-std"`` (mean + k standard deviations)."""
+    actions: object = None
+    """The known actions (an int n means 0..n-1), as a sorted tuple; None: any integer."""
+    n_features: int | None = None
+    """The state's length; None: set by the first state."""
+    seed: int = 0
+    """Makes every retrain deterministic (with the number of demonstrations)."""
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if not isinstance(self.method, str) or self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {tuple(METHODS)}")
+        m = get_method(self.method)
+        if self.confidence is DEFAULT:
+            set_(self, "confidence", m.confidence)
+        if self.distance_factor is DEFAULT:
+            set_(self, "distance_factor", 3.0 if m.distance else None)
+        policy = self.policy
+        if isinstance(policy, str):
+            make_classifier(policy)  # validates the name
+        elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")
+                  or isinstance(policy, (GaussianMixtureClassifier, SklearnConfidenceClassifier))):
+            raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
+                            f"decision_function, got {type(policy).__name__}")
+        conf = self.confidence
+        hashable = isinstance(conf, (str, type(None))) or _real(conf)
+        if isinstance(conf, bool) or not hashable or not (conf is None or conf in CONFIDENCE_MODES or _real(conf)):
+            if isinstance(conf, numbers.Real) and not isinstance(conf, bool):
+                raise ValueError(f"a fixed confidence threshold must be finite, got {conf}")
+            raise ValueError(f"confidence must be one of {tuple(CONFIDENCE_MODES)}, a number or None, got {conf!r}")
+        df = self.distance_factor
+        if df is not None and not (_real(df) and df >= 0):
+            raise ValueError(f"distance_factor must be a number >= 0 or None (finite), got {df!r}")
+        if not (_integer(self.retrain_every) and self.retrain_every >= 1):
+            raise ValueError(f"retrain_every must be an integer >= 1, got {self.retrain_every!r}")
+        if not isinstance(self.auto_retrain, bool):
+            raise ValueError(f"auto_retrain must be True or False, got {self.auto_retrain!r}")
+        if not (_real(self.autonomy) and 0.0 <= self.autonomy <= 1.0):
+            raise ValueError(f"autonomy must be a number in [0, 1], got {self.autonomy!r}")
+        if not (_real(self.holdout) and 0.0 < self.holdout < 1.0):
+            raise ValueError(f"holdout must be a number in (0, 1), got {self.holdout!r}")
+        if not (_real(self.confidence_std) and self.confidence_std >= 0):
+            raise ValueError(f"confidence_std must be a finite number >= 0, got {self.confidence_std!r}")
+        if not (_integer(self.seed) and self.seed >= 0):
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.n_features is not None and not (_integer(self.n_features) and self.n_features >= 1):
+            raise ValueError(f"n_features must be an integer >= 1 or None, got {self.n_features!r}")
+        set_(self, "actions", _actions(self.actions))
+        for name in ("retrain_every", "seed"):
+            set_(self, name, int(getattr(self, name)))
+        for name in ("autonomy", "holdout", "confidence_std"):
+            set_(self, name, float(getattr(self, name)))
+        if self.n_features is not None:
+            set_(self, "n_features", int(self.n_features))
+
+    def replace(self, **changes) -> "CBAOptions":
+        """A copy with ``changes`` (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The options as a plain dict (the policy as it is; `cba.saved.policy_to_json` makes it JSON)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["actions"] = None if self.actions is None else list(self.actions)
+        return out
+
+
+def _actions(actions):
+    if actions is None:
+        return None
+    if _integer(actions):
+        if actions < 1:
+            raise ValueError(f"actions must be a number of actions >= 1 or a list of actions, got {actions!r}")
+        return tuple(range(int(actions)))
+    if isinstance(actions, (str, bytes, dict)) or not hasattr(actions, "__iter__"):
+        raise ValueError(f"actions must be a number of actions or a list of integers, got {actions!r}")
+    actions = list(actions)
+    if not actions or not all(_integer(a) for a in actions):
+        raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
+    return tuple(sorted(int(a) for a in actions))
+
+
+#: The option names (what a saved ``config`` may set; other keys are dropped).
+OPTION_NAMES = tuple(f.name for f in dataclasses.fields(CBAOptions))
