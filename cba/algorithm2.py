@@ -170,9 +170,12 @@ class Algorithm2:
 
     @property
     def retrain_due(self) -> bool:
-        """The learner's `retrain_due`, and also True once the initial phase is over while the model
-        has not been trained on all of it (so callers that retrain themselves do it then too)."""
+        """False during the initial phase (the teacher drives: no model is used); then the learner's
+        `retrain_due`, and True while the model has not been trained on all of the initial phase (so
+        callers that retrain themselves, such as the app's worker thread, do it then too)."""
         learner = self.learner
+        if self.in_initial_phase:
+            return False
         if learner.retrain_due:
             return True
         return (self.initial_demos > 0 and not self.in_initial_phase
@@ -233,7 +236,7 @@ class Algorithm2:
                 key = ask()
                 key_from = None if key is None else "teacher"
             execute = self.idle_action if key is None else int(key)
-            learner.demonstrate(s, execute, source="initial")
+            learner.demonstrate(s, execute, source="initial", retrain=False)  # no model is needed yet
             self.running = Running(execute, "initial", False)
             if learner.options.auto_retrain and self.retrain_due:
                 learner.retrain()  # the start ends with a model of all of it

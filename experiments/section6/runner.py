@@ -3,7 +3,10 @@
 One run follows section 6.1: the scripted teacher drives for ``initial_demos`` decisions (the
 non-interactive start, the same for every method of a seed), the learner is fitted on them, and
 then the method's simulated teacher (`experiments.section6.teachers`) takes part until its
-stopping rule fires or a hard cap is hit. The policy is evaluated on the fixed evaluation segment
+stopping rule fires or a hard cap is hit. TG, CE_S, CE_M, CD and CBA run through
+`wrappers.ConfidenceBasedAutonomy` (the wrapper the app and users run, and so `cba.Algorithm2`),
+with the simulated teacher as the wrapper's teacher; DAgger and HG-DAgger, which are not CBA,
+keep a small loop of their own. The policy is evaluated on the fixed evaluation segment
 after the start, every ``eval_every`` demonstrations, and at the end.
 
 Everything the report needs is counted as it happens: demonstrations by source, collisions
@@ -30,10 +33,11 @@ import time
 import numpy as np
 
 from cba import CBALearner
+from wrappers import ConfidenceBasedAutonomy
 
 from .domain import Domain
 from .protocol import METHOD_NAMES, ExperimentConfig
-from .teachers import MISTAKES, Judge, make_teacher
+from .teachers import MISTAKES, Judge, WrapperTeacher, make_teacher
 
 __all__ = ["run_method", "run_teacher", "run_experiment", "tv_distance", "learner_options", "TIMELINE_INTERVAL",
            "SCHEMA"]
@@ -143,6 +147,10 @@ class _Run:
 
     def _step(self, action):
         obs, _, term, trunc, info = self.env.step(int(action))
+        self._account(obs, term, trunc, info, reset=self.env.reset)
+
+    def _account(self, obs, term, trunc, info, *, reset):
+        """Count one env step: collisions, lanes, the timeline; reset when the episode ended."""
         hit = bool(info.get("collision", False))
         c = self.collisions[self.phase]
         if hit:
@@ -161,7 +169,7 @@ class _Run:
             if self.steps % 250 == 0:
                 self._report()
         if term or trunc:
-            obs, info = self.env.reset()
+            obs, info = reset()
             self._in_contact = False
         self.obs, self.info = obs, info
 
@@ -213,14 +221,64 @@ class _Run:
 
     # -- the run --------------------------------------------------------------------------
 
-    def run(self) -> dict:
-        t0, c0 = time.perf_counter(), time.process_time()
+    def _start_training(self, judge):
+        self._evaluate()
+        self.phase = "training"
+        judge.counts = {k: 0 for k in MISTAKES}
+
+    def _through_the_wrapper(self, judge, teacher):
+        """TG, CE_S, CE_M, CD, CBA: every time step is `ConfidenceBasedAutonomy.step` (and so
+        `cba.Algorithm2.step`), with the simulated teacher as the wrapper's teacher."""
+        cfg, learner = self.config, self.learner
+        w = ConfidenceBasedAutonomy(self.env, teacher, learner=learner, initial_demos=cfg.initial_demos)
+        self.obs, self.info = w.reset(seed=self.seed)
+        stopped, open_decision = None, False
+        while stopped is None:
+            key = None
+            at_decision = bool(self.info["action_complete"])
+            if at_decision:
+                if self.phase == "training":
+                    if open_decision:
+                        self._close_decision()
+                        open_decision = False
+                        stopped = self._stop_reason(teacher.stop_rules)
+                        if stopped:
+                            break
+                    open_decision = True
+                    self.decisions += 1
+                self._tick("decisions")
+                key = teacher.see(self.obs, self.info)
+            n = len(learner.demonstrations)
+            obs, _, term, trunc, info = w.step(key)
+            cba = info["cba"]
+            if at_decision and cba["action"] is not None:
+                judge.executed(cba["action"])
+            if cba["asked"] and cba["counted_as"] == "requested":
+                self._note_request(cba["decision"], teacher.teacher_action)
+            for demo in learner.demonstrations[n:]:
+                if demo.source == "initial":
+                    self._tick("initial")
+                else:
+                    self._after_demo(demo.source)
+            self._account(obs, term, trunc, info, reset=w.reset)
+            if self.phase == "initial" and not w.in_initial_phase:
+                self._start_training(judge)
+            elif not self.info["action_complete"]:
+                stopped = self._stop_reason(())
+        return stopped, open_decision
+
+    def _note_request(self, decision, teacher_action):
+        """Why the agent asked (low confidence, unfamiliar state), and whether it was already right."""
+        if not decision.confident:
+            self.note("requests_low_confidence")
+        if not decision.familiar:
+            self.note("requests_unfamiliar")
+        if decision.action is not None and decision.action == teacher_action:
+            self.note("requests_agent_already_right")
+
+    def _baseline(self, judge, teacher):
+        """DAgger and HG-DAgger (not CBA): their own loop over the env and the learner."""
         cfg = self.config
-        if self.teacher_eval is None:
-            self.teacher_eval = run_teacher(self.seed, cfg, domain=self.domain)["evaluation"]
-        self.env = self.domain.make_env()
-        judge = Judge(self.domain.make_driver(self.seed), lane_patience=cfg.lane_patience,
-                      oscillation_window=cfg.oscillation_window)
         self.obs, self.info = self.env.reset(seed=self.seed)
         states, actions, action = [], [], 0
         while len(states) < cfg.initial_demos:
@@ -233,10 +291,7 @@ class _Run:
                 self._tick("initial")
             self._step(action)
         self.learner.fit(states, actions)
-        self._evaluate()
-        self.phase = "training"
-        teacher = make_teacher(self.method, judge, cfg, np.random.default_rng([self.seed, 7]))
-        judge.counts = {k: 0 for k in MISTAKES}
+        self._start_training(judge)
         stopped, open_decision = None, False
         while stopped is None:
             if self.info["action_complete"]:
@@ -253,9 +308,23 @@ class _Run:
                 action = teacher.decide(self, self.obs, self.info, teacher_action)
                 judge.executed(action)
             self._step(action)
-            teacher.after_step(self)
             if not self.info["action_complete"]:
                 stopped = self._stop_reason(())
+        return stopped, open_decision
+
+    def run(self) -> dict:
+        t0, c0 = time.perf_counter(), time.process_time()
+        cfg = self.config
+        if self.teacher_eval is None:
+            self.teacher_eval = run_teacher(self.seed, cfg, domain=self.domain)["evaluation"]
+        self.env = self.domain.make_env()
+        judge = Judge(self.domain.make_driver(self.seed), lane_patience=cfg.lane_patience,
+                      oscillation_window=cfg.oscillation_window)
+        teacher = make_teacher(self.method, judge, cfg, np.random.default_rng([self.seed, 7]))
+        if isinstance(teacher, WrapperTeacher):
+            stopped, open_decision = self._through_the_wrapper(judge, teacher)
+        else:
+            stopped, open_decision = self._baseline(judge, teacher)
         if open_decision:
             self._close_decision()
         if self.evaluations[-1]["demonstrations"] != len(self.learner.demonstrations) or \

@@ -18,9 +18,13 @@
             agent's own action is safe and acceptable again ("teacher").
   ========= ==================================================================================
 
-A teacher talks to the running experiment through a small context (see ``runner._Run``):
-``ctx.learner``, ``ctx.demonstrate(state, action, source)``, ``ctx.correct(action)`` and
-``ctx.note(key)`` (a counter that ends up in the run's ``training`` record).
+TG, CE_S, CE_M, CD and CBA run through `wrappers.ConfidenceBasedAutonomy`, the wrapper that
+people use (and so through `cba.Algorithm2`): their teachers are `WrapperTeacher` objects, the
+wrapper's teacher (``teacher(obs, info)`` answers a request, ``correct(...)`` judges the agent's
+action after it ran), and the run shows them each decision point first (`WrapperTeacher.see`,
+which returns TG's take-over key). DAgger and HG-DAgger are not CBA: their `BaselineTeacher`
+decides in the run's own small loop, through a context (``ctx.learner``,
+``ctx.demonstrate(state, action, source)``).
 
 Example:
     >>> from experiments.section6.toy import ToyDriver
@@ -41,6 +45,8 @@ __all__ = [
     "MISTAKES",
     "BetaSchedule",
     "SimulatedTeacher",
+    "WrapperTeacher",
+    "BaselineTeacher",
     "TeacherGuided",
     "ConfidentExecutionTeacher",
     "CorrectiveTeacher",
@@ -166,12 +172,10 @@ class BetaSchedule:
 
 
 class SimulatedTeacher:
-    """Base class: what a simulated teacher does at decision points and between them.
+    """Base class: the person of section 6 at the decision points of a run.
 
-    Subclasses implement `decide`; `after_step` delivers anything that arrives while an action
-    runs (corrections). ``stop_rules`` names the stopping rules of the method: ``"quiet"`` (no new
-    demonstration for ``quiet_decisions`` decisions) and/or ``"plateau"`` (evaluations stopped
-    improving).
+    ``stop_rules`` names the stopping rules of the method: ``"quiet"`` (no new demonstration for
+    ``quiet_decisions`` decisions) and/or ``"plateau"`` (evaluations stopped improving).
     """
 
     stop_rules: tuple = ("quiet",)
@@ -183,16 +187,49 @@ class SimulatedTeacher:
         self.config = config
         self.rng = rng
 
-    def decide(self, ctx, obs, info, teacher_action) -> int:  # pragma: no cover - abstract
-        """Return the action to execute at this decision point."""
-        raise NotImplementedError
 
-    def after_step(self, ctx):
-        """Called after each environment step."""
+class WrapperTeacher(SimulatedTeacher):
+    """A simulated teacher as the teacher of a `wrappers.ConfidenceBasedAutonomy` (TG, CE_S, CE_M,
+    CD, CBA): the run shows it each decision point (`see`); the wrapper asks it (``__call__``) and,
+    after the agent's own action ran, asks whether it was right (`correct`).
+
+    It judges with what it saw at the decision point (the true state, through the judge), as a
+    person watching the road would; it never sees the learner's confidence.
+    """
+
+    def __init__(self, judge, config, rng):
+        super().__init__(judge, config, rng)
+        self.teacher_action = None
+        self._info = None
+        self._judged = True
+
+    def see(self, obs, info):
+        """A decision point: the teacher works out its own action. Returns its input for this step
+        (an action it gives on its own initiative, or None)."""
+        self.teacher_action = self.judge.teacher_action(obs, info)
+        self._info = info
+        self._judged = False
+        return None
+
+    def __call__(self, obs, info):
+        """The agent asks (or the non-interactive start): the teacher's action for the true state."""
+        return self.teacher_action
+
+    def correct(self, obs, action_taken, next_obs, info):
+        """After the agent's own action ran: a correction (an action), or None. Judged once per decision."""
+        if self._judged:
+            return None
+        self._judged = True
+        return self.verdict(action_taken)
+
+    def verdict(self, action_taken):
+        """What the teacher does about the agent's action at this decision point (None: nothing)."""
+        return None
 
 
-class TeacherGuided(SimulatedTeacher):
-    """TG: the teacher sees no confidence and cannot correct; it takes over after it sees a mistake."""
+class TeacherGuided(WrapperTeacher):
+    """TG: the teacher sees no confidence and cannot correct; it takes over after it sees a mistake:
+    from the next decision on it gives its own action as the key for ``takeover_decisions`` decisions."""
 
     stop_rules = ("quiet", "plateau")
 
@@ -201,70 +238,47 @@ class TeacherGuided(SimulatedTeacher):
         self.left = 0
         self.takeovers = 0
 
-    def decide(self, ctx, obs, info, teacher_action):
+    def see(self, obs, info):
+        super().see(obs, info)
         if self.left > 0:
             self.left -= 1
-            ctx.demonstrate(obs, teacher_action, "teacher")
-            return teacher_action
-        a = ctx.learner.decide(obs).action
-        if self.judge.assess(info, a, teacher_action) is not None:
+            self._judged = True  # its own action runs: nothing to judge
+            return self.teacher_action
+        return None
+
+    def verdict(self, action_taken):
+        if self.judge.assess(self._info, action_taken, self.teacher_action) is not None:
             self.left = self.config.takeover_decisions  # from the next decision: the mistake has happened
             self.takeovers += 1
-        return a
+        return None
 
 
-def _answer(ctx, obs, decision, teacher_action):
-    """Answer a request, counting why the agent asked (low confidence, unfamiliar state) and
-    whether its own action would have been the teacher's."""
-    if not decision.confident:
-        ctx.note("requests_low_confidence")
-    if not decision.familiar:
-        ctx.note("requests_unfamiliar")
-    if decision.action is not None and decision.action == teacher_action:
-        ctx.note("requests_agent_already_right")
-    ctx.demonstrate(obs, teacher_action, "requested")
-    return teacher_action
-
-
-class ConfidentExecutionTeacher(SimulatedTeacher):
+class ConfidentExecutionTeacher(WrapperTeacher):
     """CE_S / CE_M: the agent asks when unsure; the teacher answers with its action for the true state."""
 
-    def decide(self, ctx, obs, info, teacher_action):
-        d = ctx.learner.decide(obs)
-        if d.autonomous:
-            return d.action
-        return _answer(ctx, obs, d, teacher_action)
 
+class CorrectiveTeacher(WrapperTeacher):
+    """CD: the agent acts; a mistaken action runs, then the teacher labels s_c with its action."""
 
-class CorrectiveTeacher(SimulatedTeacher):
-    """CD: the agent always acts; a mistaken action runs, then the teacher labels s_c with its action."""
-
-    def __init__(self, judge, config, rng):
-        super().__init__(judge, config, rng)
-        self.pending = None
-
-    def decide(self, ctx, obs, info, teacher_action):
-        d = ctx.learner.decide(obs)
-        if d.autonomous:
-            self._watch(info, d.action, teacher_action)
-            return d.action
-        return _answer(ctx, obs, d, teacher_action)
-
-    def _watch(self, info, action, teacher_action):
-        if self.judge.assess(info, action, teacher_action) is not None:
-            self.pending = teacher_action
-
-    def after_step(self, ctx):
-        if self.pending is not None:
-            a, self.pending = self.pending, None
-            ctx.correct(a)
+    def verdict(self, action_taken):
+        if self.judge.assess(self._info, action_taken, self.teacher_action) is not None:
+            return self.teacher_action
+        return None
 
 
 class CBATeacher(CorrectiveTeacher):
     """CBA: answers requests (CE_M) and corrects mistaken autonomous actions (CD)."""
 
 
-class DAggerTeacher(SimulatedTeacher):
+class BaselineTeacher(SimulatedTeacher):
+    """DAgger and HG-DAgger: each decides, in the run's own small loop, what runs and what is labelled."""
+
+    def decide(self, ctx, obs, info, teacher_action) -> int:  # pragma: no cover - abstract
+        """Return the action to execute at this decision point."""
+        raise NotImplementedError
+
+
+class DAggerTeacher(BaselineTeacher):
     """DAgger: the teacher labels every visited state; its own action runs with probability beta."""
 
     stop_rules = ("plateau",)
@@ -280,7 +294,7 @@ class DAggerTeacher(SimulatedTeacher):
         return teacher_action if self.rng.random() < self.beta(rounds) else agent
 
 
-class HGDAggerTeacher(SimulatedTeacher):
+class HGDAggerTeacher(BaselineTeacher):
     """HG-DAgger: the teacher takes over before an unsafe action runs; hands back once it agrees."""
 
     def __init__(self, judge, config, rng):

@@ -20,7 +20,9 @@ Example:
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 __all__ = ["ToyRoad", "ToyDriver", "toy_evaluate"]
 
@@ -28,7 +30,7 @@ _RANGE = 25.0
 _ACTION_NAMES = ("forward", "left", "right")
 
 
-class ToyRoad:
+class ToyRoad(gym.Env):
     """Five lanes, cars in lanes 1-3 closing in on the agent; see the module docstring.
 
     Args:
@@ -44,12 +46,13 @@ class ToyRoad:
     """
 
     action_names = _ACTION_NAMES
+    action_space = spaces.Discrete(3)
+    observation_space = spaces.Box(-_RANGE, _RANGE, shape=(4,), dtype=np.float32)
 
     def __init__(self, *, density=0.08, noise=0.5, max_steps=2000):
         self.density = float(density)
         self.noise = float(noise)
         self.max_steps = int(max_steps)
-        self.unwrapped = self
         self.rng = np.random.default_rng(0)
         self._reset_state()
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from cba import CBALearner
+from wrappers import ConfidenceBasedAutonomy
 from experiments.section6 import (
     Domain,
     ExperimentConfig,
@@ -168,9 +170,105 @@ def test_judge_rejects_drivers_without_helpers():
         Judge(ToyDriver(), lane_patience=-1)
 
 
-# -- teachers, one decision at a time, through a recording context ------------------------------
+# -- teachers, one decision at a time, through the wrapper the experiment runs -----------------
+
+class _Road(gym.Env):
+    """Shows the given (observation, info) pairs in turn; every action completes at once."""
+
+    action_space = gym.spaces.Discrete(3)
+    observation_space = gym.spaces.Box(-25.0, 25.0, shape=(4,))
+
+    def __init__(self, frames):
+        self.frames, self.i = list(frames), 0
+
+    def reset(self, *, seed=None, options=None):
+        self.i = 0
+        obs, info = self.frames[0]
+        return np.asarray(obs, dtype=np.float32), info
+
+    def step(self, action):
+        self.i += 1
+        obs, info = self.frames[min(self.i, len(self.frames) - 1)]
+        return np.asarray(obs, dtype=np.float32), 0.0, False, False, info
+
+
+def _drive(teacher, learner, frames):
+    """Run the frames through ConfidenceBasedAutonomy as the experiment does: the teacher sees each
+    decision point, then the wrapper steps (asking it, or letting it correct). Returns the infos."""
+    w = ConfidenceBasedAutonomy(_Road(frames), teacher, learner=learner)
+    obs, info = w.reset(seed=0)
+    out = []
+    for _ in range(len(frames)):
+        key = teacher.see(obs, info)
+        obs, _, _, _, step_info = w.step(key)
+        out.append(step_info["cba"])
+        info = step_info
+    return out
+
+
+def _log(learner, since=0):
+    return [(d.source, d.state, d.action) for d in learner.demonstrations[since:]]
+
+
+def _learner(method, **kw):
+    # forward everywhere except far left: the agent confidently drives forward into anything
+    X = [[2, 25, 25, 25], [2, 25, 20, 25], [1, 25, 25, 25], [3, 25, 25, 25], [2, 25, 24, 25], [2, 24, 25, 25]]
+    return CBALearner(method=method, seed=0, retrain_every=100, actions=3, **kw).fit(X, [0] * 6)
+
+
+CAR_AHEAD = ([2.0, 25.0, 1.0, 25.0], _info(dc=1.0))
+CLEAR = ([2.0, 25.0, 25.0, 25.0], _info())
+
+
+def test_ce_teacher_answers_requests_only():
+    learner = CBALearner(method="ce_m", seed=0, actions=3)  # no model: it asks
+    t = ConfidentExecutionTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    steps = _drive(t, learner, [CAR_AHEAD])
+    assert (steps[0]["source"], steps[0]["action"]) == ("demonstration", 1)
+    assert _log(learner) == [("requested", (2.0, 25.0, 1.0, 25.0), 1)]
+
+
+def test_cd_teacher_lets_the_mistake_run_then_labels_s_c():
+    learner = _learner("cd")
+    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    steps = _drive(t, learner, [CAR_AHEAD, CLEAR])
+    assert steps[0]["action"] == 0 and steps[0]["counted_as"] == "corrective"  # the wrong action ran
+    assert _log(learner, 6) == [("corrective", (2.0, 25.0, 1.0, 25.0), 1)]  # then s_c was labelled
+    assert steps[1]["counted_as"] is None and len(learner.demonstrations) == 7
+
+
+def test_cd_teacher_ignores_acceptable_actions():
+    learner = _learner("cd")
+    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    _drive(t, learner, [CLEAR, CLEAR])
+    assert _log(learner, 6) == []
+
+
+def test_cba_teacher_answers_and_corrects():
+    assert issubclass(CBATeacher, CorrectiveTeacher)
+    learner = CBALearner(method="cba", seed=0, actions=3)
+    t = CBATeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
+    _drive(t, learner, [CAR_AHEAD])
+    assert _log(learner)[0][0] == "requested"
+    learner = _learner("cba", autonomy=1.0)  # never asks: a mistake is corrected
+    _drive(CBATeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0)), learner, [CAR_AHEAD])
+    assert _log(learner, 6) == [("corrective", (2.0, 25.0, 1.0, 25.0), 1)]
+
+
+def test_tg_teacher_takes_over_after_the_mistake_for_a_stretch():
+    cfg = ExperimentConfig(takeover_decisions=2)
+    learner = _learner("tg")
+    t = TeacherGuided(Judge(ToyDriver()), cfg, np.random.default_rng(0))
+    steps = _drive(t, learner, [CAR_AHEAD, CAR_AHEAD, CAR_AHEAD, CLEAR])
+    assert steps[0]["action"] == 0 and t.takeovers == 1  # sees the mistake happen; cannot undo it
+    assert [s["action"] for s in steps[1:3]] == [1, 1] and [s["source"] for s in steps[1:3]] == ["teacher"] * 2
+    assert [d[0] for d in _log(learner, 6)] == ["teacher", "teacher"]
+    assert steps[3]["action"] == 0 and len(learner.demonstrations) == 8  # hands back
+
 
 class _Ctx:
+    """The context the baselines' own loop gives its teacher (DAgger, HG-DAgger)."""
+
     def __init__(self, learner):
         self.learner = learner
         self.log = []
@@ -179,68 +277,8 @@ class _Ctx:
         self.learner.demonstrate(state, action, source=source)
         self.log.append((source, tuple(float(x) for x in state), action))
 
-    def correct(self, action):
-        demo = self.learner.correct(action)
-        self.log.append(("corrective", demo.state, action))
-
     def note(self, key, n=1):
         pass
-
-
-def _learner(method, **kw):
-    # forward everywhere except far left: the agent confidently drives forward into anything
-    X = [[2, 25, 25, 25], [2, 25, 20, 25], [1, 25, 25, 25], [3, 25, 25, 25], [2, 25, 24, 25], [2, 24, 25, 25]]
-    return CBALearner(method=method, seed=0, retrain_every=100, **kw).fit(X, [0] * 6)
-
-
-def test_ce_teacher_answers_requests_only():
-    ctx = _Ctx(CBALearner(method="ce_m", seed=0))  # no model: it asks
-    t = ConfidentExecutionTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
-    obs = np.array([2.0, 25.0, 1.0, 25.0])
-    assert t.decide(ctx, obs, _info(dc=1.0), 1) == 1
-    assert ctx.log == [("requested", (2.0, 25.0, 1.0, 25.0), 1)]
-
-
-def test_cd_teacher_lets_the_mistake_run_then_labels_s_c():
-    ctx = _Ctx(_learner("cd"))
-    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
-    s_c = np.array([2.0, 25.0, 1.0, 25.0])
-    assert t.decide(ctx, s_c, _info(dc=1.0), 1) == 0  # the agent's (wrong) action executes
-    assert ctx.log == []
-    t.after_step(ctx)  # while it runs, the correction arrives, for s_c
-    assert ctx.log == [("corrective", (2.0, 25.0, 1.0, 25.0), 1)]
-    assert ctx.learner.demonstrations[-1].source == "corrective"
-    t.after_step(ctx)
-    assert len(ctx.log) == 1
-
-
-def test_cd_teacher_ignores_acceptable_actions():
-    ctx = _Ctx(_learner("cd"))
-    t = CorrectiveTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
-    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0
-    t.after_step(ctx)
-    assert ctx.log == []
-
-
-def test_cba_teacher_answers_and_corrects():
-    assert issubclass(CBATeacher, CorrectiveTeacher)
-    ctx = _Ctx(CBALearner(method="cba", seed=0))
-    t = CBATeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0))
-    assert t.decide(ctx, np.array([2.0, 25, 1, 25]), _info(dc=1.0), 1) == 1
-    assert ctx.log[0][0] == "requested"
-
-
-def test_tg_teacher_takes_over_after_the_mistake_for_a_stretch():
-    cfg = ExperimentConfig(takeover_decisions=2)
-    ctx = _Ctx(_learner("tg"))
-    t = TeacherGuided(Judge(ToyDriver()), cfg, np.random.default_rng(0))
-    obs = np.array([2.0, 25, 1, 25])
-    assert t.decide(ctx, obs, _info(dc=1.0), 1) == 0  # sees the mistake happen; cannot undo it
-    assert ctx.log == [] and t.takeovers == 1
-    assert [t.decide(ctx, obs, _info(dc=1.0), 1) for _ in range(2)] == [1, 1]
-    assert [s for s, _, _ in ctx.log] == ["teacher", "teacher"]
-    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0  # hands back
-    assert len(ctx.log) == 2
 
 
 def test_hg_dagger_takes_over_before_an_unsafe_action():
