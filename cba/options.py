@@ -132,17 +132,22 @@ class CBAOptions:
         return out
 
 
+#: The most actions a learner takes (a discrete task with more is not what CBA's teacher can label).
+MAX_ACTIONS = 2**16
+
+
 def _actions(actions):
     if actions is None:
         return None
     if _integer(actions):
-        if actions < 1:
-            raise ValueError(f"actions must be a number of actions >= 1 or a list of actions, got {actions!r}")
+        if not 1 <= actions <= MAX_ACTIONS:
+            raise ValueError(f"actions must be a number of actions in [1, {MAX_ACTIONS}] or a list of actions, "
+                             f"got {actions!r}")
         return tuple(range(int(actions)))
     if isinstance(actions, (str, bytes, dict)) or not hasattr(actions, "__iter__"):
         raise ValueError(f"actions must be a number of actions or a list of integers, got {actions!r}")
     actions = list(actions)
-    if not actions or not all(_integer(a) for a in actions):
+    if not actions or len(actions) > MAX_ACTIONS or not all(_integer(a) for a in actions):
         raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
     return tuple(sorted(int(a) for a in actions))
 

@@ -13,6 +13,8 @@ Example (inside ``async with app.run_test() as pilot``)::
 
 from __future__ import annotations
 
+from wrappers.teachers import as_driver, is_mistake
+
 __all__ = ["ScriptedKeys", "drive", "KEY_FOR_ACTION"]
 
 #: action name -> the key that teaches it
@@ -23,10 +25,11 @@ class ScriptedKeys:
     """Which key a person driving by ``driver`` presses before the next frame.
 
     Args:
-        driver: ``driver(obs, info) -> action``, called once per frame at which a new action is
-            due (``info["action_complete"]``); it may keep state. With an ``is_mistake(info,
-            action)`` method (``wrappers.highway.ScriptedDriver`` has one) the person corrects
-            only real mistakes, else every disagreement.
+        driver: a `wrappers.teachers.Driver` (``wrappers.highway.ScriptedDriver``), called once
+            per frame at which a new action is due (``info["action_complete"]``); it may keep
+            state. The person corrects what `wrappers.teachers.is_mistake` calls a mistake: an
+            action the driver neither takes nor accepts (a plain ``policy(obs, info)`` is taken
+            as a driver that accepts only its own action).
         method: the session's method; it decides when the person speaks up:
 
             - every method: each frame of the non-interactive start (no key during a lane
@@ -40,7 +43,7 @@ class ScriptedKeys:
     """
 
     def __init__(self, driver, *, method="cba", action_names=("forward", "left", "right"), takeover=3):
-        self.driver = driver
+        self.driver = as_driver(driver)
         self.method = method
         self.action_names = tuple(action_names)
         self.takeover = int(takeover)
@@ -50,10 +53,7 @@ class ScriptedKeys:
         self.corrections = 0
 
     def _mistake(self, info, want, agent) -> bool:
-        judge = getattr(self.driver, "is_mistake", None)
-        if callable(judge):
-            return bool(judge(info, agent))
-        return agent != want
+        return is_mistake(self.driver, info, agent, want)
 
     def key(self, app) -> str | None:
         """The key to press before the app's next tick (None: press nothing)."""

@@ -5,6 +5,11 @@ also offer ``correct(obs, action_taken, next_obs, info) -> action | None``, whic
 after each autonomous step: a non-None answer is a corrective demonstration (Algorithm 2, lines
 22-26). `Teacher` spells the protocol out.
 
+Every scripted teacher in the project (`ScriptedTeacher`, the highway's `ScriptedDriver` and
+`FeatureDriver`, the experiment's simulated teachers and `Judge`, the toy road's driver, the
+app's `cbatui.scripted.ScriptedKeys`) stands on one `Driver` protocol (its action for a state,
+the actions it accepts, whether an action would collide) and one judgement, `is_mistake`.
+
 Inside:
 
 - `ScriptedTeacher`: turns an expert ``policy(obs) -> action`` into a teacher that answers
@@ -29,8 +34,8 @@ import numpy as np
 
 from wrappers.recording import read_recording
 
-__all__ = ["Teacher", "ScriptedTeacher", "ReplayTeacher", "cartpole_expert", "mountaincar_expert",
-           "HighwayLaneExpert"]
+__all__ = ["Teacher", "Driver", "is_mistake", "as_driver", "PolicyDriver", "ScriptedTeacher", "ReplayTeacher",
+           "cartpole_expert", "mountaincar_expert", "HighwayLaneExpert"]
 
 
 @runtime_checkable
@@ -44,15 +49,104 @@ class Teacher(Protocol):
     def __call__(self, obs, info): ...
 
 
+@runtime_checkable
+class Driver(Protocol):
+    """A scripted driver: what a simulated person knows of the task.
+
+    - ``driver(obs, info) -> action``: its action for the state (called once per decision point);
+    - ``acceptable_actions(info) -> tuple``: other actions it accepts here (as good, and safe);
+    - ``would_collide(info, action) -> bool``: whether an action puts the agent on a collision
+      course (False when it cannot tell).
+
+    Example:
+        >>> isinstance(PolicyDriver(cartpole_expert), Driver)
+        True
+    """
+
+    def __call__(self, obs, info): ...
+
+    def acceptable_actions(self, info): ...
+
+    def would_collide(self, info, action): ...
+
+
+def is_mistake(driver: Driver, info, action, teacher_action) -> bool:
+    """The one judgement of a scripted teacher: ``action`` is a mistake when it is neither the
+    driver's own action for this state (``teacher_action``) nor one it accepts here.
+
+    Example:
+        >>> d = PolicyDriver(cartpole_expert)
+        >>> is_mistake(d, {}, 0, teacher_action=1), is_mistake(d, {}, 1, teacher_action=1)
+        (True, False)
+    """
+    a = int(action)
+    return a != int(teacher_action) and a not in tuple(int(x) for x in driver.acceptable_actions(info))
+
+
+class PolicyDriver:
+    """An expert ``policy(obs) -> action`` as a `Driver`: it accepts only its own action and cannot
+    tell collisions.
+
+    Example:
+        >>> PolicyDriver(mountaincar_expert)([-0.5, 0.01], {})
+        2
+    """
+
+    def __init__(self, policy):
+        if not callable(policy):
+            raise TypeError(f"PolicyDriver needs a callable policy(obs) -> action, got {type(policy).__name__}")
+        self.policy = policy
+
+    def __call__(self, obs, info):
+        return int(self.policy(obs))
+
+    def acceptable_actions(self, info):
+        return ()
+
+    def would_collide(self, info, action):
+        return False
+
+
+def as_driver(driver) -> Driver:
+    """``driver`` itself when it is a `Driver`, else a callable ``driver(obs, info) -> action`` as a
+    `Driver` that accepts only its own action and cannot tell collisions.
+
+    Example:
+        >>> d = as_driver(lambda obs, info: 2)
+        >>> d(None, {}), d.acceptable_actions({}), isinstance(d, Driver)
+        (2, (), True)
+    """
+    if isinstance(driver, Driver):
+        return driver
+    if not callable(driver):
+        raise TypeError(f"a driver must be callable as driver(obs, info) -> action, got {type(driver).__name__}")
+    return _CallableDriver(driver)
+
+
+class _CallableDriver:
+    def __init__(self, f):
+        self.f = f
+
+    def __call__(self, obs, info):
+        return int(self.f(obs, info))
+
+    def acceptable_actions(self, info):
+        return ()
+
+    def would_collide(self, info, action):
+        return False
+
+
 class ScriptedTeacher:
     """An expert ``policy(obs) -> action`` as a teacher that also corrects the agent.
 
     It answers every request with ``policy(obs)``. After an autonomous step, `correct` returns
-    ``policy(obs)`` when it differs from the action the agent took (a corrective demonstration
-    for the state of that decision), else None. Counts of both are kept.
+    ``policy(obs)`` when the action the agent took is a mistake (`is_mistake`: for a plain policy,
+    any other action; for a `Driver`, one it does not accept), a corrective demonstration for the
+    state of that decision, else None. Counts of both are kept.
 
     Args:
-        policy: the expert, ``policy(obs) -> int``.
+        policy: the expert, ``policy(obs) -> int``, or a `Driver` (called as ``driver(obs, info)``).
         corrects: whether `correct` corrects (False: it always returns None, Confident Execution
             only).
 
@@ -66,6 +160,8 @@ class ScriptedTeacher:
         if not callable(policy):
             raise TypeError(f"ScriptedTeacher needs a callable policy(obs) -> action, got {type(policy).__name__}")
         self.policy = policy
+        self.driver = policy if isinstance(policy, Driver) else PolicyDriver(policy)
+        """The `Driver` it judges with."""
         self.corrects = bool(corrects)
         self.answers = 0
         """How many requests it answered."""
@@ -74,13 +170,13 @@ class ScriptedTeacher:
 
     def __call__(self, obs, info):
         self.answers += 1
-        return int(self.policy(obs))
+        return int(self.driver(obs, info))
 
     def correct(self, obs, action_taken, next_obs, info):
         if not self.corrects:
             return None
-        a = int(self.policy(obs))
-        if a == int(action_taken):
+        a = int(self.driver(obs, info))
+        if not is_mistake(self.driver, info, action_taken, a):
             return None
         self.corrections += 1
         return a

@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wrappers.teachers import Driver, is_mistake
+
 __all__ = [
     "Judge",
     "MISTAKES",
@@ -66,9 +68,9 @@ class Judge:
     """The scripted teacher's judgement of the agent's actions, shared by every method.
 
     At a decision point the teacher knows its own action ``a_t`` for the true state. An agent
-    action ``a`` is acceptable when the driver accepts it (``driver.acceptable_actions(info)``:
-    as good as its best choice within its tolerance, and safe; a driver without that helper
-    accepts only ``a_t``). Otherwise it is a mistake of one of three kinds (section 6.2.4):
+    action ``a`` is acceptable unless `wrappers.teachers.is_mistake` says otherwise (``a == a_t``,
+    or ``a`` in ``driver.acceptable_actions(info)``: as good as its best choice within its
+    tolerance, and safe). Otherwise it is a mistake of one of three kinds (section 6.2.4):
 
     - ``"collision"``: ``a`` is on a collision course (``driver.would_collide(info, a)``);
     - ``"oscillation"``: ``a`` reverses the agent's previous lane change within
@@ -80,8 +82,7 @@ class Judge:
     The counts of each kind are in `counts`.
 
     Args:
-        driver: a callable ``(obs, info) -> action`` with ``would_collide(info, action)`` and,
-            optionally, ``acceptable_actions(info)``.
+        driver: a `wrappers.teachers.Driver`.
         lane_patience: decisions of a late lane change the teacher tolerates on top.
         oscillation_window: decisions within which a reversed lane change is an oscillation.
 
@@ -98,8 +99,9 @@ class Judge:
     def __init__(self, driver, *, lane_patience=0, oscillation_window=5):
         if not callable(driver):
             raise TypeError(f"Judge requires a callable driver (obs, info) -> action, got {type(driver).__name__}")
-        if not hasattr(driver, "would_collide"):
-            raise TypeError(f"Judge requires a driver with would_collide(info, action), got {type(driver).__name__}")
+        if not isinstance(driver, Driver):
+            raise TypeError(f"Judge requires a wrappers.teachers.Driver (with acceptable_actions(info) and "
+                            f"would_collide(info, action)), got {type(driver).__name__}")
         if isinstance(lane_patience, bool) or int(lane_patience) != lane_patience or lane_patience < 0:
             raise ValueError(f"Judge: lane_patience must be an integer >= 0, got {lane_patience!r}")
         self.driver = driver
@@ -120,12 +122,9 @@ class Judge:
         return bool(self.driver.would_collide(info, int(action)))
 
     def acceptable(self, info, action, teacher_action) -> bool:
-        """Whether the driver accepts ``action`` here (the teacher's own action always is)."""
-        a = int(action)
-        if a == int(teacher_action):
-            return True
-        helper = getattr(self.driver, "acceptable_actions", None)
-        return helper is not None and a in tuple(int(x) for x in helper(info))
+        """Whether the driver accepts ``action`` here: not `wrappers.teachers.is_mistake` (the
+        judgement every scripted teacher uses; the teacher's own action always is accepted)."""
+        return not is_mistake(self.driver, info, action, teacher_action)
 
     def assess(self, info, agent_action, teacher_action) -> str | None:
         """The kind of mistake ``agent_action`` is (one of `MISTAKES`), or None when it is acceptable."""

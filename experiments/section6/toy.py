@@ -132,6 +132,10 @@ class ToyDriver:
     def _free(d):
         return abs(d) > 3.0
 
+    def acceptable_actions(self, info):
+        """No action besides its own (a `wrappers.teachers.Driver` that accepts only what it does)."""
+        return ()
+
     def would_collide(self, info, action):
         lane, dl, dc, dr = info["true_features"]
         if int(action) == 0:

@@ -10,6 +10,7 @@ import wrappers  # noqa: F401
 from wrappers.highway import FeatureDriver, ScriptedDriver, evaluate
 from wrappers.highway.driver import CONTACT_COST
 from wrappers.highway.geometry import FORWARD, LEFT, RIGHT
+from wrappers.teachers import Driver, is_mistake
 
 
 def road(cars, *, lane=2):
@@ -103,8 +104,10 @@ def test_acceptable_actions_and_mistakes():
     _, info = road([(2, 10.0, 15.0)])
     assert driver.preferred_action(info) == LEFT
     assert driver.acceptable_actions(info) == (LEFT,)
-    assert driver.is_mistake(info, FORWARD) and driver.is_mistake(info, RIGHT)
-    assert not driver.is_mistake(info, LEFT)
+    assert isinstance(driver, Driver)
+    assert is_mistake(driver, info, FORWARD, LEFT) and is_mistake(driver, info, RIGHT, LEFT)
+    assert not is_mistake(driver, info, LEFT, LEFT)
+    assert not is_mistake(driver, info, RIGHT, RIGHT)  # the driver's own action (its inconsistency) is no mistake
     _, info = road([])
     assert driver.acceptable_actions(info) == (FORWARD,)
     _, info = road(WALL)  # everything collides: the least bad is still acceptable
@@ -232,7 +235,7 @@ def test_feature_driver_judgement_uses_the_whole_road():
     # the rule's own action is the only acceptable one while it is safe
     own = d(None, info)
     assert d.acceptable_actions(info) == (own,) and own == LEFT
-    assert d.is_mistake(info, FORWARD) and not d.is_mistake(info, LEFT)
+    assert isinstance(d, Driver) and is_mistake(d, info, FORWARD, own) and not is_mistake(d, info, LEFT, own)
 
 
 def test_feature_driver_inconsistency_is_seeded_and_within_the_acceptable():

@@ -20,7 +20,9 @@ Since traffic moves at constant speed the prediction is exact, and as the should
 always free a contact-free plan practically always exists: on the evaluation segment it
 drives 1000 steps with no collision. The judgement helpers (:meth:`ScriptedDriver.action_costs`,
 :meth:`ScriptedDriver.would_collide`, :meth:`ScriptedDriver.acceptable_actions`,
-:meth:`ScriptedDriver.is_mistake`) let a simulated teacher decide when to correct an agent.
+:meth:`ScriptedDriver.preferred_action`) make both drivers `wrappers.teachers.Driver` objects, so
+`wrappers.teachers.is_mistake` (the one judgement every scripted teacher uses) decides when a
+simulated teacher corrects an agent.
 
 Example:
     >>> import gymnasium as gym
@@ -176,10 +178,6 @@ class ScriptedDriver:
         When every action is unsafe, only the best ones count.
         """
         return self._acceptable(self.action_costs(info))
-
-    def is_mistake(self, info: dict, action: int) -> bool:
-        """True if ``action`` is not one this driver would accept here (a teacher would correct it)."""
-        return _check_action(action) not in self.acceptable_actions(info)
 
     # ------------------------------------------------------------------ planning
     def _acceptable(self, costs: np.ndarray) -> tuple[int, ...]:
@@ -396,10 +394,6 @@ class FeatureDriver:
             return (own,)
         safe = tuple(a for a in range(3) if a != own and not self.would_collide(info, a))
         return safe or (own,)
-
-    def is_mistake(self, info: dict, action: int) -> bool:
-        """True if ``action`` is not one this driver would accept here (a teacher would correct it)."""
-        return _check_action(action) not in self.acceptable_actions(info)
 
 
 def _check_action(action) -> int:
