@@ -121,7 +121,7 @@ def measure(n, steps, repeat, seed=0):
         rows["decide>bare"].append(timed(decide_then_bare, loop_reset, steps))
         rows["wrapper"].append(timed(wrapped(wrapper), lambda: wrapper.reset(seed=next(seeds)), steps))
         rec = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), autonomy=1.0, seed=seed, record=tmp / f"r{r}.jsonl")
-        rec.restore(wrapper.learner.to_dict())
+        rec.learner.restore(wrapper.learner.to_dict())
         rows["wrapper+record"].append(timed(wrapped(rec), lambda: rec.reset(seed=next(seeds)), steps))
         rec.close()
     out = {"demonstrations": n, "fit_s": fit_s, "components": wrapper.learner.model_info["components"]}

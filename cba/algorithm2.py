@@ -51,7 +51,7 @@ Example:
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .records import Decision
 
@@ -81,8 +81,7 @@ class Phase(enum.Enum):
     """An action runs; if the agent chose it, s_c is its state and a key corrects it (line 21)."""
 
 
-@dataclass(frozen=True)
-class Running:
+class Running(NamedTuple):
     """The action in progress."""
 
     action: int
@@ -93,9 +92,8 @@ class Running:
     """The agent chose it on its own (line 10): s_c is its state, a key corrects it (lines 21-26)."""
 
 
-@dataclass(frozen=True)
-class Step:
-    """What one time step of Algorithm 2 decided."""
+class Step(NamedTuple):
+    """What one time step of Algorithm 2 decided (a named tuple: cheap to make at every step)."""
 
     action: int | None
     """The action to execute now; None while waiting (do not step the env)."""
@@ -123,6 +121,9 @@ class Step:
         return self.action is None
 
 
+_AGENT = {a: Running(a, "agent", True) for a in range(16)}  # the agent's actions in progress, made once
+
+
 class Algorithm2:
     """Algorithm 2 (Confident Execution + Corrective Demonstration) as a state machine over a learner.
 
@@ -145,6 +146,9 @@ class Algorithm2:
         """The action in progress (None at the start of an episode)."""
         self._waiting = False
         self._initial_finished = self.initial_demos == 0
+        method = learner.method
+        self._corrections = bool(method.corrections)
+        self._hook = bool(method.corrections or method.teacher_initiated)  # whether a correction can follow
 
     # -- state -------------------------------------------------------------------------------
 
@@ -208,11 +212,13 @@ class Algorithm2:
             "correct"``, pass the teacher's verdict to `after_action`.
         """
         learner = self.learner
-        s = state if checked else learner._check_state(state)
-        if learner.options.n_features is None:
-            learner._options = learner.options.replace(n_features=s.size)
-        method = learner.method
-        hook = method.corrections or method.teacher_initiated  # whether a correction can follow
+        if not checked:
+            s = learner._check_state(state)
+            if learner.options.n_features is None:
+                learner._options = learner.options.replace(n_features=s.size)
+        else:
+            s = state
+        hook = self._hook
         key_from = None if key is None else "step"
         given, given_from = key, key_from  # what the teacher gave this step (a replay gives it again)
         running = self.running
@@ -229,7 +235,7 @@ class Algorithm2:
             return Step(running.action, source, None, False, counted, key, key_from,
                         "correct" if running.autonomous and hook else None)
 
-        if self.in_initial_phase:
+        if not self._initial_finished and self.in_initial_phase:
             # the non-interactive start (section 6.1): the teacher's action (or the idle action)
             # is both the demonstration and what runs
             if key is None and ask is not None:
@@ -243,7 +249,7 @@ class Algorithm2:
             return Step(execute, "initial", None, False, "initial", key, key_from, "ask")
 
         corrected, counted = False, None
-        if key is not None and method.corrections and running is not None and running.autonomous \
+        if key is not None and self._corrections and running is not None and running.autonomous \
                 and learner.last_decision is not None and learner.last_decision.autonomous:
             # lines 21-26 for the action that just ran: the key labels its state s_c. Its retrain
             # waits until after this step's decision (each decision uses the model in force when
@@ -257,7 +263,7 @@ class Algorithm2:
         if decision.autonomous:
             # lines 10-11: execute a_p; s_c <- s (the learner keeps it)
             self._waiting = False
-            self.running = Running(decision.action, "agent", True)
+            self.running = _AGENT.get(decision.action) or Running(decision.action, "agent", True)
             execute, source = decision.action, "correction" if corrected else "agent"
             teacher_call = "correct" if hook else None
             if key is not None:

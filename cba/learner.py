@@ -204,8 +204,9 @@ class CBAMixin:
         n = self._options.n_features
         if n is not None and s.size != n:
             raise ValueError(f"state has length {s.size}, expected {n}")
-        if not (all(-MAX_ABS_STATE <= x <= MAX_ABS_STATE for x in s.tolist()) if s.size <= 64  # small: faster
-                else bool((np.abs(s) <= MAX_ABS_STATE).all())):
+        values = s.tolist()
+        if not (all(map(math.isfinite, values)) and max(map(abs, values)) <= MAX_ABS_STATE if s.size <= 64
+                else bool((np.abs(s) <= MAX_ABS_STATE).all())):  # small: a list is faster
             if not np.isfinite(s).all():
                 raise ValueError(f"state contains NaN or inf: {s.tolist()}")
             raise ValueError(f"state values must lie within +-{MAX_ABS_STATE:g} (larger ones overflow the "

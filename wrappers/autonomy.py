@@ -312,8 +312,10 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} has {s.size} values, "
                              f"expected {self._n_features} for {self.env.observation_space}")
         m = MAX_ABS_STATE
-        if not (all(-m <= v <= m for v in s.tolist()) if s.size <= 64 else bool((np.abs(s) <= m).all())):  # small: faster
-            bad = [i for i, v in enumerate(s.tolist()) if not -m <= v <= m]
+        values = s.tolist()
+        if not (all(map(math.isfinite, values)) and max(map(abs, values)) <= m if s.size <= 64  # small: faster
+                else bool((np.abs(s) <= m).all())):
+            bad = [i for i, v in enumerate(values) if not -m <= v <= m]
             what = "NaN or inf" if not np.isfinite(s).all() else f"values beyond +-{m:g}, which overflow distances"
             raise ValueError(f"ConfidenceBasedAutonomy: the observation from {where} contains {what} "
                              f"(flat positions {bad}): {s.tolist()}")
@@ -380,9 +382,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             action = self._valid_action(action, "step() action")
         s, obs, last_info = self._state, self._obs, self._info
         model_before = self.learner.model if self._writer is not None else None
-        step = self.loop.step(s, action, action_complete=self._action_complete,
-                              ask=lambda: self._ask(obs, last_info), checked=True)
-        if step.waiting:
+        step = self.loop.step(s, action, action_complete=self._action_complete, ask=self._ask_now, checked=True)
+        if step.action is None:  # waiting for an answer: the env is not stepped
             return self._wait(s, obs, last_info, step, model_before)
         try:
             obs2, reward, terminated, truncated, info2 = self.env.step(step.action)
@@ -425,6 +426,10 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         except ValueError as e:
             self._broken = f"{e}; reset() the env"
             raise
+
+    def _ask_now(self):
+        """The teacher's answer for the current observation (what `cba.Algorithm2.step` asks)."""
+        return self._ask(self._obs, self._info)
 
     def _ask(self, obs, info):
         if self.teacher is None:
