@@ -166,9 +166,9 @@ class TeachApp(RoadApp):
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
                  evaluate_steps=1000, history=None):
         super().__init__()
-        method = getattr(wrapper, "method", None)
-        self.method_name = getattr(method, "name", None) or str(wrapper.learner.cba_config["method"])
-        default_fps = float(getattr(method, "default_fps", 5.0))
+        method = wrapper.method
+        self.method_name = method.name
+        default_fps = float(method.default_fps)
         fps = default_fps if fps is None else fps
         if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (fps > 0 and math.isfinite(fps)):
             raise ValueError(f"fps must be a positive number, got {fps!r}")
@@ -217,10 +217,9 @@ class TeachApp(RoadApp):
         self._timer = self.set_interval(1.0 / self.fps, self.tick, name="frame")
 
     def watch_fps(self, fps: float) -> None:
-        record_event = getattr(self.wrapper, "record_event", None)
-        if record_event is not None and not self._session_closed:
+        if not self._session_closed:
             try:
-                record_event("fps", fps=fps)
+                self.wrapper.record_event("fps", fps=fps)
             except OSError as e:
                 self._recording_failed(e)
                 return
@@ -372,7 +371,7 @@ class TeachApp(RoadApp):
         return StatusView(
             method=self.method_name, fps=self.fps, frame=self.frame, phase=self._phase(),
             counts=self.wrapper.learner.demonstration_counts(),
-            initial_target=int(getattr(self.wrapper, "initial_demos", 0) or 0),
+            initial_target=self.wrapper.initial_demos,
             autonomous_share=share, recent=len(self._recent),
             confidence=pick("confidence"), confidence_threshold=pick("confidence_threshold"),
             boundary=cba_field(decision, "boundary"), distance=pick("distance"),

@@ -60,11 +60,15 @@ def build_app(args, *, ticking=True):
 
         history = history_from_recording(args.resume)
         try:
-            wrapper, obs, info = _resumed(resume(args.resume, render_mode="ansi", strict=not allow_mismatch))
+            wrapper = resume(args.resume, render_mode="ansi", strict=not allow_mismatch)
         except ReplayMismatch as e:
             raise CLIError(f"{e.path}:{e.line}: frame {e.index} does not replay as recorded ({e.reason}); "
                            f"add --allow-mismatch to continue anyway") from None
-        fps = args.fps if args.fps is not None else _header_fps(wrapper)
+        obs, info = wrapper.last_obs, wrapper.last_info
+        fps = args.fps if args.fps is not None else wrapper.record_header.get("fps")
+        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps < 1e6):
+            wrapper.close()
+            raise CLIError(f"{args.resume}:1: fps must be a positive number, got {fps!r}")
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                        evaluate_steps=args.eval_steps, history=history)
         return app, args.resume
@@ -86,19 +90,3 @@ def run(args) -> int:
         return 1
     print(f"cbatui: {app.frame} frames; recording in {where}")
     return 0
-
-
-def _resumed(result):
-    """``wrappers.replay.resume`` output as (wrapper, obs, info)."""
-    if isinstance(result, tuple):
-        wrapper, obs, info = result
-        return wrapper, obs, info
-    obs = getattr(result, "last_obs", None)
-    info = getattr(result, "last_info", None)
-    return result, obs, info
-
-
-def _header_fps(wrapper):
-    header = getattr(wrapper, "record_header", None) or {}
-    fps = header.get("fps")
-    return float(fps) if fps else None

@@ -324,6 +324,21 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
     # -- the algorithm's state ------------------------------------------------------------------
 
     @property
+    def teacher(self):
+        """The teacher (`wrappers.teachers.Teacher`), or None; settable (a resumed session gets one)."""
+        return self._teacher
+
+    @teacher.setter
+    def teacher(self, teacher):
+        if teacher is not None and not callable(teacher):
+            raise TypeError(f"ConfidenceBasedAutonomy teacher must be callable as teacher(obs, info) or None, "
+                            f"got {type(teacher).__name__}")
+        self._teacher = teacher
+        # the protocol's optional part, resolved once: correct(obs, action_taken, next_obs, info)
+        correct = getattr(teacher, "correct", None)
+        self._correct = correct if callable(correct) else None
+
+    @property
     def method(self):
         """The learner's method (`cba.Method`)."""
         return self.learner.method
@@ -391,8 +406,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._write_frame(s, step, model_before, {"error": f"{type(e).__name__}: {e}"}, None, None, None)
             raise
         ended = "terminated" if terminated else ("truncated" if truncated else None)
-        if step.teacher_call == "correct" and step.key is None and self.teacher is not None:
-            correct = getattr(self.teacher, "correct", None)
+        if step.teacher_call == "correct" and step.key is None:
+            correct = self._correct
             if correct is not None:
                 try:
                     answer = correct(obs, step.action, obs2, info2)
