@@ -238,14 +238,11 @@ class _Run:
             at_decision = bool(self.info["action_complete"])
             if at_decision:
                 if self.phase == "training":
-                    if open_decision:
-                        self._close_decision()
+                    stopped = self._next_decision(teacher.stop_rules, open_decision)
+                    if stopped:
                         open_decision = False
-                        stopped = self._stop_reason(teacher.stop_rules)
-                        if stopped:
-                            break
+                        break
                     open_decision = True
-                    self.decisions += 1
                 self._tick("decisions")
                 key = teacher.see(self.obs, self.info)
             n = len(learner.demonstrations)
@@ -266,6 +263,17 @@ class _Run:
             elif not self.info["action_complete"]:
                 stopped = self._stop_reason(())
         return stopped, open_decision
+
+    def _next_decision(self, rules, open_decision):
+        """A decision point of the training phase: close the previous decision (if one is open),
+        check the stopping rules, and count the next one. Returns the stop reason, or None."""
+        if open_decision:
+            self._close_decision()
+            stopped = self._stop_reason(rules)
+            if stopped:
+                return stopped
+        self.decisions += 1
+        return None
 
     def _note_request(self, decision, teacher_action):
         """Why the agent asked (low confidence, unfamiliar state), and whether it was already right."""
@@ -295,14 +303,11 @@ class _Run:
         stopped, open_decision = None, False
         while stopped is None:
             if self.info["action_complete"]:
-                if open_decision:
-                    self._close_decision()
+                stopped = self._next_decision(teacher.stop_rules, open_decision)
+                if stopped:
                     open_decision = False
-                    stopped = self._stop_reason(teacher.stop_rules)
-                    if stopped:
-                        break
+                    break
                 open_decision = True
-                self.decisions += 1
                 self._tick("decisions")
                 teacher_action = judge.teacher_action(self.obs, self.info)
                 action = teacher.decide(self, self.obs, self.info, teacher_action)
