@@ -279,8 +279,10 @@ class Algorithm2:
                         self.running = Running(execute, "teacher", False)
             return Step(execute, source, decision, False, counted, given, given_from, teacher_call)
 
-        # lines 12-14: request a demonstration; the answer is the key, or ask()
-        if key is None and ask is not None:
+        # lines 12-14: request a demonstration; the answer is the key, or ask(). A key used up as a
+        # correction this step was the teacher's input for it: the request waits for the next step
+        # (so each step holds one input, and a recording of it replays)
+        if key is None and ask is not None and not corrected:
             key = ask()
             key_from = None if key is None else "teacher"
         if key is None:

@@ -357,6 +357,10 @@ class CBAMixin:
     def fit(self, states, actions, *, source="initial"):
         """Add a batch of demonstrations (e.g. the 300-point non-interactive start) and retrain now.
 
+        ``source`` is one of `cba.SOURCES` for all of them, or a sequence with one per state (the
+        demonstrations of a recording, `wrappers.export.recording_demonstrations`). Nothing is
+        added when any state, action or source is bad.
+
         Returns:
             self.
 
@@ -374,11 +378,19 @@ class CBAMixin:
         if X.ndim != 2 or len(X) != len(y):
             raise ValueError(f"fit() needs a 2-D array of states and one action per state, got shape {X.shape} "
                              f"and {len(y)} actions")
-        for row, a in zip(X, y):
+        sources = [source] * len(y) if isinstance(source, str) else list(source)
+        if len(sources) != len(y):
+            raise ValueError(f"fit() needs one source per state, got {len(sources)} for {len(y)} states")
+        new, n_features = [], self._options.n_features
+        for row, a, src in zip(X, y, sources):
             s = self._check_state(row)
-            if self._options.n_features is None:
-                self._options = self._options.replace(n_features=s.size)
-            self._demos.append(Demonstration(tuple(s.tolist()), self._check_action(a), source, self._t))
+            if n_features is not None and s.size != n_features:
+                raise ValueError(f"state has length {s.size}, expected {n_features}")
+            n_features = s.size
+            new.append(Demonstration(tuple(s.tolist()), self._check_action(a), src, self._t))
+        if self._options.n_features is None:
+            self._options = self._options.replace(n_features=n_features)
+        self._demos.extend(new)
         self.retrain()
         return self
 

@@ -1,4 +1,4 @@
-"""The ``cbatui`` command line: ``teach`` (the default), ``replay``, ``experiment``, ``table1``.
+"""The ``cbatui`` command line: ``teach`` (the default), ``replay``, ``experiment``, ``table1``, ``export``.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
 modules are imported only when their subcommand runs, so ``cbatui --help`` stays quick. Bad
@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "replay": ("cbatui.cmd_replay", "play a recorded session back, or --check it headlessly"),
     "experiment": ("cbatui.cmd_experiment", "reproduce the paper's experiment with a scripted teacher"),
     "table1": ("cbatui.cmd_table1", "reproduce section 4's classifier comparison (Table 1, Figures 3 and 5)"),
+    "export": ("cbatui.cmd_export", "write recordings as a Minari dataset (HDF5)"),
 }
 
 

@@ -40,6 +40,9 @@ def add_arguments(parser):
     parser.add_argument("--allow-mismatch", action="store_true",
                         help="with --resume: continue even when the recording does not replay exactly (made "
                              "with other versions, say); the continued session then differs from the recorded one")
+    parser.add_argument("--init-from", metavar="RECORDING", default=None,
+                        help="start from the demonstrations of a recording (any version's) instead of the "
+                             "non-interactive start")
     parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
                         help="timesteps of the evaluation segment run by the e key (default 1000)")
 
@@ -53,6 +56,8 @@ def build_app(args, *, ticking=True):
     from wrappers.highway import evaluate
 
     allow_mismatch = getattr(args, "allow_mismatch", False)
+    if getattr(args, "init_from", None) is not None and args.resume is not None:
+        raise CLIError("--init-from starts a new session; --resume continues one: give one of them")
     if allow_mismatch and args.resume is None:
         raise CLIError("--allow-mismatch applies to --resume FILE only")
     if args.resume is not None:
@@ -73,9 +78,24 @@ def build_app(args, *, ticking=True):
                        evaluate_steps=args.eval_steps, history=history)
         return app, args.resume
     where = args.record or default_record_path(args.mode)
-    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, threshold=args.threshold,
-                           policy=args.policy, autonomy=args.autonomy, fps=args.fps, record=where,
-                           made_by="cbatui teach: a person at the keyboard")
+    init_from = getattr(args, "init_from", None)
+    demos = None
+    if init_from is not None:
+        from wrappers.export import recording_demonstrations
+
+        demos = recording_demonstrations(init_from)
+        if not len(demos.actions):
+            raise CLIError(f"{init_from}: the recording holds no demonstrations to start from")
+    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else args.init_demos,
+                           threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
+                           record=where, made_by="cbatui teach: a person at the keyboard",
+                           header=None if init_from is None else {"init_from": str(init_from)})
+    if demos is not None:
+        try:
+            wrapper.learner.fit(demos.states, demos.actions, source=demos.sources)
+        except ValueError as e:
+            wrapper.close()
+            raise CLIError(f"{init_from}: its demonstrations do not fit this session: {e}") from None
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
                    evaluate_steps=args.eval_steps)
     return app, where

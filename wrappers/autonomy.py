@@ -154,6 +154,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
          yet": the env is **not** stepped and ``step`` returns the same observation (a copy), reward 0,
          ``terminated = truncated = False`` and ``info["cba"]["source"] == "waiting"``; the next
          call decides again (the model may have been retrained meanwhile, e.g. in a thread).
+         When the step's ``action`` was used up as a correction, the teacher is not asked in the
+         same step: the agent waits, and asks at the next one (one input per step, so that a
+         recording holds every input and replays).
 
     ``info["cba"]`` on every step: ``source`` (one of `STEP_SOURCES`), ``action`` (executed, None
     while waiting), ``confidence``, ``distance``, ``confidence_threshold``, ``distance_threshold``

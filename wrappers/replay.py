@@ -79,6 +79,10 @@ class ReplayStep:
     drift: float = 0.0
     """The largest relative difference of a float (confidence, distance, thresholds, state) from
     the recorded one; up to `FLOAT_TOLERANCE` it counts as a match."""
+    obs_before: object = None
+    """The observation the frame started from (the env's own, as `obs` is)."""
+    episode: int = 0
+    """Which env episode of the recording the frame belongs to (0-based: one per reset)."""
 
 
 @dataclass(frozen=True)
@@ -233,8 +237,10 @@ class Replay:
         w = self.wrapper
         records = self.recording.records
         first = next((r for r in records if r.get("type") in ("frame", "reset")), None)
+        episode = -1
         if first is None or first.get("type") == "frame":
             w.reset(seed=self.header.get("seed"))
+            episode = 0
         index = 0
         self._over = self._recorded_over = False
         for rec, line in zip(records, self.recording.lines):
@@ -251,15 +257,16 @@ class Replay:
                 except (ValueError, TypeError) as e:
                     raise RecordingError(f"{at}: reset: {e}") from None
                 self._over = self._recorded_over = False
+                episode += 1
             elif kind == "frame":
                 if self._over and not self._recorded_over:
                     # the replayed episode ended where the recorded one went on: stepping on would be
                     # undefined behaviour of the env
                     step = ReplayStep(index, rec, None, False, None, None,
-                                      "the replayed episode ended before the recorded one")
+                                      "the replayed episode ended before the recorded one", episode=episode)
                 else:
                     try:
-                        step = self._frame(index, rec)
+                        step = self._frame(index, rec, episode)
                     except (ValueError, TypeError) as e:
                         raise RecordingError(f"{at}: frame {index}: {e}") from None
                 self._recorded_over = rec.get("terminated") is True or rec.get("truncated") is True
@@ -270,8 +277,9 @@ class Replay:
                     self.mismatches += 1
                 yield step
 
-    def _frame(self, index, rec):
+    def _frame(self, index, rec, episode=0):
         w = self.wrapper
+        obs_before = w.last_obs
         model = rec.get("model")
         recorded = rec.get("decision")
         learner = w.learner
@@ -305,7 +313,7 @@ class Replay:
             reason = f"action {info['cba']['action']} != recorded {rec.get('action')}"
         if reason is None and "source" in rec and info["cba"]["source"] != rec["source"]:
             reason = f"source {info['cba']['source']!r} != recorded {rec['source']!r}"
-        return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift)
+        return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift, obs_before, episode)
 
 
 def _as_json(value):

@@ -1,0 +1,107 @@
+"""`cbatui export` and `cbatui teach --init-from`: recordings as datasets, sessions started from data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cbatui.cli import build_parser, main
+from cbatui.cmd_teach import build_app
+from wrappers.export import recording_demonstrations
+from wrappers.recording import read_recording
+
+SAMPLE = Path(__file__).resolve().parents[2] / "recordings" / "sample-cd.jsonl"
+
+
+def test_export_writes_a_dataset_that_minari_loads(tmp_path, capsys, monkeypatch):
+    minari = pytest.importorskip("minari")
+    assert main(["export", str(SAMPLE), "--to", str(tmp_path), "--dataset-id", "cba/cd-sample-v0",
+                 "--author", "a person"]) == 0
+    assert capsys.readouterr().out.startswith("cbatui: wrote dataset cba/cd-sample-v0 to ")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    ds = minari.load_dataset("cba/cd-sample-v0")
+    assert ds.total_steps == sum(1 for f in read_recording(SAMPLE).frames if f["action"] is not None)
+    assert "a person" in str(ds.storage.metadata["author"])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--dataset-id", "bad id"], "dataset id must look like NAMESPACE/NAME-vN"),
+    (["--dataset-id", "cba/x-v0", "/no/such.jsonl"], "No such file"),
+])
+def test_export_errors_are_one_line(tmp_path, capsys, argv, words):
+    pytest.importorskip("minari")
+    files = [a for a in argv if a.endswith(".jsonl")] or [str(SAMPLE)]
+    opts = [a for a in argv if not a.endswith(".jsonl")]
+    assert main(["export", *files, "--to", str(tmp_path), *opts]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cbatui: error: ") and words in err and "\n" not in err
+
+
+def test_export_refuses_an_existing_dataset_without_overwrite(tmp_path, capsys):
+    pytest.importorskip("minari")
+    argv = ["export", str(SAMPLE), "--to", str(tmp_path), "--dataset-id", "cba/x-v0"]
+    assert main(argv) == 0
+    assert main(argv) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert main([*argv, "--overwrite"]) == 0
+
+
+def test_export_of_a_hostile_recording_runs_nothing(tmp_path, capsys):
+    pytest.importorskip("minari")
+    trace = tmp_path / "trace"
+    lines = SAMPLE.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["learner"]["policy"] = {"class": "sklearn.datasets.dump_svmlight_file",
+                                   "params": {"X": [[1.0]], "y": [1.0], "f": str(trace)}}
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    assert main(["export", str(bad), "--to", str(tmp_path / "ds"), "--dataset-id", "cba/x-v0"]) == 2
+    assert f"{bad}:1: learner.policy.class: unknown policy class" in capsys.readouterr().err
+    assert not trace.exists()
+
+
+async def test_teach_init_from_starts_with_the_recordings_demonstrations(tmp_path):
+    path = tmp_path / "s.jsonl"
+    args = build_parser().parse_args(["teach", "--mode", "cba", "--init-from", str(SAMPLE), "--record", str(path)])
+    app, _ = build_app(args, ticking=False)
+    data = recording_demonstrations(SAMPLE)
+    async with app.run_test(size=(80, 24)) as pilot:
+        assert not app.initial_phase  # no 300-frame drive
+        learner = app.wrapper.learner
+        assert len(learner.demonstrations) == len(data.actions) and learner.trained_on == len(data.actions)
+        for _ in range(5):
+            app.tick()
+        await pilot.press("q")
+    rec = read_recording(path)
+    assert rec.header["init_from"] == str(SAMPLE) and len(rec.header["learner_state"]["demonstrations"]) == len(
+        data.actions)
+    from wrappers.replay import check_recording
+
+    assert check_recording(path).mismatches == 0
+
+
+def test_init_from_errors(tmp_path, capsys):
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text('{"type": "header", "schema": 1}\n')
+    assert main(["teach", "--init-from", str(empty), "--record", str(tmp_path / "a.jsonl")]) == 2
+    assert "holds no demonstrations" in capsys.readouterr().err
+    assert main(["teach", "--init-from", str(SAMPLE), "--resume", str(SAMPLE)]) == 2
+    assert "give one of them" in capsys.readouterr().err
+
+
+def test_init_from_a_recording_of_another_task_is_one_line(tmp_path, capsys):
+    import gymnasium as gym
+
+    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, mountaincar_expert
+
+    mc = tmp_path / "mc.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("MountainCar-v0"), ScriptedTeacher(mountaincar_expert), record=mc)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step()
+    env.close()
+    assert main(["teach", "--init-from", str(mc), "--record", str(tmp_path / "a.jsonl")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"cbatui: error: {mc}: its demonstrations do not fit this session: state has length 2")

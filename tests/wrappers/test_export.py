@@ -1,0 +1,181 @@
+"""wrappers.export: a recording's demonstrations as arrays, and recordings as Minari datasets."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from cba import CBALearner
+from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert, check_recording
+from wrappers.export import (INFO_FIELDS, SOURCE_CODES, export_minari, recording_demonstrations,
+                             recording_episodes)
+from wrappers.recording import RecordingError, read_recording
+
+SAMPLES = sorted(Path(__file__).resolve().parents[2].joinpath("recordings").glob("sample-*.jsonl"))
+
+
+def session(path, method, seed, steps=300, key_share=0.2):
+    """A CartPole session in which a scripted teacher answers and corrects, and random keys come too."""
+    rng = np.random.default_rng(seed)
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
+                                  method=method, initial_demos=10, seed=seed,
+                                  **({"confidence": 0.9} if method == "ce_s" else {}))
+    env.reset(seed=seed)
+    for _ in range(steps):
+        key = int(rng.integers(2)) if rng.random() < key_share else None
+        _, _, terminated, truncated, _ = env.step(key)
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    return env
+
+
+@pytest.mark.parametrize("method", ["cba", "cd", "tg", "ce_m", "ce_s"])
+def test_a_recordings_demonstrations_are_the_live_training_set(tmp_path, method):
+    env = session(tmp_path / "r.jsonl", method, seed=1)
+    data = recording_demonstrations(tmp_path / "r.jsonl")
+    live = env.learner.demonstrations
+    assert len(live) > 50
+    assert [(tuple(s), int(a), src) for s, a, src in zip(data.states, data.actions, data.sources)] == \
+        [(d.state, d.action, d.source) for d in live]
+    # keys and a teacher object together (a correction key, then a request): the file replays exactly
+    assert check_recording(tmp_path / "r.jsonl").mismatches == 0
+
+
+def test_demonstrations_do_not_depend_on_the_numerics(tmp_path):
+    """A file made by another version (other floats in every decision) gives the same training set."""
+    session(tmp_path / "r.jsonl", "cd", seed=3)
+    lines = (tmp_path / "r.jsonl").read_text().splitlines()
+    out = []
+    for raw in lines:
+        rec = json.loads(raw)
+        if rec.get("type") == "frame" and rec.get("decision"):
+            rec["decision"]["confidence"] = 0.5
+            rec["decision"]["distance"] = 1.0
+        out.append(json.dumps(rec))
+    (tmp_path / "other.jsonl").write_text("\n".join(out) + "\n")
+    a, b = recording_demonstrations(tmp_path / "r.jsonl"), recording_demonstrations(tmp_path / "other.jsonl")
+    assert (a.states == b.states).all() and (a.actions == b.actions).all() and a.sources == b.sources
+    assert check_recording(tmp_path / "other.jsonl").mismatches > 0
+
+
+@pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
+def test_sample_episodes_hold_every_env_step_and_every_label(path):
+    rec = read_recording(path)
+    steps = [f for f in rec.frames if f["action"] is not None]
+    episodes = recording_episodes(path)
+    assert sum(len(e.actions) for e in episodes) == len(steps)
+    assert [a for e in episodes for a in e.actions] == [f["action"] for f in steps]
+    for e in episodes:
+        assert len(e.observations) == len(e.actions) + 1
+        assert all(len(e.infos[k]) == len(e.actions) + 1 for k in INFO_FIELDS)
+    # the labels, at the rows of the states they label, are the recording's training set
+    X = [np.asarray(e.observations[t], float) for e in episodes for t in range(len(e.actions))
+         if e.infos["label"][t + 1] >= 0]
+    y = [e.infos["label"][t + 1] for e in episodes for t in range(len(e.actions)) if e.infos["label"][t + 1] >= 0]
+    data = recording_demonstrations(path)
+    assert np.allclose(X, data.states) and y == data.actions.tolist()
+
+
+@pytest.fixture
+def datasets(tmp_path, monkeypatch):
+    pytest.importorskip("minari")  # part of the test extra: this skip only shows a broken install
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "ds"))
+    return tmp_path / "ds"
+
+
+@pytest.mark.slow
+def test_the_samples_and_a_cartpole_recording_export_and_load_back(tmp_path, datasets):
+    import minari
+
+    for path in SAMPLES:
+        dataset_id = f"cba/{path.stem}-v0"
+        export_minari([path], dataset_id, to=datasets, author="tests")
+        ds = minari.load_dataset(dataset_id)
+        frames = [f for f in read_recording(path).frames if f["action"] is not None]
+        assert ds.total_steps == len(frames)
+        assert [int(a) for ep in ds.iterate_episodes() for a in ep.actions] == [f["action"] for f in frames]
+        header = json.loads(ds.storage.metadata["cba_teach"])[0]
+        assert header["mode"] == read_recording(path).header["mode"] and header["file"] == path.name
+        assert ds.storage.metadata["algorithm_name"] == f"cba-teach {header['mode']}"
+    session(tmp_path / "c.jsonl", "cba", seed=4, steps=120)
+    export_minari([tmp_path / "c.jsonl"], "cba/cartpole-v0", to=datasets)
+    ds = minari.load_dataset("cba/cartpole-v0")
+    ep = next(ds.iterate_episodes())
+    assert ep.observations.shape[1] == 4 and set(INFO_FIELDS) <= set(ep.infos)
+    assert set(np.unique(ep.infos["source"][1:])) <= set(SOURCE_CODES.values())
+
+
+def test_a_learner_fitted_from_an_export_decides_like_one_fitted_from_the_recording(tmp_path, datasets):
+    import minari
+
+    path = SAMPLES[0]
+    export_minari([path], "cba/one-v0", to=datasets)
+    ds = minari.load_dataset("cba/one-v0")
+    X, y = [], []
+    for ep in ds.iterate_episodes():
+        rows = np.flatnonzero(ep.infos["label"][1:] >= 0)
+        X.extend(ep.observations[rows])
+        y.extend(ep.infos["label"][1:][rows])
+    data = recording_demonstrations(path)
+    a = CBALearner(seed=0).fit(X, [int(v) for v in y])
+    b = CBALearner(seed=0).fit(data.states, data.actions)
+    probe = data.states[::7] + 0.3
+    assert [a.decide(s) for s in probe] == [b.decide(s) for s in probe]
+
+
+def test_several_recordings_of_one_env_make_one_dataset(tmp_path, datasets):
+    import minari
+
+    session(tmp_path / "a.jsonl", "cd", seed=5, steps=60)
+    session(tmp_path / "b.jsonl", "cba", seed=6, steps=60)
+    export_minari([tmp_path / "a.jsonl", tmp_path / "b.jsonl"], "cba/two-v0", to=datasets)
+    ds = minari.load_dataset("cba/two-v0")
+    steps = sum(1 for p in ("a", "b") for f in read_recording(tmp_path / f"{p}.jsonl").frames if f["action"] is not None)
+    assert ds.total_steps == steps > 100 and ds.total_episodes >= 2
+    assert ds.storage.metadata["algorithm_name"] == "cba-teach cba+cd"
+
+
+def test_export_errors(tmp_path, datasets):
+    session(tmp_path / "a.jsonl", "cd", seed=5, steps=30)
+    with pytest.raises(ValueError, match="dataset id must look like"):
+        export_minari([tmp_path / "a.jsonl"], "no version", to=datasets)
+    export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=datasets)
+    with pytest.raises(FileExistsError, match="already exists.*--overwrite"):
+        export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=datasets)
+    export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=datasets, overwrite=True)
+    mc = tmp_path / "m.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("MountainCar-v0"), ScriptedTeacher(lambda o: 0), record=mc)
+    env.reset(seed=0)
+    env.step()
+    env.close()
+    with pytest.raises(ValueError, match="one dataset holds one env"):
+        export_minari([tmp_path / "a.jsonl", mc], "cba/y-v0", to=datasets)
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(read_recording(tmp_path / "a.jsonl").path.read_text().replace('"CartPole-v1"', '"evil:Env"', 1))
+    with pytest.raises(RecordingError, match="names a module to import"):
+        export_minari([bad], "cba/z-v0", to=datasets)
+    assert not (datasets / "cba" / "z-v0").exists()
+
+
+def test_minari_missing_is_one_clear_error(tmp_path, monkeypatch):
+    import builtins
+
+    from wrappers.export import MinariMissing
+
+    real = builtins.__import__
+
+    def no_minari(name, *args, **kwargs):
+        if name == "minari" or name.startswith("minari."):
+            raise ImportError("No module named 'minari'")
+        return real(name, *args, **kwargs)
+
+    session(tmp_path / "a.jsonl", "cd", seed=5, steps=10)
+    monkeypatch.setattr(builtins, "__import__", no_minari)
+    with pytest.raises(MinariMissing, match=r"pip install 'cba-teach\[minari\]'"):
+        export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=tmp_path)

@@ -1,0 +1,343 @@
+"""Recordings as datasets: their demonstrations as arrays, and Minari datasets other tools load.
+
+- `recording_demonstrations`: the training set a recording holds (states, labels, sources), read
+  from the records alone, so it works for a file made by another version of cba-teach;
+- `recording_episodes`: the recording's env episodes, re-run (`wrappers.replay.Replay`) so that
+  the observations are the env's own, with the executed actions, rewards, ends and per-step infos;
+- `export_minari`: one or more recordings of the same env as a Minari dataset (HDF5).
+
+Minari (``pip install 'cba-teach[minari]'``) is imported only by `export_minari`. Episodes are
+built directly as ``minari.data_collector.EpisodeBuffer`` objects, which needs no jax.
+
+Per-step infos (arrays of length steps + 1, the first for the reset; see `INFO_FIELDS`):
+
+============================ ===================================================================
+``source``                   who chose the executed action, a code of `SOURCE_CODES` (-1: reset)
+``confidence``, ``distance`` the decision's confidence and nearest-neighbour distance (NaN: none)
+``confidence_threshold``,    the thresholds that applied (NaN: no decision this step)
+``distance_threshold``
+``asked``                    the agent requested a demonstration this step
+``label``                    the teacher's action where the step was a demonstration or was
+                             corrected (-1 otherwise); for a correction it labels the decision it
+                             corrects (s_c)
+``is_intervention``,         the same as gym-hil names them: whether the teacher gave an action,
+``teleop_action``            and which (-1: none)
+============================ ===================================================================
+
+Example:
+    >>> import gymnasium as gym, os, tempfile
+    >>> from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
+    >>> path = os.path.join(tempfile.mkdtemp(), "c.jsonl")
+    >>> env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path)
+    >>> _ = env.reset(seed=0)
+    >>> for _ in range(12):
+    ...     _ = env.step()
+    >>> env.close()
+    >>> data = recording_demonstrations(path)
+    >>> data.states.shape, data.sources[0]
+    ((12, 4), 'requested')
+    >>> [len(e.actions) for e in recording_episodes(path)]
+    [12]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .recording import RecordingError, read_recording
+
+__all__ = ["SOURCE_CODES", "INFO_FIELDS", "RecordedDemonstrations", "Episode", "recording_demonstrations",
+           "recording_episodes", "export_minari", "MinariMissing", "DATASET_ID"]
+
+#: ``info["source"]`` codes in an exported dataset (the wrapper's `STEP_SOURCES`, without waiting).
+SOURCE_CODES = {"agent": 0, "demonstration": 1, "correction": 2, "teacher": 3, "initial": 4}
+#: The per-step info fields of an export.
+INFO_FIELDS = ("source", "confidence", "distance", "confidence_threshold", "distance_threshold", "asked", "label",
+               "is_intervention", "teleop_action")
+#: What a Minari dataset id looks like: ``namespace/name-v0``.
+DATASET_ID = re.compile(r"^([A-Za-z0-9_-]+/)?[A-Za-z0-9_-]+-v\d+$")
+
+
+class MinariMissing(ImportError):
+    """Minari is not installed: ``pip install 'cba-teach[minari]'``."""
+
+
+@dataclass(frozen=True)
+class RecordedDemonstrations:
+    """The demonstrations a recording holds, in the order they were given."""
+
+    states: np.ndarray
+    """(n, d) float array: the labelled states (for a correction, s_c)."""
+    actions: np.ndarray
+    """(n,) int array: the teacher's labels."""
+    sources: tuple
+    """One of ``initial``, ``requested``, ``corrective``, ``teacher`` per demonstration."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One env episode of a recording, re-run: what a dataset stores."""
+
+    seed: int | None
+    """The reset's seed."""
+    observations: list
+    """The env's own observations, the reset's first (steps + 1)."""
+    actions: list
+    """The executed actions."""
+    rewards: list
+    terminations: list
+    truncations: list
+    infos: dict
+    """`INFO_FIELDS` -> a list of steps + 1 values (the first for the reset)."""
+
+
+def recording_demonstrations(path) -> RecordedDemonstrations:
+    """The training set of a recording: the header's ``learner_state`` demonstrations, then each
+    frame's demonstration (its ``counted_as``: the state and the key, or for the initial phase the
+    executed action; a correction labels the state of the last autonomous decision before it).
+
+    Read from the records alone, without a replay: it does not depend on the numerics of the
+    version that made the file. Fit a learner with ``CBALearner(...).fit(d.states, d.actions)``.
+
+    Raises:
+        RecordingError: not a readable recording, or a frame whose fields cannot be used.
+    """
+    rec = read_recording(path)
+    states, actions, sources = [], [], []
+    state0 = rec.header.get("learner_state")
+    if isinstance(state0, dict):
+        from cba.saved import check_demonstrations
+
+        try:
+            for s, a, source, _ in check_demonstrations(state0.get("demonstrations", []),
+                                                        where="learner_state.demonstrations"):
+                states.append(list(s))
+                actions.append(a)
+                sources.append(source)
+        except ValueError as e:
+            raise RecordingError(f"{rec.path}:1: {e}") from None
+    last_autonomous = None     # s_c: the state of the last autonomous decision
+    running_autonomous = False  # the action that ran last was the agent's own
+    for r, line in zip(rec.records, rec.lines):
+        kind = r.get("type")
+        if kind == "reset":
+            running_autonomous = False
+            continue
+        if kind != "frame":
+            continue
+        at = f"{rec.path}:{line}"
+        state, counted, d = r.get("state"), r.get("counted_as"), r.get("decision")
+        if counted in ("initial", "requested", "teacher", "corrective"):
+            label = r.get("action") if counted == "initial" else r.get("key")
+            target = state
+            if counted == "corrective":
+                # Algorithm2: a key given right after an autonomous step corrects that step (before
+                # this frame's decision); otherwise s_c is this frame's decision if it acted on its
+                # own, else the autonomous decision whose action is still running
+                key_first = r.get("key_from") == "step" and running_autonomous and d is not None
+                target = last_autonomous if key_first or not _autonomous(d) else state
+            if not _is_label(label) or not _is_state(target):
+                raise RecordingError(f"{at}: a {counted} frame without a usable state and action")
+            states.append(list(target))
+            actions.append(int(label))
+            sources.append(counted)
+        if _autonomous(d) and _is_state(state):
+            last_autonomous = state
+        source = r.get("source")
+        if r.get("action") is not None:
+            running_autonomous = source in ("agent", "correction") and (_autonomous(d) or d is None) \
+                and (running_autonomous or d is not None)
+        elif source == "waiting":
+            running_autonomous = False
+    n = len(states[0]) if states else 0
+    if any(len(s) != n for s in states):
+        raise RecordingError(f"{rec.path}: the demonstrations' states differ in length")
+    return RecordedDemonstrations(np.asarray(states, dtype=float).reshape(len(states), n),
+                                  np.asarray(actions, dtype=np.int64), tuple(sources))
+
+
+def _autonomous(d) -> bool:
+    return isinstance(d, dict) and d.get("autonomous") is True
+
+
+def _is_label(a) -> bool:
+    return isinstance(a, int) and not isinstance(a, bool)
+
+
+def _is_state(s) -> bool:
+    return isinstance(s, list) and bool(s) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                   and math.isfinite(x) for x in s)
+
+
+def recording_episodes(path, **replay_options) -> list[Episode]:
+    """The recording's env episodes, re-run so that observations are the env's own.
+
+    Waiting frames (the agent asked, nothing was executed) are not steps. An episode is cut at
+    each ``reset`` record; one without steps is dropped.
+
+    Raises:
+        RecordingError: a bad file, or a frame that does not replay as recorded (the export would
+            not be the recorded session).
+    """
+    from .replay import Replay
+
+    replay = Replay(path, **replay_options)
+    lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
+    episodes, current, number = [], None, None
+    seeds = [r.get("seed") for r in replay.recording.records if r.get("type") == "reset"]
+    learner = replay.wrapper.learner
+    row_of = {}  # learner timestep of a decision -> (episode, info row) of its step
+    n_before = len(learner.demonstrations)
+    try:
+        for step in replay:
+            if not step.matches:
+                raise RecordingError(f"{path}:{lines[step.index]}: frame {step.index} does not replay as recorded "
+                                     f"({step.reason}); a dataset must be the recorded session")
+            cba = step.info["cba"]
+            if cba["source"] != "waiting":
+                if step.episode != number:
+                    number = step.episode
+                    seed = seeds[number] if 0 <= number < len(seeds) else replay.header.get("seed")
+                    current = Episode(seed if isinstance(seed, int) else None, [step.obs_before], [], [], [], [],
+                                      {k: [v] for k, v in _reset_info().items()})
+                    episodes.append(current)
+                rec = step.record
+                current.observations.append(step.obs)
+                current.actions.append(int(cba["action"]))
+                current.rewards.append(float(rec.get("reward") or 0.0))
+                current.terminations.append(rec.get("terminated") is True)
+                current.truncations.append(rec.get("truncated") is True)
+                for k, v in _step_info(cba).items():
+                    current.infos[k].append(v)
+                if cba["decision"] is not None:
+                    row_of[learner.timestep] = (current, len(current.actions))
+            # each demonstration made in this step labels the row of the state it is about
+            for demo in learner.demonstrations[n_before:]:
+                target = (current, len(current.actions)) if demo.source == "initial" else row_of.get(demo.step)
+                if target is not None and target[0] is not None:
+                    episode, row = target
+                    for k, v in (("label", demo.action), ("teleop_action", demo.action), ("is_intervention", True)):
+                        episode.infos[k][row] = v
+            n_before = len(learner.demonstrations)
+    finally:
+        replay.wrapper.close()
+    return [e for e in episodes if e.actions]
+
+
+def _reset_info() -> dict:
+    nan = float("nan")
+    return {"source": -1, "confidence": nan, "distance": nan, "confidence_threshold": nan,
+            "distance_threshold": nan, "asked": False, "label": -1, "is_intervention": False, "teleop_action": -1}
+
+
+def _num(v) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _step_info(cba) -> dict:
+    """A step's infos; the label fields are filled in by the demonstrations that concern it."""
+    return {"source": SOURCE_CODES.get(cba["source"], -1), "confidence": _num(cba["confidence"]),
+            "distance": _num(cba["distance"]), "confidence_threshold": _num(cba["confidence_threshold"]),
+            "distance_threshold": _num(cba["distance_threshold"]), "asked": bool(cba["asked"]), "label": -1,
+            "is_intervention": False, "teleop_action": -1}
+
+
+def _stack(values, space):
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.Dict):
+        return {k: _stack([v[k] for v in values], sub) for k, sub in space.spaces.items()}
+    if isinstance(space, spaces.Tuple):
+        return tuple(_stack([v[i] for v in values], sub) for i, sub in enumerate(space.spaces))
+    return np.asarray(values, dtype=space.dtype)
+
+
+def export_minari(paths, dataset_id, *, to, author=None, description=None, overwrite=False):
+    """Write recordings of one env as a Minari dataset (HDF5) in the folder ``to``.
+
+    One Minari episode per env episode of each recording (waiting frames are not steps), with the
+    env's observations, the executed actions, rewards, terminations, truncations and the infos of
+    `INFO_FIELDS`. The dataset's metadata: the env spec, ``algorithm_name="cba-teach <mode>"``,
+    ``author``, ``description`` (with the table of `SOURCE_CODES`), and ``cba_teach``: each
+    recording's header (method, learner, seed, versions) and file name.
+
+    Returns:
+        the dataset's folder (``to/<namespace>/<name-vN>``).
+
+    Raises:
+        MinariMissing: minari is not installed.
+        ValueError: a bad ``dataset_id``, recordings of different envs, no steps at all, or an
+            existing dataset without ``overwrite``.
+        RecordingError: a bad or hostile recording, or one that does not replay (#7's one-line errors).
+    """
+    paths = [Path(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
+    if not paths:
+        raise ValueError("export needs at least one recording")
+    if not isinstance(dataset_id, str) or not DATASET_ID.match(dataset_id):
+        raise ValueError(f"dataset id must look like NAMESPACE/NAME-vN (e.g. cba/highway-cba-v0), got {dataset_id!r}")
+    try:
+        import minari
+        from minari.data_collector import EpisodeBuffer
+    except ImportError:
+        raise MinariMissing("exporting to Minari needs minari: pip install 'cba-teach[minari]'") from None
+    to = Path(to)
+    target = to.joinpath(*dataset_id.split("/"))
+    if target.exists():
+        if not overwrite:
+            raise FileExistsError(f"dataset {dataset_id} already exists in {to}; pass --overwrite to replace it")
+    headers, episodes = [], []
+    env_id = None
+    for p in paths:
+        header = read_recording(p).header
+        eid = (header.get("env") or {}).get("id")
+        if env_id is None:
+            env_id = eid
+        elif eid != env_id:
+            raise ValueError(f"{p}: records env {eid!r}, the other recordings {env_id!r}; one dataset holds one env")
+        episodes.extend(recording_episodes(p))
+        headers.append({"file": p.name, **{k: v for k, v in header.items() if k != "learner_state"}})
+    if not episodes:
+        raise ValueError("the recordings hold no env steps to export")
+    import gymnasium as gym
+
+    env_spec = header.get("env") or {}
+    env = gym.make(env_id, **(env_spec.get("kwargs") or {}))
+    buffers = [EpisodeBuffer(id=i, seed=e.seed, observations=_stack(e.observations, env.observation_space),
+                             actions=np.asarray(e.actions, dtype=np.int64), rewards=e.rewards,
+                             terminations=e.terminations, truncations=e.truncations,
+                             infos={k: np.asarray(v) for k, v in e.infos.items()})
+               for i, e in enumerate(episodes)]
+    modes = sorted({str(h.get("mode")) for h in headers})
+    table = ", ".join(f"{v} = {k}" for k, v in SOURCE_CODES.items())
+    text = (description or f"cba-teach recordings ({', '.join(modes)}) of {env_id}") + \
+        f". infos['source']: {table}, -1 = the reset. See cba-teach's docs/export.md."
+    if overwrite and target.exists():
+        shutil.rmtree(target)
+    to.mkdir(parents=True, exist_ok=True)
+    import os
+    import warnings
+
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(to.resolve())
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # minari's advice on optional metadata
+            dataset = minari.create_dataset_from_buffers(
+                dataset_id, buffers, env=env.spec, algorithm_name=f"cba-teach {'+'.join(modes)}",
+                author={author} if author else None, description=text, data_format="hdf5",
+                action_space=env.action_space, observation_space=env.observation_space)
+        dataset.storage.update_metadata({"cba_teach": json.dumps(headers)})
+    finally:
+        env.close()
+        if previous is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+    return target
