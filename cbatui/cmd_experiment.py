@@ -28,6 +28,9 @@ def add_arguments(parser):
     parser.add_argument("--seeds", default="0", help="seeds, e.g. 0, 0-4 or 0,2,5 (default 0)")
     parser.add_argument("--json", metavar="FILE", help="write every number (each evaluation included) to FILE")
     parser.add_argument("--plots", metavar="DIR", help="write Figure 8 and Figure 9 as PNG files into DIR")
+    parser.add_argument("--export", metavar="DIR",
+                        help="record each run of tg, ce_s, ce_m, cd and cba and write it as a Minari dataset in DIR "
+                             "(cba/highway-<method>-s<seed>-v0; needs cba-teach[minari]; DAgger runs do not record)")
     parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     g = parser.add_argument_group("protocol (defaults are the paper's or documented in ExperimentConfig)")
@@ -143,6 +146,36 @@ def _check_output(path):
         raise CLIError(f"--json: {e}") from None
 
 
+def _check_export(folder, domain):
+    from cbatui.cli import CLIError
+
+    if domain != "highway":
+        raise CLIError("--export needs the highway domain (the toy road is not a registered env a dataset can name)")
+    try:
+        import minari  # noqa: F401
+    except ImportError:
+        raise CLIError("--export needs minari: pip install 'cba-teach[minari]'") from None
+    recordings = os.path.join(folder, "recordings")
+    if os.path.isdir(recordings) and os.listdir(recordings):
+        raise CLIError(f"--export: {recordings} already holds recordings; choose another folder")
+    os.makedirs(recordings, exist_ok=True)
+
+
+def _export(result, folder):
+    from experiments.section6.runner import record_name
+    from wrappers.export import export_minari
+
+    for run in result["runs"]:
+        if run["method"] in ("dagger", "hg-dagger"):
+            continue
+        path = os.path.join(folder, "recordings", record_name(run["method"], run["seed"], run["threshold"]))
+        th = "" if run["threshold"] is None else f"-t{run['threshold']:g}".replace(".", "")
+        dataset_id = f"cba/highway-{run['method'].replace('_', '')}{th}-s{run['seed']}-v0"
+        target = export_minari([path], dataset_id, to=folder, overwrite=True,
+                               description=f"cbatui experiment, {run['method']}, seed {run['seed']}")
+        print(f"wrote dataset {dataset_id} to {target}")
+
+
 def run(args) -> int:
     import json
 
@@ -156,10 +189,14 @@ def run(args) -> int:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
     if args.json:
         _check_output(args.json)
+    export = getattr(args, "export", None)
+    if export is not None:
+        _check_export(export, args.domain)
     domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, config.driver)
     progress = None if args.no_progress else _Progress()
     try:
-        result = run_experiment(methods, seeds, config, domain=domain, workers=args.workers, progress=progress)
+        result = run_experiment(methods, seeds, config, domain=domain, workers=args.workers, progress=progress,
+                                record_dir=None if export is None else os.path.join(export, "recordings"))
     finally:
         if progress is not None:
             progress.close()
@@ -171,6 +208,8 @@ def run(args) -> int:
         with open(args.json, "w") as f:
             json.dump(result, f)
         print(f"wrote {args.json}")
+    if export is not None:
+        _export(result, export)
     if args.plots:
         from experiments.section6.figures import make_figures
 

@@ -89,7 +89,9 @@ def learner_options(method, config, threshold=None) -> dict:
 class _Run:
     """One method and seed; the context a simulated teacher acts through."""
 
-    def __init__(self, method, seed, config, domain, *, threshold=None, teacher_eval=None, progress=None):
+    def __init__(self, method, seed, config, domain, *, threshold=None, teacher_eval=None, progress=None,
+                 record=None):
+        self.record = record
         self.method, self.seed, self.config, self.domain = method, int(seed), config, domain
         self.threshold = threshold
         self.teacher_eval = teacher_eval
@@ -230,7 +232,10 @@ class _Run:
         """TG, CE_S, CE_M, CD, CBA: every time step is `ConfidenceBasedAutonomy.step` (and so
         `cba.Algorithm2.step`), with the simulated teacher as the wrapper's teacher."""
         cfg, learner = self.config, self.learner
-        w = ConfidenceBasedAutonomy(self.env, teacher, learner=learner, initial_demos=cfg.initial_demos)
+        w = ConfidenceBasedAutonomy(self.env, teacher, learner=learner, initial_demos=cfg.initial_demos,
+                                    record=self.record,
+                                    record_header={"made_by": f"cbatui experiment: simulated teacher ({self.method})"})
+        self._wrapper = w
         self.obs, self.info = w.reset(seed=self.seed)
         stopped, open_decision = None, False
         while stopped is None:
@@ -369,13 +374,17 @@ class _Run:
             "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0,
             "eval_time_s": self.eval_time,
         }
-        if hasattr(self.env, "close"):
+        wrapper = getattr(self, "_wrapper", None)
+        if wrapper is not None:
+            wrapper.close()  # the recording, then the env
+        elif hasattr(self.env, "close"):
             self.env.close()
         self._report(done=True)
         return out
 
 
-def run_method(method, seed, config=None, *, domain=None, threshold=None, teacher_eval=None, progress=None) -> dict:
+def run_method(method, seed, config=None, *, domain=None, threshold=None, teacher_eval=None, progress=None,
+               record=None) -> dict:
     """Run one method for one seed; returns a JSON-ready dict (see the module docstring).
 
     Args:
@@ -386,13 +395,15 @@ def run_method(method, seed, config=None, *, domain=None, threshold=None, teache
         threshold: CE_S's fixed confidence threshold (required for ``ce_s``).
         teacher_eval: the teacher's own evaluation (`run_teacher`); computed when None.
         progress: called with a small dict now and then (and at every evaluation).
+        record: a path for a recording of the run (TG, CE_S, CE_M, CD and CBA, which run through
+            the wrapper; DAgger and HG-DAgger do not record); None: no recording.
     """
     config = config or ExperimentConfig()
     domain = domain or Domain("highway", config.env_kwargs, config.teacher_kwargs, config.driver)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     return _Run(method, seed, config, domain, threshold=threshold, teacher_eval=teacher_eval,
-                progress=progress).run()
+                progress=progress, record=record).run()
 
 
 def run_teacher(seed, config=None, *, domain=None) -> dict:
@@ -428,6 +439,12 @@ def _label(method, seed, threshold):
     return f"{method}{'' if threshold is None else f'@{threshold:g}'}/s{seed}"
 
 
+def _record_path(record_dir, method, seed, threshold):
+    if record_dir is None or method in ("dagger", "hg-dagger"):
+        return None
+    return str(os.path.join(record_dir, record_name(method, seed, threshold)))
+
+
 def _worker(kind, args, config, domain, queue):
     # One BLAS thread per process: the processes already fill the cores.
     from threadpoolctl import threadpool_limits
@@ -435,10 +452,10 @@ def _worker(kind, args, config, domain, queue):
     with threadpool_limits(1):
         if kind == "teacher":
             return run_teacher(args[0], config, domain=domain)
-        method, seed, threshold, teacher_eval = args
+        method, seed, threshold, teacher_eval, record = args
         progress = None if queue is None else queue.put
         return run_method(method, seed, config, domain=domain, threshold=threshold, teacher_eval=teacher_eval,
-                          progress=progress)
+                          progress=progress, record=record)
 
 
 def code_version() -> dict:
@@ -462,7 +479,18 @@ def machine_info() -> dict:
             "cpus": os.cpu_count()}
 
 
-def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, progress=None) -> dict:
+def record_name(method, seed, threshold=None) -> str:
+    """The recording's file name of a run in ``record_dir`` (`run_experiment`).
+
+    Example:
+        >>> record_name("ce_s", 2, 0.9), record_name("cba", 0)
+        ('ce_s@0.9-s2.jsonl', 'cba-s0.jsonl')
+    """
+    return f"{method}{'' if threshold is None else f'@{threshold:g}'}-s{seed}.jsonl"
+
+
+def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, progress=None,
+                   record_dir=None) -> dict:
     """Run every method for every seed (CE_S once per swept threshold), in parallel processes.
 
     Args:
@@ -472,6 +500,8 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
         domain: a `Domain` (the highway by default).
         workers: processes (default: all cores); 1 runs everything in this process.
         progress: called with ``{"done", "total", "running": {label: snapshot}}`` as runs advance.
+        record_dir: a folder for one recording per run of TG, CE_S, CE_M, CD and CBA
+            (`record_name`; what ``cbatui experiment --export`` turns into datasets).
 
     Returns:
         A JSON-ready dict: ``schema``, ``config``, ``domain``, ``machine``, ``teacher`` (per seed),
@@ -509,7 +539,8 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
             state["done"] += 1
         for m, s, th in jobs:
             runs.append(run_method(m, s, config, domain=domain, threshold=th,
-                                   teacher_eval=teachers[s]["evaluation"], progress=note))
+                                   teacher_eval=teachers[s]["evaluation"], progress=note,
+                                   record=_record_path(record_dir, m, s, th)))
             state["done"] += 1
             if progress is not None:
                 progress(state)
@@ -532,7 +563,8 @@ def run_experiment(methods, seeds, config=None, *, domain=None, workers=None, pr
             for f in futs:
                 teachers[futs[f]] = f.result()
                 state["done"] += 1
-            pending = {pool.submit(_worker, "run", (m, s, th, teachers[s]["evaluation"]), config, domain, q): i
+            pending = {pool.submit(_worker, "run", (m, s, th, teachers[s]["evaluation"],
+                                                    _record_path(record_dir, m, s, th)), config, domain, q): i
                        for i, (m, s, th) in enumerate(jobs)}
             results = [None] * len(jobs)
             while pending:

@@ -122,7 +122,7 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
 
     seen = []
 
-    def fake(methods, seeds, config, *, domain, workers, progress):
+    def fake(methods, seeds, config, *, domain, workers, progress, record_dir=None):
         seen.append((config, domain))
         raise Stop
 
@@ -140,3 +140,24 @@ def test_driver_option_rejects_the_toy_domain_and_unknown_names(capsys):
     assert "toy domain" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["experiment", "--driver", "person", *TINY])
+
+
+@pytest.mark.slow
+def test_experiment_export_writes_one_dataset_per_run(tmp_path, capsys, monkeypatch):
+    minari = pytest.importorskip("minari")
+    from cbatui.cli import main
+    from wrappers.replay import check_recording
+
+    argv = ["experiment", "--method", "cd,cba,dagger", "--seeds", "0", "--initial-demos", "30", "--eval-every", "20",
+            "--eval-steps", "50", "--max-demos", "60", "--max-steps", "200", "--no-progress", "--workers", "1",
+            "--export", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "wrote dataset cba/highway-cd-s0-v0" in out and "wrote dataset cba/highway-cba-s0-v0" in out
+    assert "dagger" not in out.split("wrote dataset", 1)[1]
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    for name in ("cd", "cba"):
+        assert minari.load_dataset(f"cba/highway-{name}-s0-v0").total_steps > 0
+        assert check_recording(tmp_path / "recordings" / f"{name}-s0.jsonl").mismatches == 0
+    assert main(argv) == 2  # the recordings folder is taken
+    assert "already holds recordings" in capsys.readouterr().err
