@@ -34,6 +34,8 @@ def main(argv=None) -> int:
     parser.add_argument("--max-demos", type=int, default=None)
     parser.add_argument("--max-steps", type=int, default=None)
     parser.add_argument("--ceiling", action="store_true", help="behavioural-cloning ceiling and label ambiguity")
+    parser.add_argument("--segments", type=int, default=10,
+                        help="--ceiling: further fixed evaluation segments, reported as mean [95%% interval]")
     parser.add_argument("--policy", default="gmm")
     parser.add_argument("--teacher", action="append", default=[], metavar="KEY=VALUE",
                         help="a driver option for the simulated teacher, e.g. horizon=5 (repeatable)")
@@ -113,9 +115,11 @@ def ceiling(args) -> int:
                 obs, info = env.reset()
         X, T, V, y = np.array(X), np.array(T), np.array(V), np.array(y)
         teacher = domain.evaluate(domain.make_driver(seed), 1000)
+        teacher_set = domain.evaluate_segments(domain.make_driver(seed), 1000, args.segments)
         print(f"seed {seed}: teacher actions forward/left/right = {np.bincount(y, minlength=3) / len(y)}; "
               f"teacher on the segment: lanes {np.round(teacher['lane_preference'], 2).tolist()}, "
-              f"{teacher['collision_percent']:.1f}% collisions")
+              f"{teacher['collision_percent']:.1f}% collisions; over {args.segments} further segments "
+              f"{_segments_text(teacher_set)}")
         for name, F in (("noisy observation", X), ("noise-free features", T),
                         ("noise-free + closing speeds", np.c_[T, V])):
             F = (F - F.mean(0)) / np.where(F.std(0) > 0, F.std(0), 1)
@@ -129,10 +133,18 @@ def ceiling(args) -> int:
         for n in sizes:
             learner = CBALearner(args.policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)
+            ev_set = domain.evaluate_segments(lambda o, i: learner.act(o), 1000, args.segments)
             print(f"  behavioural cloning on {n:4d} teacher-driven demos: {ev['collision_percent']:5.1f}% collisions, "
                   f"TV {tv_distance(ev['lane_preference'], teacher['lane_preference']):.2f}, "
-                  f"lanes {np.round(ev['lane_preference'], 2).tolist()}", flush=True)
+                  f"lanes {np.round(ev['lane_preference'], 2).tolist()}; over {args.segments} further segments "
+                  f"{_segments_text(ev_set)}, TV "
+                  f"{tv_distance(ev_set['lane_preference'], teacher_set['lane_preference']):.2f}", flush=True)
     return 0
+
+
+def _segments_text(r) -> str:
+    return (f"{r['collision_percent']:.2f}% [{r['collision_ci95'][0]:.2f}, {r['collision_ci95'][1]:.2f}] "
+            f"(worst {r['collision_max']:.1f}%)")
 
 
 if __name__ == "__main__":

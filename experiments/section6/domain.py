@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 __all__ = ["Domain", "DOMAINS", "DRIVERS"]
 
 #: The Gymnasium id of the paper's highway.
@@ -75,6 +77,24 @@ class Domain:
 
         cls = FeatureDriver if self.driver == "feature" else ScriptedDriver
         return cls(seed, **self.teacher_kwargs)
+
+    def evaluate_segments(self, policy, steps, segments) -> dict:
+        """``policy`` over a fixed set of further segments: the mean collision percentage with its
+        95% interval, each segment's, and the mean lane preference (`wrappers.highway.evaluate_segments`)."""
+        if self.name == "toy":
+            from wrappers.highway.evaluation import mean_interval
+
+            from .toy import toy_evaluate
+
+            runs = [toy_evaluate(policy, steps, seed=12345 + k, **self.env_kwargs) for k in range(1, segments + 1)]
+            per = [float(r["collision_percent"]) for r in runs]
+            mean, low, high = mean_interval(per)
+            return {"collision_percent": mean, "collision_ci95": [max(0.0, low), high], "collision_max": max(per),
+                    "per_segment": per, "segments": segments, "steps": int(steps),
+                    "lane_preference": [float(x) for x in np.mean([r["lane_preference"] for r in runs], axis=0)]}
+        from wrappers.highway import evaluate_segments
+
+        return evaluate_segments(policy, segments=segments, steps=steps, config=dict(self.env_kwargs))
 
     def evaluate(self, policy, steps) -> dict:
         """Lane preference and collision percentage of ``policy(obs, info)`` on the fixed evaluation segment."""

@@ -74,6 +74,9 @@ class ExperimentConfig:
     """Evaluate each time this many new demonstrations have arrived (section 6.1)."""
     eval_steps: int = 1000
     """Timesteps of each evaluation on the fixed evaluation segment (section 6.1)."""
+    eval_segments: int = 10
+    """The final policy (and the teacher) is also evaluated on this many further fixed segments
+    (`wrappers.highway.evaluate_segments`), reported as a mean with its 95% interval; 0: not."""
     max_demos: int = 2000
     """Hard cap: a method stops when it holds this many demonstrations (initial ones included)."""
     max_steps: int = 30000
@@ -116,6 +119,7 @@ class ExperimentConfig:
                      "quiet_decisions", "patience", "takeover_decisions", "hg_max_takeover", "oscillation_window"):
             _positive_int(name, getattr(self, name))
         _positive_int("lane_patience", self.lane_patience, minimum=0)
+        _positive_int("eval_segments", self.eval_segments, minimum=0)
         if self.max_demos < self.initial_demos:
             raise ValueError(f"ExperimentConfig.max_demos ({self.max_demos}) must be >= initial_demos "
                              f"({self.initial_demos})")

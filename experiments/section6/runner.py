@@ -342,6 +342,12 @@ class _Run:
             if self.learner.trained_on != len(self.learner.demonstrations):
                 self.learner.retrain()
             self._evaluate()
+        final_segments = None
+        if cfg.eval_segments:
+            t_eval, learner = time.perf_counter(), self.learner
+            final_segments = self.domain.evaluate_segments(lambda obs, info: learner.act(obs), cfg.eval_steps,
+                                                           cfg.eval_segments)
+            self.eval_time += time.perf_counter() - t_eval
         counts = self.learner.demonstration_counts()
         last = {k: 0 for k in counts}
         for d in self.learner.demonstrations[-TIMELINE_INTERVAL:]:
@@ -353,6 +359,7 @@ class _Run:
             "last_100_demonstrations": last,
             "final": {k: final[k] for k in ("demonstrations", "lane_preference", "collision_percent", "tv_distance",
                                              "score")},
+            "final_segments": final_segments,
             "teacher": {"lane_preference": list(self.teacher_eval["lane_preference"]),
                         "collision_percent": float(self.teacher_eval["collision_percent"])},
             "training": {
@@ -421,7 +428,11 @@ def run_teacher(seed, config=None, *, domain=None) -> dict:
     ev = domain.evaluate(driver, config.eval_steps)
     ev = {"lane_preference": [float(x) for x in ev["lane_preference"]],
           "collision_percent": float(ev["collision_percent"])}
-    return {"seed": int(seed), "evaluation": ev, "wall_time_s": time.perf_counter() - t0}
+    out = {"seed": int(seed), "evaluation": ev}
+    if config.eval_segments:
+        out["segments"] = domain.evaluate_segments(domain.make_driver(seed), config.eval_steps, config.eval_segments)
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out
 
 
 def _jobs(methods, seeds, config):

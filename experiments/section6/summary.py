@@ -18,7 +18,7 @@ import numpy as np
 
 from .protocol import METHOD_NAMES, PAPER_RESULTS
 
-__all__ = ["summarize", "format_summary", "format_markdown", "stats", "METRICS", "runs_for"]
+__all__ = ["summarize", "format_summary", "format_markdown", "format_segments", "segment_rows", "stats", "METRICS", "runs_for"]
 
 #: Summary metrics: name -> how to read it from one run.
 METRICS = {
@@ -145,7 +145,53 @@ def format_summary(result) -> str:
     n = len(result.get("seeds") or [])
     if n > 1:
         lines.append(f"mean±std over {n} seeds")
+    lines.extend(format_segments(result))
     return "\n".join(lines)
+
+
+def segment_rows(result) -> list[dict]:
+    """Per method (CE_S: the best threshold of the table), the final policy over the set of further
+    segments: mean collision percentage over seeds of each seed's mean over segments, the mean of
+    each seed's 95% interval bounds, the worst segment, and the lane TV to the teacher on the same
+    segments. The teacher's own row comes first."""
+    teachers = {t["seed"]: t.get("segments") for t in result.get("teacher") or []}
+    best = {m: row.get("threshold") for m, row in (result.get("summary") or {}).get("methods", {}).items()}
+    rows = []
+    segs = [t for t in teachers.values() if t]
+    if segs:
+        rows.append({"method": "teacher", "collision_percent": float(np.mean([t["collision_percent"] for t in segs])),
+                     "ci95": np.mean([t["collision_ci95"] for t in segs], axis=0).tolist(),
+                     "max": max(t["collision_max"] for t in segs), "tv_distance": 0.0, "segments": segs[0]["segments"]})
+    by_method = {}
+    for run in result.get("runs") or []:
+        fs = run.get("final_segments")
+        if not fs or (run["method"] == "ce_s" and run["threshold"] != best.get("ce_s")):
+            continue
+        teacher = teachers.get(run["seed"])
+        tv = None
+        if teacher:
+            tv = 0.5 * float(np.abs(np.asarray(fs["lane_preference"]) - np.asarray(teacher["lane_preference"])).sum())
+        by_method.setdefault(run["method"], []).append((fs, tv))
+    for m, items in by_method.items():
+        tvs = [tv for _, tv in items if tv is not None]
+        rows.append({"method": m, "collision_percent": float(np.mean([fs["collision_percent"] for fs, _ in items])),
+                     "ci95": np.mean([fs["collision_ci95"] for fs, _ in items], axis=0).tolist(),
+                     "max": max(fs["collision_max"] for fs, _ in items),
+                     "tv_distance": float(np.mean(tvs)) if tvs else None, "segments": items[0][0]["segments"]})
+    return rows
+
+
+def format_segments(result) -> list[str]:
+    """The lines of `segment_rows` for the terminal (nothing when the runs have no segment set)."""
+    rows = segment_rows(result)
+    if not rows:
+        return []
+    out = [f"final policy over {rows[0]['segments']} further segments: coll% mean [95% interval]  worst  lane TV"]
+    for r in rows:
+        tv = "-" if r["tv_distance"] is None else f"{r['tv_distance']:.2f}"
+        out.append(f"  {r['method']:<10} {r['collision_percent']:5.2f} [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]"
+                   f"  {r['max']:5.1f}  {tv}")
+    return out
 
 
 def format_markdown(result) -> str:

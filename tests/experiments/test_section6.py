@@ -591,3 +591,27 @@ def test_env_settings_reach_the_evaluation(monkeypatch):
     assert made and made[0]["config"] == {"noise_std": 0.0}
     env = real(steps=5, config={"noise_std": 0.0, "segment": "training"})
     assert env.unwrapped.config["noise_std"] == 0.0 and env.unwrapped.config["segment"] == "evaluation"
+
+
+def test_the_final_policy_and_the_teacher_are_judged_on_a_set_of_segments():
+    from experiments.section6 import format_summary
+    from experiments.section6.summary import segment_rows
+
+    cfg = ExperimentConfig(initial_demos=40, eval_every=20, eval_steps=50, max_demos=70, max_steps=200,
+                           eval_segments=4)
+    result = run_experiment(["cd"], [0, 1], cfg, domain=TOY, workers=1)
+    for run in result["runs"]:
+        fs = run["final_segments"]
+        assert fs["segments"] == 4 and len(fs["per_segment"]) == 4
+        assert fs["collision_ci95"][0] <= fs["collision_percent"] <= fs["collision_ci95"][1]
+    assert all(t["segments"]["segments"] == 4 for t in result["teacher"])
+    rows = {r["method"]: r for r in segment_rows(result)}
+    assert set(rows) == {"teacher", "cd"} and rows["teacher"]["tv_distance"] == 0.0
+    mean = np.mean([r["final_segments"]["collision_percent"] for r in result["runs"]])
+    assert rows["cd"]["collision_percent"] == pytest.approx(mean)
+    assert "final policy over 4 further segments" in format_summary(result)
+    off = run_experiment(["cd"], [0], ExperimentConfig(**{**cfg.to_dict(), "eval_segments": 0}), domain=TOY,
+                         workers=1)
+    assert off["runs"][0]["final_segments"] is None and "further segments" not in format_summary(off)
+    with pytest.raises(ValueError, match="eval_segments"):
+        ExperimentConfig(eval_segments=-1)

@@ -383,3 +383,39 @@ def test_configure_takes_effect_at_the_next_reset():
     assert info["lane_change_steps"] == 3 and np.array_equal(obs, info["true_features"])
     _, info = env.reset(seed=0)
     assert info["lane_change_steps"] == 5
+
+
+# -- the fixed set of evaluation segments ---------------------------------------------------------
+
+def test_segment_zero_is_the_papers_and_the_set_differs_from_it():
+    from wrappers.highway import EVAL_NOISE_SEED, evaluate, evaluate_segments, make_eval_env
+
+    forward = lambda obs, info: 0  # noqa: E731
+    assert evaluate(forward, 200) == evaluate(forward, 200, segment=0)
+    env0, env1 = make_eval_env(steps=50), make_eval_env(steps=50, segment=1)
+    o0, i0 = env0.reset(seed=EVAL_NOISE_SEED)
+    o1, i1 = env1.reset(seed=EVAL_NOISE_SEED + 1)
+    assert i0["cars"].tolist() != i1["cars"].tolist()
+    # the same segment gives the same traffic every time; a training seed never gives it
+    again = make_eval_env(steps=50, segment=1).reset(seed=EVAL_NOISE_SEED + 1)[1]
+    assert again["cars"].tolist() == i1["cars"].tolist()
+    train = gym.make("cba/PaperHighway-v0")
+    assert all(train.reset(seed=s)[1]["cars"].tolist() != i1["cars"].tolist() for s in range(20))
+    r = evaluate_segments(forward, segments=3, steps=100)
+    assert r["segments"] == 3 and len(r["per_segment"]) == 3
+    assert r["collision_ci95"][0] <= r["collision_percent"] <= r["collision_ci95"][1]
+    assert r["collision_max"] == max(r["per_segment"])
+
+
+def test_mean_interval_and_bad_segments():
+    from wrappers.highway import evaluate, evaluate_segments, mean_interval
+
+    m, lo, hi = mean_interval([0.0, 2.0, 4.0, 6.0])
+    assert m == 3.0 and (hi - m) == pytest.approx(3.182 * np.std([0, 2, 4, 6], ddof=1) / 2)
+    assert mean_interval([1.5]) == (1.5, 1.5, 1.5)
+    with pytest.raises(ValueError, match="segments must be an integer >= 1"):
+        evaluate_segments(lambda o, i: 0, segments=0)
+    with pytest.raises(ValueError, match="segment must be an integer >= 0"):
+        evaluate(lambda o, i: 0, 10, segment=-1)
+    with pytest.raises(ValueError, match="evaluation_segment"):
+        gym.make("cba/PaperHighway-v0", evaluation_segment=-2).reset()

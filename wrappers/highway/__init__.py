@@ -25,7 +25,8 @@ from __future__ import annotations
 from wrappers import ENV_ID
 from wrappers.highway.driver import FeatureDriver, ScriptedDriver
 from wrappers.highway.env import PaperHighwayEnv
-from wrappers.highway.evaluation import EVAL_NOISE_SEED, EVAL_STEPS, evaluate, make_eval_env
+from wrappers.highway.evaluation import (EVAL_NOISE_SEED, EVAL_SEGMENTS, EVAL_STEPS, evaluate, evaluate_segments,
+                                         make_eval_env, mean_interval)
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
 from wrappers.highway.render import RoadView, render_road
 
@@ -42,6 +43,9 @@ __all__ = [
     "RoadView",
     "ScriptedDriver",
     "evaluate",
+    "evaluate_segments",
+    "EVAL_SEGMENTS",
+    "mean_interval",
     "make_eval_env",
     "render_road",
 ]

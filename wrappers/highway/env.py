@@ -158,6 +158,7 @@ def _validate_config(config: dict, base: dict) -> dict:
     out["car_speed_range_mph"] = (low, high)
     out["lane_change_steps"] = _check_int("lane_change_steps", out["lane_change_steps"], 1, 50)
     out["initial_lane"] = _check_int("initial_lane", out["initial_lane"], 0, N_LANES - 1)
+    out["evaluation_segment"] = _check_int("evaluation_segment", out.get("evaluation_segment", 0), 0, 10**6)
     if out["segment"] not in _TRAFFIC_KEYS:
         raise ValueError(
             f"PaperHighwayEnv: config 'segment' must be one of {sorted(_TRAFFIC_KEYS)}, got {out['segment']!r}"
@@ -280,7 +281,10 @@ class PaperHighwayEnv(HighwayEnv):
         - ``lane_change_steps`` [steps]: decisions one lane change takes (3 = 0.6 s).
         - ``initial_lane``: the lane the agent starts in (0..4).
         - ``segment``: ``"training"`` (traffic drawn from ``reset(seed)``) or ``"evaluation"``
-          (the fixed evaluation segment; ``reset(seed)`` then only seeds the noise).
+          (a fixed evaluation segment; ``reset(seed)`` then only seeds the noise).
+        - ``evaluation_segment``: which fixed segment ``"evaluation"`` means: 0 the paper's (the
+          one `wrappers.highway.evaluate` drives), 1, 2, ... the set of
+          `wrappers.highway.evaluate_segments`; none of them is a training segment.
         - ``screen_width``, ``screen_height`` [px], ``scaling`` [px/m], ``centering_position``,
           ``show_trajectories``, ``render_agent``, ``offscreen_rendering``,
           ``real_time_rendering``: highway-env's viewer for ``render_mode="rgb_array"``.
@@ -299,6 +303,7 @@ class PaperHighwayEnv(HighwayEnv):
             "lane_change_steps": 3,
             "initial_lane": 2,
             "segment": "training",
+            "evaluation_segment": 0,
             "screen_width": 600,
             "screen_height": 150,
             "scaling": 5.5,
@@ -432,7 +437,8 @@ class PaperHighwayEnv(HighwayEnv):
         self._cfg = dict(self.config)
         entropy = int(self.np_random.integers(0, 2**63 - 1))
         if self.config["segment"] == "evaluation":
-            traffic_entropy = EVAL_TRAFFIC_ENTROPY
+            k = self.config["evaluation_segment"]
+            traffic_entropy = EVAL_TRAFFIC_ENTROPY if k == 0 else [EVAL_TRAFFIC_ENTROPY, k]
         else:
             traffic_entropy = entropy
         self._streams_seed = np.random.SeedSequence(traffic_entropy, spawn_key=_TRAFFIC_KEYS[self.config["segment"]])

@@ -22,7 +22,8 @@ import numpy as np
 from wrappers import ENV_ID
 from wrappers.highway.geometry import FORWARD, N_LANES
 
-__all__ = ["EVAL_NOISE_SEED", "EVAL_STEPS", "evaluate", "make_eval_env"]
+__all__ = ["EVAL_NOISE_SEED", "EVAL_STEPS", "EVAL_SEGMENTS", "evaluate", "evaluate_segments", "make_eval_env",
+           "mean_interval"]
 
 EVAL_STEPS = 1000
 """The paper's evaluation length in steps (200 simulated seconds)."""
@@ -31,7 +32,7 @@ EVAL_NOISE_SEED = 61
 
 
 def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, noise_std: float | None = None,
-                  config: dict | None = None) -> gym.Env:
+                  config: dict | None = None, segment: int = 0) -> gym.Env:
     """The evaluation segment as a gymnasium env (reset it with ``seed=EVAL_NOISE_SEED``).
 
     Args:
@@ -41,19 +42,22 @@ def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, no
         noise_std: observation noise [distance units]; ``None`` keeps the env's default.
         config: further settings of ``cba/PaperHighway-v0`` (e.g. the training env's), applied
             to the evaluation env too; its ``segment`` and ``duration`` are the evaluation's.
+        segment: which fixed segment: 0 the paper's, 1..`EVAL_SEGMENTS` the set of `evaluate_segments`.
 
     Example:
         >>> env = make_eval_env(steps=10)
         >>> env.unwrapped.config["segment"]
         'evaluation'
     """
-    settings: dict[str, Any] = {**(config or {}), "segment": "evaluation", "duration": int(steps)}
+    settings: dict[str, Any] = {**(config or {}), "segment": "evaluation", "duration": int(steps),
+                                "evaluation_segment": int(segment)}
     if noise_std is not None:
         settings["noise_std"] = noise_std
     return gym.make(ENV_ID, render_mode=render_mode, **settings)
 
 
-def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS, *, config: dict | None = None) -> dict:
+def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS, *, config: dict | None = None,
+             segment: int = 0) -> dict:
     """Drive ``policy`` over the evaluation segment and return the paper's two metrics.
 
     Args:
@@ -61,6 +65,8 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
             when ``info["action_complete"]`` is True; otherwise the car keeps doing what it does.
         steps: how many steps to drive (>= 1; the paper uses 1000).
         config: env settings (e.g. the training env's ``noise_std``), as for `make_eval_env`.
+        segment: 0 (the paper's fixed segment, noise seed `EVAL_NOISE_SEED`) or k >= 1 (segment k
+            of the set, noise seed ``EVAL_NOISE_SEED + k``).
 
     Returns:
         ``{"lane_preference": [five fractions of the steps, lane 0 (left shoulder) first],
@@ -71,9 +77,11 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
     if not callable(policy):
         raise TypeError(f"evaluate requires a callable policy(obs, info) -> action, got {type(policy).__name__}")
     steps = int(steps)
-    env = make_eval_env(steps=steps, config=config)
+    if isinstance(segment, bool) or not isinstance(segment, int) or segment < 0:
+        raise ValueError(f"evaluate: segment must be an integer >= 0, got {segment!r}")
+    env = make_eval_env(steps=steps, config=config, segment=segment)
     try:
-        obs, info = env.reset(seed=EVAL_NOISE_SEED)
+        obs, info = env.reset(seed=EVAL_NOISE_SEED + segment)
         lanes = np.zeros(N_LANES, dtype=np.int64)
         collisions = 0
         for _ in range(steps):
@@ -87,3 +95,55 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
         "lane_preference": (lanes / steps).tolist(),
         "collision_percent": 100.0 * collisions / steps,
     }
+
+
+#: How many fixed segments `evaluate_segments` drives (segments 1..10, apart from the paper's 0).
+EVAL_SEGMENTS = 10
+
+# two-sided 95% quantiles of Student's t, by degrees of freedom (1..30; beyond that 1.96 is close)
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def mean_interval(values) -> tuple[float, float, float]:
+    """Mean and 95% interval (Student's t) of a few numbers: ``(mean, low, high)``.
+
+    Example:
+        >>> [round(x, 3) for x in mean_interval([1.0, 2.0, 3.0])]
+        [2.0, -0.484, 4.484]
+    """
+    x = np.asarray(values, dtype=float)
+    m = float(x.mean())
+    if len(x) < 2:
+        return m, m, m
+    half = (_T975[len(x) - 2] if len(x) - 1 <= len(_T975) else 1.96) * float(x.std(ddof=1)) / float(np.sqrt(len(x)))
+    return m, m - half, m + half
+
+
+def evaluate_segments(policy: Callable[[np.ndarray, dict], int], *, segments: int = EVAL_SEGMENTS,
+                      steps: int = EVAL_STEPS, config: dict | None = None) -> dict:
+    """Drive ``policy`` over a fixed set of evaluation segments (1..``segments``, each ``steps``
+    long, its own traffic and noise; none is a training segment, nor the paper's segment 0).
+
+    One segment is too noisy to judge a policy (the same model on the same traffic swings by
+    15 points of collisions when only the noise seed changes), so claims are made on the mean
+    over the set, with its 95% interval, and with the lane preference beside it.
+
+    Returns:
+        ``{"collision_percent": mean, "collision_ci95": [low, high], "collision_max": worst
+        segment, "per_segment": [collision % of each], "lane_preference": mean of the five
+        fractions, "segments": n, "steps": steps}``.
+
+    Example:
+        >>> r = evaluate_segments(lambda obs, info: 0, segments=2, steps=20)
+        >>> r["segments"], len(r["per_segment"]), round(sum(r["lane_preference"]), 6)
+        (2, 2, 1.0)
+    """
+    if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
+        raise ValueError(f"evaluate_segments: segments must be an integer >= 1, got {segments!r}")
+    runs = [evaluate(policy, steps, config=config, segment=k) for k in range(1, segments + 1)]
+    per = [r["collision_percent"] for r in runs]
+    mean, low, high = mean_interval(per)
+    return {"collision_percent": mean, "collision_ci95": [max(0.0, float(low)), float(high)], "collision_max": max(per),
+            "per_segment": per, "lane_preference": np.mean([r["lane_preference"] for r in runs], axis=0).tolist(),
+            "segments": segments, "steps": int(steps)}
