@@ -100,14 +100,14 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
     clf = learner._model.classifier
     for q in Q[:50]:  # warm up both paths
         learner.decide(q)
-        clf.score(q[None, :])
+        clf.classify(q[None, :])
     decide_ns, bare_ns, decide_cpu, bare_cpu = [], [], [], []
     clock, cpu = time.perf_counter_ns, time.thread_time_ns
     for q in Q:  # interleaved, so that both see the same machine load
         c0, t0 = cpu(), clock()
         learner.decide(q)
         t1, c1 = clock(), cpu()
-        clf.score(q[None, :])
+        clf.classify(q[None, :])
         t2, c2 = clock(), cpu()
         decide_ns.append(t1 - t0)
         bare_ns.append(t2 - t1)

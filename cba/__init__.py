@@ -18,9 +18,8 @@ Example:
 """
 
 from .algorithm2 import Algorithm2, Phase, Step
-from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
-from .options import CBAOptions
+from .options import CLASSIFIER_NAMES, CBAOptions
 from .methods import METHODS, Method, get_method
 from . import saved
 from .records import SOURCES, Decision, Demonstration
@@ -50,3 +49,13 @@ __all__ = [
     "mean_nearest_neighbour_distance",
     "saved",
 ]
+
+
+def __getattr__(name):
+    # the classifiers are scikit-learn estimators: imported on first use, so `import cba` stays light
+    if name in ("GaussianMixtureClassifier", "SklearnConfidenceClassifier", "make_classifier", "classifiers"):
+        import importlib
+
+        classifiers = importlib.import_module("cba.classifiers")
+        return classifiers if name == "classifiers" else getattr(classifiers, name)
+    raise AttributeError(f"module 'cba' has no attribute {name!r}")

@@ -1,9 +1,10 @@
 """Confidence-scoring classifiers: the paper's C : s -> (a, c, db).
 
-Every classifier here has the same small interface:
+Every classifier here is a scikit-learn estimator with the same small interface on top:
 
 - ``fit(X, y) -> self`` learns ``classes_`` and ``n_boundaries_``;
-- ``score(X) -> (actions, confidences, boundaries)``, three arrays of length ``len(X)``;
+- ``classify(X) -> (actions, confidences, boundaries)``, three arrays of length ``len(X)``: the
+  paper's C : s -> (a, c, db) (``predict`` gives the actions, ``predict_proba`` the posteriors);
 - ``boundaries_for(X, actions)``: for each row, the boundary of the given action that claims it
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
@@ -17,6 +18,9 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 __all__ = [
     "GaussianMixtureClassifier",
@@ -25,10 +29,10 @@ __all__ = [
     "CLASSIFIER_NAMES",
 ]
 
-CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+from .options import CLASSIFIER_NAMES  # noqa: E402  (the names live where the options are checked)
 
 
-class GaussianMixtureClassifier:
+class GaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
     """One Gaussian mixture per action class (Chernova & Veloso, 2007): the paper's policy.
 
     Each class k gets a mixture fitted to its states; the number of components is chosen per class
@@ -59,7 +63,7 @@ class GaussianMixtureClassifier:
         >>> X = np.r_[rng.normal(0, 1, (50, 2)), rng.normal(5, 1, (50, 2))]
         >>> y = np.r_[np.zeros(50, int), np.ones(50, int)]
         >>> clf = GaussianMixtureClassifier(random_state=0).fit(X, y)
-        >>> actions, conf, db = clf.score(np.array([[5.0, 5.0]]))
+        >>> actions, conf, db = clf.classify(np.array([[5.0, 5.0]]))
         >>> int(actions[0]), bool(conf[0] > 0.99)
         (1, True)
     """
@@ -73,20 +77,10 @@ class GaussianMixtureClassifier:
         self.min_points_per_component = min_points_per_component
         self.random_state = random_state
 
-    def get_params(self, deep=False):
-        return {k: getattr(self, k) for k in ("max_components", "start_components", "search", "reg_covar",
-                                              "min_points_per_component", "random_state")}
-
-    def set_params(self, **params):
-        for k, v in params.items():
-            setattr(self, k, v)
-        return self
-
     def fit(self, X, y):
-        X = np.asarray(X, dtype=float)
-        y = np.asarray(y)
-        if len(X) != len(y) or len(X) == 0:
-            raise ValueError(f"GaussianMixtureClassifier.fit needs as many labels as states, got {len(X)} and {len(y)}")
+        """Fit one mixture per class on standardised states; returns self."""
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
         self.mean_ = X.mean(axis=0)
         scale = X.std(axis=0)
         self.scale_ = np.where(scale > 1e-12, scale, 1.0)
@@ -95,18 +89,22 @@ class GaussianMixtureClassifier:
         rs = np.random.RandomState(self.random_state)
         means, chols, logw, owner, counts = [], [], [], [], {}
         start = self.start_components or {}
+        rs_check = self.random_state  # an int seed (or None) is all this classifier takes
+        if rs_check is not None and not isinstance(rs_check, numbers.Integral):
+            raise ValueError(f"GaussianMixtureClassifier random_state must be an integer or None, got {rs_check!r}")
         for ci, c in enumerate(self.classes_):
             Zc = Z[y == c]
             distinct = len(np.unique(Zc, axis=0))
             cap = max(1, min(self.max_components, len(Zc) // self.min_points_per_component, distinct))
-            k0 = int(start.get(int(c), start.get(c, 0)) or 0) or max(1, round(np.sqrt(len(Zc) / 20)))
+            key = int(c) if isinstance(c, numbers.Integral) else c
+            k0 = int(start.get(key, start.get(c, 0)) or 0) or max(1, round(np.sqrt(len(Zc) / 20)))
             k0 = min(max(k0, 1), cap)
             seed = int(rs.randint(2**31 - 1))
             if distinct < 2:
                 gm = _single_gaussian(Zc)
             else:
                 gm = self._search(Zc, k0, cap, seed) if self.search else self._fit_one(Zc, k0, seed)
-            counts[int(c)] = gm.n_components
+            counts[key] = gm.n_components
             prior = np.log(len(Zc) / len(Z))
             d = Z.shape[1]
             for j in range(gm.n_components):
@@ -145,13 +143,37 @@ class GaussianMixtureClassifier:
             k = best
 
     def _log_joint(self, X):
-        Z = (np.asarray(X, dtype=float) - self.mean_) / self.scale_
+        Z = (X - self.mean_) / self.scale_
         diff = Z[:, None, :] - self.means_[None, :, :]
         y = np.einsum("nmd,mde->nme", diff, self.precisions_cholesky_)
         return self.log_weights_[None, :] - 0.5 * np.einsum("nme,nme->nm", y, y)
 
-    def score(self, X):
-        """Return ``(actions, confidences, boundaries)`` for the rows of X."""
+    def _per_class(self, X):
+        """Each class's summed component densities, relative to the row's largest: (L, per_class)."""
+        L = self._log_joint(X)
+        # components are stored class by class, so one reduceat sums each class's densities
+        # (relative to the row's largest, which is what keeps exp() in range)
+        return L, np.add.reduceat(np.exp(L - L.max(axis=1, keepdims=True)), self.class_starts_, axis=1)
+
+    def predict_proba(self, X):
+        """The posterior p(a | s) of each class (columns in the order of ``classes_``)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        per_class = self._per_class(X)[1]
+        return per_class / per_class.sum(axis=1, keepdims=True)
+
+    def predict(self, X):
+        """The action of highest posterior for each row (the input is checked; `classify` trusts it)."""
+        check_is_fitted(self)
+        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
+
+    def classify(self, X):
+        """Return ``(actions, confidences, boundaries)`` for the rows of X: C(s) -> (a, c, db)."""
+        if not hasattr(self, "means_"):
+            check_is_fitted(self)
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            X = validate_data(self, X, dtype=np.float64, reset=False)  # the error that names the shape
         L = self._log_joint(X)
         # components are stored class by class, so one reduceat sums each class's densities
         # (relative to the row's largest, which is what keeps exp() in range)
@@ -162,7 +184,7 @@ class GaussianMixtureClassifier:
         return self.classes_[best], conf, masked.argmax(axis=1)
 
     def boundaries_for(self, X, actions):
-        L = self._log_joint(X)
+        L = self._log_joint(np.asarray(X, dtype=np.float64))
         ci = np.searchsorted(self.classes_, np.asarray(actions))
         ci = np.clip(ci, 0, len(self.classes_) - 1)
         masked = np.where(self.component_class_[None, :] == ci[:, None], L, -np.inf)
@@ -291,7 +313,7 @@ def _logsumexp(a):
     return safe + np.log(np.exp(a - safe[:, None]).sum(axis=1))
 
 
-class SklearnConfidenceClassifier:
+class SklearnConfidenceClassifier(ClassifierMixin, BaseEstimator):
     """Any scikit-learn classifier as a confidence classifier; one decision boundary per class.
 
     The estimator is cloned at ``fit``; the instance you pass is never changed.
@@ -304,33 +326,49 @@ class SklearnConfidenceClassifier:
     Example:
         >>> from sklearn.svm import SVC
         >>> X = np.array([[0.0], [0.1], [1.0], [1.1]]); y = np.array([0, 0, 1, 1])
-        >>> a, c, db = SklearnConfidenceClassifier(SVC(kernel="linear")).fit(X, y).score(np.array([[1.05]]))
+        >>> a, c, db = SklearnConfidenceClassifier(SVC(kernel="linear")).fit(X, y).classify(np.array([[1.05]]))
         >>> int(a[0]), int(db[0])
         (1, 1)
     """
 
     def __init__(self, estimator):
-        if not (hasattr(estimator, "predict_proba") or hasattr(estimator, "decision_function")):
-            raise TypeError(
-                f"a confidence classifier needs predict_proba or decision_function, got {type(estimator).__name__}"
-            )
         self.estimator = estimator
 
     def fit(self, X, y):
-        X = np.asarray(X, dtype=float)
-        y = np.asarray(y)
+        """Clone and fit the wrapped estimator (with one class seen, nothing is fitted); returns self."""
+        est = self.estimator
+        if not (hasattr(est, "predict_proba") or hasattr(est, "decision_function")):
+            raise TypeError(f"a confidence classifier needs predict_proba or decision_function, got "
+                            f"{type(est).__name__}")
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
         self.classes_ = np.unique(y)
         self.n_boundaries_ = len(self.classes_)
         self.estimator_ = None
         if len(self.classes_) > 1:
-            from sklearn.base import clone
-
-            self.estimator_ = clone(self.estimator).fit(X, y)
+            self.estimator_ = clone(est).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)
         return self
 
-    def score(self, X):
+    def predict(self, X):
+        """The chosen class of each row."""
+        check_is_fitted(self)
+        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
+
+    def predict_proba(self, X):
+        """The wrapped estimator's probabilities (one class seen: 1 for it)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        if self.estimator_ is None:
+            return np.ones((len(X), 1))
+        if hasattr(self.estimator_, "predict_proba"):
+            return self.estimator_.predict_proba(X)
+        raise AttributeError(f"{type(self.estimator_).__name__} has no predict_proba; use classify() for margins")
+
+    def classify(self, X):
+        """Return ``(actions, confidences, boundaries)`` for the rows of X: C(s) -> (a, c, db)."""
+        check_is_fitted(self)
         X = np.asarray(X, dtype=float)
         n = len(X)
         if self.estimator_ is None:
@@ -416,4 +454,6 @@ def make_classifier(policy, *, seed=0, start_components=None):
         return SklearnConfidenceClassifier(policy.estimator)
     if isinstance(policy, (numbers.Number, bool)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
+    if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
+        raise TypeError(f"a confidence classifier needs predict_proba or decision_function, got {type(policy).__name__}")
     return SklearnConfidenceClassifier(policy)

@@ -40,7 +40,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .methods import Method, get_method
 from .options import CONFIDENCE_MODES, OPTION_NAMES, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
@@ -255,7 +254,7 @@ class CBAMixin:
     def _query(self, s, model) -> Decision:
         if model is None:
             return Decision(None, math.nan, None, math.inf, math.inf, 0.0, False, 0)
-        a, c, b = model.classifier.score(s[None, :])
+        a, c, b = model.classifier.classify(s[None, :])
         a, c, b = int(a[0]), float(c[0]), int(b[0])
         dist = model.nearest.distance(s)
         if model.thresholds is not None:
@@ -352,7 +351,7 @@ class CBAMixin:
         s = self._check_state(state)
         if self._model is None:
             raise ValueError("act() needs a trained policy; give demonstrations first (fit or demonstrate)")
-        return int(self._model.classifier.score(s[None, :])[0][0])
+        return int(self._model.classifier.classify(s[None, :])[0][0])
 
     def fit(self, states, actions, *, source="initial"):
         """Add a batch of demonstrations (e.g. the 300-point non-interactive start) and retrain now.
@@ -441,6 +440,8 @@ class CBAMixin:
 
     def _classifier(self, start, fixed):
         cfg = self._options
+        from .classifiers import GaussianMixtureClassifier, make_classifier  # scikit-learn, on first use
+
         clf = make_classifier(cfg.policy, seed=0, start_components=start)
         if fixed and isinstance(clf, GaussianMixtureClassifier):
             clf.search = False
@@ -468,7 +469,7 @@ class CBAMixin:
                 probe = self._classifier(components, fixed=True)
                 _set_seed(probe, seed)
                 probe.fit(X[train], y[train])
-                a_m, c, _ = probe.score(X[test])
+                a_m, c, _ = probe.classify(X[test])
                 wrong = a_m != y[test]
                 b = clf.boundaries_for(X[test], a_m)
                 thresholds = boundary_thresholds(clf.n_boundaries_, b, c, wrong, CONFIDENCE_MODES[conf],
@@ -480,7 +481,7 @@ class CBAMixin:
         tree = KDTree(X)
         factor = cfg.distance_factor
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
-        train_conf = clf.score(X)[1]
+        train_conf = clf.classify(X)[1]
         return _Model(clf, thresholds, single, _Nearest(X), dist, (float(train_conf.min()), float(train_conf.max())), n,
                       components)
 
@@ -571,7 +572,7 @@ class _Nearest:
 
 
 def _set_seed(clf, seed):
-    if isinstance(clf, GaussianMixtureClassifier):
+    if hasattr(clf, "search") and hasattr(clf, "random_state"):  # a GaussianMixtureClassifier
         clf.random_state = seed
 
 

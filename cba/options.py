@@ -16,8 +16,10 @@ import math
 import numbers
 from dataclasses import dataclass
 
-from .classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, make_classifier
 from .methods import METHODS, get_method
+
+#: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
+CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 
 __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT"]
 
@@ -85,9 +87,10 @@ class CBAOptions:
             set_(self, "distance_factor", 3.0 if m.distance else None)
         policy = self.policy
         if isinstance(policy, str):
-            make_classifier(policy)  # validates the name
-        elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")
-                  or isinstance(policy, (GaussianMixtureClassifier, SklearnConfidenceClassifier))):
+            if policy not in CLASSIFIER_NAMES:
+                raise ValueError(f"unknown policy {policy!r}; expected one of {CLASSIFIER_NAMES} or a classifier "
+                                 f"instance")
+        elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
             raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
                             f"decision_function, got {type(policy).__name__}")
         conf = self.confidence

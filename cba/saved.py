@@ -26,7 +26,7 @@ import numbers
 import platform
 from pathlib import Path
 
-from .classifiers import CLASSIFIER_NAMES, GaussianMixtureClassifier, SklearnConfidenceClassifier
+from .options import CLASSIFIER_NAMES
 from .records import MAX_ABS_STATE, SOURCES
 
 __all__ = ["POLICY_CLASSES", "policy_classes", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
@@ -46,6 +46,8 @@ def policy_classes() -> dict:
     from sklearn.neural_network import MLPClassifier
     from sklearn.svm import SVC
     from sklearn.tree import DecisionTreeClassifier
+
+    from .classifiers import GaussianMixtureClassifier
 
     classes = (GaussianMixtureClassifier, DecisionTreeClassifier, ExtraTreesClassifier, GradientBoostingClassifier,
                RandomForestClassifier, KNeighborsClassifier, LogisticRegression, GaussianNB, MLPClassifier, SVC)
@@ -118,6 +120,8 @@ def policy_to_json(policy):
     """
     if isinstance(policy, str):
         return policy
+    from .classifiers import SklearnConfidenceClassifier
+
     est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
     name = type(est).__name__
     if policy_classes().get(name) is not type(est):
@@ -161,7 +165,7 @@ def _policy_from_json(spec, field):
         raise _Invalid(f"{field}.params", f"{cls.__name__} has no parameter {', '.join(map(repr, unknown))}")
     if not _is_json(params):
         raise _Invalid(f"{field}.params", "values must be plain, finite JSON values")
-    if cls is GaussianMixtureClassifier:
+    if cls is policy_classes()["GaussianMixtureClassifier"]:
         _check_gmm_params(params, f"{field}.params")
         params = dict(params)
         if params.get("start_components") is not None:

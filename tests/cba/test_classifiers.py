@@ -42,7 +42,7 @@ def test_gmm_confidence_is_the_posterior_of_the_chosen_class():
         joint.append(len(Zc) / len(Z) * multivariate_normal(Zc.mean(0), cov).pdf(Q))
     joint = np.array(joint).T
     post = joint / joint.sum(axis=1, keepdims=True)
-    actions, conf, _ = clf.score(queries)
+    actions, conf, _ = clf.classify(queries)
     np.testing.assert_array_equal(actions, post.argmax(axis=1))
     np.testing.assert_allclose(conf, post.max(axis=1), rtol=1e-6)
 
@@ -53,7 +53,7 @@ def test_gmm_confidence_is_one_half_midway_between_mirrored_classes():
     X = np.r_[X0, -X0]
     y = np.r_[np.zeros(50, int), np.ones(50, int)]
     clf = GaussianMixtureClassifier(search=False, start_components={0: 1, 1: 1}).fit(X, y)
-    _, conf, _ = clf.score(np.zeros((1, 2)))
+    _, conf, _ = clf.classify(np.zeros((1, 2)))
     assert conf[0] == pytest.approx(0.5, abs=1e-9)
 
 
@@ -61,7 +61,7 @@ def test_gmm_confidences_lie_between_one_over_k_and_one():
     X, y = blobs(THREE, spread=2.0)
     clf = GaussianMixtureClassifier().fit(X, y)
     grid = np.stack(np.meshgrid(np.linspace(-10, 15, 30), np.linspace(-10, 15, 30)), -1).reshape(-1, 2)
-    _, conf, _ = clf.score(grid)
+    _, conf, _ = clf.classify(grid)
     assert np.all(conf >= 1 / 3 - 1e-12) and np.all(conf <= 1 + 1e-12)
 
 
@@ -69,7 +69,7 @@ def test_gmm_boundary_is_a_component_of_the_chosen_class():
     X, y = blobs(THREE, n=80, spread=1.0)
     clf = GaussianMixtureClassifier().fit(X, y)
     assert clf.n_boundaries_ == sum(clf.components_.values()) == len(clf.component_class_)
-    actions, _, db = clf.score(X)
+    actions, _, db = clf.classify(X)
     assert np.all((0 <= db) & (db < clf.n_boundaries_))
     np.testing.assert_array_equal(clf.classes_[clf.component_class_[db]], actions)
     # boundaries_for attributes a row to the strongest component of the *given* action
@@ -108,7 +108,7 @@ def test_gmm_handles_a_class_with_a_single_distinct_state():
     X = np.array([[0.0, 0.0]] * 5 + [[5.0, 5.0], [5.5, 5.0], [5.0, 5.5], [5.5, 5.5], [5.2, 5.1]])
     y = np.array([0] * 5 + [1] * 5)
     clf = GaussianMixtureClassifier().fit(X, y)
-    actions, conf, _ = clf.score(np.array([[0.0, 0.0], [5.2, 5.2]]))
+    actions, conf, _ = clf.classify(np.array([[0.0, 0.0], [5.2, 5.2]]))
     np.testing.assert_array_equal(actions, [0, 1])
     assert np.all(np.isfinite(conf))
 
@@ -118,11 +118,11 @@ def test_gmm_keeps_arbitrary_action_labels():
     labels = np.array([7, 2])[y]
     clf = GaussianMixtureClassifier().fit(X, labels)
     np.testing.assert_array_equal(clf.classes_, [2, 7])
-    np.testing.assert_array_equal(clf.score(np.array([[0.0, 0.0], [5.0, 5.0]]))[0], [7, 2])
+    np.testing.assert_array_equal(clf.classify(np.array([[0.0, 0.0], [5.0, 5.0]]))[0], [7, 2])
 
 
 def test_gmm_fit_rejects_mismatched_lengths():
-    with pytest.raises(ValueError, match="as many labels as states, got 3 and 2"):
+    with pytest.raises(ValueError, match="inconsistent numbers of samples: \\[3, 2\\]"):
         GaussianMixtureClassifier().fit(np.zeros((3, 2)), [0, 1])
 
 
@@ -131,7 +131,7 @@ def test_gmm_is_deterministic_for_a_random_state():
     a = GaussianMixtureClassifier(random_state=5).fit(X, y)
     b = GaussianMixtureClassifier(random_state=5).fit(X, y)
     assert a.components_ == b.components_
-    np.testing.assert_array_equal(a.score(X)[1], b.score(X)[1])
+    np.testing.assert_array_equal(a.classify(X)[1], b.classify(X)[1])
 
 
 # -- named classifiers -----------------------------------------------------------------------------
@@ -140,18 +140,18 @@ def test_gmm_is_deterministic_for_a_random_state():
 def test_each_named_classifier_learns_three_separated_classes(name):
     X, y = blobs(THREE, n=40)
     clf = make_classifier(name, seed=0).fit(X, y)
-    actions, conf, db = clf.score(np.array(THREE))
+    actions, conf, db = clf.classify(np.array(THREE))
     np.testing.assert_array_equal(actions, [0, 1, 2])
     assert conf.shape == db.shape == (3,)
     assert np.all((0 <= db) & (db < clf.n_boundaries_))
-    assert np.mean(clf.score(X)[0] == y) == 1.0
+    assert np.mean(clf.classify(X)[0] == y) == 1.0
 
 
 @pytest.mark.parametrize("name", CLASSIFIER_NAMES)
 def test_each_named_classifier_is_less_confident_in_the_overlap(name):
     X, y = blobs([(0.0, 0.0), (3.0, 0.0)], n=150, spread=1.0, seed=2)
     clf = make_classifier(name, seed=0).fit(X, y)
-    _, conf, _ = clf.score(np.array([[1.5, 0.0], [-2.0, 0.0], [5.0, 0.0]]))
+    _, conf, _ = clf.classify(np.array([[1.5, 0.0], [-2.0, 0.0], [5.0, 0.0]]))
     assert conf[0] < conf[1] and conf[0] < conf[2]
 
 
@@ -161,7 +161,7 @@ def test_named_svms_score_with_the_margin():
         clf = make_classifier(name).fit(X, y)
         assert not clf._proba
         f = clf.estimator_.decision_function(X[:5])
-        np.testing.assert_allclose(clf.score(X[:5])[1], np.abs(f))
+        np.testing.assert_allclose(clf.classify(X[:5])[1], np.abs(f))
 
 
 def test_unknown_classifier_name():
@@ -199,14 +199,14 @@ def test_a_plugged_in_instance_is_cloned_not_fitted(estimator):
     assert clf.estimator is estimator and clf.estimator_ is not estimator
     with pytest.raises(NotFittedError):
         check_is_fitted(estimator)
-    np.testing.assert_array_equal(clf.score(np.array(THREE))[0], [0, 1, 2])
+    np.testing.assert_array_equal(clf.classify(np.array(THREE))[0], [0, 1, 2])
 
 
 def test_predict_proba_confidence_is_the_top_probability():
     X, y = blobs(THREE, n=30, spread=2.0)
     clf = SklearnConfidenceClassifier(LogisticRegression()).fit(X, y)
     P = clf.estimator_.predict_proba(X)
-    a, c, db = clf.score(X)
+    a, c, db = clf.classify(X)
     np.testing.assert_allclose(c, P.max(axis=1))
     np.testing.assert_array_equal(a, P.argmax(axis=1))
     np.testing.assert_array_equal(db, a)
@@ -217,7 +217,7 @@ def test_decision_function_confidence_is_top_minus_runner_up():
     clf = SklearnConfidenceClassifier(RidgeClassifier()).fit(X, y)
     D = clf.estimator_.decision_function(X)
     s = np.sort(D, axis=1)
-    np.testing.assert_allclose(clf.score(X)[1], s[:, -1] - s[:, -2])
+    np.testing.assert_allclose(clf.classify(X)[1], s[:, -1] - s[:, -2])
 
 
 def test_two_class_decision_function_confidence_is_the_absolute_margin():
@@ -225,7 +225,7 @@ def test_two_class_decision_function_confidence_is_the_absolute_margin():
     labels = np.array([4, 9])[y]
     clf = SklearnConfidenceClassifier(RidgeClassifier()).fit(X, labels)
     f = clf.estimator_.decision_function(X)
-    a, c, db = clf.score(X)
+    a, c, db = clf.classify(X)
     np.testing.assert_allclose(c, np.abs(f))
     np.testing.assert_array_equal(a, np.where(f > 0, 9, 4))
     np.testing.assert_array_equal(db, (a == 9).astype(int))
@@ -233,7 +233,7 @@ def test_two_class_decision_function_confidence_is_the_absolute_margin():
 
 def test_a_single_class_gives_that_class_with_confidence_one():
     clf = SklearnConfidenceClassifier(LogisticRegression()).fit(np.zeros((4, 2)), [3, 3, 3, 3])
-    a, c, db = clf.score(np.array([[10.0, 10.0], [0.0, 0.0]]))
+    a, c, db = clf.classify(np.array([[10.0, 10.0], [0.0, 0.0]]))
     np.testing.assert_array_equal(a, [3, 3])
     np.testing.assert_array_equal(c, [1.0, 1.0])
     np.testing.assert_array_equal(db, [0, 0])
@@ -249,8 +249,10 @@ class _Scoreless(ClassifierMixin, BaseEstimator):
 
 
 def test_a_classifier_with_only_predict_is_rejected():
+    with pytest.raises(TypeError, match="got _Scoreless"):  # at fit, as scikit-learn checks parameters
+        SklearnConfidenceClassifier(_Scoreless()).fit(np.zeros((2, 1)), [0, 1])
     with pytest.raises(TypeError, match="got _Scoreless"):
-        SklearnConfidenceClassifier(_Scoreless())
+        make_classifier(_Scoreless())
 
 
 @pytest.mark.parametrize("forest", ["random-forest", "extra-trees"])
@@ -263,10 +265,10 @@ def test_the_forest_fast_path_gives_exactly_predict_proba(forest):
     assert clf._forest
     Q = np.random.default_rng(3).uniform(-5, 10, (200, 2))
     P = clf.estimator_.predict_proba(Q)
-    a, c, _ = clf.score(Q)
+    a, c, _ = clf.classify(Q)
     np.testing.assert_array_equal(c, P.max(axis=1))
     np.testing.assert_array_equal(a, clf.estimator_.classes_[P.argmax(axis=1)])
-    np.testing.assert_array_equal(clf.score(Q[:1])[1], P[:1].max(axis=1))
+    np.testing.assert_array_equal(clf.classify(Q[:1])[1], P[:1].max(axis=1))
 
 
 def test_gmm_confidence_is_the_posterior_with_several_components_per_class():
@@ -278,7 +280,7 @@ def test_gmm_confidence_is_the_posterior_with_several_components_per_class():
     L = clf._log_joint(Q)
     per_class = np.stack([logsumexp(L[:, clf.component_class_ == c], axis=1) for c in range(3)], axis=1)
     post = np.exp(per_class - logsumexp(per_class, axis=1, keepdims=True))
-    a, c, db = clf.score(Q)
+    a, c, db = clf.classify(Q)
     np.testing.assert_array_equal(a, post.argmax(axis=1))
     np.testing.assert_allclose(c, post.max(axis=1), rtol=1e-12, atol=1e-15)
     own = np.where(clf.component_class_[None, :] == a[:, None], L, -np.inf)
