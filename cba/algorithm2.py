@@ -146,6 +146,8 @@ class Algorithm2:
         """The action in progress (None at the start of an episode)."""
         self._waiting = False
         self._initial_finished = self.initial_demos == 0
+        self._finished_at = 0
+        self._phase_end = None  # demonstrations when the initial phase ended
         method = learner.method
         self._corrections = bool(method.corrections)
         self._hook = bool(method.corrections or method.teacher_initiated)  # whether a correction can follow
@@ -154,11 +156,17 @@ class Algorithm2:
 
     @property
     def in_initial_phase(self) -> bool:
-        """True while fewer than ``initial_demos`` demonstrations of source ``"initial"`` exist."""
-        if self._initial_finished:
+        """True while fewer than ``initial_demos`` demonstrations of source ``"initial"`` exist
+        (re-checked when the learner's demonstrations were replaced by fewer, e.g. a ``restore``)."""
+        n = len(self.learner._demos)
+        if self._initial_finished and n >= self._finished_at:
             return False
-        done = sum(1 for d in self.learner.demonstrations if d.source == "initial") >= self.initial_demos
+        done = sum(1 for d in self.learner._demos if d.source == "initial") >= self.initial_demos
         self._initial_finished = done
+        if done:
+            self._finished_at = n
+            if self._phase_end is None and self.initial_demos > 0:
+                self._phase_end = n  # the model must be trained on all of the start once it ends
         return not done
 
     @property
@@ -182,8 +190,7 @@ class Algorithm2:
             return False
         if learner.retrain_due:
             return True
-        return (self.initial_demos > 0 and not self.in_initial_phase
-                and learner.trained_on < learner.demonstration_counts()["initial"])
+        return self._phase_end is not None and learner.trained_on < self._phase_end
 
     def reset(self):
         """A new episode: no action is in progress."""
@@ -193,6 +200,8 @@ class Algorithm2:
     def restart_initial_phase_check(self):
         """Re-check whether the initial phase is over (after the learner's demonstrations were replaced)."""
         self._initial_finished = self.initial_demos == 0
+        self._finished_at = 0
+        self._phase_end = None
 
     # -- one time step --------------------------------------------------------------------------
 
@@ -228,7 +237,8 @@ class Algorithm2:
             # teacher label (tg), or ignored.
             source, counted = running.source, None
             if key is not None:
-                demo = learner.teacher_input(s, key)
+                # during the initial phase nothing retrains (no model is used): one retrain at its end
+                demo = learner.teacher_input(s, key, retrain=not self.in_initial_phase)
                 counted = "ignored" if demo is None else demo.source
                 if demo is not None:
                     source = _COUNTED_SOURCE[demo.source]

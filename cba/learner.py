@@ -319,7 +319,7 @@ class CBAMixin:
         self._add(demo, retrain)
         return demo
 
-    def teacher_input(self, state, action) -> Demonstration | None:
+    def teacher_input(self, state, action, *, retrain=True) -> Demonstration | None:
         """What a teacher's key means under the method, as the terminal app and the wrapper use it.
 
         - The agent asked and waits: a demonstration for ``state`` (``"requested"``).
@@ -333,11 +333,11 @@ class CBAMixin:
             'teacher'
         """
         if self._awaiting:
-            return self.demonstrate(state, action, source="requested")
+            return self.demonstrate(state, action, source="requested", retrain=retrain)
         if self._executing_autonomous and self.method.corrections:
-            return self.correct(action)
+            return self.correct(action, retrain=retrain)
         if self.method.teacher_initiated:
-            return self.demonstrate(state, action, source="teacher")
+            return self.demonstrate(state, action, source="teacher", retrain=retrain)
         self._check_action(action)
         return None
 
@@ -545,13 +545,18 @@ class CBAMixin:
             n, components = check_model_info(data.get("model") or {}, len(demos))
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
-        self._demos = [Demonstration(*d) for d in demos]
-        if demos and cfg.n_features is None:
-            self._options = cfg.replace(n_features=len(demos[0][0]))
-        self._t = int(t)
-        self._model = None
-        if n:
-            self.retrain(n, components=components)
+        before = (self._demos, self._t, self._model, self._options)
+        try:
+            self._demos = [Demonstration(*d) for d in demos]
+            if demos and cfg.n_features is None:
+                self._options = cfg.replace(n_features=len(demos[0][0]))
+            self._t = int(t)
+            self._model = None
+            if n:
+                self.retrain(n, components=components)
+        except (ValueError, TypeError, ArithmeticError, MemoryError) as e:  # the data could not be learned
+            self._demos, self._t, self._model, self._options = before
+            raise ValueError(f"{where}: the saved demonstrations cannot be learned: {e}") from None
         return self
 
 
@@ -581,7 +586,13 @@ def _integer(v) -> bool:
 
 
 def _real(v) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite real number (not a bool); an integer too large for a float is not one."""
+    if not isinstance(v, numbers.Real) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 def _read_learner_file(path):

@@ -29,7 +29,7 @@ from pathlib import Path
 from .options import CLASSIFIER_NAMES
 from .records import MAX_ABS_STATE, SOURCES
 
-__all__ = ["POLICY_CLASSES", "policy_classes", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
+__all__ = ["POLICY_CLASSES", "policy_classes", "reject_constant", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
            "check_demonstrations", "check_model_info", "read_json_file", "software_versions", "version_differences"]
 
 #: A saved learner larger than this is refused (it would be read into memory whole).
@@ -165,6 +165,7 @@ def _policy_from_json(spec, field):
         raise _Invalid(f"{field}.params", f"{cls.__name__} has no parameter {', '.join(map(repr, unknown))}")
     if not _is_json(params):
         raise _Invalid(f"{field}.params", "values must be plain, finite JSON values")
+    _check_size(params, f"{field}.params")
     if cls is policy_classes()["GaussianMixtureClassifier"]:
         _check_gmm_params(params, f"{field}.params")
         params = dict(params)
@@ -177,6 +178,32 @@ def _policy_from_json(spec, field):
     except (ValueError, TypeError) as e:
         raise _Invalid(f"{field}.params", str(e)) from None
     return est
+
+
+#: A file may not ask for an absurd model: the largest integer parameter (n_estimators, max_iter,
+#: a layer's width, ...), and the largest product of a list of them (an MLP's layer sizes).
+MAX_PARAMETER = 100_000
+MAX_PRODUCT = 10**7
+_SEEDS = ("random_state", "seed")
+
+
+def _check_size(params, where):
+    for name, v in params.items():
+        if name in _SEEDS:
+            if v is not None and not (_int(v) and 0 <= v < 2**32):
+                raise _Invalid(f"{where}.{name}", f"must be an integer in [0, 2**32) or null, got {_short(v)}")
+            continue
+        values = v if isinstance(v, list) else [v]
+        if isinstance(v, list) and len(v) > 100:
+            raise _Invalid(f"{where}.{name}", f"a list of at most 100 values, got {len(v)}")
+        ints = [abs(x) for x in values if _int(x)]
+        product = 1
+        for x in ints:
+            product *= max(x, 1)
+        if any(x > MAX_PARAMETER for x in ints) or product > MAX_PRODUCT:
+            raise _Invalid(f"{where}.{name}", f"integers of at most {MAX_PARAMETER}, and a product of at most "
+                                              f"{MAX_PRODUCT} for a list (a file may not ask for an absurd model), "
+                                              f"got {_short(v)}")
 
 
 def _check_gmm_params(params, where):
@@ -202,7 +229,13 @@ def _int(v) -> bool:
 
 
 def _real(v) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite real number (not a bool); an integer too large for a float is not one."""
+    if not isinstance(v, numbers.Real) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 def _short(v, limit=60) -> str:
@@ -267,7 +300,7 @@ def check_demonstrations(items, n_features=None, actions=None, where="demonstrat
             raise _Invalid(f"{at}.state", f"has length {len(s)}, expected {n_features}")
         n_features = len(s)
         a = d["action"]
-        if not _int(a) or (actions is not None and a not in actions):
+        if not _int(a) or not -2**31 <= a < 2**31 or (actions is not None and a not in actions):
             raise _Invalid(f"{at}.action", f"must be an integer{'' if actions is None else f' in {actions}'}, "
                                            f"got {_short(a)}")
         if d["source"] not in SOURCES:
@@ -328,13 +361,21 @@ def read_json_file(path, what="file", limit=MAX_FILE_BYTES):
     if len(raw) > limit:
         raise ValueError(f"{path}: larger than {limit // 2**20} MiB, not a {what}")
     try:
-        return json.loads(raw.decode("utf-8"))
+        return json.loads(raw.decode("utf-8"), parse_constant=reject_constant)
     except UnicodeDecodeError as e:
         raise ValueError(f"{path}: not a {what} (not UTF-8 text: {e.reason} at byte {e.start})") from None
     except json.JSONDecodeError as e:
         raise ValueError(f"{path}:{e.lineno}: not a {what} ({e.msg})") from None
+    except ValueError as e:  # a NaN or Infinity literal
+        raise ValueError(f"{path}: not a {what} ({e})") from None
     except RecursionError:
         raise ValueError(f"{path}: not a {what} (JSON nested too deeply)") from None
+
+
+def reject_constant(name):
+    """``json.loads(..., parse_constant=)``: the writers never write NaN or Infinity (they write
+    the strings "nan", "inf"), so a literal one is not a file of ours."""
+    raise ValueError(f"a non-finite number {name} (this project writes them as strings)")
 
 
 def software_versions() -> dict:

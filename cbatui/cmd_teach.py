@@ -70,6 +70,7 @@ def build_app(args, *, ticking=True):
             raise CLIError(f"{e.path}:{e.line}: frame {e.index} does not replay as recorded ({e.reason}); "
                            f"add --allow-mismatch to continue anyway") from None
         obs, info = wrapper.last_obs, wrapper.last_info
+        wrapper.learner.auto_retrain = False  # the app retrains in its worker thread, never on the UI thread
         fps = args.fps if args.fps is not None else wrapper.record_header.get("fps")
         if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps < 1e6):
             wrapper.close()

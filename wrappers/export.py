@@ -168,12 +168,14 @@ def _autonomous(d) -> bool:
 
 
 def _is_label(a) -> bool:
-    return isinstance(a, int) and not isinstance(a, bool)
+    return isinstance(a, int) and not isinstance(a, bool) and -2**31 <= a < 2**31
 
 
 def _is_state(s) -> bool:
+    from cba.records import MAX_ABS_STATE
+
     return isinstance(s, list) and bool(s) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                   and math.isfinite(x) for x in s)
+                                                   and -MAX_ABS_STATE <= x <= MAX_ABS_STATE for x in s)
 
 
 def recording_episodes(path, **replay_options) -> list[Episode]:
@@ -191,7 +193,11 @@ def recording_episodes(path, **replay_options) -> list[Episode]:
     replay = Replay(path, **replay_options)
     lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
     episodes, current, number = [], None, None
-    seeds = [r.get("seed") for r in replay.recording.records if r.get("type") == "reset"]
+    records = replay.recording.records
+    seeds = [r.get("seed") for r in records if r.get("type") == "reset"]
+    first = next((r for r in records if r.get("type") in ("frame", "reset")), None)
+    if first is not None and first.get("type") == "frame":  # the replay resets with the header's seed first
+        seeds.insert(0, replay.header.get("seed"))
     learner = replay.wrapper.learner
     row_of = {}  # learner timestep of a decision -> (episode, info row) of its step
     n_before = len(learner.demonstrations)
@@ -211,16 +217,19 @@ def recording_episodes(path, **replay_options) -> list[Episode]:
                 rec = step.record
                 current.observations.append(step.obs)
                 current.actions.append(int(cba["action"]))
-                current.rewards.append(float(rec.get("reward") or 0.0))
-                current.terminations.append(rec.get("terminated") is True)
-                current.truncations.append(rec.get("truncated") is True)
+                current.rewards.append(float(step.reward))
+                current.terminations.append(bool(step.terminated))
+                current.truncations.append(bool(step.truncated))
                 for k, v in _step_info(cba).items():
                     current.infos[k].append(v)
                 if cba["decision"] is not None:
                     row_of[learner.timestep] = (current, len(current.actions))
             # each demonstration made in this step labels the row of the state it is about
             for demo in learner.demonstrations[n_before:]:
-                target = (current, len(current.actions)) if demo.source == "initial" else row_of.get(demo.step)
+                # a correction labels the decision it corrects (s_c); every other demonstration
+                # labels the state of this step
+                here = (current, len(current.actions)) if cba["source"] != "waiting" else None
+                target = row_of.get(demo.step) if demo.source == "corrective" else here
                 if target is not None and target[0] is not None:
                     episode, row = target
                     for k, v in (("label", demo.action), ("teleop_action", demo.action), ("is_intervention", True)):
@@ -293,22 +302,27 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
         if not overwrite:
             raise FileExistsError(f"dataset {dataset_id} already exists in {to}; pass --overwrite to replace it")
     headers, episodes = [], []
-    env_id = None
+    env_spec = None
     for p in paths:
         header = read_recording(p).header
-        eid = (header.get("env") or {}).get("id")
-        if env_id is None:
-            env_id = eid
-        elif eid != env_id:
-            raise ValueError(f"{p}: records env {eid!r}, the other recordings {env_id!r}; one dataset holds one env")
+        spec = header.get("env") or {}
+        spec = {"id": spec.get("id"), "kwargs": spec.get("kwargs") or {}, "max_episode_steps": spec.get("max_episode_steps")}
+        if env_spec is None:
+            env_spec = spec
+        elif spec != env_spec:
+            raise ValueError(f"{p}: records env {spec}, the other recordings {env_spec}; one dataset holds one env "
+                             f"with one configuration")
         episodes.extend(recording_episodes(p))
         headers.append({"file": p.name, **{k: v for k, v in header.items() if k != "learner_state"}})
     if not episodes:
         raise ValueError("the recordings hold no env steps to export")
     import gymnasium as gym
 
-    env_spec = header.get("env") or {}
-    env = gym.make(env_id, **(env_spec.get("kwargs") or {}))
+    env_id = env_spec["id"]
+    kwargs = dict(env_spec["kwargs"])
+    if env_spec["max_episode_steps"] is not None:
+        kwargs["max_episode_steps"] = env_spec["max_episode_steps"]
+    env = gym.make(env_id, **kwargs)
     buffers = [EpisodeBuffer(id=i, seed=e.seed, observations=_stack(e.observations, env.observation_space),
                              actions=np.asarray(e.actions, dtype=np.int64), rewards=e.rewards,
                              terminations=e.terminations, truncations=e.truncations,

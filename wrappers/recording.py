@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from cba.saved import reject_constant
+
 __all__ = ["SCHEMA_VERSION", "FRAME_KEYS", "MAX_LINE_BYTES", "RecordingError", "RecordingWriter", "Recording",
            "read_recording", "check_writable", "jsonable"]
 
@@ -272,7 +274,7 @@ def read_recording(path) -> Recording:
             if pending is not None:
                 raise pending
             try:
-                obj = json.loads(raw.decode("utf-8"))
+                obj = json.loads(raw.decode("utf-8"), parse_constant=reject_constant)
                 if not isinstance(obj, dict):
                     raise ValueError("not a JSON object")
             except (ValueError, UnicodeDecodeError, RecursionError) as e:

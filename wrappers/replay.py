@@ -41,6 +41,7 @@ Example:
 from __future__ import annotations
 
 import json
+import math
 import numbers
 import re
 from dataclasses import dataclass, field
@@ -83,6 +84,12 @@ class ReplayStep:
     """The observation the frame started from (the env's own, as `obs` is)."""
     episode: int = 0
     """Which env episode of the recording the frame belongs to (0-based: one per reset)."""
+    reward: float = 0.0
+    """The replayed step's reward (0 while waiting)."""
+    terminated: bool = False
+    """The replayed step ended the episode."""
+    truncated: bool = False
+    """The replayed step truncated the episode."""
 
 
 @dataclass(frozen=True)
@@ -264,6 +271,8 @@ class Replay:
                     # undefined behaviour of the env
                     step = ReplayStep(index, rec, None, False, None, None,
                                       "the replayed episode ended before the recorded one", episode=episode)
+                elif self._over and self._recorded_over:
+                    raise RecordingError(f"{at}: frame {index} follows the end of an episode without a reset record")
                 else:
                     try:
                         step = self._frame(index, rec, episode)
@@ -299,7 +308,7 @@ class Replay:
             raise ValueError(f"key_from must be \"step\", \"teacher\" or null, got {key_from!r}")
         state = w.last_state.tolist() if w.last_state is not None else None
         self._teacher.key = key if key_from == "teacher" else None
-        obs, _, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
+        obs, reward, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
         self._teacher.key = None
         self._over = bool(terminated or truncated)
         d = info["cba"]["decision"]
@@ -313,7 +322,8 @@ class Replay:
             reason = f"action {info['cba']['action']} != recorded {rec.get('action')}"
         if reason is None and "source" in rec and info["cba"]["source"] != rec["source"]:
             reason = f"source {info['cba']['source']!r} != recorded {rec['source']!r}"
-        return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift, obs_before, episode)
+        return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift, obs_before, episode,
+                          float(reward), bool(terminated), bool(truncated))
 
 
 def _as_json(value):
@@ -332,8 +342,14 @@ def _drift(a, b):
     if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) \
             or not isinstance(b, (int, float)):
         return a == b, 0.0
+    try:
+        a, b = float(a), float(b)
+    except OverflowError:
+        return False, 0.0
     if a == b:
         return True, 0.0
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return False, 0.0
     scale = max(abs(a), abs(b))
     drift = abs(a - b) / scale
     return drift <= FLOAT_TOLERANCE or abs(a - b) <= 1e-300, drift

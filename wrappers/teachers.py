@@ -288,9 +288,13 @@ class ReplayTeacher:
     teacher did not answer: the agent then waits) and an autonomous step (answered by `correct`:
     the correction given then, or None). Taught by this teacher, a wrapper with the recording's
     learner configuration on the same env and seeds makes the same decisions and gets the same
-    demonstrations as the recorded session; the one exception is a key given to ``step`` under the
-    teacher-guided method, which `correct` can only use as a label, not execute. For an exact
-    frame-by-frame replay with checks use `wrappers.replay.Replay`.
+    demonstrations as the recorded session when the recorded inputs were the teacher object's
+    answers (or keys given to ``step`` while the agent asked). Keys given to ``step`` while the
+    agent acted on its own are replayed as the nearest answer a teacher object can give (a key
+    right after an autonomous step becomes that step's ``correct`` answer), which is not always
+    the same input: two inputs for one step (a ``correct`` answer, then a key correcting the same
+    decision) cannot be one answer, and under the teacher-guided method `correct` can only label,
+    not execute. For an exact frame-by-frame replay with checks use `wrappers.replay.Replay`.
 
     A request always takes the next request's answer: pending corrections before it are dropped,
     and `correct` answers None while the next answer belongs to a request, so a learner that asks
@@ -313,7 +317,7 @@ class ReplayTeacher:
 
     def __init__(self, path):
         self.recording = read_recording(path)
-        self._events = [e for e in (_event(f) for f in self.recording.frames) if e is not None]
+        self._events = _events(self.recording.frames)
         self._next = 0
 
     @property
@@ -341,6 +345,30 @@ class ReplayTeacher:
             self._next += 1
             return key
         return None
+
+
+def _events(frames) -> list:
+    """The teacher's answers of a recording in order. A key given to ``step`` right after an
+    autonomous step corrects that step: it is the previous step's ``correct`` answer (which is
+    when a teacher object gives it), and this frame's own question gets no answer from it."""
+    events = []
+    running_autonomous = False
+    for f in frames:
+        e = _event(f)
+        if e is not None and f.get("key_from") == "step" and f.get("counted_as") == "corrective" \
+                and f.get("decision") is not None and running_autonomous and events \
+                and events[-1] == ("correct", None):
+            events[-1] = ("correct", f.get("key"))
+            e = (e[0], None)
+        if e is not None:
+            events.append(e)
+        d = f.get("decision")
+        if f.get("action") is None:
+            running_autonomous = False
+        elif d is not None:
+            running_autonomous = isinstance(d, dict) and d.get("autonomous") is True \
+                and f.get("source") in ("agent", "correction")
+    return events
 
 
 def _event(frame):

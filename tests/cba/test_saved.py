@@ -100,7 +100,6 @@ def test_parameters_are_checked_against_the_class(tmp_path, params, message):
     ({"max_components": True}, "max_components"),
     ({"reg_covar": -1}, "reg_covar"),
     ({"search": "yes"}, "search"),
-    ({"start_components": {"0": 1e400}}, "finite"),
     ({"start_components": {"0": -2}}, "start_components.0"),
     ({"start_components": {"a": 2}}, "start_components"),
     ({"random_state": -1}, "random_state"),
@@ -163,7 +162,7 @@ def test_a_bad_field_is_a_value_error_naming_file_and_field(tmp_path, edit, fiel
 
 @pytest.mark.parametrize("text, message", [
     ('{"format": "cba-learner", "version": 1, "model": {"trained_on": Infinity}, "config": {}, '
-     '"demonstrations": []}', "model.trained_on"),
+     '"demonstrations": []}', "non-finite number Infinity"),
     ("[" * 100_000, "nested too deeply|not a saved learner"),
     ("\xff\xfe", "not UTF-8"),
     ('{"format": "cba-learner",\n "version": 1,\n oops}', r":3: not a saved learner"),
@@ -301,3 +300,28 @@ def test_any_bytes_load_or_name_the_file(tmp_path, blob):
     with pytest.raises(ValueError, match=str(path)):
         CBALearner.load(path)
     assert path.read_bytes() == blob
+
+
+@pytest.mark.parametrize("params, words", [
+    ({"hidden_layer_sizes": [10**12]}, "integers of at most 100000"),
+    ({"hidden_layer_sizes": [5000, 5000]}, "a product of at most"),
+    ({"max_iter": 10**9}, "integers of at most"),
+    ({"random_state": -1}, "random_state"),
+])
+def test_a_file_may_not_ask_for_an_absurd_model(tmp_path, params, words):
+    path, _ = saved(tmp_path)
+    tamper(path, lambda d: d["config"].update(policy={"class": "MLPClassifier", "params": params}))
+    with pytest.raises(ValueError, match=f"{path}: config.policy.params.*{words}"):
+        CBALearner.load(path)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d["config"].update(holdout=10**400), "holdout"),
+    (lambda d: d["demonstrations"][0].update(state=[10**400, 0.0]), r"demonstrations\[0\].state"),
+    (lambda d: d["demonstrations"][0].update(action=2**70), r"demonstrations\[0\].action"),
+])
+def test_integers_too_large_for_a_float_name_the_field(tmp_path, edit, words):
+    path, _ = saved(tmp_path)
+    tamper(path, edit)
+    with pytest.raises(ValueError, match=f"{path}: .*{words}"):
+        CBALearner.load(path)

@@ -75,7 +75,7 @@ def test_the_real_entry_point_prints_no_traceback(tmp_path):
                                        "demonstrations": [{"state": [0.0] * 4, "action": 0}]}),
      "learner_state: demonstrations[0]: missing source, step"),
     (lambda h: h["learner"].update(retrain_every="abc"), "learner: learner configuration: retrain_every"),
-    (lambda h: h["learner"].update(autonomy=float("inf")), "autonomy must be a number in [0, 1]"),
+    (lambda h: h["learner"].update(autonomy=2), "autonomy must be a number in [0, 1]"),
     (lambda h: h["env"].update(id="evil_module:Env-v0"), "names a module to import"),
 ])
 def test_header_errors_name_file_and_line(tmp_path, capsys, edit, words):

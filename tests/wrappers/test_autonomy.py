@@ -544,3 +544,31 @@ def test_a_given_learner_is_used_and_checked():
         ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner=CBALearner(n_features=2))
     with pytest.raises(TypeError, match="must be a cba.CBALearner"):
         ConfidenceBasedAutonomy(gym.make("CartPole-v1"), learner="gmm")
+
+
+# -- the initial phase's single retrain, and a learner whose demonstrations were replaced ---------
+
+def test_no_retrain_during_the_initial_phase_even_from_a_tg_key():
+    env = make("tg", env=multi_step_env(2), initial_demos=4, retrain_every=2)
+    env.reset(seed=0)
+    steps = 0
+    while env.in_initial_phase:
+        env.step(1 if steps % 2 else None)  # a key while an initial action runs: a teacher label
+        steps += 1
+        assert env.in_initial_phase is False or env.learner.trained_on == 0
+    # the phase ended: one retrain on everything it collected, before the first decision
+    assert env.learner.trained_on == len(env.learner.demonstrations) >= 4
+    decisions = [env.step()[4]["cba"]["decision"] for _ in range(2)]  # the last initial action may still run
+    d = next(d for d in decisions if d is not None)
+    assert d.trained_on == len(env.learner.demonstrations)
+
+
+def test_restoring_fewer_demonstrations_reopens_the_initial_phase():
+    env = make("cba", env=FakeEnv(), initial_demos=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(0)
+    assert not env.in_initial_phase
+    empty = CBALearner(method="cba").to_dict()
+    env.learner.restore(empty)
+    assert env.in_initial_phase

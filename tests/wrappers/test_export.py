@@ -179,3 +179,40 @@ def test_minari_missing_is_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_minari)
     with pytest.raises(MinariMissing, match=r"pip install 'cba-teach\[minari\]'"):
         export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=tmp_path)
+
+
+def test_tg_keys_while_an_action_runs_label_their_own_row(tmp_path):
+    """A teacher label given while a lane change runs labels that step's state, not the decision's."""
+    import experiments.section6.toy  # noqa: F401
+
+    from wrappers.export import Episode  # noqa: F401
+
+    path = tmp_path / "tg.jsonl"
+    gym.register("cba-test/ToyRoad-v0", entry_point="experiments.section6.toy:ToyRoad") \
+        if "cba-test/ToyRoad-v0" not in gym.registry else None
+    rng = np.random.default_rng(3)
+    env = ConfidenceBasedAutonomy(gym.make("cba-test/ToyRoad-v0"), None, record=path, method="tg", initial_demos=8,
+                                  seed=0)
+    env.reset(seed=0)
+    for _ in range(120):
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(3)) if rng.random() < 0.5 else None)
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    episodes = recording_episodes(path)
+    labelled = [(tuple(np.asarray(e.observations[t], float)), int(e.infos["label"][t + 1])) for e in episodes
+                for t in range(len(e.actions)) if e.infos["label"][t + 1] >= 0]
+    live = [(d.state, d.action) for d in env.learner.demonstrations]
+    assert len(live) > 30
+    assert labelled == [(tuple(np.float32(x).item() for x in s), a) for s, a in live]
+
+
+def test_recordings_of_the_same_env_id_with_other_settings_are_refused(tmp_path, datasets):
+    for name, steps in (("a", 20), ("b", 30)):
+        env = ConfidenceBasedAutonomy(gym.make("CartPole-v1", max_episode_steps=steps),
+                                      ScriptedTeacher(cartpole_expert), record=tmp_path / f"{name}.jsonl")
+        env.reset(seed=0)
+        env.step()
+        env.close()
+    with pytest.raises(ValueError, match="one dataset holds one env with one configuration"):
+        export_minari([tmp_path / "a.jsonl", tmp_path / "b.jsonl"], "cba/mixed-v0", to=datasets)

@@ -246,3 +246,14 @@ def test_check_writable_leaves_nothing_behind(tmp_path):
     (tmp_path / "full.jsonl").write_text("{}\n")
     with pytest.raises(FileExistsError):
         check_writable(tmp_path / "full.jsonl")
+
+
+def test_nan_and_infinity_literals_are_not_ours(tmp_path):
+    """The writers write non-finite floats as strings; a literal NaN or Infinity is a corrupted line."""
+    p = write(tmp_path / "r.jsonl", FRAME)
+    with open(p, "a") as f:
+        f.write('{"type": "frame", "frame": 1, "state": [NaN], "decision": null, "key": null, "counted_as": null, '
+                '"action": 0}\n')
+        f.write(json.dumps(FRAME) + "\n")
+    with pytest.raises(RecordingError, match=r"r.jsonl:3: corrupted line \(a non-finite number NaN"):
+        read_recording(p)

@@ -109,7 +109,7 @@ def test_a_hostile_header_runs_nothing(tmp_path, original, trace, case):
      r"learner_state: demonstrations\[0\]: missing action, source, step"),
     (lambda h: h.update(learner_state={"format": "nope"}), "learner_state: not a saved cba learner"),
     (lambda h: h["learner"].update(retrain_every="abc"), "learner configuration: retrain_every"),
-    (lambda h: h["learner"].update(autonomy=float("inf")), "autonomy must be a number in"),
+    (lambda h: h["learner"].update(autonomy=2), "autonomy must be a number in"),
     (lambda h: h.update(mode="bogus"), "mode must be one of"),
     (lambda h: h.update(initial_demos="3"), "initial_demos"),
     (lambda h: h.update(idle_action=0.5), "idle_action"),
@@ -278,3 +278,39 @@ def test_any_bytes_spliced_in_replay_or_name_the_file(tmp_path, original, cut, j
     before = path.read_bytes()
     replay_or_clean_error(path)
     assert path.read_bytes() == before
+
+
+# -- numbers no float holds, and frames after an episode's end ----------------------------------
+
+@pytest.mark.parametrize("edit", [
+    lambda r: r["decision"].update(confidence=10**400) if r.get("decision") else r.update(state=[10**400] * 4),
+    lambda r: r.update(state=[10**400, 0, 0, 0]),
+    lambda r: r.update(key=10**400, key_from="step"),
+])
+def test_integers_too_large_for_a_float_end_cleanly(tmp_path, original, edit):
+    lines = original.split(b"\n")
+    frames = [i for i, raw in enumerate(lines) if raw and json.loads(raw).get("type") == "frame"]
+    rec = json.loads(lines[frames[15]])
+    edit(rec)
+    lines[frames[15]] = json.dumps(rec).encode()
+    path = tmp_path / "big.jsonl"
+    path.write_bytes(b"\n".join(lines))
+    replay_or_clean_error(path)
+    result = check_recording(path)
+    assert result.mismatches >= 1 and result.first_mismatch == 15
+
+
+def test_a_frame_after_the_episode_ended_without_a_reset_is_a_clean_error(tmp_path):
+    path = tmp_path / "end.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(lambda o: 1), record=path, seed=0)
+    env.reset(seed=0)
+    while True:
+        _, _, terminated, truncated, _ = env.step()
+        if terminated or truncated:
+            break
+    env.close()
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines + [lines[-1]]) + "\n")  # one more frame, no reset before it
+    with pytest.raises(RecordingError, match="follows the end of an episode without a reset record"):
+        list(Replay(path))
+    assert check_recording(path).mismatches == 1
