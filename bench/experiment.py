@@ -130,8 +130,11 @@ def ceiling(args) -> int:
             tree = cross_val_score(DecisionTreeClassifier(random_state=0), F, y, cv=5,
                                    scoring="balanced_accuracy").mean()
             print(f"  a decision tree from the {name}: balanced accuracy {tree:.3f}")
+        from cba.classifiers import CellGaussianMixtureClassifier
+
+        policy = CellGaussianMixtureClassifier(discrete_features=(0,)) if args.policy == "gmm-lane" else args.policy
         for n in sizes:
-            learner = CBALearner(args.policy, method="tg", seed=seed).fit(X[:n], y[:n])
+            learner = CBALearner(policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)
             ev_set = domain.evaluate_segments(lambda o, i: learner.act(o), 1000, args.segments)
             print(f"  behavioural cloning on {n:4d} teacher-driven demos: {ev['collision_percent']:5.1f}% collisions, "

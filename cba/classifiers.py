@@ -24,6 +24,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 __all__ = [
     "GaussianMixtureClassifier",
+    "CellGaussianMixtureClassifier",
     "SklearnConfidenceClassifier",
     "make_classifier",
     "CLASSIFIER_NAMES",
@@ -189,6 +190,211 @@ class GaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
         ci = np.clip(ci, 0, len(self.classes_) - 1)
         masked = np.where(self.component_class_[None, :] == ci[:, None], L, -np.inf)
         return masked.argmax(axis=1)
+
+
+class CellGaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
+    """Gaussian mixtures that condition on discrete features (the highway's lane): one cell per value.
+
+    The discrete columns (``discrete_features``, e.g. the lane, column 0 of the highway's state)
+    select a cell; in each cell, each action has a mixture on the continuous columns, combined
+    with ``p(a | cell)``. A cell with few points of an action leans on the pooled model of that
+    action (one `GaussianMixtureClassifier` on the continuous columns of all cells):
+
+        p(s, a | cell) = p(a | cell) [w p_cell(s | a) + (1 - w) p_pool(s | a)],
+        w = n / (n + cell_prior),  p(a | cell) = (n + cell_prior p(a)) / (n_cell + cell_prior),
+
+    with n the cell's points of action a. The confidence is the posterior p(a | s, cell); the
+    boundaries are the components, pooled ones (numbered first) and each cell's. A cell not seen
+    in training uses the pooled model. The pooled mixtures' counts are chosen by BIC (and are
+    `components_`, what a replay pins); a cell's mixture has ``round(sqrt(n / 20))`` components
+    (at most ``n // min_points_per_component``), so it depends only on the data and the seed.
+
+    Args:
+        discrete_features: the column indices of the discrete features.
+        cell_prior: pseudo-count of the shrinkage towards the pooled model and prior.
+        max_components, start_components, search, reg_covar, min_points_per_component,
+        random_state: as for `GaussianMixtureClassifier` (the pooled model).
+
+    Example:
+        >>> rng = np.random.default_rng(0)
+        >>> lane = rng.integers(0, 2, 400)
+        >>> X = np.c_[lane, rng.normal(0, 1, 400)]
+        >>> y = (X[:, 1] > 0) ^ (lane == 1)          # the right action flips with the lane
+        >>> clf = CellGaussianMixtureClassifier(random_state=0).fit(X, y.astype(int))
+        >>> clf.classify(np.array([[0, 1.5], [1, 1.5]]))[0].tolist()
+        [1, 0]
+    """
+
+    def __init__(self, *, discrete_features=(0,), cell_prior=5.0, max_components=15, start_components=None,
+                 search=True, reg_covar=1e-3, min_points_per_component=5, random_state=0):
+        self.discrete_features = discrete_features
+        self.cell_prior = cell_prior
+        self.max_components = max_components
+        self.start_components = start_components
+        self.search = search
+        self.reg_covar = reg_covar
+        self.min_points_per_component = min_points_per_component
+        self.random_state = random_state
+
+    def _columns(self, d):
+        disc = tuple(int(j) for j in self.discrete_features)
+        if not disc or any(not 0 <= j < d for j in disc) or len(set(disc)) != len(disc):
+            raise ValueError(f"CellGaussianMixtureClassifier: discrete_features must be distinct column indices "
+                             f"below {d}, got {self.discrete_features!r}")
+        if len(disc) >= d:
+            raise ValueError("CellGaussianMixtureClassifier needs at least one continuous feature")
+        return list(disc), [j for j in range(d) if j not in disc]
+
+    def fit(self, X, y):
+        """Fit the pooled mixtures and each cell's; returns self."""
+        X, y = validate_data(self, X, y, dtype=np.float64)
+        check_classification_targets(y)
+        if not (isinstance(self.cell_prior, numbers.Real) and self.cell_prior > 0):
+            raise ValueError(f"CellGaussianMixtureClassifier: cell_prior must be a number > 0, got {self.cell_prior!r}")
+        disc, cont = self._columns(X.shape[1])
+        self.discrete_, self.continuous_ = disc, cont
+        pooled = GaussianMixtureClassifier(max_components=self.max_components, start_components=self.start_components,
+                                           search=self.search, reg_covar=self.reg_covar,
+                                           min_points_per_component=self.min_points_per_component,
+                                           random_state=self.random_state).fit(X[:, cont], y)
+        self.pooled_ = pooled
+        self.classes_ = pooled.classes_
+        self.components_ = pooled.components_
+        K = len(self.classes_)
+        Z = (X[:, cont] - pooled.mean_) / pooled.scale_
+        ci_of = np.searchsorted(self.classes_, y)
+        prior = np.bincount(ci_of, minlength=K) / len(y)
+        in_class = pooled.log_weights_ - np.log(prior[pooled.component_class_])  # log pi_j N-normaliser
+        keys = [tuple(row) for row in X[:, disc].tolist()]
+        kappa = float(self.cell_prior)
+        rs = np.random.RandomState(self.random_state)
+        next_id = pooled.n_boundaries_
+        self.cells_ = {}
+        d = Z.shape[1]
+        key_arr = np.array(keys, dtype=object) if keys else np.empty(0, dtype=object)
+        for cell in sorted(set(keys)):
+            mask = np.fromiter((k == cell for k in keys), bool, len(keys))
+            n_c = int(mask.sum())
+            means, chols, logw, owner, ids = [], [], [], [], []
+            for ci in range(K):
+                sel = mask & (ci_of == ci)
+                n = int(sel.sum())
+                p_a = (n + kappa * prior[ci]) / (n_c + kappa)
+                w = n / (n + kappa)
+                seed = int(rs.randint(2**31 - 1))
+                if n >= 2 * self.min_points_per_component and len(np.unique(Z[sel], axis=0)) >= 2:
+                    k = min(max(1, round(np.sqrt(n / 20))), max(1, n // self.min_points_per_component),
+                            self.max_components)
+                    gm = _fit_mixture(Z[sel], k, np.random.default_rng(seed), self.reg_covar)
+                    for j in range(gm.n_components):
+                        pc = gm.precisions_cholesky_[j]
+                        means.append(gm.means_[j])
+                        chols.append(pc)
+                        logw.append(np.log(p_a * w) + np.log(gm.weights_[j]) + np.sum(np.log(np.diag(pc)))
+                                    - 0.5 * d * np.log(2 * np.pi))
+                        owner.append(ci)
+                        ids.append(next_id)
+                        next_id += 1
+                else:
+                    w = 0.0
+                for j in np.flatnonzero(pooled.component_class_ == ci):
+                    if w >= 1.0:
+                        break
+                    means.append(pooled.means_[j])
+                    chols.append(pooled.precisions_cholesky_[j])
+                    logw.append(np.log(p_a * (1.0 - w)) + in_class[j])
+                    owner.append(ci)
+                    ids.append(int(j))
+            owner = np.array(owner)
+            order = np.argsort(owner, kind="stable")
+            self.cells_[cell] = (np.array(means)[order], np.array(chols)[order], np.array(logw)[order], owner[order],
+                                 np.array(ids)[order], np.flatnonzero(np.r_[True, np.diff(owner[order]) != 0]))
+        del key_arr
+        self.n_boundaries_ = next_id
+        return self
+
+    def _cell_scores(self, cell, Z):
+        means, chols, logw, owner, ids, starts = cell
+        diff = Z[:, None, :] - means[None, :, :]
+        t = np.einsum("nmd,mde->nme", diff, chols)
+        return logw[None, :] - 0.5 * np.einsum("nme,nme->nm", t, t), owner, ids, starts
+
+    def _by_cell(self, X):
+        X = np.asarray(X, dtype=np.float64)
+        groups = {}
+        for i, key in enumerate(map(tuple, X[:, self.discrete_].tolist())):
+            groups.setdefault(key, []).append(i)
+        return X, groups
+
+    def classify(self, X):
+        """Return ``(actions, confidences, boundaries)`` for the rows of X."""
+        check_is_fitted(self)
+        X, groups = self._by_cell(X)
+        n = len(X)
+        actions = np.empty(n, dtype=self.classes_.dtype)
+        conf, bound = np.empty(n), np.empty(n, dtype=int)
+        Zall = (X[:, self.continuous_] - self.pooled_.mean_) / self.pooled_.scale_
+        K = len(self.classes_)
+        for key, rows in groups.items():
+            rows = np.asarray(rows)
+            cell = self.cells_.get(key)
+            if cell is None:
+                a, c, b = self.pooled_.classify(X[np.ix_(rows, self.continuous_)])
+                actions[rows], conf[rows], bound[rows] = a, c, b
+                continue
+            L, owner, ids, starts = self._cell_scores(cell, Zall[rows])
+            per = np.add.reduceat(np.exp(L - L.max(axis=1, keepdims=True)), starts, axis=1)
+            present = owner[starts]
+            full = np.zeros((len(rows), K))
+            full[:, present] = per
+            best = full.argmax(axis=1)
+            conf[rows] = full[np.arange(len(rows)), best] / full.sum(axis=1)
+            masked = np.where(owner[None, :] == best[:, None], L, -np.inf)
+            bound[rows] = ids[masked.argmax(axis=1)]
+            actions[rows] = self.classes_[best]
+        return actions, conf, bound
+
+    def predict(self, X):
+        """The action of highest posterior for each row."""
+        check_is_fitted(self)
+        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
+
+    def predict_proba(self, X):
+        """The posterior of each class given the row's cell (columns in the order of ``classes_``)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        X, groups = self._by_cell(X)
+        out = np.zeros((len(X), len(self.classes_)))
+        Zall = (X[:, self.continuous_] - self.pooled_.mean_) / self.pooled_.scale_
+        for key, rows in groups.items():
+            rows = np.asarray(rows)
+            cell = self.cells_.get(key)
+            if cell is None:
+                out[rows] = self.pooled_.predict_proba(X[np.ix_(rows, self.continuous_)])
+                continue
+            L, owner, _, starts = self._cell_scores(cell, Zall[rows])
+            per = np.add.reduceat(np.exp(L - L.max(axis=1, keepdims=True)), starts, axis=1)
+            out[np.ix_(rows, owner[starts])] = per
+            out[rows] /= out[rows].sum(axis=1, keepdims=True)
+        return out
+
+    def boundaries_for(self, X, actions):
+        X, groups = self._by_cell(X)
+        ci = np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
+        out = np.empty(len(X), dtype=int)
+        Zall = (X[:, self.continuous_] - self.pooled_.mean_) / self.pooled_.scale_
+        for key, rows in groups.items():
+            rows = np.asarray(rows)
+            cell = self.cells_.get(key)
+            if cell is None:
+                out[rows] = self.pooled_.boundaries_for(X[np.ix_(rows, self.continuous_)], np.asarray(actions)[rows])
+                continue
+            L, owner, ids, _ = self._cell_scores(cell, Zall[rows])
+            masked = np.where(owner[None, :] == ci[rows][:, None], L, -np.inf)
+            has = np.isfinite(masked).any(axis=1)
+            pooled = self.pooled_.boundaries_for(X[np.ix_(rows, self.continuous_)], np.asarray(actions)[rows])
+            out[rows] = np.where(has, ids[masked.argmax(axis=1)], pooled)
+        return out
 
 
 class _single_gaussian:
@@ -446,10 +652,10 @@ def make_classifier(policy, *, seed=0, start_components=None):
         if policy == "svm-rbf":
             return SklearnConfidenceClassifier(make_pipeline(StandardScaler(), SVC(kernel="rbf", gamma="scale")))
         raise ValueError(f"unknown policy {policy!r}; expected one of {CLASSIFIER_NAMES} or a classifier instance")
-    if isinstance(policy, GaussianMixtureClassifier):
+    if isinstance(policy, (GaussianMixtureClassifier, CellGaussianMixtureClassifier)):
         params = policy.get_params()
         params.update(random_state=seed, start_components=start_components or params["start_components"])
-        return GaussianMixtureClassifier(**params)
+        return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
         return SklearnConfidenceClassifier(policy.estimator)
     if isinstance(policy, (numbers.Number, bool)) or policy is None:

@@ -440,10 +440,10 @@ class CBAMixin:
 
     def _classifier(self, start, fixed):
         cfg = self._options
-        from .classifiers import GaussianMixtureClassifier, make_classifier  # scikit-learn, on first use
+        from .classifiers import make_classifier  # scikit-learn, on first use
 
         clf = make_classifier(cfg.policy, seed=0, start_components=start)
-        if fixed and isinstance(clf, GaussianMixtureClassifier):
+        if fixed and hasattr(clf, "search") and hasattr(clf, "start_components"):  # a GMM: the counts as given
             clf.search = False
         return clf
 

@@ -47,9 +47,9 @@ def policy_classes() -> dict:
     from sklearn.svm import SVC
     from sklearn.tree import DecisionTreeClassifier
 
-    from .classifiers import GaussianMixtureClassifier
+    from .classifiers import CellGaussianMixtureClassifier, GaussianMixtureClassifier
 
-    classes = (GaussianMixtureClassifier, DecisionTreeClassifier, ExtraTreesClassifier, GradientBoostingClassifier,
+    classes = (GaussianMixtureClassifier, CellGaussianMixtureClassifier, DecisionTreeClassifier, ExtraTreesClassifier, GradientBoostingClassifier,
                RandomForestClassifier, KNeighborsClassifier, LogisticRegression, GaussianNB, MLPClassifier, SVC)
     return {cls.__name__: cls for cls in classes}
 
@@ -166,7 +166,7 @@ def _policy_from_json(spec, field):
     if not _is_json(params):
         raise _Invalid(f"{field}.params", "values must be plain, finite JSON values")
     _check_size(params, f"{field}.params")
-    if cls is policy_classes()["GaussianMixtureClassifier"]:
+    if cls in (policy_classes()["GaussianMixtureClassifier"], policy_classes()["CellGaussianMixtureClassifier"]):
         _check_gmm_params(params, f"{field}.params")
         params = dict(params)
         if params.get("start_components") is not None:
@@ -222,6 +222,12 @@ def _check_gmm_params(params, where):
         raise _Invalid(f"{where}.reg_covar", f"must be a number > 0, got {_short(params['reg_covar'])}")
     if params.get("start_components") is not None:
         _components(params["start_components"], f"{where}.start_components")
+    if "discrete_features" in params:
+        v = params["discrete_features"]
+        if not (isinstance(v, list) and v and all(_int(j) and 0 <= j < 10_000 for j in v)):
+            raise _Invalid(f"{where}.discrete_features", f"must be a non-empty list of column indices, got {_short(v)}")
+    if "cell_prior" in params and not (_real(params["cell_prior"]) and params["cell_prior"] > 0):
+        raise _Invalid(f"{where}.cell_prior", f"must be a number > 0, got {_short(params['cell_prior'])}")
 
 
 def _int(v) -> bool:

@@ -2,8 +2,9 @@
 
 `parametrize_with_checks` runs every estimator check on both classes. Skipped by scikit-learn
 itself: the two array-API checks (``check_array_api_input``), which run only with the environment
-variable SCIPY_ARRAY_API set and an array-API library installed; nothing is skipped or expected to
-fail by us.
+variable SCIPY_ARRAY_API set and an array-API library installed. Expected to fail, by us: one
+check of `CellGaussianMixtureClassifier`, ``check_fit2d_1feature``, since a model that conditions
+on a discrete column needs a continuous one too (it says so in a ValueError).
 """
 
 import numpy as np
@@ -13,12 +14,59 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.mixture import GaussianMixture
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from cba.classifiers import GaussianMixtureClassifier, SklearnConfidenceClassifier, _fit_mixture, _kmeans, _m_step
+from cba.classifiers import (CellGaussianMixtureClassifier, GaussianMixtureClassifier, SklearnConfidenceClassifier,
+                             _fit_mixture, _kmeans, _m_step)
 
 
-@parametrize_with_checks([GaussianMixtureClassifier(), SklearnConfidenceClassifier(LogisticRegression())])
+def _expected_failures(estimator):
+    if isinstance(estimator, CellGaussianMixtureClassifier):
+        return {"check_fit2d_1feature": "needs a continuous feature besides the discrete one"}
+    return {}
+
+
+@parametrize_with_checks([GaussianMixtureClassifier(), SklearnConfidenceClassifier(LogisticRegression()),
+                          CellGaussianMixtureClassifier()], expected_failed_checks=_expected_failures)
 def test_scikit_learn_estimator_checks(estimator, check):
     check(estimator)
+
+
+def test_the_cell_model_conditions_on_the_discrete_feature():
+    """Two lanes in which the same continuous state calls for opposite actions: the cell model
+    learns each lane's rule; a lane never seen falls back to the pooled model."""
+    rng = np.random.default_rng(1)
+    lane = rng.integers(0, 2, 1000)
+    x = rng.normal(0, 1, 1000)
+    y = ((x > 0) ^ (lane == 1)).astype(int)
+    X = np.c_[lane, x, rng.normal(0, 1, 1000)]
+    cell = CellGaussianMixtureClassifier(random_state=0).fit(X, y)
+    Xt = np.c_[rng.integers(0, 2, 500), rng.normal(0, 1, 500), rng.normal(0, 1, 500)]
+    yt = ((Xt[:, 1] > 0) ^ (Xt[:, 0] == 1)).astype(int)
+    assert cell.score(Xt, yt) > 0.9
+    a, c, b = cell.classify(Xt)
+    np.testing.assert_allclose(cell.predict_proba(Xt).max(axis=1), c, rtol=1e-12)
+    assert b.max() < cell.n_boundaries_ and (cell.boundaries_for(Xt, a) == b).all()
+    unseen = cell.classify(np.array([[7.0, 0.5, 0.0]]))
+    np.testing.assert_array_equal(unseen[0], cell.pooled_.classify(np.array([[0.5, 0.0]]))[0])
+
+
+def test_the_cell_model_in_a_learner_saves_replays_and_refuses_bad_parameters(tmp_path):
+    from cba import CBALearner
+
+    rng = np.random.default_rng(2)
+    lane = rng.integers(0, 3, 300)
+    X = np.c_[lane, rng.normal(0, 1, (300, 2))]
+    y = ((X[:, 1] > 0) ^ (lane == 1)).astype(int)
+    learner = CBALearner(CellGaussianMixtureClassifier(discrete_features=(0,)), seed=3).fit(X, y)
+    again = CBALearner.load(learner.save(tmp_path / "l.json"))
+    probe = X[:20] + [0, 0.1, -0.1]
+    assert [again.decide(s) for s in probe] == [learner.decide(s) for s in probe]
+    import json
+
+    data = json.loads((tmp_path / "l.json").read_text())
+    data["config"]["policy"]["params"]["discrete_features"] = ["lane"]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="discrete_features: must be a non-empty list of column indices"):
+        CBALearner.load(tmp_path / "bad.json")
 
 
 def test_clone_and_the_posterior_is_the_confidence():
