@@ -43,6 +43,7 @@ import numpy as np
 from .methods import Method, get_method
 from .options import CONFIDENCE_MODES, OPTION_NAMES, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
+from .records import is_integer as _integer
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
                     read_json_file, software_versions)
 from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
@@ -579,20 +580,6 @@ class _Nearest:
 def _set_seed(clf, seed):
     if hasattr(clf, "search") and hasattr(clf, "random_state"):  # a GaussianMixtureClassifier
         clf.random_state = seed
-
-
-def _integer(v) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _real(v) -> bool:
-    """A finite real number (not a bool); an integer too large for a float is not one."""
-    if not isinstance(v, numbers.Real) or isinstance(v, bool):
-        return False
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
 
 
 def _read_learner_file(path):

@@ -12,11 +12,11 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import math
 import numbers
 from dataclasses import dataclass
 
 from .methods import METHODS, get_method
+from .records import is_integer as _integer, is_real as _real
 
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
 CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
@@ -34,20 +34,6 @@ class _Default:
 
 #: "Take the method's default" for ``confidence`` and ``distance_factor``.
 DEFAULT = _Default()
-
-
-def _integer(v) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _real(v) -> bool:
-    """A finite real number (not a bool); an integer too large for a float is not one."""
-    if not isinstance(v, numbers.Real) or isinstance(v, bool):
-        return False
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
 
 
 @dataclass(frozen=True)

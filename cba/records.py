@@ -107,6 +107,21 @@ class Demonstration:
         return {"state": list(self.state), "action": self.action, "source": self.source, "step": self.step}
 
 
+def is_integer(v) -> bool:
+    """An integer, not a bool (what a count or an action in a file must be)."""
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def is_real(v) -> bool:
+    """A finite real number, not a bool; an integer too large for a float is not one."""
+    if not isinstance(v, numbers.Real) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def _jsonable(v):
     if isinstance(v, float) and not math.isfinite(v):
         return str(v)

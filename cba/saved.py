@@ -22,12 +22,12 @@ from __future__ import annotations
 import functools
 import json
 import math
-import numbers
 import platform
 from pathlib import Path
 
 from .options import CLASSIFIER_NAMES
 from .records import MAX_ABS_STATE, SOURCES
+from .records import is_integer as _int, is_real as _real
 
 __all__ = ["POLICY_CLASSES", "policy_classes", "reject_constant", "MAX_FILE_BYTES", "policy_to_json", "policy_from_json", "check_saved_learner",
            "check_demonstrations", "check_model_info", "read_json_file", "software_versions", "version_differences"]
@@ -228,20 +228,6 @@ def _check_gmm_params(params, where):
             raise _Invalid(f"{where}.discrete_features", f"must be a non-empty list of column indices, got {_short(v)}")
     if "cell_prior" in params and not (_real(params["cell_prior"]) and params["cell_prior"] > 0):
         raise _Invalid(f"{where}.cell_prior", f"must be a number > 0, got {_short(params['cell_prior'])}")
-
-
-def _int(v) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _real(v) -> bool:
-    """A finite real number (not a bool); an integer too large for a float is not one."""
-    if not isinstance(v, numbers.Real) or isinstance(v, bool):
-        return False
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
 
 
 def _short(v, limit=60) -> str:

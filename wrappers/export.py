@@ -43,7 +43,6 @@ Example:
 from __future__ import annotations
 
 import json
-import math
 import re
 import shutil
 from dataclasses import dataclass
@@ -214,7 +213,6 @@ def recording_episodes(path, **replay_options) -> list[Episode]:
                     current = Episode(seed if isinstance(seed, int) else None, [step.obs_before], [], [], [], [],
                                       {k: [v] for k, v in _reset_info().items()})
                     episodes.append(current)
-                rec = step.record
                 current.observations.append(step.obs)
                 current.actions.append(int(cba["action"]))
                 current.rewards.append(float(step.reward))
