@@ -205,7 +205,8 @@ class CBAMixin:
         if n is not None and s.size != n:
             raise ValueError(f"state has length {s.size}, expected {n}")
         values = s.tolist()
-        if not (all(map(math.isfinite, values)) and max(map(abs, values)) <= MAX_ABS_STATE if s.size <= 64
+        if not (all(map(math.isfinite, values)) and -MAX_ABS_STATE <= min(values) and max(values) <= MAX_ABS_STATE
+                if s.size <= 64
                 else bool((np.abs(s) <= MAX_ABS_STATE).all())):  # small: a list is faster
             if not np.isfinite(s).all():
                 raise ValueError(f"state contains NaN or inf: {s.tolist()}")
@@ -265,7 +266,7 @@ class CBAMixin:
         else:
             tc = -math.inf
         tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
-        if math.isnan(c) or math.isnan(dist) or math.isinf(dist):
+        if not (c == c and dist < math.inf):  # NaN confidence, or a distance that overflowed
             raise ValueError(f"the policy's confidence ({c}) or distance ({dist}) for this state is not a finite "
                              f"number; state values must lie within +-{MAX_ABS_STATE:g}")
         return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)

@@ -316,7 +316,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                              f"expected {self._n_features} for {self.env.observation_space}")
         m = MAX_ABS_STATE
         values = s.tolist()
-        if not (all(map(math.isfinite, values)) and max(map(abs, values)) <= m if s.size <= 64  # small: faster
+        if not (all(map(math.isfinite, values)) and -m <= min(values) and max(values) <= m if s.size <= 64  # small
                 else bool((np.abs(s) <= m).all())):
             bad = [i for i, v in enumerate(values) if not -m <= v <= m]
             what = "NaN or inf" if not np.isfinite(s).all() else f"values beyond +-{m:g}, which overflow distances"
