@@ -278,11 +278,11 @@ def read_recording(path) -> Recording:
                 if not isinstance(obj, dict):
                     raise ValueError("not a JSON object")
             except (ValueError, UnicodeDecodeError, RecursionError) as e:
+                why = "nested too deeply" if isinstance(e, RecursionError) else str(e)
                 if i == 1:
                     what = "empty file, not a recording" if not raw.strip() else \
-                        "not a recording (the first line is not a JSON header)"
+                        f"not a recording (the first line is not a JSON header: {why})"
                     raise RecordingError(f"{path}:1: {what}") from None
-                why = "nested too deeply" if isinstance(e, RecursionError) else str(e)
                 pending = RecordingError(f"{path}:{i}: corrupted line ({why})")
                 if not whole:  # the last line, cut off: dropped
                     truncated = True

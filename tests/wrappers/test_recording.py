@@ -66,7 +66,7 @@ def test_resuming_drops_a_cut_off_line_and_appends(tmp_path):
 
 @pytest.mark.parametrize("content, message", [
     (b"", ":1: empty file"),
-    (b"hello\n", ":1: not a recording (the first line is not a JSON header)"),
+    (b"hello\n", ":1: not a recording (the first line is not a JSON header: Expecting value"),
     (b'{"type": "frame"}\n', ":1: not a recording (no header with a schema version)"),
     (b'{"type": "header", "schema": 99}\n', ":1: unknown schema version 99"),
     (b'{"type": "header", "schema": 1}\nnot json\n{"type": "note"}\n', ":2: corrupted line"),
