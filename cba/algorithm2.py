@@ -197,12 +197,6 @@ class Algorithm2:
         self.running = None
         self._waiting = False
 
-    def restart_initial_phase_check(self):
-        """Re-check whether the initial phase is over (after the learner's demonstrations were replaced)."""
-        self._initial_finished = self.initial_demos == 0
-        self._finished_at = 0
-        self._phase_end = None
-
     # -- one time step --------------------------------------------------------------------------
 
     def step(self, state, key=None, *, action_complete=True, ask=None, checked=False) -> Step:

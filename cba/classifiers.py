@@ -33,7 +33,16 @@ __all__ = [
 from .options import CLASSIFIER_NAMES  # noqa: E402  (the names live where the options are checked)
 
 
-class GaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
+class _ConfidenceClassifier(ClassifierMixin, BaseEstimator):
+    """What the confidence classifiers share: ``predict`` is ``classify``'s actions on checked input."""
+
+    def predict(self, X):
+        """The chosen action of each row (the input is checked; `classify` trusts it)."""
+        check_is_fitted(self)
+        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
+
+
+class GaussianMixtureClassifier(_ConfidenceClassifier):
     """One Gaussian mixture per action class (Chernova & Veloso, 2007): the paper's policy.
 
     Each class k gets a mixture fitted to its states; the number of components is chosen per class
@@ -163,11 +172,6 @@ class GaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
         per_class = self._per_class(X)[1]
         return per_class / per_class.sum(axis=1, keepdims=True)
 
-    def predict(self, X):
-        """The action of highest posterior for each row (the input is checked; `classify` trusts it)."""
-        check_is_fitted(self)
-        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
-
     def classify(self, X):
         """Return ``(actions, confidences, boundaries)`` for the rows of X: C(s) -> (a, c, db)."""
         if not hasattr(self, "means_"):
@@ -192,7 +196,7 @@ class GaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
         return masked.argmax(axis=1)
 
 
-class CellGaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
+class CellGaussianMixtureClassifier(_ConfidenceClassifier):
     """Gaussian mixtures that condition on discrete features (the highway's lane): one cell per value.
 
     The discrete columns (``discrete_features``, e.g. the lane, column 0 of the highway's state)
@@ -354,11 +358,6 @@ class CellGaussianMixtureClassifier(ClassifierMixin, BaseEstimator):
             actions[rows] = self.classes_[best]
         return actions, conf, bound
 
-    def predict(self, X):
-        """The action of highest posterior for each row."""
-        check_is_fitted(self)
-        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
-
     def predict_proba(self, X):
         """The posterior of each class given the row's cell (columns in the order of ``classes_``)."""
         check_is_fitted(self)
@@ -519,7 +518,7 @@ def _logsumexp(a):
     return safe + np.log(np.exp(a - safe[:, None]).sum(axis=1))
 
 
-class SklearnConfidenceClassifier(ClassifierMixin, BaseEstimator):
+class SklearnConfidenceClassifier(_ConfidenceClassifier):
     """Any scikit-learn classifier as a confidence classifier; one decision boundary per class.
 
     The estimator is cloned at ``fit``; the instance you pass is never changed.
@@ -556,11 +555,6 @@ class SklearnConfidenceClassifier(ClassifierMixin, BaseEstimator):
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)
         return self
-
-    def predict(self, X):
-        """The chosen class of each row."""
-        check_is_fitted(self)
-        return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
 
     def predict_proba(self, X):
         """The wrapped estimator's probabilities (one class seen: 1 for it)."""

@@ -210,7 +210,6 @@ class Replay:
         if fields["learner_state"]:  # the learner had demonstrations before the recording began
             try:
                 self.wrapper.learner.restore(fields["learner_state"], where=f"{at}: learner_state")
-                self.wrapper.loop.restart_initial_phase_check()
             except ValueError as e:
                 self.wrapper.close()
                 raise RecordingError(str(e)) from None

@@ -116,6 +116,7 @@ class _Run:
         self.training_lanes = [0] * 5
         self.stats = {}
         self.next_eval = config.initial_demos + config.eval_every
+        self._decision_open = False  # a training decision is counted and not yet closed
 
     # -- what teachers call ---------------------------------------------------------------
 
@@ -237,17 +238,15 @@ class _Run:
                                     record_header={"made_by": f"cbatui experiment: simulated teacher ({self.method})"})
         self._wrapper = w
         self.obs, self.info = w.reset(seed=self.seed)
-        stopped, open_decision = None, False
+        stopped = None
         while stopped is None:
             key = None
             at_decision = bool(self.info["action_complete"])
             if at_decision:
                 if self.phase == "training":
-                    stopped = self._next_decision(teacher.stop_rules, open_decision)
+                    stopped = self._next_decision(teacher.stop_rules)
                     if stopped:
-                        open_decision = False
                         break
-                    open_decision = True
                 self._tick("decisions")
                 key = teacher.see(self.obs, self.info)
             n = len(learner.demonstrations)
@@ -267,16 +266,18 @@ class _Run:
                 self._start_training(judge)
             elif not self.info["action_complete"]:
                 stopped = self._stop_reason(())
-        return stopped, open_decision
+        return stopped
 
-    def _next_decision(self, rules, open_decision):
+    def _next_decision(self, rules):
         """A decision point of the training phase: close the previous decision (if one is open),
-        check the stopping rules, and count the next one. Returns the stop reason, or None."""
-        if open_decision:
+        check the stopping rules, and open the next one. Returns the stop reason, or None."""
+        if self._decision_open:
             self._close_decision()
+            self._decision_open = False
             stopped = self._stop_reason(rules)
             if stopped:
                 return stopped
+        self._decision_open = True
         self.decisions += 1
         return None
 
@@ -305,14 +306,12 @@ class _Run:
             self._step(action)
         self.learner.fit(states, actions)
         self._start_training(judge)
-        stopped, open_decision = None, False
+        stopped = None
         while stopped is None:
             if self.info["action_complete"]:
-                stopped = self._next_decision(teacher.stop_rules, open_decision)
+                stopped = self._next_decision(teacher.stop_rules)
                 if stopped:
-                    open_decision = False
                     break
-                open_decision = True
                 self._tick("decisions")
                 teacher_action = judge.teacher_action(self.obs, self.info)
                 action = teacher.decide(self, self.obs, self.info, teacher_action)
@@ -320,7 +319,7 @@ class _Run:
             self._step(action)
             if not self.info["action_complete"]:
                 stopped = self._stop_reason(())
-        return stopped, open_decision
+        return stopped
 
     def run(self) -> dict:
         t0, c0 = time.perf_counter(), time.process_time()
@@ -332,10 +331,10 @@ class _Run:
                       oscillation_window=cfg.oscillation_window)
         teacher = make_teacher(self.method, judge, cfg, np.random.default_rng([self.seed, 7]))
         if isinstance(teacher, WrapperTeacher):
-            stopped, open_decision = self._through_the_wrapper(judge, teacher)
+            stopped = self._through_the_wrapper(judge, teacher)
         else:
-            stopped, open_decision = self._baseline(judge, teacher)
-        if open_decision:
+            stopped = self._baseline(judge, teacher)
+        if self._decision_open:
             self._close_decision()
         if self.evaluations[-1]["demonstrations"] != len(self.learner.demonstrations) or \
                 self.evaluations[-1]["trained_on"] != self.learner.trained_on:
