@@ -9,11 +9,11 @@ With ``--ceiling`` it instead measures what the classifier can learn from the te
 on the fixed segment, and how well the 4 observed features determine the teacher's action
 (cross-validated k-nearest-neighbour accuracy and balanced accuracy, and a decision tree's balanced
 accuracy, on the noisy observation, on the noise-free features, and on the noise-free features plus
-the closing speed of the nearest car in each lane). ``--driver feature`` uses `FeatureDriver`.
+the closing speed of the nearest car in each lane). The teacher is `FeatureDriver` (``--driver planner``: `ScriptedDriver`).
 
 Usage:
     python bench/experiment.py [--seeds 0] [--method all] [--workers N] [--json FILE]
-    python bench/experiment.py --ceiling [--seeds 0] [--policy gmm] [--driver feature]
+    python bench/experiment.py --ceiling [--seeds 0] [--policy gmm] [--driver planner]
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ def main(argv=None) -> int:
     parser.add_argument("--policy", default="gmm")
     parser.add_argument("--teacher", action="append", default=[], metavar="KEY=VALUE",
                         help="a driver option for the simulated teacher, e.g. horizon=5 (repeatable)")
-    parser.add_argument("--driver", default="planner", choices=("planner", "feature"),
-                        help="the teacher: planner (ScriptedDriver, default) or feature (FeatureDriver)")
+    parser.add_argument("--driver", default="feature", choices=("feature", "planner"),
+                        help="the teacher: feature (FeatureDriver, default) or planner (ScriptedDriver)")
     args = parser.parse_args(argv)
     args.teacher_kwargs = {}
     for item in args.teacher:

@@ -48,9 +48,9 @@ def add_arguments(parser):
                    help="CE_S's fixed thresholds to sweep; the best is reported (default 0.8,0.9,0.95,0.99)")
     g.add_argument("--teacher-inconsistency", type=float, default=0.0,
                    help="chance the scripted teacher picks among equally good actions at random (default 0)")
-    g.add_argument("--driver", default="planner", choices=("planner", "feature"),
-                   help="the highway's scripted teacher: planner (ScriptedDriver, plans over every car; default) "
-                        "or feature (FeatureDriver, a function of the noise-free state)")
+    g.add_argument("--driver", default=None, choices=("feature", "planner"),
+                   help="the highway's scripted teacher: feature (FeatureDriver, a function of the noise-free "
+                        "state; default) or planner (ScriptedDriver, plans over every car and their speeds)")
     g.add_argument("--domain", default="highway", choices=("highway", "toy"),
                    help="highway (the paper's road, default) or toy (a tiny stand-in for tests)")
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
@@ -69,7 +69,7 @@ def _config(args):
                             eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
                             ce_s_thresholds=thresholds, teacher_kwargs=teacher,
-                            driver=getattr(args, "driver", "planner"))
+                            driver=getattr(args, "driver", None) or "feature")
 
 
 class _Progress:
@@ -192,7 +192,7 @@ def run(args) -> int:
     export = getattr(args, "export", None)
     if export is not None:
         _check_export(export, args.domain)
-    domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, config.driver)
+    domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, args.driver or "")
     progress = None if args.no_progress else _Progress()
     try:
         result = run_experiment(methods, seeds, config, domain=domain, workers=args.workers, progress=progress,

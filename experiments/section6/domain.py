@@ -1,7 +1,7 @@
 """Where the experiment runs: `Domain` names an environment, its scripted driver and its evaluation.
 
 A `Domain` is plain data (it crosses process boundaries): ``Domain("highway")`` is the paper's
-road (``cba/PaperHighway-v0``, `wrappers.highway.ScriptedDriver`, `wrappers.highway.evaluate`);
+road (``cba/PaperHighway-v0``, `wrappers.highway.FeatureDriver` by default, `wrappers.highway.evaluate`);
 ``Domain("toy")`` is the tiny stand-in of `experiments.section6.toy` that the unit tests use.
 
 Example:
@@ -24,9 +24,10 @@ __all__ = ["Domain", "DOMAINS", "DRIVERS"]
 from wrappers import ENV_ID
 #: The domains a `Domain` can name.
 DOMAINS = ("highway", "toy")
-#: The highway's teachers: ``"planner"`` (`wrappers.highway.ScriptedDriver`, plans over every car)
-#: or ``"feature"`` (`wrappers.highway.FeatureDriver`, a function of the noise-free state).
-DRIVERS = ("planner", "feature")
+#: The highway's teachers: ``"feature"`` (`wrappers.highway.FeatureDriver`, a function of the
+#: noise-free state; the default) or ``"planner"`` (`wrappers.highway.ScriptedDriver`, plans over
+#: every car). The toy domain has only its `ToyDriver`, named ``"toy"``.
+DRIVERS = ("feature", "planner")
 
 
 @dataclass(frozen=True)
@@ -46,16 +47,20 @@ class Domain:
     """Configuration for the environment."""
     teacher_kwargs: dict = field(default_factory=dict)
     """Options for the scripted driver (e.g. ``inconsistency``)."""
-    driver: str = "planner"
-    """The highway's teacher, one of `DRIVERS` (the toy domain has only its `ToyDriver`)."""
+    driver: str = ""
+    """The highway's teacher, one of `DRIVERS`; empty for the domain's own (``"feature"`` on the
+    highway, ``"toy"`` on the toy road, which has only its `ToyDriver`)."""
 
     def __post_init__(self):
         if self.name not in DOMAINS:
             raise ValueError(f"unknown domain {self.name!r}; expected one of {DOMAINS}")
-        if self.driver not in DRIVERS:
+        if not self.driver:
+            object.__setattr__(self, "driver", "toy" if self.name == "toy" else DRIVERS[0])
+        if self.name == "toy":
+            if self.driver != "toy":
+                raise ValueError(f"the toy domain has only its ToyDriver; driver {self.driver!r} needs the highway")
+        elif self.driver not in DRIVERS:
             raise ValueError(f"unknown driver {self.driver!r}; expected one of {DRIVERS}")
-        if self.name == "toy" and self.driver != "planner":
-            raise ValueError(f"the toy domain has only its ToyDriver; driver {self.driver!r} needs the highway")
 
     def make_env(self):
         """A new training environment (seed it with ``reset(seed=...)``)."""

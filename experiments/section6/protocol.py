@@ -108,9 +108,10 @@ class ExperimentConfig:
     """Extra configuration for the environment (``gymnasium.make(..., **env_kwargs)``)."""
     teacher_kwargs: dict = field(default_factory=dict)
     """Extra options for the scripted driver (e.g. ``inconsistency``)."""
-    driver: str = "planner"
-    """The highway's teacher: ``"planner"`` (`wrappers.highway.ScriptedDriver`) or ``"feature"``
-    (`wrappers.highway.FeatureDriver`, whose action is a function of the noise-free state)."""
+    driver: str = "feature"
+    """The highway's teacher: ``"feature"`` (`wrappers.highway.FeatureDriver`, whose action is a
+    function of the noise-free state) or ``"planner"`` (`wrappers.highway.ScriptedDriver`, which
+    plans over every car and their speeds, so no policy of the state can copy it exactly)."""
 
     def __post_init__(self):
         if self.driver not in ("planner", "feature"):

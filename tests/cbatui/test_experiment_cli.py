@@ -127,7 +127,7 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
         raise Stop
 
     monkeypatch.setattr(experiments.section6, "run_experiment", fake)
-    for argv, name, cls in (([], "planner", ScriptedDriver), (["--driver", "feature"], "feature", FeatureDriver)):
+    for argv, name, cls in (([], "feature", FeatureDriver), (["--driver", "planner"], "planner", ScriptedDriver)):
         with pytest.raises(Stop):
             main(["experiment", "--method", "cba", *TINY, *argv])
         config, domain = seen[-1]

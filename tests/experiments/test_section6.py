@@ -543,9 +543,9 @@ def test_doctests(module):
 def test_driver_option_reaches_the_teacher(monkeypatch):
     from wrappers.highway import FeatureDriver, ScriptedDriver
 
-    assert type(Domain("highway").make_driver(0)) is ScriptedDriver
-    driver = Domain("highway", teacher_kwargs={"inconsistency": 0.1}, driver="feature").make_driver(4)
-    assert type(driver) is FeatureDriver and driver.inconsistency == 0.1 and driver.seed == 4
+    assert type(Domain("highway").make_driver(0)) is FeatureDriver
+    driver = Domain("highway", teacher_kwargs={"inconsistency": 0.1}, driver="planner").make_driver(4)
+    assert type(driver) is ScriptedDriver and driver.inconsistency == 0.1 and driver.seed == 4
     # a run's judge is built from the driver that ExperimentConfig.driver names
     import experiments.section6.runner as runner
 
@@ -567,7 +567,7 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
 
 
 def test_driver_option_is_recorded_and_checked():
-    assert ExperimentConfig().to_dict()["driver"] == "planner"
+    assert ExperimentConfig().to_dict()["driver"] == "feature"
     assert ExperimentConfig(driver="feature").to_dict()["driver"] == "feature"
     with pytest.raises(ValueError, match="driver"):
         ExperimentConfig(driver="person")
@@ -575,10 +575,11 @@ def test_driver_option_is_recorded_and_checked():
         Domain("highway", driver="person")
     with pytest.raises(ValueError, match="toy domain"):
         Domain("toy", driver="feature")
+    assert Domain("highway").driver == "feature" and Domain("toy").driver == "toy"
     result = run_experiment(["cd"], [0], ExperimentConfig(initial_demos=20, eval_every=10, eval_steps=20,
                                                           max_demos=30, max_steps=40, quiet_decisions=10),
                             domain=Domain("toy"), workers=1)
-    assert result["domain"]["driver"] == "planner" and result["config"]["driver"] == "planner"
+    assert result["domain"]["driver"] == "toy" and result["config"]["driver"] == "feature"
 
 
 def test_env_settings_reach_the_evaluation(monkeypatch):

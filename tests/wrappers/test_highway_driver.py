@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wrappers  # noqa: F401
-from wrappers.highway import FeatureDriver, ScriptedDriver, evaluate
+from wrappers.highway import FeatureDriver, ScriptedDriver, evaluate, evaluate_segments
 from wrappers.highway.driver import CONTACT_COST
 from wrappers.highway.geometry import FORWARD, LEFT, RIGHT
 from wrappers.teachers import Driver, is_mistake
@@ -210,15 +210,22 @@ def test_feature_driver_is_a_function_of_the_noise_free_features():
     [
         ((2, 25, 25, 25), FORWARD),    # nothing close: keep the lane
         ((2, 25, 5, 25), LEFT),        # close ahead: the left lane first
+        ((2, 25, 12, 25), LEFT),       # the centre is left earlier (it has no always-free neighbour)
         ((2, 4, 5, 25), RIGHT),        # the left lane is taken: the right lane
-        ((2, 4, 5, 3), FORWARD),       # nowhere to go
+        ((2, 4, 8, 3), FORWARD),       # nowhere to go, but room for one more step
+        ((2, 4, 5, 3), LEFT),          # nowhere to go and no room: the freest neighbour
         ((1, 25, 25, 25), RIGHT),      # the left lane: move to a clear centre
+        ((1, 12, 15, 25), FORWARD),    # ... not into a centre that is only safe
         ((1, 5, 3, 25), LEFT),         # boxed in on the left lane: the left shoulder
+        ((3, 25, 12, 8), RIGHT),       # close ahead on the right lane, centre not clear: the shoulder
         ((0, 25, 25, 25), RIGHT),      # back from the left shoulder
-        ((0, -3, 25, 25), FORWARD),    # ... but not right behind a car that just passed
+        ((0, -3, 25, 25), FORWARD),    # ... not behind a car that just passed (it may hide one ahead)
+        ((0, -15, 25, 25), RIGHT),     # ... once it is far enough behind
+        ((0, -1, 25, 25), FORWARD),    # ... nor beside one
         ((3, 25, 25, 25), LEFT),       # from the right lane to the centre
         ((4, 25, 25, 25), LEFT),       # back from the right shoulder
         ((4, 25, 25, 4), FORWARD),     # ... not while the right lane is taken
+        ((4, 25, 5, 25), FORWARD),     # ... nor while the centre is not safe
     ],
 )
 def test_feature_driver_rules(features, action):
@@ -250,9 +257,9 @@ def test_feature_driver_inconsistency_is_seeded_and_within_the_acceptable():
     "kwargs, fragment",
     [
         ({"inconsistency": 2.0}, "inconsistency"),
-        ({"close": 0.0}, "close"),
-        ({"settle": -1.0}, "settle"),
-        ({"clear": 5.0, "safe": 7.0}, "clear"),
+        ({"slack": -1.0}, "slack"),
+        ({"tolerance": float("nan")}, "tolerance"),
+        ({"max_closing_mps": 0.0}, "max_closing_mps"),
     ],
 )
 def test_feature_driver_bad_arguments(kwargs, fragment):
@@ -267,10 +274,44 @@ def test_feature_driver_bad_features():
         FeatureDriver().rule_action([7.0, 1.0, 1.0, 1.0])
 
 
+def test_feature_driver_never_moves_towards_a_hidden_car():
+    """A car behind in a lane hides the one ahead: the rule treats the lane as free only as far
+    as the car behind is, and the judgement agrees that moving in would touch the hidden car."""
+    d = FeatureDriver()
+    # the agent on the left shoulder; lane 1 has a car 7.5 m behind and a hidden one 15 m ahead
+    _, info = road([(1, -7.5, 5.0), (1, 15.0, 15.0)], lane=0)
+    assert info["true_features"][1] == pytest.approx(-3.0)
+    assert d(None, info) == FORWARD
+    assert d.acceptable_actions(info) == (FORWARD,)
+    assert d.would_collide(info, RIGHT)
+
+
+def test_feature_driver_thresholds_follow_the_lane_change():
+    """Longer lane changes need more room; the thresholds are ordered."""
+    d = FeatureDriver()
+    for n in (1, 3, 5):
+        t = d.thresholds(n)
+        assert t["room"] < t["safe"] < t["clear"] < t["centre_clear"]
+    assert d.thresholds(1)["safe"] < d.thresholds(3)["safe"] < d.thresholds(5)["safe"]
+    assert FeatureDriver(slack=2.0).thresholds(3)["safe"] == pytest.approx(d.thresholds(3)["safe"] + 1.5)
+
+
+def test_feature_driver_tolerates_choices_within_its_band():
+    """At the edge of a rule both actions are acceptable; far from every edge only one is."""
+    d = FeatureDriver()
+    edge = d.thresholds(3)["clear"]
+    _, info = road([(2, (edge + 0.3) * 2.5, 10.0)])
+    assert set(d.acceptable_actions(info)) == {FORWARD, LEFT}
+    assert FeatureDriver(tolerance=0.0).acceptable_actions(info) == (FORWARD,)
+    _, info = road([])
+    assert d.acceptable_actions(info) == (FORWARD,)
+
+
 @pytest.mark.slow
-def test_feature_driver_on_the_evaluation_segment():
-    """Not collision-free (the features hide cars), but far better than driving straight (28.7%)."""
-    result = evaluate(FeatureDriver())
-    assert result["collision_percent"] < 2.0
-    p = result["lane_preference"]
-    assert p[3] < min(p[0], p[1], p[2])   # the right lane is the least used
+def test_feature_driver_is_safe_over_the_segments():
+    """Issue #11's bar for the default teacher: collision-free on the paper's segment, at most
+    0.2% of the timesteps averaged over the evaluation segments."""
+    assert evaluate(FeatureDriver())["collision_percent"] == 0.0
+    result = evaluate_segments(FeatureDriver())
+    assert result["collision_percent"] <= 0.2
+

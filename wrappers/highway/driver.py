@@ -45,6 +45,7 @@ import numpy as np
 
 from wrappers.highway.geometry import (
     CAR_LENGTH_M,
+    DISTANCE_UNIT_M,
     DT,
     FORWARD,
     LEFT,
@@ -62,9 +63,11 @@ __all__ = [
     "FEATURE_LANE_RANK",
     "HEADWAY_COST",
     "LANE_COST",
+    "MAX_CLOSING_MPS",
     "NEAR_COST",
     "FeatureDriver",
     "ScriptedDriver",
+    "lane_change_exposure",
 ]
 
 CONTACT_COST = 10_000.0
@@ -276,65 +279,109 @@ FEATURE_LANE_RANK: tuple[int, ...] = (2, 1, 0, 4, 3)
 """`FeatureDriver`'s preference rank of lanes 0..4 (0 best): centre, left lane, left shoulder,
 right shoulder, right lane (the paper's teacher, as in `LANE_COST`)."""
 
+#: The largest closing speed [m/s] of the default road (60 mph against a 20 mph car).
+MAX_CLOSING_MPS = (60.0 - 20.0) * 0.44704
+
+
+def lane_change_exposure(lane_change_steps: int) -> int:
+    """How many steps of a lane change pass before the agent no longer overlaps its old lane.
+
+    Example:
+        >>> [lane_change_exposure(n) for n in (1, 2, 3, 5)]
+        [1, 2, 2, 3]
+    """
+    offsets = lane_change_offsets(lane_change_steps)
+    return 1 + int(np.argmax(~lateral_overlap(offsets, 0.0)))
+
 
 class FeatureDriver:
-    """A teacher whose action is a function of the noise-free state ``info["true_features"]`` only.
+    """A teacher whose action is a function of the noise-free state ``info["true_features"]`` only,
+    with room derived from the road's physics rather than tuned.
 
     The state is (lane, d_l, d_c, d_r): the agent's lane 0..4 and the signed distance [units of
-    2.5 m, clipped to +-25] to the nearest car in each traffic lane 1..3 (ahead > 0). The rules
-    are those a person reading the paper's screen could follow:
+    2.5 m, clipped to +-25] to the nearest car *by absolute distance* in each traffic lane 1..3
+    (ahead > 0). What the rule knows of a lane is its **free distance** ``F``: how far ahead the
+    lane is certainly free. A car ahead at ``d`` gives ``F = d``; a car behind at ``d <= -2`` gives
+    ``F = |d|`` (a car ahead, hidden by it, can be no nearer than it); a car alongside
+    (``-2 < d < 0``) makes the lane blocked; the shoulders are always free. Every other car is slower
+    than the agent, so a car behind never catches up, and one ahead closes at most ``c`` units per
+    step (``max_closing_mps``, 40 mph on the default road). With ``n`` steps per lane change, of
+    which the first ``k`` still overlap the old lane (`lane_change_exposure`), and ``slack`` units
+    of room a person keeps on top:
 
-    - in a traffic lane whose car is *close* ahead (``-behind < d < close``), move to the
-      adjacent lane that is *clear* (no car in ``-behind < d < clear``; the shoulders always
-      are), the better one by `FEATURE_LANE_RANK`; failing that to one that is *safe*
-      (no car in ``-behind < d < safe``); failing that keep the lane;
-    - otherwise keep the lane, except: from the left shoulder return to the left lane, from the
-      left or the right lane move to the centre when it is clear, and from the right shoulder
-      move to the right lane when the right lane is clear and the centre safe; for these
-      optional moves a car that has just passed must be ``settle`` behind (it may hide one ahead).
+    - ``safe = 2 + (n + k) c + slack``: a lane the agent can move into and, if need be, leave again;
+      the rule leaves its own lane when its ``F`` falls below it (``close = safe``);
+    - ``clear = safe + n c``: the room a move into a lane needs when it is not an escape, so that
+      the agent does not have to leave it again at once; from the centre lane, which has no
+      always-free neighbour, the rule leaves at ``clear`` and moves into it only at ``clear + n c``.
+
+    The rules: when the own lane's car is close, move to the better adjacent lane (by
+    `FEATURE_LANE_RANK`) that is clear, else to one that is safe, else keep the lane while it has
+    room for one more step (``2 + k c + slack``), else take the freest neighbour. Otherwise move
+    back towards the centre: from a shoulder into a clear lane (from the right shoulder only when
+    the centre is safe too), from the left or right lane into a clear centre.
+
+    What it cannot see: the second car of a lane, and closing speeds. So it waits on a shoulder
+    until a lane is certainly free, which is often on the paper's dense road (``docs/highway.md``
+    has its lane preference and collisions over the evaluation segments).
 
     Its safety judgement (`would_collide`) looks at the whole road: it is a `ScriptedDriver`'s
-    prediction with perfect perception. `acceptable_actions` is the rule's own action (the
-    labels are consistent), or, when that action is on a collision course, every action that
-    is not.
+    prediction with perfect perception. `acceptable_actions` are the actions the rule takes
+    anywhere within ``tolerance`` units of the true distances (a person cannot tell distances that
+    close apart, and the agent sees them through noise), or, when those are on a collision
+    course, every action that is not.
 
     Args:
         seed: seed of the generator behind ``inconsistency``.
         inconsistency: probability (0..1) of a uniform pick among the acceptable actions.
-        close: distance ahead [units] below which the car in the agent's lane is "close" (> 0).
-        clear: distance ahead [units] a lane must be free of cars to move into it (>= safe).
-        safe: the smaller free distance ahead [units] accepted when no lane is clear (> 0).
-        behind: a car this far behind [units] or more no longer matters (> 0) when escaping.
-        settle: the same for the optional moves back to a better lane (> 0).
+        slack: room [units] kept on top of the physical minimum (>= 0).
+        tolerance: half-width [units] of the band of distances judged alike (>= 0).
+        max_closing_mps: the largest closing speed of a car ahead [m/s] (> 0).
 
     Example:
         >>> d = FeatureDriver()
-        >>> info = {"true_features": [2.0, 25.0, 6.0, 3.0]}   # centre, a car 15 m ahead
-        >>> d(None, info)                                      # the left lane is free: go left
+        >>> info = {"true_features": [2.0, 25.0, 6.0, 3.0]}    # centre, a car 15 m ahead
+        >>> d(None, info)                                       # the left lane is free: go left
         1
-        >>> info["true_features"] = [2.0, 5.0, 6.0, 25.0]      # the left lane is not
+        >>> info["true_features"] = [2.0, 5.0, 6.0, 25.0]       # the left lane is not
         >>> d(None, info)
         2
         >>> d(None, {"true_features": [0.0, 25.0, 25.0, 25.0]})  # back from the left shoulder
         2
+        >>> d(None, {"true_features": [0.0, -8.0, 25.0, 25.0]})  # a car ahead may hide behind it
+        0
     """
 
-    def __init__(self, seed: int = 0, *, inconsistency: float = 0.0, close: float = 10.0, clear: float = 12.0,
-                 safe: float = 7.0, behind: float = 2.5, settle: float = 5.0) -> None:
+    def __init__(self, seed: int = 0, *, inconsistency: float = 0.0, slack: float = 0.5, tolerance: float = 1.0,
+                 max_closing_mps: float = MAX_CLOSING_MPS) -> None:
         if not 0.0 <= inconsistency <= 1.0:
             raise ValueError(f"FeatureDriver: inconsistency must be in [0, 1], got {inconsistency!r}")
-        for name, value in (("close", close), ("clear", clear), ("safe", safe), ("behind", behind),
-                            ("settle", settle)):
-            if not value > 0:
-                raise ValueError(f"FeatureDriver: {name} must be > 0, got {value!r}")
-        if clear < safe:
-            raise ValueError(f"FeatureDriver: clear ({clear!r}) must be >= safe ({safe!r})")
+        for name, value, low in (("slack", slack, 0.0), ("tolerance", tolerance, 0.0)):
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low):
+                raise ValueError(f"FeatureDriver: {name} must be a finite number >= {low:g}, got {value!r}")
+        if not (isinstance(max_closing_mps, (int, float)) and np.isfinite(max_closing_mps) and max_closing_mps > 0):
+            raise ValueError(f"FeatureDriver: max_closing_mps must be a finite number > 0, got {max_closing_mps!r}")
         self.seed = seed
         self.inconsistency = float(inconsistency)
-        self.close, self.clear, self.safe, self.behind = float(close), float(clear), float(safe), float(behind)
-        self.settle = float(settle)
+        self.slack, self.tolerance = float(slack), float(tolerance)
+        self.max_closing_mps = float(max_closing_mps)
         self.rng = np.random.default_rng(seed)
         self._planner = ScriptedDriver(seed)
+
+    def thresholds(self, lane_change_steps: int = 3) -> dict[str, float]:
+        """The rule's distances [units] for a lane change of ``lane_change_steps`` steps.
+
+        Example:
+            >>> {k: round(v, 2) for k, v in FeatureDriver().thresholds(3).items()}
+            {'room': 5.36, 'safe': 9.65, 'clear': 13.94, 'centre_clear': 18.24}
+        """
+        n = int(lane_change_steps)
+        c = self.max_closing_mps * DT / DISTANCE_UNIT_M
+        k = lane_change_exposure(n)
+        touch = CAR_LENGTH_M / DISTANCE_UNIT_M
+        safe = touch + (n + k) * c + self.slack
+        return {"room": touch + k * c + self.slack, "safe": safe, "clear": safe + n * c,
+                "centre_clear": safe + 2 * n * c}
 
     # ------------------------------------------------------------------ policy
     def __call__(self, obs, info: dict) -> int:
@@ -342,9 +389,9 @@ class FeatureDriver:
         if self.inconsistency > 0 and self.rng.random() < self.inconsistency:
             choices = self.acceptable_actions(info)
             return int(choices[self.rng.integers(len(choices))])
-        return self.rule_action(info["true_features"])
+        return self.rule_action(info["true_features"], info.get("lane_change_steps", 3))
 
-    def rule_action(self, features) -> int:
+    def rule_action(self, features, lane_change_steps: int = 3) -> int:
         """The action of the rules for the noise-free state ``(lane, d_l, d_c, d_r)``.
 
         Example:
@@ -357,43 +404,79 @@ class FeatureDriver:
         lane = int(round(f[0]))
         if not 0 <= lane < N_LANES:
             raise ValueError(f"FeatureDriver: lane must be 0..{N_LANES - 1}, got {f[0]!r}")
+        t = self.thresholds(lane_change_steps)
+        touch = CAR_LENGTH_M / DISTANCE_UNIT_M
         dist = {l: float(f[1 + i]) for i, l in enumerate(TRAFFIC_LANES)}
 
-        def free(l: int, ahead: float, behind: float = self.behind) -> bool:
-            return l not in dist or not -behind < dist[l] < ahead
+        def free(l: int) -> float:
+            if l not in dist:
+                return np.inf
+            d = dist[l]
+            return d if d >= 0 else (-d if d <= -touch else -np.inf)
 
-        if lane in dist and -self.behind < dist[lane] < self.close:
+        def clear(l: int) -> float:
+            return t["centre_clear"] if l == 2 else t["clear"]
+
+        own = free(lane)
+        if own < (t["clear"] if lane == 2 else t["safe"]):
             moves = sorted((FEATURE_LANE_RANK[lane + s], a, lane + s)
                            for a, s in ((LEFT, -1), (RIGHT, 1)) if 0 <= lane + s < N_LANES)
-            for ahead in (self.clear, self.safe):
-                for _, action, target in moves:
-                    if free(target, ahead):
-                        return action
-            return FORWARD
-        if lane == 0 and free(1, self.clear, self.settle):
+            for _, action, target in moves:
+                if free(target) >= clear(target):
+                    return action
+            for _, action, target in moves:
+                if free(target) >= t["safe"]:
+                    return action
+            if own > t["room"]:
+                return FORWARD
+            return max(moves, key=lambda m: free(m[2]))[1]
+        if lane == 0 and free(1) >= t["clear"]:
             return RIGHT
-        if lane in (1, 3) and free(2, self.clear, self.settle):
+        if lane in (1, 3) and free(2) >= t["centre_clear"]:
             return RIGHT if lane == 1 else LEFT
-        if lane == 4 and free(3, self.clear, self.settle) and free(2, self.safe):
+        if lane == 4 and free(3) >= t["clear"] and free(2) >= t["safe"]:
             return LEFT
         return FORWARD
 
     # ------------------------------------------------------------------ judgement
     def preferred_action(self, info: dict) -> int:
         """The rule's action, without inconsistency."""
-        return self.rule_action(info["true_features"])
+        return self.rule_action(info["true_features"], info.get("lane_change_steps", 3))
+
+    def rule_actions(self, info: dict) -> tuple[int, ...]:
+        """Every action the rule takes for distances within ``tolerance`` of the true ones (the
+        corners of that box and its centre), in increasing order.
+
+        Example:
+            >>> d = FeatureDriver()
+            >>> d.rule_actions({"true_features": [2.0, 25.0, 25.0, 25.0]})
+            (0,)
+            >>> d.rule_actions({"true_features": [2.0, 25.0, 13.5, 25.0]})   # at the rule's edge
+            (0, 1)
+        """
+        f = np.asarray(info["true_features"], dtype=float).reshape(-1)
+        n = info.get("lane_change_steps", 3)
+        found = {self.rule_action(f, n)}
+        if self.tolerance > 0:
+            for signs in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+                g = f.copy()
+                g[1:] = np.clip(f[1:] + signs * self.tolerance, -25.0, 25.0)
+                found.add(self.rule_action(g, n))
+        return tuple(sorted(found))
 
     def would_collide(self, info: dict, action: int) -> bool:
         """True if, after ``action``, no way of driving avoids touching a car (`ScriptedDriver.would_collide`)."""
         return self._planner.would_collide(info, action)
 
     def acceptable_actions(self, info: dict) -> tuple[int, ...]:
-        """The rule's action; if that is on a collision course, the actions that are not (if any)."""
-        own = self.preferred_action(info)
-        if not self.would_collide(info, own):
-            return (own,)
-        safe = tuple(a for a in range(3) if a != own and not self.would_collide(info, a))
-        return safe or (own,)
+        """`rule_actions` that are not on a collision course; if all are, the actions that are not
+        (if any); failing that the rule's own action."""
+        rule = self.rule_actions(info)
+        safe = tuple(a for a in rule if not self.would_collide(info, a))
+        if safe:
+            return safe
+        others = tuple(a for a in range(3) if a not in rule and not self.would_collide(info, a))
+        return others or (self.preferred_action(info),)
 
 
 def _check_action(action) -> int:
