@@ -1,10 +1,14 @@
-"""The terminal teaching app: keyboard demonstrations and corrections on the ASCII highway.
+"""The terminal teaching app: keyboard demonstrations and corrections on the ASCII highway, or on any
+registered Gymnasium env with a Discrete action space (``cbatui teach --env ID``).
 
 `TeachApp` holds no algorithm. Every frame tick it hands the key pressed since the last tick (or
-nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the road;
-the app shows ``env.render()`` and a status panel built from ``info["cba"]`` and the wrapper's
-counts. When the wrapper says a retrain is due, `TeachApp` runs ``wrapper.learner.retrain()`` in a
-thread worker, so the road never waits for it.
+nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the env;
+the app shows ``env.render()`` (the road, another env's ``ansi`` text, or its ``rgb_array`` frame
+in half blocks) and a status panel built from ``info["cba"]`` and the wrapper's counts. When the
+wrapper says a retrain is due, `TeachApp` runs ``wrapper.learner.retrain()`` in a thread worker,
+so the view never waits for it. Which key teaches which action is a `cbatui.keys.KeyMap` (the
+highway: ← ↑ →); the highway's panel shows lanes and collisions, another env's its episodes and
+returns.
 
 What a key means is the wrapper's business (the method decides): while the agent waits for help
 it is the requested demonstration; while the agent acts it is a correction (cd, cba), a teacher
@@ -33,9 +37,10 @@ from textual.reactive import reactive
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
-from cbatui.widgets import EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
+from cbatui.keys import default_keys
+from cbatui.widgets import EpisodeStats, EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
 
-__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "cba_field"]
+__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "keys_help", "is_highway", "cba_field"]
 
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
@@ -56,6 +61,37 @@ Keys
   q      quit (the recording is on disk, line by line)
   ?      this help (escape closes it)
 """
+#: What a person's key became, by step source: the person chose the executed action.
+_PERSON_SOURCES = ("demonstration", "teacher", "initial")
+
+
+def keys_help(keys, *, pause="space",
+              evaluate="  e      the policy alone on seeded episodes: its mean return beside yours") -> str:
+    """The help screen's text for a `cbatui.keys.KeyMap` (the highway's is `KEYS_HELP`).
+
+    Example:
+        >>> from cbatui.keys import default_keys
+        >>> print(keys_help(default_keys(("push left", "push right"), 2)).splitlines()[1])
+          ←      Push left
+    """
+    return "\n".join(["Keys", *keys.help_lines(),
+                      "         The agent asks for help: the key is the demonstration it asked for.",
+                      "         It acts on its own: cd and cba take the key as a correction of",
+                      "         its decision, tg as a demonstration; ce_s and ce_m ignore it.",
+                      "  f      switch between 5 and 2 frames per second",
+                      f"  {pause:<6} pause / resume",
+                      "  + / -  autonomy knob: ask less / ask more (0.5: the learned thresholds)",
+                      evaluate,
+                      "  q      quit (the recording is on disk, line by line)",
+                      "  ?      this help (escape closes it)", ""])
+
+
+def is_highway(env) -> bool:
+    """True for the paper's highway (`wrappers.ENV_ID`): the road, its lanes and collisions in the panel."""
+    from wrappers import ENV_ID
+
+    spec = env.unwrapped.spec
+    return spec is not None and spec.id == ENV_ID
 
 
 def cba_field(obj, name, default=None):
@@ -89,6 +125,9 @@ class RoadApp(App):
     CSS_PATH = "app.tcss"
     ENABLE_COMMAND_PALETTE = False
     _too_small = False
+    highway = True
+    """The view is the highway's road (fixed size); else any env's view, which fills the space left
+    by the panel (the screen has the class ``any-env``)."""
 
     def compose(self) -> ComposeResult:
         with Vertical(id="main"):
@@ -115,6 +154,9 @@ class RoadApp(App):
             parts.append(" ".join(keys))
         return "\n".join(parts)
 
+    def _set_view_class(self) -> None:
+        self.screen.set_class(not self.highway, "any-env")
+
     def _check_size(self, width, height) -> None:
         small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
         self._too_small = small
@@ -128,17 +170,23 @@ class TeachApp(RoadApp):
 
     Args:
         wrapper: a ``wrappers.ConfidenceBasedAutonomy`` (built with ``auto_retrain=False``) around
-            an env with ``render_mode="ansi"`` and ``env.unwrapped.action_names``.
+            an env with a Discrete action space and ``render_mode`` ``"ansi"`` or ``"rgb_array"``.
+        keys: the `cbatui.keys.KeyMap` (default: from the env's action names,
+            `wrappers.envs.action_meanings`, else the digits; the highway's is ← ↑ →).
         fps: frames per second (default: the method's, 2 for cd and 5 otherwise).
         seed: the seed of the first ``reset`` (ignored with ``obs``).
         obs, info: the current observation and info when the wrapper already runs (a resumed
             session); without them the app calls ``wrapper.reset(seed=seed)`` at start.
         ticking: False for tests and scripted sessions: no timer, the caller calls `tick`.
-        evaluate: ``evaluate(policy, steps=...) -> {"lane_preference", "collision_percent"}`` for
-            the ``e`` key (e.g. ``wrappers.highway.evaluate``); None disables the key.
-        evaluate_steps: timesteps of the evaluation segment (1000 in the paper).
+        evaluate: ``evaluate(policy, steps=...)`` for the ``e`` key, ``policy(obs, info) -> action``:
+            ``{"lane_preference", "collision_percent"}`` (``wrappers.highway.evaluate``) or
+            ``{"mean_return", "returns", ...}`` (``wrappers.envs.evaluate_episodes``); None
+            disables the key.
+        evaluate_steps: timesteps of the evaluation segment (1000 in the paper); for an episode
+            evaluation, the most steps per episode.
         history: statistics of the frames before this run (a resumed session): ``frames``,
-            ``lanes`` (lane -> count), ``collisions``.
+            ``lanes`` (lane -> count), ``collisions``, ``episodes`` (``[return, steps, person's
+            steps]`` per finished episode), ``episode`` (the same for the one in progress).
 
     Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba` (``info["cba"]`` of
     the last frame), `last_decision` (the latest `cba.Decision`; a lane change makes none), `waiting`,
@@ -147,13 +195,14 @@ class TeachApp(RoadApp):
     """
 
     TITLE = "cba-teach"
-    BINDINGS = [
-        Binding("left", "teach('left')", "Left"),
-        Binding("up", "teach('forward')", "Keep"),
-        Binding("right", "teach('right')", "Right"),
+    #: The app's own keys, after the teaching keys (`cbatui.keys.APP_KEYS`); pause is on space
+    #: unless space teaches an action, and on p always.
+    APP_BINDINGS = [
         Binding("f", "toggle_fps", "5/2fps"),
         Binding("space", "pause", "Pause"),
-        Binding("plus,equals_sign", "autonomy(0.05)", "Auto+"),
+        Binding("p", "pause", "Pause", show=False),
+        Binding("plus", "autonomy(0.05)", "Auto+"),
+        Binding("equals_sign", "autonomy(0.05)", "Auto+", show=False),
         Binding("minus", "autonomy(-0.05)", "Auto-"),
         Binding("e", "evaluate", "Eval"),
         Binding("q", "quit_session", "Quit"),
@@ -164,8 +213,9 @@ class TeachApp(RoadApp):
     paused: reactive[bool] = reactive(False, init=False)
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
-                 evaluate_steps=1000, history=None):
+                 evaluate_steps=1000, history=None, keys=None):
         super().__init__()
+        from wrappers.envs import action_meanings
         method = wrapper.method
         self.method_name = method.name
         default_fps = float(method.default_fps)
@@ -173,7 +223,13 @@ class TeachApp(RoadApp):
         if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (fps > 0 and math.isfinite(fps)):
             raise ValueError(f"fps must be a positive number, got {fps!r}")
         self.wrapper = wrapper
-        self.action_names = tuple(wrapper.unwrapped.action_names)
+        self.highway = is_highway(wrapper)
+        n = int(wrapper.action_space.n)
+        names = action_meanings(wrapper)
+        self.action_names = names or tuple(str(a) for a in range(n))
+        self.keys = keys if keys is not None else default_keys(names, n)
+        """The `cbatui.keys.KeyMap`: which key teaches which action."""
+        self._bind_keys()
         self._seed = seed
         self.obs, self.info = obs, (info or {})
         self._ticking = bool(ticking)
@@ -186,6 +242,9 @@ class TeachApp(RoadApp):
         self.frame = int(history.get("frames", 0))
         self._lanes = Counter({int(k): int(v) for k, v in (history.get("lanes") or {}).items()})
         self.collisions = int(history.get("collisions", 0))
+        self._episodes = [tuple(e) for e in history.get("episodes") or ()]  # (return, steps, person's steps)
+        current = history.get("episode") or (0.0, 0, 0)
+        self._episode = [float(current[0]), int(current[1]), int(current[2])]
         self._recent = deque(maxlen=RECENT)
         self.last_cba = {}
         self.last_decision = None
@@ -203,9 +262,22 @@ class TeachApp(RoadApp):
 
     # -- layout ------------------------------------------------------------------------------
 
+    def _bind_keys(self) -> None:
+        """The teaching keys first (the footer's order), then the app's own."""
+        taught = {b.key for b in self.keys}
+        for b in self.keys:
+            self.bind(b.key, f"teach({b.action})", description=b.label)
+        for b in self.APP_BINDINGS:
+            for key in b.key.split(","):
+                if key in taught:
+                    continue
+                show = b.show or (key == "p" and "space" in taught)
+                self.bind(key, b.action, description=b.description, show=show)
+
     def on_mount(self) -> None:
         if self.obs is None:
             self.obs, self.info = self.wrapper.reset(seed=self._seed)
+        self._set_view_class()
         self._check_size(self.size.width, self.size.height)
         self._show()
         if self._ticking:
@@ -257,7 +329,7 @@ class TeachApp(RoadApp):
         self.tick_times.append(time.perf_counter())
         key, self._key = self._key, None  # None: no key (the wrapper drives forward in the initial phase)
         try:
-            self.obs, _, terminated, truncated, self.info = self.wrapper.step(key)
+            self.obs, reward, terminated, truncated, self.info = self.wrapper.step(key)
         except OSError as e:
             self._recording_failed(e)
             return
@@ -265,8 +337,9 @@ class TeachApp(RoadApp):
         self.last_cba = self.info.get("cba") or {}
         if cba_field(self.last_cba, "decision") is not None:
             self.last_decision = cba_field(self.last_cba, "decision")
-        self._absorb(key)
+        self._absorb(key, reward)
         if terminated or truncated:
+            self._episode_ended(bool(terminated))
             try:
                 self.obs, self.info = self.wrapper.reset()
             except OSError as e:
@@ -282,12 +355,33 @@ class TeachApp(RoadApp):
         self.close_session()
         self.exit(self.frame, return_code=1)
 
-    def _absorb(self, key) -> None:
+    def _episode_ended(self, terminated: bool) -> None:
+        ret, steps, person = self._episode
+        self._episodes.append((ret, steps, person))
+        how = "ended" if terminated else "reached its time limit"
+        self.message = f"episode {len(self._episodes)} {how} after {steps} steps: return {ret:.4g}; a new one begins"
+        self._episode = [0.0, 0, 0]
+
+    def episode_stats(self) -> EpisodeStats:
+        """The episodes of this session (the panel's and the evaluation's "yours")."""
+        done = self._episodes
+        steps = sum(e[1] for e in done)
+        return EpisodeStats(number=len(done) + 1, current_return=self._episode[0],
+                            returns=tuple(e[0] for e in done),
+                            own_returns=tuple(e[0] for e in done if e[1] and e[2] == e[1]),
+                            person_share=(sum(e[2] for e in done) / steps) if steps else None)
+
+    def _absorb(self, key, reward=0.0) -> None:
         cba = self.last_cba
         source = cba_field(cba, "source")
         if source == "waiting":
-            self.message = "the road waits for your answer"
+            self.message = ("the road waits for your answer" if self.highway
+                            else f"waiting for your answer ({self.keys.hint()})")
             return
+        self._episode[0] += float(reward)
+        self._episode[1] += 1
+        if source in _PERSON_SOURCES:
+            self._episode[2] += 1
         lane = self.info.get("lane")
         if lane is not None:
             self._lanes[int(lane)] += 1
@@ -338,7 +432,8 @@ class TeachApp(RoadApp):
             if event.state == WorkerState.SUCCESS:
                 self._modal = True
                 self.push_screen(EvaluationScreen(worker.result, trained_on=self.wrapper.learner.trained_on,
-                                                  steps=self._evaluate_steps), self._modal_closed)
+                                                  steps=self._evaluate_steps, session=self.episode_stats()),
+                                 self._modal_closed)
             elif event.state == WorkerState.ERROR:
                 self.notify(f"evaluation failed: {worker.error}", severity="error", timeout=10)
             self._show()
@@ -378,7 +473,8 @@ class TeachApp(RoadApp):
             distance_threshold=pick("distance_threshold"), show_confidence=self.method_name != "tg",
             collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.learner.autonomy),
             trained_on=int(self.wrapper.learner.trained_on), retraining=self._retraining, message=self.message,
-            decision_current=cba_field(self.last_cba, "decision") is not None)
+            decision_current=cba_field(self.last_cba, "decision") is not None, keys=self.keys.hint(),
+            episodes=None if self.highway else self.episode_stats())
 
     def _show(self) -> None:
         if not self.is_running or self._session_closed:
@@ -387,16 +483,17 @@ class TeachApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:  # not composed yet (a reactive fired during start-up)
             return
-        road.text = self.wrapper.render() or ""
+        road.show(self.wrapper.render())
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------
 
-    def action_teach(self, name: str) -> None:
-        """Buffer a key for the next frame tick; ignored while frames do not advance."""
+    def action_teach(self, action) -> None:
+        """Buffer an action (its number, or its name) for the next frame tick; ignored while frames
+        do not advance."""
         if not self.running:
             return
-        self._key = self.action_names.index(name)
+        self._key = self.action_names.index(action) if isinstance(action, str) else int(action)
 
     def action_toggle_fps(self) -> None:
         """Switch between 5 and 2 frames per second."""
@@ -432,8 +529,10 @@ class TeachApp(RoadApp):
 
     @work(thread=True, group="evaluate", exit_on_error=False)
     def _run_evaluation(self) -> dict:
-        act = self.wrapper.learner.act
-        return self._evaluate(lambda obs, info: act(obs), steps=self._evaluate_steps)
+        from wrappers.autonomy import observation_flattener
+
+        act, flat = self.wrapper.learner.act, observation_flattener(self.wrapper.observation_space)
+        return self._evaluate(lambda obs, info: act(flat(obs)), steps=self._evaluate_steps)
 
     def action_help(self) -> None:
         """Show the keys."""
@@ -441,7 +540,15 @@ class TeachApp(RoadApp):
             return
         self._modal = True
         self._key = None
-        self.push_screen(HelpScreen(KEYS_HELP), self._modal_closed)
+        self.push_screen(HelpScreen(self.help_text()), self._modal_closed)
+
+    def help_text(self) -> str:
+        """What ``?`` shows: `KEYS_HELP` on the highway with its own keys, else `keys_help`."""
+        if self.highway and self.keys == default_keys(self.action_names, len(self.action_names)):
+            return KEYS_HELP
+        pause = "space" if self.keys.action_for("space") is None else "p"
+        evaluate = "  e      evaluation segment: lane preference and collisions of the policy" if self.highway else None
+        return keys_help(self.keys, pause=pause, **({"evaluate": evaluate} if evaluate else {}))
 
     def _modal_closed(self, _result=None) -> None:
         self._modal = False

@@ -98,7 +98,7 @@ def run(args) -> int:
     from cbatui.replay_app import ReplayApp
     from wrappers.replay import Replay
 
-    app = ReplayApp(Replay(args.file, render_mode="ansi"), speed=args.speed)
+    app = ReplayApp(Replay(args.file, render_mode="auto"), speed=args.speed)
     app.run()
     lines, code = player_report(app)
     print("\n".join(lines))

@@ -1,4 +1,5 @@
-"""`cbatui teach` (the default command): teach the agent on the ASCII highway by keyboard.
+"""`cbatui teach` (the default command): teach the agent by keyboard on the ASCII highway, or on any
+registered Gymnasium env with a Discrete action space (``--env CartPole-v1``).
 
 Every session is recorded (``recordings/<date>-<mode>.jsonl`` unless ``--record PATH``);
 ``--resume FILE`` continues a recorded session where it stopped, appending to the same file.
@@ -7,24 +8,52 @@ Textual and the wrappers are imported only when the command runs.
 
 from __future__ import annotations
 
+import argparse
+import json
+import re
 import sys
 from pathlib import Path
 
 from cbatui.cli import CLIError, count, finite_float, positive_float, unit_interval
 
-__all__ = ["add_arguments", "run", "build_app", "MODES"]
+__all__ = ["add_arguments", "run", "build_app", "MODES", "HIGHWAY_INIT_DEMOS", "json_object"]
 
 MODES = ("tg", "ce_s", "ce_m", "cd", "cba")
+#: The highway's non-interactive start (``--init-demos`` default; other envs start with none: the
+#: agent asks from the first step, and the env waits for each answer).
+HIGHWAY_INIT_DEMOS = 300
+
+
+def json_object(text):
+    """argparse type: a JSON object (``--env-kwargs``)."""
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"is_slippery\": false}}', got {text!r} "
+                                         f"({e})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"is_slippery\": false}}', got {text!r}")
+    return value
 
 
 def add_arguments(parser):
+    parser.add_argument("--env", metavar="ID", default=None,
+                        help="a registered Gymnasium env with a Discrete action space, e.g. CartPole-v1, "
+                             "FrozenLake-v1, Taxi-v4 (default: the paper's highway, cba/PaperHighway-v0)")
+    parser.add_argument("--env-kwargs", metavar="JSON", type=json_object, default=None,
+                        help="keyword arguments of the env as a JSON object, e.g. '{\"is_slippery\": false}'")
+    parser.add_argument("--keys", metavar="MAP", default=None,
+                        help="which key teaches which action, e.g. left=0,right=1 or a=0,d=1,space=2 (an action "
+                             "by number or name; default: arrows for actions named left/right/up/down, else "
+                             "digits; with space taken, p pauses)")
     parser.add_argument("--mode", choices=MODES, default="cba",
                         help="demonstration selection (section 6.2): tg, ce_s, ce_m, cd or cba (default)")
     parser.add_argument("--fps", type=positive_float, default=None,
                         help="frames per second (default 5, 2 for cd); the f key switches between 5 and 2")
-    parser.add_argument("--init-demos", type=count, default=300, metavar="N",
-                        help="non-interactive start: you drive and each frame is a demonstration, N of "
-                             "them (default 300, about 60 s at 5 fps; 0 skips it)")
+    parser.add_argument("--init-demos", type=count, default=None, metavar="N",
+                        help="non-interactive start: you drive and each frame is a demonstration, N of them "
+                             f"(highway default {HIGHWAY_INIT_DEMOS}, about 60 s at 5 fps; other envs 0: the agent "
+                             "asks from the start and waits for each answer)")
     parser.add_argument("--threshold", type=finite_float, default=None,
                         help="the single fixed confidence threshold of ce_s (default 0.9): in [0, 1] for gmm and "
                              "random-forest (a probability), >= 0 for the SVMs (a margin)")
@@ -44,16 +73,40 @@ def add_arguments(parser):
                         help="start from the demonstrations of a recording (any version's) instead of the "
                              "non-interactive start")
     parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
-                        help="timesteps of the evaluation segment run by the e key (default 1000)")
+                        help="timesteps of the evaluation segment run by the e key (default 1000); other envs: "
+                             "the most steps per evaluation episode")
+    parser.add_argument("--eval-episodes", type=count, default=10, metavar="N",
+                        help="other envs than the highway: seeded episodes the e key runs the policy alone on "
+                             "(default 10)")
+
+
+def _evaluator(env_id, env_kwargs, episodes):
+    """What ``e`` runs: the highway's evaluation segment, or the policy alone on seeded episodes."""
+    from wrappers import ENV_ID
+
+    if env_id is None or env_id == ENV_ID:
+        from wrappers.highway import evaluate
+
+        return evaluate
+    if episodes < 1:
+        raise CLIError("--eval-episodes must be at least 1")
+    from functools import partial
+
+    from wrappers.envs import evaluate_episodes
+
+    return partial(evaluate_episodes, env_id, env_kwargs=dict(env_kwargs or {}), episodes=episodes)
 
 
 def build_app(args, *, ticking=True):
     """The `TeachApp` for parsed ``args`` (a new session, or the resumed one), and where it records."""
     if args.resume is not None and args.record is not None:
         raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
+    env_id, env_kwargs = getattr(args, "env", None), getattr(args, "env_kwargs", None)
+    keys_text, episodes = getattr(args, "keys", None), getattr(args, "eval_episodes", 10)
+    if args.resume is not None and (env_id is not None or env_kwargs is not None):
+        raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
     from cbatui.app import TeachApp
-    from cbatui.session import default_record_path, history_from_recording, make_session
-    from wrappers.highway import evaluate
+    from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
 
     allow_mismatch = getattr(args, "allow_mismatch", False)
     if getattr(args, "init_from", None) is not None and args.resume is not None:
@@ -65,7 +118,7 @@ def build_app(args, *, ticking=True):
 
         history = history_from_recording(args.resume)
         try:
-            wrapper = resume(args.resume, render_mode="ansi", strict=not allow_mismatch)
+            wrapper = resume(args.resume, render_mode="auto", strict=not allow_mismatch)
         except ReplayMismatch as e:
             raise CLIError(f"{e.path}:{e.line}: frame {e.index} does not replay as recorded ({e.reason}); "
                            f"add --allow-mismatch to continue anyway") from None
@@ -75,10 +128,23 @@ def build_app(args, *, ticking=True):
         if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps < 1e6):
             wrapper.close()
             raise CLIError(f"{args.resume}:1: fps must be a positive number, got {fps!r}")
+        header = wrapper.record_header
+        recorded_keys = header.get("keys")
+        try:
+            if keys_text is None and recorded_keys is not None and not isinstance(recorded_keys, str):
+                raise ValueError(f"{args.resume}:1: keys must be a string KEY=ACTION,..., got {recorded_keys!r}")
+            keys = session_keys(wrapper, keys_text if keys_text is not None else recorded_keys,
+                                where="--keys" if keys_text is not None else f"{args.resume}:1: keys")
+            env = header.get("env") or {}
+            evaluate = _evaluator(env.get("id"), env.get("kwargs"), episodes)
+        except BaseException:
+            wrapper.close()
+            raise
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
-                       evaluate_steps=args.eval_steps, history=history)
+                       evaluate_steps=args.eval_steps, history=history, keys=keys)
         return app, args.resume
-    where = args.record or default_record_path(args.mode)
+    where = args.record or default_record_path(args.mode if env_id is None else
+                                               f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
     init_from = getattr(args, "init_from", None)
     demos = None
     if init_from is not None:
@@ -87,18 +153,25 @@ def build_app(args, *, ticking=True):
         demos = recording_demonstrations(init_from)
         if not len(demos.actions):
             raise CLIError(f"{init_from}: the recording holds no demonstrations to start from")
-    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else args.init_demos,
+    from wrappers import ENV_ID
+
+    highway = env_id is None or env_id == ENV_ID
+    init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)
+    evaluate = _evaluator(env_id, env_kwargs, episodes)
+    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else init_demos,
                            threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
                            record=where, made_by="cbatui teach: a person at the keyboard",
-                           header=None if init_from is None else {"init_from": str(init_from)})
+                           header=None if init_from is None else {"init_from": str(init_from)},
+                           env_id=env_id, env_kwargs=env_kwargs, keys=keys_text)
     if demos is not None:
         try:
             wrapper.learner.fit(demos.states, demos.actions, source=demos.sources)
         except ValueError as e:
             wrapper.close()
             raise CLIError(f"{init_from}: its demonstrations do not fit this session: {e}") from None
+    keys = session_keys(wrapper, wrapper.record_header["keys"])
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
-                   evaluate_steps=args.eval_steps)
+                   evaluate_steps=args.eval_steps, keys=keys)
     return app, where
 
 

@@ -1,4 +1,7 @@
-"""Play a recorded session back in the terminal: the road and the status panel, frame by frame.
+"""Play a recorded session back in the terminal: the env's view and the status panel, frame by frame.
+
+The view is what the teaching app showed: the highway's road, another env's ``ansi`` text or its
+``rgb_array`` frame in half blocks (build the replay with ``render_mode="auto"``).
 
 `ReplayApp` draws what ``wrappers.replay.Replay`` re-runs from the recording's header and the
 teacher's keys; each frame's decision is compared with the recorded one and a mismatch is
@@ -7,7 +10,7 @@ change the speed, ``q`` quits.
 
 Example (headless)::
 
-    app = ReplayApp(wrappers.replay.Replay("recordings/sample-cba.jsonl", render_mode="ansi"), ticking=False)
+    app = ReplayApp(wrappers.replay.Replay("recordings/sample-cba.jsonl", render_mode="auto"), ticking=False)
     async with app.run_test(size=(80, 24)) as pilot:
         while not app.finished:
             app.step()
@@ -21,8 +24,8 @@ from collections import Counter, deque
 from textual.binding import Binding
 from textual.reactive import reactive
 
-from cbatui.app import RoadApp
-from cbatui.widgets import HelpScreen, Road, StatusPanel, StatusView
+from cbatui.app import RoadApp, is_highway
+from cbatui.widgets import EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
 
@@ -45,7 +48,8 @@ class ReplayApp(RoadApp):
     """Show a `wrappers.replay.Replay` frame by frame.
 
     Args:
-        replay: a ``wrappers.replay.Replay`` built with ``render_mode="ansi"``.
+        replay: a ``wrappers.replay.Replay`` built with ``render_mode="auto"`` (or ``"ansi"`` /
+            ``"rgb_array"``).
         speed: times the recorded frame rate (one of `SPEEDS` is kept for ``+`` / ``-``).
         ticking: False for tests: no timer, call `step`.
 
@@ -94,9 +98,31 @@ class ReplayApp(RoadApp):
         self._modal = False
         self.error = None
         """Why the replay stopped early (a frame that cannot be replayed), else None."""
+        env = getattr(replay, "env", None)
+        self.highway = env is None or is_highway(env)
+        self._names, self._keys = self._env_keys(env)
+        self._episode = [0.0, 0, 0]  # the episode being replayed: return, steps, the person's steps
+        self._episode_index = None
+        self._episodes = []
+
+    def _env_keys(self, env):
+        """The action names and the keys' hint of the recorded session (its header's ``keys``)."""
+        from cbatui.session import session_keys
+        from wrappers.envs import action_meanings
+
+        if env is None:
+            return ("forward", "left", "right"), "← ↑ →"
+        names = action_meanings(env) or tuple(str(a) for a in range(int(env.action_space.n)))
+        text = self.header.get("keys")
+        try:
+            keys = session_keys(env, text if isinstance(text, str) else None)
+        except ValueError:  # shown, not needed: a bad map falls back to the derived one
+            keys = session_keys(env)
+        return names, keys.hint()
 
     def on_mount(self) -> None:
         self._iter = iter(self.replay)
+        self._set_view_class()
         self._check_size(self.size.width, self.size.height)
         self._show()
         if self._ticking:
@@ -140,6 +166,7 @@ class ReplayApp(RoadApp):
         if counted in ("initial", "requested", "corrective", "teacher"):
             self._counts[counted] += 1
         info = record.get("info") if isinstance(record.get("info"), dict) else (item.info or {})
+        self._count_episode(item, counted)
         if counted != "waiting" and record.get("action") is not None:
             if isinstance(info.get("lane"), int):  # the file's info is shown, not trusted
                 self._lanes[info["lane"]] += 1
@@ -161,6 +188,27 @@ class ReplayApp(RoadApp):
         self._show()
         return True
 
+    def _count_episode(self, item, counted) -> None:
+        """The replayed episode's return (the replay's own rewards, not the file's)."""
+        if item.episode != self._episode_index:
+            self._episode_index, self._episode = item.episode, [0.0, 0, 0]
+        if counted == "waiting" or item.info is None or item.info["cba"]["action"] is None:
+            return
+        self._episode[0] += float(item.reward)
+        self._episode[1] += 1
+        self._episode[2] += item.info["cba"]["source"] in ("demonstration", "teacher", "initial")
+        if item.terminated or item.truncated:
+            self._episodes.append(tuple(self._episode))
+            self._episode = [0.0, 0, 0]
+
+    def episode_stats(self) -> EpisodeStats:
+        """The episodes replayed so far (what the teaching app's panel showed)."""
+        done = self._episodes
+        steps = sum(e[1] for e in done)
+        return EpisodeStats(number=len(done) + 1, current_return=self._episode[0], returns=tuple(e[0] for e in done),
+                            own_returns=tuple(e[0] for e in done if e[1] and e[2] == e[1]),
+                            person_share=(sum(e[2] for e in done) / steps) if steps else None)
+
     @property
     def last_step(self):
         """The `wrappers.replay.ReplayStep` shown last (None before the first frame)."""
@@ -177,11 +225,11 @@ class ReplayApp(RoadApp):
         return False
 
     def _action_name(self, a):
-        names = getattr(getattr(self.replay, "env", None), "unwrapped", None)
-        names = getattr(names, "action_names", ("forward", "left", "right"))
-        return names[a] if isinstance(a, int) and 0 <= a < len(names) else str(a)
+        names = self._names
+        return names[a] if isinstance(a, int) and not isinstance(a, bool) and 0 <= a < len(names) else str(a)
 
-    def _road_text(self) -> str:
+    def _road_text(self):
+        """What the view shows: the env's render (text, or an rgb frame), or the title before the first frame."""
         if self._last is None:  # nothing replayed yet: the env has not been reset
             path = getattr(getattr(self.replay, "recording", None), "path", "")
             return (f"\n  replay of {path}\n  method {self.method_name}, recorded at {self.record_fps:g} fps, "
@@ -216,7 +264,8 @@ class ReplayApp(RoadApp):
             show_confidence=self.method_name != "tg", collisions=self.collisions,
             lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
             autonomy=self._autonomy, trained_on=self._trained_on,
-            decision_current=record.get("decision") is not None,
+            decision_current=record.get("decision") is not None, keys=self._keys,
+            episodes=None if self.highway else self.episode_stats(),
             message=self._message if self.finished else f"x{self.speed:g} · {self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:
@@ -226,7 +275,7 @@ class ReplayApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:
             return
-        road.text = self._road_text()
+        road.show(self._road_text())
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

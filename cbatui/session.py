@@ -1,4 +1,5 @@
-"""Building a teaching session for the app: the highway env inside a `ConfidenceBasedAutonomy` wrapper.
+"""Building a teaching session for the app: the highway (or any registered env with a Discrete action
+space) inside a `ConfidenceBasedAutonomy` wrapper.
 
 Kept apart from the app so that the command line, the benchmark and the sample-recording script
 make sessions the same way. Imports of gymnasium and the wrappers happen inside the functions.
@@ -15,7 +16,7 @@ import math
 from datetime import date as _date
 from pathlib import Path
 
-__all__ = ["make_session", "default_record_path", "history_from_recording"]
+__all__ = ["make_session", "make_env", "session_keys", "default_record_path", "history_from_recording"]
 
 
 def default_record_path(mode: str, folder="recordings", *, today=None) -> Path:
@@ -36,9 +37,71 @@ def default_record_path(mode: str, folder="recordings", *, today=None) -> Path:
     return path
 
 
+def make_env(env_id=None, env_kwargs=None):
+    """``gymnasium.make(env_id, render_mode=..., **env_kwargs)`` for the terminal, checked first.
+
+    ``env_id`` None is the paper's highway (`wrappers.ENV_ID`). The id must be registered (never
+    ``module:Env``) and the kwargs plain JSON naming no code (`wrappers.replay.check_env_id`,
+    ``check_env_kwargs``: the rules a replay applies, so every session recorded replays); the
+    render mode is the env's ``ansi`` where it has one, else ``rgb_array`` (`wrappers.envs.view_mode`).
+
+    Raises:
+        ValueError: an unknown id, bad kwargs, an env that cannot be made with them, or one that
+            renders to neither mode; TypeError: an action space that is not Discrete. One line each.
+
+    Example:
+        >>> env = make_env("FrozenLake-v1", {"is_slippery": False})
+        >>> env.render_mode, env.action_space
+        ('ansi', Discrete(4))
+    """
+    import gymnasium
+
+    from wrappers import ENV_ID
+    from wrappers.envs import check_teachable, view_mode
+    from wrappers.replay import check_env_id, check_env_kwargs
+
+    env_id = ENV_ID if env_id is None else env_id
+    check_env_id(env_id, "--env", hint="gymnasium's own include CartPole-v1, MountainCar-v0, Acrobot-v1, "
+                                       "FrozenLake-v1, Taxi-v4, CliffWalking-v1, Blackjack-v1")
+    env_kwargs = dict(check_env_kwargs(env_kwargs, "--env-kwargs"))
+    if "render_mode" in env_kwargs:
+        raise ValueError("--env-kwargs: render_mode is the app's to choose (ansi, else rgb_array)")
+    try:
+        mode = view_mode(env_id, env_kwargs)
+        env = gymnasium.make(env_id, render_mode=mode, **env_kwargs)
+    except ValueError:
+        raise
+    except Exception as e:  # noqa: BLE001 - gymnasium's errors (a missing dependency, a bad kwarg) in one line
+        raise ValueError(f"--env {env_id}: cannot be made: {type(e).__name__}: {e}") from None
+    try:
+        check_teachable(env, env_id)
+    except TypeError:
+        env.close()
+        raise
+    return env
+
+
+def session_keys(env, text=None, *, where="--keys"):
+    """The `cbatui.keys.KeyMap` of a session on ``env``: ``text`` (``--keys``, or a recording's
+    ``keys``) read against the env's actions, else derived from its action names (or digits).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> session_keys(gym.make("CartPole-v1")).spec(), session_keys(gym.make("CartPole-v1"), "a=0,d=1").spec()
+        ('left=0,right=1', 'a=0,d=1')
+    """
+    from cbatui.keys import default_keys, parse_keys
+    from wrappers.envs import action_meanings
+
+    names, n = action_meanings(env), int(env.action_space.n)
+    return default_keys(names, n) if text is None else parse_keys(text, n, names, where=where)
+
+
 def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="gmm", autonomy=0.5, fps=None,
-                 record=None, made_by="cbatui teach", header=None, env_kwargs=None, **options):
-    """A ``wrappers.ConfidenceBasedAutonomy`` around ``cba/PaperHighway-v0`` (ansi), ready for `TeachApp`.
+                 record=None, made_by="cbatui teach", header=None, env_kwargs=None, env_id=None, keys=None,
+                 **options):
+    """A ``wrappers.ConfidenceBasedAutonomy`` around ``cba/PaperHighway-v0`` (ansi), or around
+    ``env_id`` made by `make_env`, ready for `TeachApp`.
 
     Args:
         mode: tg, ce_s, ce_m, cd or cba.
@@ -51,13 +114,13 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
         record: the recording's path (None: no recording).
         made_by: the header's ``made_by`` (how the session was driven).
         header: further header fields (e.g. ``{"code": <git commit>}``).
-        env_kwargs: configuration of the highway env.
+        env_kwargs: configuration of the env.
+        env_id: a registered env with a Discrete action space (None: the highway).
+        keys: ``--keys`` (``KEY=ACTION,...``; None: from the action names, `session_keys`); the
+            map is written to the header (``keys``), where a resume reads it back.
         options: further keyword arguments of the wrapper.
     """
-    import gymnasium
-
     from cba import get_method
-    from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
@@ -71,24 +134,39 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
             what = "a probability in [0, 1]" if high == 1.0 else "a margin >= 0"
             raise ValueError(f"--threshold for policy {policy} is {what}, got {threshold!r}")
         options["confidence"] = float(threshold)
-    env_kwargs = dict(env_kwargs or {})
-    env = gymnasium.make(ENV_ID, render_mode="ansi", **env_kwargs)
+    env = make_env(env_id, env_kwargs)
     header = {**(header or {}), "made_by": made_by, "fps": float(fps if fps is not None else method.default_fps)}
-    return ConfidenceBasedAutonomy(
-        env, None, record=None if record is None else str(record), record_header=header, initial_demos=init_demos,
-        method=method.name, policy=policy, autonomy=autonomy, auto_retrain=False, seed=seed, **options)
+    try:
+        header["keys"] = session_keys(env, keys).spec()
+        return ConfidenceBasedAutonomy(
+            env, None, record=None if record is None else str(record), record_header=header,
+            initial_demos=init_demos, method=method.name, policy=policy, autonomy=autonomy, auto_retrain=False,
+            seed=seed, **options)
+    except BaseException:
+        env.close()
+        raise
 
 
 def history_from_recording(path) -> dict:
-    """Frame count, lane counts and collision timesteps of a recording (for the status panel of a resume).
+    """Frame count, lane counts, collision timesteps and episodes of a recording (for the status panel
+    of a resume).
 
     Frames where the agent waited for help (no time step) count as frames but not as timesteps.
+    ``episodes`` holds ``[return, steps, steps whose action the person chose]`` of each finished
+    episode, ``episode`` the same for the one in progress (what the file shows, not trusted
+    further: a value that is not a number counts as 0).
     """
     from wrappers.recording import read_recording
 
     rec = read_recording(path)
     lanes, collisions, frames = {}, 0, 0
-    for r in rec.frames:
+    episodes, episode = [], [0.0, 0, 0]
+    for r in rec.records:
+        if r.get("type") == "reset":
+            episode = [0.0, 0, 0]
+            continue
+        if r.get("type") != "frame":
+            continue
         frames += 1
         if r.get("counted_as") == "waiting" or r.get("action") is None:
             continue
@@ -97,4 +175,12 @@ def history_from_recording(path) -> dict:
             lanes[info["lane"]] = lanes.get(info["lane"], 0) + 1
         if info.get("collision"):
             collisions += 1
-    return {"frames": frames, "lanes": lanes, "collisions": collisions}
+        reward = r.get("reward")
+        ok = isinstance(reward, (int, float)) and not isinstance(reward, bool) and math.isfinite(reward)
+        episode[0] += float(reward) if ok else 0.0
+        episode[1] += 1
+        episode[2] += r.get("source") in ("demonstration", "teacher", "initial")
+        if r.get("terminated") is True or r.get("truncated") is True:
+            episodes.append(episode)
+            episode = [0.0, 0, 0]
+    return {"frames": frames, "lanes": lanes, "collisions": collisions, "episodes": episodes, "episode": episode}

@@ -1,7 +1,9 @@
-"""Widgets of the teaching and replay apps: the road, the status panel, and the modal screens.
+"""Widgets of the teaching and replay apps: the env's view, the status panel, and the modal screens.
 
-The apps own the session; widgets only show what they are given ("attributes down"): the app sets
-`Road.text` and `StatusPanel.view` (a frozen `StatusView`), and the widgets re-render.
+The apps own the session; widgets only show what they are given ("attributes down"): the app
+calls `Road.show` with ``env.render()`` (the highway's road or another env's ``ansi`` text, or an
+``rgb_array`` frame, drawn with half blocks to fit the widget) and sets `StatusPanel.view` (a
+frozen `StatusView`), and the widgets re-render.
 
 Example:
     >>> view = StatusView(method="cba", fps=5.0, frame=12, phase="asks")
@@ -22,8 +24,8 @@ from textual.reactive import reactive
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-__all__ = ["StatusView", "status_lines", "Road", "StatusPanel", "TooSmall", "HelpScreen", "EvaluationScreen",
-           "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
+__all__ = ["StatusView", "EpisodeStats", "status_lines", "evaluation_rows", "Road", "StatusPanel", "TooSmall",
+           "HelpScreen", "EvaluationScreen", "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
 
 #: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
 LANE_LABELS = ("left shoulder", "left", "centre", "right", "right shoulder")
@@ -32,12 +34,13 @@ LANE_SHORT = ("LS", "L", "C", "R", "RS")
 #: Arrow glyphs for the three actions.
 KEY_GLYPHS = {"forward": "↑", "left": "←", "right": "→"}
 
-#: phase -> (the words on the state line, style)
+#: phase -> (the words on the state line, style); ``{keys}`` stands for the teaching keys, ``{drive}``
+#: for "drive" (the highway) or "act" (any other env)
 PHASES = {
-    "initial": ("initial demonstrations: you drive, every frame is a demonstration", "bold black on cyan"),
-    "asks": ("agent asks for help: press ← ↑ → to show it what to do", "bold black on yellow"),
-    "acting": ("the agent drives on its own", "green"),
-    "teacher": ("the agent drives; press ← ↑ → to demonstrate", "green"),
+    "initial": ("initial demonstrations: you {drive}, every frame is a demonstration", "bold black on cyan"),
+    "asks": ("agent asks for help: press {keys} to show it what to do", "bold black on yellow"),
+    "acting": ("the agent {drive}s on its own", "green"),
+    "teacher": ("the agent {drive}s; press {keys} to demonstrate", "green"),
     "paused": ("paused (space resumes)", "bold white on blue"),
     "evaluating": ("evaluating the policy on the evaluation segment…", "bold white on magenta"),
     "starting": ("starting…", "dim"),
@@ -45,6 +48,32 @@ PHASES = {
     "replay-paused": ("replay paused (space plays, n steps one frame)", "bold white on blue"),
     "replay-end": ("end of the recording", "bold white on blue"),
 }
+
+
+@dataclass(frozen=True)
+class EpisodeStats:
+    """The env's episodes so far, for the panel of an env other than the highway."""
+
+    number: int = 1
+    """The episode in progress (1-based)."""
+    current_return: float = 0.0
+    """Its return so far."""
+    returns: tuple = ()
+    """The returns of the finished episodes."""
+    own_returns: tuple = ()
+    """The returns of the finished episodes in which the person chose every action."""
+    person_share: float | None = None
+    """The share of the finished episodes' actions the person chose (None before one finished)."""
+
+    @property
+    def mean_return(self) -> float | None:
+        """Mean return of the finished episodes (None before one finished)."""
+        return sum(self.returns) / len(self.returns) if self.returns else None
+
+    @property
+    def own_mean(self) -> float | None:
+        """Mean return of the finished episodes that were all the person's (None: none was)."""
+        return sum(self.own_returns) / len(self.own_returns) if self.own_returns else None
 
 
 @dataclass(frozen=True)
@@ -93,6 +122,10 @@ class StatusView:
     """The last event in words (what the last key counted as, a mismatch, …)."""
     decision_current: bool = True
     """False when this frame made no decision (a lane change runs): the numbers are the last decision's."""
+    keys: str = "← ↑ →"
+    """The teaching keys, as the prompts name them."""
+    episodes: EpisodeStats | None = None
+    """Episodes and returns, shown instead of collisions and lanes (an env other than the highway)."""
 
 
 def _num(x, fmt="{:.2f}"):
@@ -120,22 +153,29 @@ def status_lines(view: StatusView) -> list[str]:
     if view.retraining:
         model += " (retraining)"
     head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
-    words = PHASES.get(view.phase, (view.phase, ""))[0]
+    drive = "drive" if view.episodes is None else "act"
+    words = PHASES.get(view.phase, (view.phase, ""))[0].format(keys=view.keys, drive=drive)
     if view.phase == "initial" and view.initial_target:
-        words = f"initial demonstrations {c.get('initial', 0)}/{view.initial_target}: you drive (← ↑ →)"
+        words = f"initial demonstrations {c.get('initial', 0)}/{view.initial_target}: you {drive} ({view.keys})"
     total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
     demos = (f"demonstrations {total}: initial {c.get('initial', 0)} · requested {c.get('requested', 0)} · "
              f"corrective {c.get('corrective', 0)} · teacher {c.get('teacher', 0)}")
     share = "autonomous —" if view.autonomous_share is None else (
         f"autonomous {100 * view.autonomous_share:.0f}% of last {view.recent} steps")
-    stats = f"{share} · collisions {view.collisions} timesteps"
+    ep = view.episodes
+    if ep is None:
+        stats = f"{share} · collisions {view.collisions} timesteps"
+    else:
+        stats = f"{share} · episode {ep.number}: return {_ret(ep.current_return)} so far"
     lines = [head, words, demos, stats]
     if view.show_confidence:
         b = "" if view.boundary is None else f" (boundary {view.boundary})"
         last = "" if view.decision_current else "last decision: "
         lines.append(f"{last}confidence {_num(view.confidence)} vs {_num(view.confidence_threshold)}{b} · "
                      f"distance {_num(view.distance)} vs {_num(view.distance_threshold)}")
-    if view.lanes:
+    if ep is not None:
+        lines.append(_episodes_line(ep))
+    elif view.lanes:
         parts = [f"{name} {100 * f:.0f}%" for name, f in zip(LANE_SHORT, view.lanes)]
         lines.append("lanes " + " | ".join(parts))
     else:
@@ -144,13 +184,54 @@ def status_lines(view: StatusView) -> list[str]:
     return [line[:80] for line in lines]
 
 
+def _ret(x) -> str:
+    return "—" if x is None else f"{float(x):.4g}"
+
+
+def _episodes_line(ep: EpisodeStats) -> str:
+    if not ep.returns:
+        return "finished episodes 0"
+    line = f"finished episodes {len(ep.returns)}: mean return {_ret(ep.mean_return)} · last {_ret(ep.returns[-1])}"
+    if ep.own_returns:
+        line += f" · all yours {_ret(ep.own_mean)}"
+    return line
+
+
 class Road(Static):
-    """The ASCII top-down road, as `env.render()` returns it."""
+    """The env's view: text (the ASCII road, an ``ansi`` render) or an ``rgb_array`` frame in half blocks.
+
+    `show` takes what ``env.render()`` returned; a frame is scaled to the widget's size, and drawn
+    again when the widget is resized.
+    """
 
     text = reactive("", layout=False)
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.image = None
+        """The rgb frame shown (None while the view is text)."""
+
     def watch_text(self, text: str) -> None:
         self.update(Text.from_ansi(text) if "\x1b" in text else Text(text))
+
+    def show(self, rendered) -> None:
+        """Show ``env.render()``'s result: a string (or None: nothing) or an (h, w, 3) array."""
+        if rendered is None or isinstance(rendered, str):
+            self.image = None
+            self.text = rendered or ""
+            return
+        self.image = rendered
+        self._draw()
+
+    def _draw(self) -> None:
+        from cbatui.halfblock import halfblock_text
+
+        width, height = self.content_size
+        self.update(halfblock_text(self.image, width, height) if width > 0 and height > 0 else "")
+
+    def on_resize(self, event) -> None:
+        if self.image is not None:
+            self._draw()
 
 
 class StatusPanel(Static):
@@ -197,25 +278,64 @@ class HelpScreen(ModalScreen[None]):
         self.dismiss(None)
 
 
+def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, session: EpisodeStats | None = None):
+    """The lines of the evaluation screen: the highway's lane preference and collisions, or (a
+    result of `wrappers.envs.evaluate_episodes`) the policy's mean return beside the person's.
+
+    Example:
+        >>> rows = evaluation_rows({"mean_return": 9.5, "returns": [9, 10], "seeds": [10000, 10001],
+        ...                         "lengths": [9, 10]}, trained_on=20, session=EpisodeStats(returns=(20.0,)))
+        >>> [r.split()[:4] for r in rows if "mean return" in r]
+        [['policy', 'alone', 'mean', 'return'], ['this', 'session', 'mean', 'return']]
+    """
+    if "mean_return" not in result:
+        lanes = result.get("lane_preference") or []
+        rows = [f"Evaluation: {steps} timesteps on the evaluation segment, policy on {trained_on} demos", ""]
+        for name, f in zip(LANE_LABELS, lanes):
+            bar = "█" * int(round(40 * float(f)))
+            rows.append(f"{name:>14} {100 * float(f):5.1f}% {bar}")
+        return rows + ["", f"collisions: {float(result.get('collision_percent', 0.0)):.1f}% of timesteps",
+                       "", "(enter, escape or e closes)"]
+    returns = [float(r) for r in result.get("returns") or []]
+    seeds = result.get("seeds") or []
+    n = len(returns)
+    where = f"seeds {seeds[0]}..{seeds[-1]}" if seeds else "seeded"
+    rows = [f"Evaluation: the policy alone (trained on {trained_on} demos), {n} episodes ({where})", ""]
+    spread = f" (min {_ret(min(returns))}, max {_ret(max(returns))})" if returns else ""
+    rows.append(f"  policy alone   mean return {_ret(result['mean_return'])} over {n} episodes{spread}")
+    s = session or EpisodeStats()
+    if s.returns:
+        share = "" if s.person_share is None else f", you chose {100 * s.person_share:.0f}% of the actions"
+        rows.append(f"  this session   mean return {_ret(s.mean_return)} over {len(s.returns)} finished "
+                    f"episodes{share}")
+        if s.own_returns:
+            rows.append(f"  you alone      mean return {_ret(s.own_mean)} over {len(s.own_returns)} episodes "
+                        f"in which you chose every action")
+    else:
+        rows.append("  this session   no episode finished yet")
+    shown = " ".join(_ret(r) for r in returns[:20]) + (" …" if n > 20 else "")
+    lengths = result.get("lengths") or []
+    rows += ["", f"  returns: {shown}"[:76]]
+    if lengths:
+        rows.append(f"  steps per episode: mean {sum(lengths) / len(lengths):.1f}, at most {max(lengths)}")
+    return rows + ["", "(enter, escape or e closes)"]
+
+
 class EvaluationScreen(ModalScreen[None]):
-    """The result of the evaluation segment: lane preference and collision share."""
+    """The result of ``e``: the highway's lane preference and collision share, or another env's mean
+    return of the policy alone beside the person's (`evaluation_rows`)."""
 
     BINDINGS = [Binding("escape,e,q,enter,space", "dismiss", "Close")]
 
-    def __init__(self, result: dict, *, trained_on: int = 0, steps: int = 0) -> None:
+    def __init__(self, result: dict, *, trained_on: int = 0, steps: int = 0, session: EpisodeStats | None = None):
         super().__init__()
         self.result = result
         self._trained_on = trained_on
         self._steps = steps
+        self._session = session
 
     def compose(self) -> ComposeResult:
-        lanes = self.result.get("lane_preference") or []
-        rows = [f"Evaluation: {self._steps} timesteps on the evaluation segment, policy on {self._trained_on} demos", ""]
-        for name, f in zip(LANE_LABELS, lanes):
-            bar = "█" * int(round(40 * float(f)))
-            rows.append(f"{name:>14} {100 * float(f):5.1f}% {bar}")
-        rows += ["", f"collisions: {float(self.result.get('collision_percent', 0.0)):.1f}% of timesteps",
-                 "", "(enter, escape or e closes)"]
+        rows = evaluation_rows(self.result, trained_on=self._trained_on, steps=self._steps, session=self._session)
         with Vertical(id="eval-box"):
             yield Static("\n".join(rows), id="eval-text")
 

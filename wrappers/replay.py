@@ -54,7 +54,8 @@ from cba.saved import check_model_info, version_differences
 
 from .autonomy import ConfidenceBasedAutonomy
 
-__all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "resume"]
+__all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "resume", "check_env_id",
+           "check_env_kwargs", "ENV_PACKAGES"]
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,8 @@ class Replay:
 
     Args:
         path: the recording.
-        render_mode: for the env (e.g. ``"ansi"`` for the terminal replay).
+        render_mode: for the env (e.g. ``"ansi"``); ``"auto"``: what the terminal replay shows, the
+            env's ``ansi`` where it has one, else ``rgb_array`` (`wrappers.envs.view_mode`).
         make_env: optional ``callable() -> env`` instead of ``gymnasium.make`` (for an env that is
             not registered).
         **env_overrides: keyword arguments for ``gymnasium.make`` that replace the recorded ones.
@@ -190,6 +192,13 @@ class Replay:
                 raise RecordingError(f"{at}: the header names no env (env.id); pass make_env=")
             kwargs = dict(env_spec.get("kwargs") or {})
             kwargs.update(env_overrides)
+            if render_mode == "auto":  # what a terminal shows: ansi where the env has it, else rgb_array
+                from wrappers.envs import view_mode
+
+                try:
+                    render_mode = view_mode(env_spec["id"], {k: v for k, v in kwargs.items() if k != "render_mode"})
+                except Exception as e:  # noqa: BLE001 - the file's env, reported as a bad header
+                    raise RecordingError(f"{at}: env {env_spec['id']!r}: {e}") from None
             if render_mode is not None:
                 kwargs["render_mode"] = render_mode
             if env_spec.get("max_episode_steps") is not None and "max_episode_steps" not in kwargs:
@@ -424,6 +433,49 @@ def _register_known_packages():
             pass
 
 
+def check_env_id(env_id, where="env id", *, hint="register it first") -> str:
+    """``env_id`` when it is an env already registered with Gymnasium (after importing the packages of
+    `ENV_PACKAGES`), else a `wrappers.recording.RecordingError` (a ValueError) starting with ``where``.
+
+    The ``module:Env`` form is refused: gymnasium would import the module it names. The terminal
+    app checks a ``--env`` with this too, so that every session it records replays.
+
+    Example:
+        >>> check_env_id("CartPole-v1")
+        'CartPole-v1'
+        >>> check_env_id("os:Env-v0")
+        Traceback (most recent call last):
+        ...
+        wrappers.recording.RecordingError: env id 'os:Env-v0' names a module to import (module:Env); a recording may only name an env that is already registered
+    """
+    if not isinstance(env_id, str):
+        raise RecordingError(f"{where} must be a string, got {env_id!r}")
+    if ":" in env_id:
+        raise RecordingError(f"{where} {env_id!r} names a module to import (module:Env); a recording "
+                             f"may only name an env that is already registered")
+    if env_id not in gym.registry:
+        _register_known_packages()
+    if env_id not in gym.registry:
+        raise RecordingError(f"{where} {env_id!r} is not a registered env ({hint})")
+    return env_id
+
+
+def check_env_kwargs(kwargs, where="env kwargs") -> dict:
+    """``kwargs`` (None: ``{}``) when they are plain JSON keyword arguments that name no code (no string
+    that reads as a dotted Python path), else a `wrappers.recording.RecordingError`.
+
+    Example:
+        >>> check_env_kwargs({"is_slippery": False})
+        {'is_slippery': False}
+    """
+    if kwargs is None:
+        return {}
+    if not isinstance(kwargs, dict):
+        raise RecordingError(f"{where} must be an object, got {kwargs!r}")
+    _no_code_names(kwargs, where)
+    return kwargs
+
+
 def _header_fields(h, at) -> dict:
     """The header fields a replay uses, checked (see the module docstring); RecordingError otherwise."""
     env = h.get("env")
@@ -433,15 +485,7 @@ def _header_fields(h, at) -> dict:
         raise RecordingError(f"{at}: env must be an object {{id, kwargs, max_episode_steps}}, got {env!r}")
     env_id = env.get("id")
     if env_id is not None:
-        if not isinstance(env_id, str):
-            raise RecordingError(f"{at}: env.id must be a string, got {env_id!r}")
-        if ":" in env_id:
-            raise RecordingError(f"{at}: env.id {env_id!r} names a module to import (module:Env); a recording "
-                                 f"may only name an env that is already registered")
-        if env_id not in gym.registry:
-            _register_known_packages()
-        if env_id not in gym.registry:
-            raise RecordingError(f"{at}: env.id {env_id!r} is not a registered env (register it, or pass make_env=)")
+        check_env_id(env_id, f"{at}: env.id", hint="register it, or pass make_env=")
     kwargs = env.get("kwargs")
     if kwargs is not None and not isinstance(kwargs, dict):
         raise RecordingError(f"{at}: env.kwargs must be an object, got {kwargs!r}")

@@ -19,10 +19,14 @@ def parse(*argv):
     return build_parser().parse_args(["teach", *argv])
 
 
-def test_defaults_follow_the_issue():
+def test_defaults_follow_the_issue(tmp_path):
     args = parse()
-    assert (args.mode, args.fps, args.init_demos, args.seed, args.record, args.resume) == ("cba", None, 300, 0, None,
+    assert (args.mode, args.fps, args.init_demos, args.seed, args.record, args.resume) == ("cba", None, None, 0, None,
                                                                                           None)
+    # --init-demos left out: the highway's non-interactive start is 300 frames (other envs start with none)
+    app, _ = build_app(parse("--record", str(tmp_path / "d.jsonl")), ticking=False)
+    assert app.wrapper.initial_demos == 300
+    app.wrapper.close()
 
 
 @pytest.mark.parametrize("argv, words", [
