@@ -217,7 +217,8 @@ def test_feature_driver_is_a_function_of_the_noise_free_features():
         ((1, 25, 25, 25), RIGHT),      # the left lane: move to a clear centre
         ((1, 12, 15, 25), FORWARD),    # ... not into a centre that is only safe
         ((1, 5, 3, 25), LEFT),         # boxed in on the left lane: the left shoulder
-        ((3, 25, 12, 8), RIGHT),       # close ahead on the right lane, centre not clear: the shoulder
+        ((3, 25, 12, 5), RIGHT),       # close ahead on the right lane, centre not clear: the shoulder
+        ((3, 25, 12, 8), FORWARD),     # ... the shoulder is always free, so it leaves only at the last safe step
         ((0, 25, 25, 25), RIGHT),      # back from the left shoulder
         ((0, -3, 25, 25), FORWARD),    # ... not behind a car that just passed (it may hide one ahead)
         ((0, -15, 25, 25), RIGHT),     # ... once it is far enough behind

@@ -309,17 +309,19 @@ class FeatureDriver:
     which the first ``k`` still overlap the old lane (`lane_change_exposure`), and ``slack`` units
     of room a person keeps on top:
 
-    - ``safe = 2 + (n + k) c + slack``: a lane the agent can move into and, if need be, leave again;
-      the rule leaves its own lane when its ``F`` falls below it (``close = safe``);
-    - ``clear = safe + n c``: the room a move into a lane needs when it is not an escape, so that
-      the agent does not have to leave it again at once; from the centre lane, which has no
-      always-free neighbour, the rule leaves at ``clear`` and moves into it only at ``clear + n c``.
+    - ``room = 2 + k c + slack``: the agent can stay one more step and still get out of the lane;
+    - ``safe = room + n c``: a lane the agent can move into without having to leave it at once;
+    - ``clear = safe + n c`` and ``centre_clear = clear + n c`` for the centre lane, which has no
+      always-free neighbour: the rule leaves the centre at ``clear`` (so that it can wait for a
+      side lane to open) and moves into it only at ``centre_clear``.
 
-    The rules: when the own lane's car is close, move to the better adjacent lane (by
-    `FEATURE_LANE_RANK`) that is clear, else to one that is safe, else keep the lane while it has
-    room for one more step (``2 + k c + slack``), else take the freest neighbour. Otherwise move
-    back towards the centre: from a shoulder into a clear lane (from the right shoulder only when
-    the centre is safe too), from the left or right lane into a clear centre.
+    The rules: when the own lane's free distance is below ``room`` (the left and right lanes,
+    which always have a shoulder to escape to) or ``clear`` (the centre), move to the better
+    adjacent lane (by `FEATURE_LANE_RANK`) that has room to be entered (``safe``; the centre:
+    ``centre_clear``), else to one that is ``safe``, else keep the lane while it has ``room``, else
+    take the freest neighbour. Otherwise move back towards the centre: from a shoulder into a
+    ``safe`` lane (from the right shoulder only when the centre is safe too), from the left or
+    right lane into a centre with ``centre_clear``.
 
     What it cannot see: the second car of a lane, and closing speeds. So it waits on a shoulder
     until a lane is certainly free, which is often on the paper's dense road (``docs/highway.md``
@@ -379,9 +381,8 @@ class FeatureDriver:
         c = self.max_closing_mps * DT / DISTANCE_UNIT_M
         k = lane_change_exposure(n)
         touch = CAR_LENGTH_M / DISTANCE_UNIT_M
-        safe = touch + (n + k) * c + self.slack
-        return {"room": touch + k * c + self.slack, "safe": safe, "clear": safe + n * c,
-                "centre_clear": safe + 2 * n * c}
+        room = touch + k * c + self.slack
+        return {"room": room, "safe": room + n * c, "clear": room + 2 * n * c, "centre_clear": room + 3 * n * c}
 
     # ------------------------------------------------------------------ policy
     def __call__(self, obs, info: dict) -> int:
@@ -415,10 +416,10 @@ class FeatureDriver:
             return d if d >= 0 else (-d if d <= -touch else -np.inf)
 
         def clear(l: int) -> float:
-            return t["centre_clear"] if l == 2 else t["clear"]
+            return t["centre_clear"] if l == 2 else t["safe"]
 
         own = free(lane)
-        if own < (t["clear"] if lane == 2 else t["safe"]):
+        if own < (t["clear"] if lane == 2 else t["room"]):
             moves = sorted((FEATURE_LANE_RANK[lane + s], a, lane + s)
                            for a, s in ((LEFT, -1), (RIGHT, 1)) if 0 <= lane + s < N_LANES)
             for _, action, target in moves:
@@ -430,11 +431,11 @@ class FeatureDriver:
             if own > t["room"]:
                 return FORWARD
             return max(moves, key=lambda m: free(m[2]))[1]
-        if lane == 0 and free(1) >= t["clear"]:
+        if lane == 0 and free(1) >= t["safe"]:
             return RIGHT
         if lane in (1, 3) and free(2) >= t["centre_clear"]:
             return RIGHT if lane == 1 else LEFT
-        if lane == 4 and free(3) >= t["clear"] and free(2) >= t["safe"]:
+        if lane == 4 and free(3) >= t["safe"] and free(2) >= t["safe"]:
             return LEFT
         return FORWARD
 
