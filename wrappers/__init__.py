@@ -1,8 +1,8 @@
 """Gymnasium side of cba-teach: Confidence-Based Autonomy around any discrete-action env.
 
 - `ConfidenceBasedAutonomy`: the wrapper (each `step` is one time step of Algorithm 2).
-- `ScriptedTeacher`, `ReplayTeacher`, `cartpole_expert`, `mountaincar_expert`, `HighwayLaneExpert`:
-  teachers (`wrappers.teachers`).
+- `ScriptedTeacher`, `ReplayTeacher`, `cartpole_expert`, `mountaincar_expert`, `acrobot_expert`,
+  `FrozenLakeExpert`, `HighwayLaneExpert`: teachers (`wrappers.teachers`).
 - `recording` (the JSON Lines format) and `replay` (`Replay`, `check_recording`, `resume`).
 - `highway`: the paper's five-lane road, registered as `ENV_ID` (``cba/PaperHighway-v0``).
 
@@ -27,12 +27,12 @@ if ENV_ID not in _gym.registry:
 from wrappers import recording, replay  # noqa: E402
 from wrappers.autonomy import STEP_SOURCES, ConfidenceBasedAutonomy  # noqa: E402
 from wrappers.replay import Replay, ReplayResult, ReplayStep, check_recording, resume  # noqa: E402
-from wrappers.teachers import (HighwayLaneExpert, ReplayTeacher, ScriptedTeacher, Teacher,  # noqa: E402
-                               cartpole_expert, mountaincar_expert)
+from wrappers.teachers import (FrozenLakeExpert, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher,  # noqa: E402
+                               Teacher, acrobot_expert, cartpole_expert, mountaincar_expert)
 
 __all__ = ["ENV_ID", "ConfidenceBasedAutonomy", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
-           "HighwayLaneExpert", "cartpole_expert", "mountaincar_expert", "recording", "replay", "Replay",
-           "ReplayStep", "ReplayResult", "check_recording", "resume", "highway"]
+           "HighwayLaneExpert", "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert",
+           "recording", "replay", "Replay", "ReplayStep", "ReplayResult", "check_recording", "resume", "highway"]
 
 
 def __getattr__(name):

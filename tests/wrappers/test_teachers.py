@@ -12,6 +12,7 @@ import wrappers.teachers
 from wrappers.recording import RecordingWriter
 from wrappers import (ConfidenceBasedAutonomy, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher, Teacher,
                       cartpole_expert, mountaincar_expert)
+from wrappers.teachers import FrozenLakeExpert, acrobot_expert
 
 
 def run(env_id, policy, seed, **make):
@@ -34,6 +35,42 @@ def test_cartpole_expert_keeps_the_pole_up(seed):
 def test_mountaincar_expert_reaches_the_flag(seed):
     steps, reached = run("MountainCar-v0", mountaincar_expert, seed)
     assert reached and steps < 200
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_acrobot_expert_swings_up(seed):
+    steps, reached = run("Acrobot-v1", acrobot_expert, seed)
+    assert reached and steps < 250
+
+
+@pytest.mark.parametrize("map_name, steps", [("4x4", 6), ("8x8", 14)])
+def test_frozenlake_expert_takes_a_shortest_path(map_name, steps):
+    env = gym.make("FrozenLake-v1", is_slippery=False, map_name=map_name)
+    expert = FrozenLakeExpert(env.unwrapped.desc)
+    obs, _ = env.reset(seed=0)
+    n, reward, terminated = 0, 0.0, False
+    while not terminated:
+        obs, reward, terminated, _, _ = env.step(expert(obs))
+        n += 1
+    assert (n, reward) == (steps, 1.0)
+
+
+@pytest.mark.parametrize("desc", [["SFX"], ["SF", "F"], ["SFFH"], [], [""], 5])
+def test_frozenlake_expert_rejects_bad_maps(desc):
+    with pytest.raises(ValueError, match="FrozenLakeExpert: desc must be"):
+        FrozenLakeExpert(desc)
+
+
+def test_frozenlake_expert_rejects_a_state_off_the_map():
+    with pytest.raises(ValueError, match="not a tile"):
+        FrozenLakeExpert()(16)
+
+
+def test_frozenlake_expert_avoids_holes_on_a_small_map():
+    # S F        0 1
+    # H G        2 3: from 0 the only way is right, then down
+    expert = FrozenLakeExpert(["SF", "HG"])
+    assert (expert(0), expert(1)) == (2, 1)
 
 
 @pytest.mark.parametrize("obs,expected", [
