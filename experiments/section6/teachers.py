@@ -294,10 +294,23 @@ class DAggerTeacher(BaselineTeacher):
 
 
 class HGDAggerTeacher(BaselineTeacher):
-    """HG-DAgger: the teacher takes over before an unsafe action runs; hands back once it agrees."""
+    """HG-DAgger: the teacher takes over before an unsafe action runs; hands back once it agrees.
 
-    def __init__(self, judge, config, rng):
+    ``takeover="collision"`` (the experiment's) takes over before an action on a collision course;
+    ``takeover="mistake"`` before any mistake (`Judge.assess`), for tasks whose driver cannot tell
+    collisions (`wrappers.teachers.PolicyDriver`). Either way it drives, labelling each state,
+    until the agent's own action is acceptable and safe, for at most ``config.hg_max_takeover``
+    decisions.
+    """
+
+    TAKEOVERS = ("collision", "mistake")
+    """What makes the teacher take over."""
+
+    def __init__(self, judge, config, rng, *, takeover="collision"):
         super().__init__(judge, config, rng)
+        if takeover not in self.TAKEOVERS:
+            raise ValueError(f"HGDAggerTeacher: takeover must be one of {self.TAKEOVERS}, got {takeover!r}")
+        self.takeover = takeover
         self.in_control = 0
         self.takeovers = 0
 
@@ -309,14 +322,21 @@ class HGDAggerTeacher(BaselineTeacher):
                 self.in_control = 0
                 return agent
             self.in_control += 1
-        elif not self.judge.acceptable(info, agent, teacher_action) and self.judge.unsafe(info, agent):
-            self.judge.counts["collision"] += 1
+        elif self._takes_over(info, agent, teacher_action):
             self.in_control = 1
             self.takeovers += 1
         else:
             return agent
         ctx.demonstrate(obs, teacher_action, "teacher")
         return teacher_action
+
+    def _takes_over(self, info, agent, teacher_action) -> bool:
+        if self.takeover == "mistake":
+            return self.judge.assess(info, agent, teacher_action) is not None
+        if not self.judge.acceptable(info, agent, teacher_action) and self.judge.unsafe(info, agent):
+            self.judge.counts["collision"] += 1
+            return True
+        return False
 
 
 _TEACHERS = {

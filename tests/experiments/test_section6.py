@@ -292,6 +292,18 @@ def test_hg_dagger_takes_over_before_an_unsafe_action():
     assert len(ctx.log) == 1
 
 
+def test_hg_dagger_can_take_over_before_any_mistake():
+    ctx = _Ctx(_learner("tg"))
+    t = HGDAggerTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0), takeover="mistake")
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 1) == 1  # a safe disagreement is a mistake here
+    assert ctx.log[-1][0] == "teacher" and t.takeovers == 1 and t.judge.counts["lane"] == 1
+    assert t.decide(ctx, np.array([2.0, 25, 25, 25]), _info(), 0) == 0  # the agent agrees: hand back
+    assert len(ctx.log) == 1 and t.in_control == 0
+    assert HGDAggerTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0)).takeover == "collision"
+    with pytest.raises(ValueError, match="takeover must be one of"):
+        HGDAggerTeacher(Judge(ToyDriver()), SMALL, np.random.default_rng(0), takeover="always")
+
+
 def test_dagger_labels_every_state_and_mixes_by_beta():
     cfg = ExperimentConfig(initial_demos=6, dagger_beta_decay=0.0)
     ctx = _Ctx(_learner("tg"))
