@@ -528,16 +528,39 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     runner-up for more. **The boundary** is the index of the chosen class in ``classes_``. With a
     single class seen so far, every query gets that class with confidence 1.
 
+    **Out of bag** (``out_of_bag=True``, the built-in ``"random-forest"``): a fully grown tree's
+    leaves are pure on the points it was fitted on, so a forest's vote share is high wherever most
+    trees agree, even where the classes overlap. With this option the confidence is the chosen
+    class's share among the demonstrations each tree did *not* see (outside its bootstrap
+    sample) that reach the query's leaf, with the leaf's own class shares as one prior point,
+    ``(n_oob(a) + p_leaf(a)) / (n_oob + 1)``, averaged over the trees. The action stays the
+    forest's own (``predict`` and ``predict_proba`` are the forest's vote).
+
+    Args:
+        estimator: a scikit-learn classifier with ``predict_proba`` or ``decision_function``.
+        out_of_bag: the out-of-bag confidence above; needs a ``RandomForestClassifier`` or
+            ``ExtraTreesClassifier`` with ``bootstrap=True``.
+
     Example:
         >>> from sklearn.svm import SVC
         >>> X = np.array([[0.0], [0.1], [1.0], [1.1]]); y = np.array([0, 0, 1, 1])
         >>> a, c, db = SklearnConfidenceClassifier(SVC(kernel="linear")).fit(X, y).classify(np.array([[1.05]]))
         >>> int(a[0]), int(db[0])
         (1, 1)
+        >>> from sklearn.ensemble import RandomForestClassifier
+        >>> rng = np.random.default_rng(0)
+        >>> X = rng.normal(0, 1, (400, 1)); y = (X[:, 0] + rng.normal(0, 1, 400) > 0).astype(int)
+        >>> Q = np.linspace(-0.5, 0.5, 101)[:, None]      # where the two classes overlap
+        >>> forest = RandomForestClassifier(50, random_state=0)
+        >>> votes = SklearnConfidenceClassifier(forest).fit(X, y).classify(Q)[1]
+        >>> oob = SklearnConfidenceClassifier(forest, out_of_bag=True).fit(X, y).classify(Q)[1]
+        >>> round(float(votes.mean()), 2), round(float(oob.mean()), 2)   # the true p(a | s) there: 0.60
+        (0.78, 0.69)
     """
 
-    def __init__(self, estimator):
+    def __init__(self, estimator, *, out_of_bag=False):
         self.estimator = estimator
+        self.out_of_bag = out_of_bag
 
     def fit(self, X, y):
         """Clone and fit the wrapped estimator (with one class seen, nothing is fitted); returns self."""
@@ -545,15 +568,23 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if not (hasattr(est, "predict_proba") or hasattr(est, "decision_function")):
             raise TypeError(f"a confidence classifier needs predict_proba or decision_function, got "
                             f"{type(est).__name__}")
+        if not isinstance(self.out_of_bag, bool):
+            raise ValueError(f"SklearnConfidenceClassifier: out_of_bag must be True or False, got {self.out_of_bag!r}")
+        if self.out_of_bag and not _is_bootstrap_forest(est):
+            raise ValueError(f"SklearnConfidenceClassifier: out_of_bag=True needs a RandomForestClassifier or "
+                             f"ExtraTreesClassifier with bootstrap=True, got {est!r}")
         X, y = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
         self.classes_ = np.unique(y)
         self.n_boundaries_ = len(self.classes_)
         self.estimator_ = None
+        self.oob_tables_ = None
         if len(self.classes_) > 1:
             self.estimator_ = clone(est).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)
+            if self.out_of_bag:
+                self.oob_tables_ = _oob_tables(self.estimator_, X, y)
         return self
 
     def predict_proba(self, X):
@@ -573,7 +604,11 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         n = len(X)
         if self.estimator_ is None:
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int)
-        if self._proba:
+        if self.oob_tables_ is not None:
+            P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
+            idx = P.argmax(axis=1)
+            conf = Q[np.arange(n), idx]
+        elif self._proba:
             P = _forest_proba(self.estimator_, X) if self._forest else self.estimator_.predict_proba(X)
             idx = P.argmax(axis=1)
             conf = P[np.arange(n), idx]
@@ -617,6 +652,45 @@ def _forest_proba(forest, X):
     return out
 
 
+def _is_bootstrap_forest(estimator):
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
+
+    return isinstance(estimator, (RandomForestClassifier, ExtraTreesClassifier)) and estimator.bootstrap is True
+
+
+def _oob_tables(forest, X, y):
+    """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``.
+
+    The first half is what the tree's ``predict_proba`` returns at a leaf, so the vote computed
+    from it is exactly the forest's. The second counts, per class, the demonstrations outside the
+    tree's bootstrap sample that reach the node, plus the node's own shares as one prior point.
+    """
+    X32 = np.ascontiguousarray(X, dtype=np.float32)  # what the forest itself fitted and predicts on
+    label = np.searchsorted(forest.classes_, y)
+    n = len(X32)
+    tables = []
+    for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
+        oob = np.ones(n, dtype=bool)
+        oob[inbag] = False
+        share = tree.tree_.value[:, 0, :]
+        counts = np.zeros_like(share)
+        np.add.at(counts, (tree.apply(X32[oob], check_input=False), label[oob]), 1.0)
+        prior = share / share.sum(axis=1, keepdims=True)
+        tables.append(np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)]))
+    return tables
+
+
+def _forest_oob_proba(forest, tables, X):
+    """The forest's vote (exactly its ``predict_proba``, as in `_forest_proba`) and the out-of-bag shares."""
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    k = int(forest.n_classes_)
+    out = np.zeros((len(X32), 2 * k))
+    for tree, table in zip(forest.estimators_, tables):
+        out += table[tree.apply(X32, check_input=False)]
+    out /= len(tables)
+    return out[:, :k], out[:, k:]
+
+
 def make_classifier(policy, *, seed=0, start_components=None):
     """Build a fresh confidence classifier from a name or an instance.
 
@@ -639,7 +713,8 @@ def make_classifier(policy, *, seed=0, start_components=None):
         from sklearn.svm import SVC
 
         if policy == "random-forest":
-            return SklearnConfidenceClassifier(RandomForestClassifier(n_estimators=50, random_state=seed, n_jobs=1))
+            return SklearnConfidenceClassifier(RandomForestClassifier(n_estimators=50, random_state=seed, n_jobs=1),
+                                               out_of_bag=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale")))
@@ -651,7 +726,7 @@ def make_classifier(policy, *, seed=0, start_components=None):
         params.update(random_state=seed, start_components=start_components or params["start_components"])
         return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
-        return SklearnConfidenceClassifier(policy.estimator)
+        return SklearnConfidenceClassifier(policy.estimator, out_of_bag=policy.out_of_bag)
     if isinstance(policy, (numbers.Number, bool)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
     if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):

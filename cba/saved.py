@@ -122,6 +122,9 @@ def policy_to_json(policy):
         return policy
     from .classifiers import SklearnConfidenceClassifier
 
+    if isinstance(policy, SklearnConfidenceClassifier) and policy.out_of_bag is not False:
+        raise ValueError("cannot save a SklearnConfidenceClassifier with out_of_bag=True: a file names only the "
+                         "estimator; use the policy name 'random-forest' (a forest with the out-of-bag confidence)")
     est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
     name = type(est).__name__
     if policy_classes().get(name) is not type(est):

@@ -257,10 +257,11 @@ def test_a_classifier_with_only_predict_is_rejected():
 
 @pytest.mark.parametrize("forest", ["random-forest", "extra-trees"])
 def test_the_forest_fast_path_gives_exactly_predict_proba(forest):
-    from sklearn.ensemble import ExtraTreesClassifier
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
     X, y = blobs(THREE, n=40, spread=2.5)
-    policy = forest if forest == "random-forest" else ExtraTreesClassifier(15, random_state=0)
+    # the vote share as the confidence (the built-in "random-forest" uses the out-of-bag one)
+    policy = RandomForestClassifier(50, random_state=0) if forest == "random-forest" else ExtraTreesClassifier(15, random_state=0)
     clf = make_classifier(policy).fit(X, y)
     assert clf._forest
     Q = np.random.default_rng(3).uniform(-5, 10, (200, 2))
