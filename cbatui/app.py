@@ -37,13 +37,16 @@ from textual.reactive import reactive
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
-from cbatui.keys import default_keys
+from cbatui.keys import HIGHWAY_KEYS, default_keys
 from cbatui.widgets import EpisodeStats, EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
 
 __all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "keys_help", "is_highway", "cba_field"]
 
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
+#: Which of the app's keys the footer keeps when not all fit (the first first).
+FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("e",), ("f",), ("plus", "minus"))
+_FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
 
@@ -66,18 +69,19 @@ _PERSON_SOURCES = ("demonstration", "teacher", "initial")
 
 
 def keys_help(keys, *, pause="space",
-              evaluate="  e      the policy alone on seeded episodes: its mean return beside yours") -> str:
-    """The help screen's text for a `cbatui.keys.KeyMap` (the highway's is `KEYS_HELP`).
+              evaluate="  e      the policy alone on seeded episodes: mean return beside yours") -> str:
+    """The help screen's text for a `cbatui.keys.KeyMap` (the highway's is `KEYS_HELP`); every line
+    fits the help box at 80 columns (74 characters).
 
     Example:
-        >>> from cbatui.keys import default_keys
+        >>> from cbatui.keys import HIGHWAY_KEYS, default_keys
         >>> print(keys_help(default_keys(("push left", "push right"), 2)).splitlines()[1])
           ←      Push left
     """
     return "\n".join(["Keys", *keys.help_lines(),
-                      "         The agent asks for help: the key is the demonstration it asked for.",
-                      "         It acts on its own: cd and cba take the key as a correction of",
-                      "         its decision, tg as a demonstration; ce_s and ce_m ignore it.",
+                      "         The agent asks for help: the key is the demonstration.",
+                      "         It acts on its own: cd and cba take the key as a correction",
+                      "         of its decision, tg as a demonstration; ce_s, ce_m ignore it.",
                       "  f      switch between 5 and 2 frames per second",
                       f"  {pause:<6} pause / resume",
                       "  + / -  autonomy knob: ask less / ask more (0.5: the learned thresholds)",
@@ -171,8 +175,8 @@ class TeachApp(RoadApp):
     Args:
         wrapper: a ``wrappers.ConfidenceBasedAutonomy`` (built with ``auto_retrain=False``) around
             an env with a Discrete action space and ``render_mode`` ``"ansi"`` or ``"rgb_array"``.
-        keys: the `cbatui.keys.KeyMap` (default: from the env's action names,
-            `wrappers.envs.action_meanings`, else the digits; the highway's is ← ↑ →).
+        keys: the `cbatui.keys.KeyMap` (default: the highway's ← ↑ →, `cbatui.keys.HIGHWAY_KEYS`;
+            another env's from its action names, `wrappers.envs.action_meanings`, else the digits).
         fps: frames per second (default: the method's, 2 for cd and 5 otherwise).
         seed: the seed of the first ``reset`` (ignored with ``obs``).
         obs, info: the current observation and info when the wrapper already runs (a resumed
@@ -215,7 +219,7 @@ class TeachApp(RoadApp):
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
                  evaluate_steps=1000, history=None, keys=None):
         super().__init__()
-        from wrappers.envs import action_meanings
+        from wrappers.envs import action_meanings, env_note
         method = wrapper.method
         self.method_name = method.name
         default_fps = float(method.default_fps)
@@ -227,8 +231,10 @@ class TeachApp(RoadApp):
         n = int(wrapper.action_space.n)
         names = action_meanings(wrapper)
         self.action_names = names or tuple(str(a) for a in range(n))
-        self.keys = keys if keys is not None else default_keys(names, n)
+        self.keys = keys if keys is not None else (HIGHWAY_KEYS if self.highway else default_keys(names, n))
         """The `cbatui.keys.KeyMap`: which key teaches which action."""
+        self.caption = None if self.highway else env_note(wrapper)
+        """The line under the view: what the task is (`wrappers.envs.env_note`), or None."""
         self._bind_keys()
         self._seed = seed
         self.obs, self.info = obs, (info or {})
@@ -263,16 +269,23 @@ class TeachApp(RoadApp):
     # -- layout ------------------------------------------------------------------------------
 
     def _bind_keys(self) -> None:
-        """The teaching keys first (the footer's order), then the app's own."""
+        """The teaching keys first (the footer's order), then the app's own; the footer shows as many
+        of the app's as fit in `MIN_SIZE`'s width, by `FOOTER_PRIORITY` (``?`` lists them all)."""
         taught = {b.key for b in self.keys}
+        width = sum(len(b.glyph) + len(b.label) + 2 for b in self.keys)
+        app = [b for b in self.APP_BINDINGS if b.key not in taught]
+        shown = {b.key for b in app if b.show or (b.key == "p" and "space" in taught)}
+        fits = set()
+        for group in FOOTER_PRIORITY:
+            items = [b for b in app if b.key in group and b.key in shown]
+            need = sum(len(_FOOTER_KEYS.get(b.key, b.key)) + len(b.description) + 2 for b in items)
+            if items and width + need - 1 <= MIN_SIZE[0]:
+                fits.update(b.key for b in items)
+                width += need
         for b in self.keys:
             self.bind(b.key, f"teach({b.action})", description=b.label)
-        for b in self.APP_BINDINGS:
-            for key in b.key.split(","):
-                if key in taught:
-                    continue
-                show = b.show or (key == "p" and "space" in taught)
-                self.bind(key, b.action, description=b.description, show=show)
+        for b in app:
+            self.bind(b.key, b.action, description=b.description, show=b.key in fits)
 
     def on_mount(self) -> None:
         if self.obs is None:
@@ -483,7 +496,7 @@ class TeachApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:  # not composed yet (a reactive fired during start-up)
             return
-        road.show(self.wrapper.render())
+        road.show(self.wrapper.render(), self.caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------
@@ -544,7 +557,7 @@ class TeachApp(RoadApp):
 
     def help_text(self) -> str:
         """What ``?`` shows: `KEYS_HELP` on the highway with its own keys, else `keys_help`."""
-        if self.highway and self.keys == default_keys(self.action_names, len(self.action_names)):
+        if self.keys == HIGHWAY_KEYS and self.highway:
             return KEYS_HELP
         pause = "space" if self.keys.action_for("space") is None else "p"
         evaluate = "  e      evaluation segment: lane preference and collisions of the policy" if self.highway else None

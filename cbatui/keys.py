@@ -21,7 +21,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["KeyBinding", "KeyMap", "APP_KEYS", "NAMED_KEYS", "GLYPHS", "parse_keys", "default_keys"]
+__all__ = ["KeyBinding", "KeyMap", "APP_KEYS", "NAMED_KEYS", "GLYPHS", "HIGHWAY_KEYS", "parse_keys", "default_keys"]
 
 #: Keys the app itself uses (key -> what it does); none of them can teach an action.
 APP_KEYS = {"f": "frame rate", "p": "pause", "e": "evaluate", "q": "quit", "question_mark": "help",
@@ -80,6 +80,11 @@ class KeyMap(tuple):
     def help_lines(self) -> list[str]:
         """One line per key for the help screen: ``  ←      push left``."""
         return [f"  {b.glyph:<6} {b.label}" for b in self]
+
+
+#: The highway's keys (its actions are forward, left, right): ← change lane left, ↑ keep the lane,
+#: → change lane right.
+HIGHWAY_KEYS = KeyMap([KeyBinding("left", 1, "Left"), KeyBinding("up", 0, "Keep"), KeyBinding("right", 2, "Right")])
 
 
 def _key_name(text, where):

@@ -101,6 +101,9 @@ class ReplayApp(RoadApp):
         env = getattr(replay, "env", None)
         self.highway = env is None or is_highway(env)
         self._names, self._keys = self._env_keys(env)
+        from wrappers.envs import env_note
+
+        self._caption = None if self.highway or env is None else env_note(env)
         self._episode = [0.0, 0, 0]  # the episode being replayed: return, steps, the person's steps
         self._episode_index = None
         self._episodes = []
@@ -275,7 +278,7 @@ class ReplayApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:
             return
-        road.show(self._road_text())
+        road.show(self._road_text(), self._caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

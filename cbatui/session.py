@@ -83,18 +83,24 @@ def make_env(env_id=None, env_kwargs=None):
 
 def session_keys(env, text=None, *, where="--keys"):
     """The `cbatui.keys.KeyMap` of a session on ``env``: ``text`` (``--keys``, or a recording's
-    ``keys``) read against the env's actions, else derived from its action names (or digits).
+    ``keys``) read against the env's actions, else the highway's ← ↑ → (`cbatui.keys.HIGHWAY_KEYS`),
+    else derived from the env's action names (or digits).
 
     Example:
         >>> import gymnasium as gym
         >>> session_keys(gym.make("CartPole-v1")).spec(), session_keys(gym.make("CartPole-v1"), "a=0,d=1").spec()
         ('left=0,right=1', 'a=0,d=1')
     """
-    from cbatui.keys import default_keys, parse_keys
+    from cbatui.app import is_highway
+    from cbatui.keys import HIGHWAY_KEYS, default_keys, parse_keys
     from wrappers.envs import action_meanings
 
     names, n = action_meanings(env), int(env.action_space.n)
-    return default_keys(names, n) if text is None else parse_keys(text, n, names, where=where)
+    default = HIGHWAY_KEYS if is_highway(env) else default_keys(names, n)
+    if text is None:
+        return default
+    keys = parse_keys(text, n, names, where=where)
+    return default if keys.spec() == default.spec() else keys
 
 
 def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="gmm", autonomy=0.5, fps=None,

@@ -210,14 +210,24 @@ class Road(Static):
         super().__init__(*args, **kwargs)
         self.image = None
         """The rgb frame shown (None while the view is text)."""
+        self.caption = None
+        """A line under the view (what the task is), or None."""
 
     def watch_text(self, text: str) -> None:
-        self.update(Text.from_ansi(text) if "\x1b" in text else Text(text))
+        out = Text.from_ansi(text) if "\x1b" in text else Text(text)
+        if self.caption:
+            out.append("\n" + self.caption, style="dim")
+        self.update(out)
 
-    def show(self, rendered) -> None:
-        """Show ``env.render()``'s result: a string (or None: nothing) or an (h, w, 3) array."""
+    def show(self, rendered, caption=None) -> None:
+        """Show ``env.render()``'s result: a string (or None: nothing) or an (h, w, 3) array, with
+        ``caption`` on a line below it."""
+        changed = caption != self.caption
+        self.caption = caption
         if rendered is None or isinstance(rendered, str):
             self.image = None
+            if changed and self.text == (rendered or ""):
+                self.watch_text(self.text)
             self.text = rendered or ""
             return
         self.image = rendered
@@ -227,7 +237,14 @@ class Road(Static):
         from cbatui.halfblock import halfblock_text
 
         width, height = self.content_size
-        self.update(halfblock_text(self.image, width, height) if width > 0 and height > 0 else "")
+        rows = height - (1 if self.caption else 0)
+        if width <= 0 or rows <= 0:
+            self.update("")
+            return
+        out = halfblock_text(self.image, width, rows)
+        if self.caption:
+            out.append("\n" + self.caption[:width], style="dim")
+        self.update(out)
 
     def on_resize(self, event) -> None:
         if self.image is not None:
@@ -287,6 +304,8 @@ def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, sessio
         ...                         "lengths": [9, 10]}, trained_on=20, session=EpisodeStats(returns=(20.0,)))
         >>> [r.split()[:4] for r in rows if "mean return" in r]
         [['policy', 'alone', 'mean', 'return'], ['this', 'session', 'mean', 'return']]
+        >>> max(map(len, rows)) <= 74   # the box's width at 80 columns
+        True
     """
     if "mean_return" not in result:
         lanes = result.get("lane_preference") or []
@@ -297,25 +316,27 @@ def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, sessio
         return rows + ["", f"collisions: {float(result.get('collision_percent', 0.0)):.1f}% of timesteps",
                        "", "(enter, escape or e closes)"]
     returns = [float(r) for r in result.get("returns") or []]
-    seeds = result.get("seeds") or []
+    seeds, lengths = result.get("seeds") or [], result.get("lengths") or []
     n = len(returns)
-    where = f"seeds {seeds[0]}..{seeds[-1]}" if seeds else "seeded"
-    rows = [f"Evaluation: the policy alone (trained on {trained_on} demos), {n} episodes ({where})", ""]
-    spread = f" (min {_ret(min(returns))}, max {_ret(max(returns))})" if returns else ""
-    rows.append(f"  policy alone   mean return {_ret(result['mean_return'])} over {n} episodes{spread}")
+    rows = [f"Evaluation: the policy alone, trained on {trained_on} demonstrations",
+            f"{n} episodes" + (f", seeds {seeds[0]}..{seeds[-1]}" if seeds else "")
+            + (f", at most {steps} steps each" if steps else ""), ""]
+    spread = f"  (min {_ret(min(returns))}, max {_ret(max(returns))})" if returns else ""
+    rows.append(f"  policy alone   mean return {_ret(result['mean_return'])}{spread}")
     s = session or EpisodeStats()
     if s.returns:
-        share = "" if s.person_share is None else f", you chose {100 * s.person_share:.0f}% of the actions"
-        rows.append(f"  this session   mean return {_ret(s.mean_return)} over {len(s.returns)} finished "
-                    f"episodes{share}")
+        k = len(s.returns)
+        rows.append(f"  this session   mean return {_ret(s.mean_return)} over {k} finished episode{'s' * (k != 1)}")
+        if s.person_share is not None:
+            rows.append(f"                 (you chose {100 * s.person_share:.0f}% of their actions)")
         if s.own_returns:
-            rows.append(f"  you alone      mean return {_ret(s.own_mean)} over {len(s.own_returns)} episodes "
-                        f"in which you chose every action")
+            k = len(s.own_returns)
+            rows.append(f"  you alone      mean return {_ret(s.own_mean)} over {k} episode{'s' * (k != 1)} "
+                        f"all yours")
     else:
         rows.append("  this session   no episode finished yet")
-    shown = " ".join(_ret(r) for r in returns[:20]) + (" …" if n > 20 else "")
-    lengths = result.get("lengths") or []
-    rows += ["", f"  returns: {shown}"[:76]]
+    shown = " ".join(_ret(r) for r in returns[:16]) + (" …" if n > 16 else "")
+    rows += ["", f"  returns: {shown}"[:74]]
     if lengths:
         rows.append(f"  steps per episode: mean {sum(lengths) / len(lengths):.1f}, at most {max(lengths)}")
     return rows + ["", "(enter, escape or e closes)"]

@@ -3,6 +3,8 @@
 - `action_meanings`: the names of an env's actions: its own ``get_action_meanings()`` or
   ``unwrapped.action_names`` where it publishes them, else `ACTION_MEANINGS` (Gymnasium's
   classic-control and toy-text envs, from their documentation), else None;
+- `env_note`: one line for a newcomer, what the task is and what its picture shows
+  (`ENV_NOTES`, Gymnasium's own envs), or None;
 - `view_mode`: the render mode a terminal shows: ``"ansi"`` where the env has it, else
   ``"rgb_array"``; an env with neither is a ValueError naming what it has;
 - `check_teachable`: a one-line TypeError for an action space that is not ``Discrete``;
@@ -25,8 +27,8 @@ import math
 import gymnasium as gym
 from gymnasium import spaces
 
-__all__ = ["ACTION_MEANINGS", "VIEW_MODES", "EVAL_SEED", "action_meanings", "view_mode", "check_teachable",
-           "evaluate_episodes"]
+__all__ = ["ACTION_MEANINGS", "ENV_NOTES", "VIEW_MODES", "EVAL_SEED", "action_meanings", "env_note", "view_mode",
+           "check_teachable", "evaluate_episodes"]
 
 #: Action names of Gymnasium's own envs (by the env's name, any version), which publish none.
 ACTION_MEANINGS = {
@@ -38,6 +40,17 @@ ACTION_MEANINGS = {
     "Taxi": ("south", "north", "east", "west", "pickup", "dropoff"),
     "Blackjack": ("stick", "hit"),
     "LunarLander": ("do nothing", "fire left engine", "fire main engine", "fire right engine"),
+}
+#: What each of Gymnasium's own envs asks for and what its picture shows, in one line (by name).
+ENV_NOTES = {
+    "CartPole": "keep the pole upright by pushing the cart (+1 a step, at most 500)",
+    "MountainCar": "get the car up to the flag on the right: rock back and forth for speed",
+    "Acrobot": "swing the tip of the lower link above the bar (-1 a step until it is)",
+    "FrozenLake": "walk from S to the goal G, not into a hole H (F is ice); red: the agent",
+    "CliffWalking": "walk from x to T along the top, not off the cliff C (-1 a step, -100 a fall)",
+    "Taxi": "pick the passenger up (blue) and drop them at the magenta stop; yellow: the taxi",
+    "Blackjack": "beat the dealer: hit for another card, or stick",
+    "LunarLander": "land softly between the flags",
 }
 #: The render modes a terminal can show, in the order they are preferred.
 VIEW_MODES = ("ansi", "rgb_array")
@@ -83,6 +96,20 @@ def action_meanings(env) -> tuple | None:
     spec = getattr(u, "spec", None) or getattr(env, "spec", None)
     if spec is not None and spec.namespace is None and spec.name in ACTION_MEANINGS:
         return _names(ACTION_MEANINGS[spec.name], n)
+    return None
+
+
+def env_note(env) -> str | None:
+    """`ENV_NOTES`' line for ``env`` (one of Gymnasium's own envs), else None.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> env_note(gym.make("CartPole-v1"))
+        'keep the pole upright by pushing the cart (+1 a step, at most 500)'
+    """
+    spec = getattr(env.unwrapped, "spec", None) or getattr(env, "spec", None)
+    if spec is not None and spec.namespace is None:
+        return ENV_NOTES.get(spec.name)
     return None
 
 
