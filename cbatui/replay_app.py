@@ -239,9 +239,11 @@ class ReplayApp(RoadApp):
                     f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed")
         render = getattr(self.replay, "render", None)
         if callable(render):
-            return render() or ""
-        env = getattr(self.replay, "env", None)
-        return (env.render() if env is not None else "") or ""
+            out = render()
+        else:
+            env = getattr(self.replay, "env", None)
+            out = env.render() if env is not None else None
+        return "" if out is None else out
 
     def status_view(self) -> StatusView:
         record = (self._last.record if self._last is not None else None) or {}

@@ -48,7 +48,7 @@ ENV_NOTES = {
     "Acrobot": "swing the tip of the lower link above the bar (-1 a step until it is)",
     "FrozenLake": "walk from S to the goal G, not into a hole H (F is ice); red: the agent",
     "CliffWalking": "walk from x to T along the top, not off the cliff C (-1 a step, -100 a fall)",
-    "Taxi": "pick the passenger up (blue) and drop them at the magenta stop; yellow: the taxi",
+    "Taxi": "pick up the passenger (blue), drop them at the magenta stop; yellow: taxi",
     "Blackjack": "beat the dealer: hit for another card, or stick",
     "LunarLander": "land softly between the flags",
 }
