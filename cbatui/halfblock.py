@@ -2,14 +2,15 @@
 
 Each cell is ``▀`` (upper half block) with the top pixel as its foreground colour and the bottom
 pixel as its background, so a cell shows two square-ish pixels; a cell whose two pixels are the
-same colour is a space on that background (it looks the same, and a plain-text capture of the
-screen, or a terminal without colour, still shows the outlines of things). The frame is scaled to fit
-``cols`` x ``rows`` cells keeping its aspect ratio, enlarged by repeating pixels, shrunk block by
+same colour is a space on that background (it looks the same, with fewer bytes). The frame is
+scaled to fit ``cols`` x ``rows`` cells keeping its aspect ratio, enlarged by repeating pixels, shrunk block by
 block: a block of source pixels that holds something clearly unlike the frame's background (its
 most common colour) shows the pixel most unlike it, so a thin line or a small object keeps its
 colour instead of fading into the background (CartPole's pole, a ball); any other block shows
-its mean colour. Pure numpy; `halfblock_text` wraps the cells as Rich ``Text`` (true colour; Rich and
-Textual reduce it to what the terminal has).
+its mean colour. Pure numpy; `halfblock_text` wraps the cells as Rich ``Text`` (true colour; Rich
+and Textual reduce it to what the terminal has). Without colour (``NO_COLOR``), `halfblock_mono`
+draws each pixel that stands out from the background as half a block (``▀ ▄ █``), so the shapes
+remain (and read in a plain-text capture of the screen).
 
 Example:
     >>> import numpy as np
@@ -24,7 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["UPPER_HALF", "BLANK", "SALIENT", "fit_size", "background", "resize", "halfblock_cells", "halfblock_text"]
+__all__ = ["UPPER_HALF", "BLANK", "SALIENT", "fit_size", "background", "resize", "halfblock_cells", "halfblock_text",
+           "halfblock_mono"]
 
 UPPER_HALF = "▀"
 BLANK = " "
@@ -171,3 +173,23 @@ def halfblock_text(image, cols: int, rows: int):
         if run:
             text.append(key[0] * run, styles[key])
     return text
+
+
+def halfblock_mono(image, cols: int, rows: int) -> list[str]:
+    """The frame without colour: each pixel unlike the background (farther than `SALIENT`) is half a
+    block, so the shapes remain (``▀`` upper, ``▄`` lower, ``█`` both, space neither).
+
+    Example:
+        >>> import numpy as np
+        >>> img = np.full((4, 2, 3), 255, np.uint8); img[1:, 0] = 0     # a black bar on white
+        >>> halfblock_mono(img, cols=2, rows=2)
+        ['▄ ', '█ ']
+    """
+    a = _rgb(image)
+    h, w = fit_size(a.shape[0], a.shape[1], int(cols), int(rows))
+    if h == 0:
+        return []
+    bg = np.array(background(a), dtype=np.int64)
+    ink = (np.abs(resize(a, h, w).astype(np.int64) - bg).sum(axis=-1) > SALIENT).tolist()
+    chars = {(False, False): " ", (True, False): "▀", (False, True): "▄", (True, True): "█"}
+    return ["".join(chars[(ink[y][x], y + 1 < h and ink[y + 1][x])] for x in range(w)) for y in range(0, h, 2)]

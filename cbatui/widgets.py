@@ -234,14 +234,17 @@ class Road(Static):
         self._draw()
 
     def _draw(self) -> None:
-        from cbatui.halfblock import halfblock_text
+        from cbatui.halfblock import halfblock_mono, halfblock_text
 
         width, height = self.content_size
         rows = height - (1 if self.caption else 0)
         if width <= 0 or rows <= 0:
             self.update("")
             return
-        out = halfblock_text(self.image, width, rows)
+        if self.app.no_color:  # NO_COLOR: the shapes in half blocks
+            out = Text("\n".join(halfblock_mono(self.image, width, rows)), no_wrap=True, overflow="crop")
+        else:
+            out = halfblock_text(self.image, width, rows)
         if self.caption:
             out.append("\n" + self.caption[:width], style="dim")
         self.update(out)

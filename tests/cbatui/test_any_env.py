@@ -165,6 +165,19 @@ async def test_cartpole_episodes_reset_evaluate_quit_and_replay(tmp_path, capsys
         assert player.episode_stats().returns[0] == stats.returns[0]
 
 
+async def test_without_colour_the_frame_is_drawn_in_shapes(tmp_path, monkeypatch):
+    monkeypatch.setenv("NO_COLOR", "1")
+    app, _ = teach(tmp_path, CARTPOLE)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert app.no_color
+        lines = road(app).render().plain.splitlines()
+        pole = [line.index("█") for line in lines if line.strip() and set(line.strip()) == {"█"}]
+        assert len(pole) >= 2 and max(pole) - min(pole) <= 1  # the upright pole, in full blocks
+        assert any("▀▀▀▀▀▀▀▀▀▀" in line for line in lines)  # the track
+        await pilot.press("q")
+
+
 async def test_custom_keys_take_space_and_pause_moves_to_p(tmp_path):
     app, path = teach(tmp_path, CARTPOLE, "--keys", "a=0,d=push right,space=1")
     async with app.run_test(size=(80, 24)) as pilot:
@@ -244,6 +257,23 @@ async def test_frozenlake_ansi_view_holes_goal_resume_and_replay(tmp_path, capsy
         await pilot.pause()
         assert player.mismatches == 0 and "HFFG" in road(player).render().plain
         assert player.episode_stats().returns == (0.0, 1.0)
+
+
+async def test_a_taught_frozenlake_session_exports_as_a_dataset(tmp_path, capsys, monkeypatch):
+    minari = pytest.importorskip("minari")
+    app, path = teach(tmp_path, FROZEN, "--env-kwargs", SOLID, "--mode", "ce_m", "--autonomy", "0")
+    async with app.run_test(size=(80, 24)) as pilot:
+        for key in ("down", "right", "down", "down", "right"):  # a hole, then three steps of a new episode
+            app.tick()
+            await answer(app, pilot, key)
+        await pilot.press("q")
+    assert main(["export", str(path), "--to", str(tmp_path / "ds"), "--dataset-id", "cba/frozenlake-test-v0"]) == 0
+    capsys.readouterr()
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "ds"))
+    ds = minari.load_dataset("cba/frozenlake-test-v0")
+    assert (ds.total_episodes, ds.total_steps) == (2, 5)
+    first = next(iter(ds.iterate_episodes()))
+    assert first.actions.tolist() == [1, 2] and first.observations.tolist() == [0, 4, 5] and first.terminations[-1]
 
 
 # -- envs the app cannot teach, maps it cannot take: one line each -----------------------------------

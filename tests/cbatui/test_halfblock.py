@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cbatui.halfblock import background, fit_size, halfblock_cells, halfblock_text, resize
+from cbatui.halfblock import background, fit_size, halfblock_cells, halfblock_mono, halfblock_text, resize
 
 R, G, B, K, W = (255, 0, 0), (0, 255, 0), (0, 0, 255), (0, 0, 0), (255, 255, 255)
 
@@ -28,6 +28,14 @@ def test_golden_cells_of_a_four_by_three_image():
     styles = [(text.plain[s.start:s.end], str(s.style)) for s in text.spans]
     assert styles == [("▀", "#ff0000 on #000000"), ("▀", "#00ff00 on #ffffff"), ("▀", "#0000ff on #000000"),
                       ("▀▀", "#ffffff on #ff0000"), (" ", "on #ffffff")]  # a run of equal cells is one span
+
+
+def test_golden_shapes_without_colour():
+    img = image([[W, K, W],
+                 [W, K, W],
+                 [W, K, (250, 250, 250)],
+                 [K, K, K]])
+    assert halfblock_mono(img, cols=3, rows=2) == [" █ ", "▄█▄"]  # the faint grey is background
 
 
 def test_shrinking_keeps_a_small_thing_and_averages_the_rest():
