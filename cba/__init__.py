@@ -4,7 +4,8 @@
 - `Algorithm2`: the algorithm's time step as a state machine over a learner (the one copy of it).
 - `CBAOptions`: a learner's configuration, frozen and validated.
 - `Decision`, `Demonstration`: frozen records of a policy query and a training point.
-- `make_classifier`, `GaussianMixtureClassifier`, `SklearnConfidenceClassifier`: C : s -> (a, c, db).
+- `make_classifier`, `GaussianMixtureClassifier`, `CellGaussianMixtureClassifier`, `SklearnConfidenceClassifier`:
+  C : s -> (a, c, db).
 - `distance_threshold`, `boundary_thresholds`, `apply_autonomy`: the thresholds of section 4.
 - `METHODS`: the presets tg, ce_s, ce_m, cd, cba of section 6.2.
 - `saved`: what a saved learner may name and hold (checked; a file never names code).
@@ -41,6 +42,7 @@ __all__ = [
     "get_method",
     "CLASSIFIER_NAMES",
     "GaussianMixtureClassifier",
+    "CellGaussianMixtureClassifier",
     "SklearnConfidenceClassifier",
     "make_classifier",
     "apply_autonomy",
@@ -53,7 +55,8 @@ __all__ = [
 
 def __getattr__(name):
     # the classifiers are scikit-learn estimators: imported on first use, so `import cba` stays light
-    if name in ("GaussianMixtureClassifier", "SklearnConfidenceClassifier", "make_classifier", "classifiers"):
+    if name in ("GaussianMixtureClassifier", "CellGaussianMixtureClassifier", "SklearnConfidenceClassifier",
+                "make_classifier", "classifiers"):
         import importlib
 
         classifiers = importlib.import_module("cba.classifiers")

@@ -691,7 +691,7 @@ def _forest_oob_proba(forest, tables, X):
     return out[:, :k], out[:, k:]
 
 
-def make_classifier(policy, *, seed=0, start_components=None):
+def make_classifier(policy, *, seed=0, start_components=None, discrete_features=None):
     """Build a fresh confidence classifier from a name or an instance.
 
     Args:
@@ -699,6 +699,8 @@ def make_classifier(policy, *, seed=0, start_components=None):
             `GaussianMixtureClassifier`, or a scikit-learn classifier instance.
         seed: random state for the named classifiers.
         start_components: for ``"gmm"``, where the BIC search starts.
+        discrete_features: for ``"gmm"``, column indices that select a cell: the classifier is
+            then a `CellGaussianMixtureClassifier`; the other names ignore it.
 
     Example:
         >>> type(make_classifier("svm-rbf")).__name__
@@ -706,6 +708,9 @@ def make_classifier(policy, *, seed=0, start_components=None):
     """
     if isinstance(policy, str):
         if policy == "gmm":
+            if discrete_features:
+                return CellGaussianMixtureClassifier(discrete_features=tuple(discrete_features), random_state=seed,
+                                                     start_components=start_components)
             return GaussianMixtureClassifier(random_state=seed, start_components=start_components)
         from sklearn.ensemble import RandomForestClassifier
         from sklearn.pipeline import make_pipeline

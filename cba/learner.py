@@ -290,6 +290,8 @@ class CBAMixin:
         """
         s = self._check_state(state)
         a = self._check_action(action)
+        if self._options.n_features is None:
+            self._options = self._options.replace(n_features=s.size)
         if source is None:
             source = "requested" if self._awaiting else "teacher"
         demo = Demonstration(tuple(s.tolist()), a, source, self._t)
@@ -444,7 +446,7 @@ class CBAMixin:
         cfg = self._options
         from .classifiers import make_classifier  # scikit-learn, on first use
 
-        clf = make_classifier(cfg.policy, seed=0, start_components=start)
+        clf = make_classifier(cfg.policy, seed=0, start_components=start, discrete_features=cfg.discrete_features)
         if fixed and hasattr(clf, "search") and hasattr(clf, "start_components"):  # a GMM: the counts as given
             clf.search = False
         return clf

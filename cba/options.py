@@ -65,6 +65,11 @@ class CBAOptions:
     """The known actions (an int n means 0..n-1), as a sorted tuple; None: any integer."""
     n_features: int | None = None
     """The state's length; None: set by the first state."""
+    discrete_features: object = None
+    """Column indices of the state that are discrete (e.g. the highway's lane, column 0), or None.
+    With ``policy="gmm"`` they select a cell, and the policy is one mixture per (cell, action) on
+    the other columns (`cba.CellGaussianMixtureClassifier`); the other named classifiers take
+    them as ordinary columns."""
     seed: int = 0
     """Makes every retrain deterministic (with the number of demonstrations)."""
 
@@ -109,6 +114,7 @@ class CBAOptions:
         if self.n_features is not None and not (_integer(self.n_features) and self.n_features >= 1):
             raise ValueError(f"n_features must be an integer >= 1 or None, got {self.n_features!r}")
         set_(self, "actions", _actions(self.actions))
+        set_(self, "discrete_features", _discrete(self.discrete_features, self.n_features))
         for name in ("retrain_every", "seed"):
             set_(self, name, int(getattr(self, name)))
         for name in ("autonomy", "holdout", "confidence_std"):
@@ -124,6 +130,7 @@ class CBAOptions:
         """The options as a plain dict (the policy as it is; `cba.saved.policy_to_json` makes it JSON)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["actions"] = None if self.actions is None else list(self.actions)
+        out["discrete_features"] = None if self.discrete_features is None else list(self.discrete_features)
         return out
 
 
@@ -145,6 +152,22 @@ def _actions(actions):
     if not actions or len(actions) > MAX_ACTIONS or not all(_integer(a) for a in actions):
         raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
     return tuple(sorted(int(a) for a in actions))
+
+
+def _discrete(columns, n_features):
+    if columns is None:
+        return None
+    if isinstance(columns, (str, bytes, dict)) or not hasattr(columns, "__iter__"):
+        raise ValueError(f"discrete_features must be a list of column indices or None, got {columns!r}")
+    columns = list(columns)
+    if (not columns or len(columns) > 1000 or not all(_integer(j) and j >= 0 for j in columns)
+            or len(set(int(j) for j in columns)) != len(columns)):
+        raise ValueError(f"discrete_features must be a non-empty list of distinct column indices >= 0, got {columns!r}")
+    columns = tuple(sorted(int(j) for j in columns))
+    if n_features is not None and _integer(n_features) and columns[-1] >= n_features:
+        raise ValueError(f"discrete_features names column {columns[-1]}, but the state has {n_features} columns "
+                         f"(0..{n_features - 1})")
+    return columns
 
 
 #: The option names (what a saved ``config`` may set; other keys are dropped).

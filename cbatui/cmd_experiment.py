@@ -32,6 +32,9 @@ def add_arguments(parser):
                         help="record each run of tg, ce_s, ce_m, cd and cba and write it as a Minari dataset in DIR "
                              "(cba/highway-<method>-s<seed>-v0; needs cba-teach[minari]; DAgger runs do not record)")
     parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
+    parser.add_argument("--discrete-features", default="", metavar="COLS",
+                        help="state columns the learner treats as discrete, e.g. 0 (the lane: with gmm, one mixture "
+                             "per lane and action); default none")
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     g = parser.add_argument_group("protocol (defaults are the paper's or documented in ExperimentConfig)")
     g.add_argument("--initial-demos", type=int, default=300, help="non-interactive start (default 300)")
@@ -65,10 +68,15 @@ def _config(args):
     except ValueError:
         raise CLIError(f"--ce-s-thresholds must be numbers separated by commas, got {args.ce_s_thresholds!r}") from None
     teacher = {"inconsistency": args.teacher_inconsistency} if args.teacher_inconsistency else {}
+    try:
+        discrete = tuple(int(c) for c in str(args.discrete_features or "").split(",") if c.strip())
+    except ValueError:
+        raise CLIError(f"--discrete-features must be column numbers separated by commas, got "
+                       f"{args.discrete_features!r}") from None
     return ExperimentConfig(policy=args.policy, initial_demos=args.initial_demos, eval_every=args.eval_every,
                             eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
-                            ce_s_thresholds=thresholds, teacher_kwargs=teacher,
+                            ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
                             driver=getattr(args, "driver", None) or "feature")
 
 
@@ -116,11 +124,11 @@ def _columns():
 def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
-    for key in ("method", "seeds", "policy", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
+    for key in ("method", "seeds", "policy", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
                 "quiet_decisions", "patience", "ce_s_thresholds", "teacher_inconsistency", "driver", "domain", "workers",
                 "json", "plots"):
         value = getattr(args, key, None)
-        if value is not None:
+        if value is not None and value != "":
             parts += ["--" + key.replace("_", "-"), str(value)]
     return " ".join(shlex.quote(p) for p in parts)
 

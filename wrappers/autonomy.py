@@ -40,7 +40,7 @@ from cba.algorithm2 import STEP_SOURCES
 from cba.records import MAX_ABS_STATE
 from wrappers.recording import RecordingWriter, check_writable
 
-__all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "observation_flattener"]
+__all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "discrete_columns", "observation_flattener"]
 
 _SCALARS = (bool, int, float, str, np.bool_, np.integer, np.floating)
 
@@ -91,6 +91,41 @@ def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
 
         return one_hot
     return lambda obs: np.asarray(flatten(space, obs), dtype=np.float64).reshape(-1)
+
+
+def discrete_columns(space) -> tuple[int, ...]:
+    """The columns of the flat observation that come from the ``Discrete`` parts of a
+    ``Tuple``/``Dict`` observation space (their one-hot columns), in `observation_flattener`'s
+    order; empty for any other space. The wrapper passes them to its learner as
+    ``discrete_features`` when some columns are not discrete.
+
+    Example:
+        >>> from gymnasium import spaces
+        >>> discrete_columns(spaces.Tuple((spaces.Discrete(3), spaces.Box(0, 1, (2,)))))
+        (0, 1, 2)
+        >>> discrete_columns(spaces.Box(0, 1, (4,)))
+        ()
+    """
+    if not isinstance(space, (spaces.Tuple, spaces.Dict)):
+        return ()
+    out, offset = [], 0
+
+    def walk(s):
+        nonlocal offset
+        if isinstance(s, spaces.Tuple):
+            for sub in s.spaces:
+                walk(sub)
+        elif isinstance(s, spaces.Dict):
+            for sub in s.spaces.values():
+                walk(sub)
+        else:
+            n = flatdim(s)
+            if isinstance(s, spaces.Discrete):
+                out.extend(range(offset, offset + n))
+            offset += n
+
+    walk(space)
+    return tuple(out)
 
 
 def _check_observation_space(space, top, owner):
@@ -252,6 +287,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             options = dict(learner_options)
             options.setdefault("actions", actions)
             options.setdefault("n_features", n_features)
+            discrete = discrete_columns(env.observation_space)
+            if "discrete_features" not in options and discrete and len(discrete) < n_features:
+                options["discrete_features"] = discrete
             learner = CBALearner(**options)
         else:
             _check_learner(learner, learner_options, actions, n_features)

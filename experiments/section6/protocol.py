@@ -66,6 +66,9 @@ class ExperimentConfig:
 
     policy: str = "gmm"
     """The classifier every method learns (section 6.2: multiple Gaussian mixture models)."""
+    discrete_features: tuple = ()
+    """Columns of the state the learner treats as discrete (``(0,)``: the lane; with the GMM, one
+    mixture per lane and action, `cba.CellGaussianMixtureClassifier`); empty: none (the paper's)."""
     initial_demos: int = 300
     """Non-interactive demonstrations the scripted teacher drives before any method starts (section 6.1)."""
     retrain_every: int = 10
@@ -131,6 +134,13 @@ class ExperimentConfig:
             raise ValueError(f"ExperimentConfig.ce_s_thresholds must be one or more finite numbers, got "
                              f"{self.ce_s_thresholds!r}")
         object.__setattr__(self, "ce_s_thresholds", th)
+        cols = self.discrete_features
+        if (isinstance(cols, (str, bytes)) or not hasattr(cols, "__iter__")
+                or not all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < 4 for j in cols)
+                or len(set(cols)) != len(tuple(cols)) or len(tuple(cols)) >= 4):
+            raise ValueError(f"ExperimentConfig.discrete_features must be distinct state columns 0..3 (not all "
+                             f"four), got {cols!r}")
+        object.__setattr__(self, "discrete_features", tuple(sorted(cols)))
         if not (isinstance(self.distance_factor, numbers.Real) and self.distance_factor >= 0):
             raise ValueError(f"ExperimentConfig.distance_factor must be a number >= 0, got {self.distance_factor!r}")
         if not 0.0 <= self.dagger_beta_decay <= 1.0:
@@ -143,6 +153,7 @@ class ExperimentConfig:
         """A JSON-ready dict of every field."""
         d = asdict(self)
         d["ce_s_thresholds"] = list(self.ce_s_thresholds)
+        d["discrete_features"] = list(self.discrete_features)
         return d
 
 

@@ -652,3 +652,36 @@ def test_the_mixin_gives_any_class_the_algorithm():
     agent.demonstrate([5.2, 0.0], 1)
     assert agent.act([5.1, 0.0]) == 1 and agent.name == "car"
     assert agent.cba_config["actions"] == [0, 1]
+
+
+# --------------------------------------------------------------------------- discrete features
+def test_discrete_features_make_the_gmm_condition_on_the_cell():
+    """With ``discrete_features`` the GMM is one mixture per (cell, action); the action can flip
+    with the cell where one pooled mixture on every column cannot tell the cells apart well."""
+    from cba import CellGaussianMixtureClassifier
+
+    rng = np.random.default_rng(0)
+    lane = rng.integers(0, 2, 400).astype(float)
+    x = rng.normal(0, 1, 400)
+    X, y = np.c_[lane, x], ((x > 0) ^ (lane == 1)).astype(int)
+    learner = CBALearner("gmm", method="tg", discrete_features=[0], seed=0).fit(X, y)
+    assert learner.options.discrete_features == (0,)
+    assert isinstance(learner.model.classifier, CellGaussianMixtureClassifier)
+    assert [learner.act(s) for s in ([0, 1.5], [1, 1.5], [0, -1.5], [1, -1.5])] == [1, 0, 0, 1]
+    assert learner.to_dict()["config"]["discrete_features"] == [0]
+    again = CBALearner.load(json.loads(json.dumps(learner.to_dict())))
+    assert again.options.discrete_features == (0,) and again.act([1, 1.5]) == 0
+
+
+@pytest.mark.parametrize("bad, fragment", [([], "non-empty"), ([0, 0], "distinct"), ([-1], ">= 0"), ("0", "list"),
+                                           ([1.5], "column"), ([4], "state has 4 columns")])
+def test_bad_discrete_features_are_refused(bad, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        CBALearner("gmm", discrete_features=bad, n_features=4)
+
+
+def test_discrete_features_beyond_the_first_state_are_refused_there():
+    learner = CBALearner("gmm", discrete_features=[3])
+    with pytest.raises(ValueError, match="discrete_features names column 3"):
+        learner.demonstrate([0.0, 1.0], 0)
+    assert len(learner.demonstrations) == 0

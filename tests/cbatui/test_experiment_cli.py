@@ -75,6 +75,8 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--method", "nope"], "unknown method"),
     (["--seeds", "x"], "seeds must look like"),
     (["--ce-s-thresholds", "a,b"], "--ce-s-thresholds"),
+    (["--discrete-features", "lane"], "--discrete-features"),
+    (["--discrete-features", "7"], "discrete_features"),
     (["--workers", "0"], "--workers"),
     (["--max-demos", "10"], "max_demos"),
     (["--json", "/nonexistent-dir/r.json"], "does not exist"),

@@ -628,3 +628,16 @@ def test_the_final_policy_and_the_teacher_are_judged_on_a_set_of_segments():
     assert off["runs"][0]["final_segments"] is None and "further segments" not in format_summary(off)
     with pytest.raises(ValueError, match="eval_segments"):
         ExperimentConfig(eval_segments=-1)
+
+
+def test_discrete_features_reach_every_methods_learner():
+    from experiments.section6.runner import learner_options
+
+    config = ExperimentConfig(discrete_features=[0])
+    assert config.discrete_features == (0,) and config.to_dict()["discrete_features"] == [0]
+    for method in ("tg", "ce_m", "cd", "cba", "dagger"):
+        assert learner_options(method, config)["discrete_features"] == (0,)
+    assert "discrete_features" not in learner_options("cba", ExperimentConfig())
+    for bad in ((4,), (0, 0), "0", (0, 1, 2, 3), (True,)):
+        with pytest.raises(ValueError, match="discrete_features"):
+            ExperimentConfig(discrete_features=bad)

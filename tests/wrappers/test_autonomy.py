@@ -338,6 +338,19 @@ def test_observations_are_flattened(space, obs_fn, flat):
     assert list(env.learner.demonstrations[-1].state) == pytest.approx(flat)
 
 
+@pytest.mark.parametrize("space,discrete", [(OBS_SPACES[0][0], None), (OBS_SPACES[1][0], None),
+                                            (OBS_SPACES[3][0], (2, 3, 4)), (OBS_SPACES[4][0], (1, 2))])
+def test_discrete_parts_of_a_tuple_or_dict_become_the_learners_discrete_features(space, discrete):
+    """A Discrete part's one-hot columns select the GMM's cell; a space that is all Discrete (or
+    all Box) has none, and an explicit option wins."""
+    obs_fn = dict((id(sp), fn) for sp, fn, _ in OBS_SPACES)[id(space)]
+    env = make("cba", env=FakeEnv(observation_space=space, obs_fn=obs_fn))
+    assert env.learner.options.discrete_features == discrete
+    if discrete:
+        env = make("cba", env=FakeEnv(observation_space=space, obs_fn=obs_fn), discrete_features=[0])
+        assert env.learner.options.discrete_features == (0,)
+
+
 @pytest.mark.parametrize("space", [spaces.Box(-1.0, 1.0, (3,)), spaces.Dict({"x": spaces.Box(-1.0, 1.0, (2,)),
                                                                             "d": spaces.Discrete(3)})])
 def test_check_env_passes(space):
