@@ -67,6 +67,9 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
         reg_covar: added to the covariance diagonal (in standardised units).
         min_points_per_component: a class with n points gets at most n // this components.
         random_state: seed for the mixtures' initialisation.
+        bic_penalty: the factor on BIC's penalty (parameters x log n) in the search: 1 is BIC;
+            more favours fewer components (states along a trajectory are not independent draws,
+            so BIC takes them for more evidence than they are).
 
     Example:
         >>> rng = np.random.default_rng(0)
@@ -79,18 +82,22 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
     """
 
     def __init__(self, *, max_components=15, start_components=None, search=True, reg_covar=1e-3,
-                 min_points_per_component=5, random_state=0):
+                 min_points_per_component=5, random_state=0, bic_penalty=1.0):
         self.max_components = max_components
         self.start_components = start_components
         self.search = search
         self.reg_covar = reg_covar
         self.min_points_per_component = min_points_per_component
         self.random_state = random_state
+        self.bic_penalty = bic_penalty
 
     def fit(self, X, y):
         """Fit one mixture per class on standardised states; returns self."""
         X, y = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
+        if isinstance(self.bic_penalty, bool) or not isinstance(self.bic_penalty, numbers.Real) \
+                or not 0 < self.bic_penalty < np.inf:
+            raise ValueError(f"GaussianMixtureClassifier bic_penalty must be a number > 0, got {self.bic_penalty!r}")
         self.mean_ = X.mean(axis=0)
         scale = X.std(axis=0)
         self.scale_ = np.where(scale > 1e-12, scale, 1.0)
@@ -139,10 +146,13 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
     def _search(self, Z, k0, cap, seed):
         fits = {}
 
+        n, d = Z.shape
+        extra = (float(self.bic_penalty) - 1.0) * np.log(n)  # per parameter, on top of BIC's log n
+
         def bic(k):
             if k not in fits:
                 gm = self._fit_one(Z, k, seed)
-                fits[k] = (gm.bic_, gm)
+                fits[k] = (gm.bic_ + extra * (k * d * (d + 1) / 2 + k * d + k - 1), gm)
             return fits[k][0]
 
         k = k0

@@ -74,7 +74,7 @@ class CBAMixin:
 
     The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
     ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
-    ``confidence_std``, ``actions``, ``n_features``, ``seed``). The mixin gives any class the
+    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``). The mixin gives any class the
     learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`,
     `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
 
@@ -423,7 +423,7 @@ class CBAMixin:
             start = None
             if components is not None:
                 start = {int(k): int(v) for k, v in components.items()}
-            elif prev is not None and prev.components is not None:
+            elif prev is not None and prev.components is not None and self._options.warm_start:
                 start = prev.components
             model = self._build(demos, start, fixed=components is not None)
             self._model = model

@@ -72,6 +72,9 @@ class CBAOptions:
     them as ordinary columns."""
     seed: int = 0
     """Makes every retrain deterministic (with the number of demonstrations)."""
+    warm_start: bool = True
+    """A GMM's component search at a retrain starts from the previous model's counts (True) or
+    afresh from the size-based guess (False)."""
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -103,6 +106,8 @@ class CBAOptions:
             raise ValueError(f"retrain_every must be an integer >= 1, got {self.retrain_every!r}")
         if not isinstance(self.auto_retrain, bool):
             raise ValueError(f"auto_retrain must be True or False, got {self.auto_retrain!r}")
+        if not isinstance(self.warm_start, bool):
+            raise ValueError(f"warm_start must be True or False, got {self.warm_start!r}")
         if not (_real(self.autonomy) and 0.0 <= self.autonomy <= 1.0):
             raise ValueError(f"autonomy must be a number in [0, 1], got {self.autonomy!r}")
         if not (_real(self.holdout) and 0.0 < self.holdout < 1.0):

@@ -223,6 +223,8 @@ def _check_gmm_params(params, where):
         raise _Invalid(f"{where}.search", f"must be true or false, got {_short(params['search'])}")
     if "reg_covar" in params and not (_real(params["reg_covar"]) and params["reg_covar"] > 0):
         raise _Invalid(f"{where}.reg_covar", f"must be a number > 0, got {_short(params['reg_covar'])}")
+    if "bic_penalty" in params and not (_real(params["bic_penalty"]) and params["bic_penalty"] > 0):
+        raise _Invalid(f"{where}.bic_penalty", f"must be a number > 0, got {_short(params['bic_penalty'])}")
     if params.get("start_components") is not None:
         _components(params["start_components"], f"{where}.start_components")
     if "discrete_features" in params:

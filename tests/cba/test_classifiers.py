@@ -104,6 +104,37 @@ def test_gmm_respects_the_component_caps(n, per, cap):
     assert 1 <= clf.components_[0] <= cap
 
 
+def _trajectory(n=300, seed=0):
+    """States along a smooth noisy path, labelled by the side of a plane (as an expert's would be)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 6 * np.pi, n)
+    X = np.c_[np.sin(t), np.cos(1.3 * t), 0.3 * np.sin(2.1 * t)] + rng.normal(0, 0.02, (n, 3))
+    return X, (X[:, 0] + 0.5 * X[:, 1] > 0).astype(int)
+
+
+def test_gmm_bic_penalty_one_is_bic():
+    X, y = _trajectory()
+    a = GaussianMixtureClassifier(random_state=3).fit(X, y)
+    b = GaussianMixtureClassifier(random_state=3, bic_penalty=1.0).fit(X, y)
+    assert a.components_ == b.components_
+    np.testing.assert_array_equal(a.classify(X)[1], b.classify(X)[1])
+
+
+def test_gmm_a_larger_bic_penalty_chooses_fewer_components():
+    X, y = _trajectory()
+    counts = [GaussianMixtureClassifier(random_state=0, bic_penalty=f).fit(X, y).components_ for f in (1.0, 3.0, 30.0)]
+    assert counts[0][0] > 1 and counts[0][1] > 1  # the path looks like many clusters to BIC
+    assert all(counts[1][a] <= counts[0][a] and counts[2][a] <= counts[1][a] for a in (0, 1))
+    assert counts[2] == {0: 1, 1: 1}
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("inf"), float("nan"), "2", True])
+def test_gmm_rejects_a_bad_bic_penalty(bad):
+    X, y = blobs(THREE)
+    with pytest.raises(ValueError, match="bic_penalty must be a number > 0"):
+        GaussianMixtureClassifier(bic_penalty=bad).fit(X, y)
+
+
 def test_gmm_handles_a_class_with_a_single_distinct_state():
     X = np.array([[0.0, 0.0]] * 5 + [[5.0, 5.0], [5.5, 5.0], [5.0, 5.5], [5.5, 5.5], [5.2, 5.1]])
     y = np.array([0] * 5 + [1] * 5)

@@ -284,6 +284,24 @@ def test_without_auto_retrain_the_caller_retrains_when_due():
     assert not learner.retrain_due and learner.trained_on == n + 2
 
 
+def test_without_warm_start_a_retrain_is_a_fresh_fit():
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 8 * np.pi, 400)
+    X = np.c_[np.sin(t), np.cos(1.3 * t)] + rng.normal(0, 0.02, (400, 2))
+    y = (X[:, 0] > 0).astype(int)
+    counts = {}
+    for warm in (True, False):
+        learner = CBALearner(seed=0, warm_start=warm, actions=2).fit(X[:40], y[:40])
+        for n in range(80, 401, 40):  # grows the data as teaching does, retraining on the way
+            learner.fit(X[n - 40:n], y[n - 40:n])
+        counts[warm] = learner.model_info["components"]
+        fresh = CBALearner(seed=0, actions=2).fit(X, y)  # one fit, no previous model
+        if not warm:  # the same model as a learner that never trained before
+            assert counts[warm] == fresh.model_info["components"]
+            assert learner.decide(X[5]) == fresh.decide(X[5])
+    assert counts[True] != counts[False]  # warm starts drift: the check above is not trivially true
+
+
 def test_retrain_on_a_prefix_and_sync_model():
     learner = trained(retrain_every=100)
     n = learner.trained_on
@@ -478,6 +496,7 @@ def test_a_failed_fit_does_not_change_the_learner():
     (dict(retrain_every=2.5), ValueError, "retrain_every must be an integer >= 1, got 2.5"),
     (dict(holdout=0.0), ValueError, "holdout must be a number in \\(0, 1\\), got 0.0"),
     (dict(holdout=1.0), ValueError, "holdout must be a number in \\(0, 1\\), got 1.0"),
+    (dict(warm_start=1), ValueError, "warm_start must be True or False, got 1"),
 ])
 def test_bad_options(kw, exc, message):
     with pytest.raises(exc, match=message):

@@ -103,6 +103,8 @@ def test_parameters_are_checked_against_the_class(tmp_path, params, message):
     ({"start_components": {"0": -2}}, "start_components.0"),
     ({"start_components": {"a": 2}}, "start_components"),
     ({"random_state": -1}, "random_state"),
+    ({"bic_penalty": 0}, "bic_penalty"),
+    ({"bic_penalty": "x"}, "bic_penalty"),
 ])
 def test_gmm_parameters_are_checked(tmp_path, params, field):
     path, _ = saved(tmp_path)
