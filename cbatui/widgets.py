@@ -197,6 +197,21 @@ def _episodes_line(ep: EpisodeStats) -> str:
     return line
 
 
+def _marks_without_colour(text: Text) -> Text:
+    """An ansi render's colours as marks that survive ``NO_COLOR``: a background colour (FrozenLake's
+    agent, Taxi's taxi) becomes reverse video, a foreground colour bold."""
+    from rich.style import Style
+
+    out = Text(text.plain, no_wrap=True)
+    for span in text.spans:
+        style = span.style if isinstance(span.style, Style) else Style.parse(str(span.style))
+        if style.bgcolor is not None:
+            out.stylize("reverse", span.start, span.end)
+        elif style.color is not None:
+            out.stylize("bold", span.start, span.end)
+    return out
+
+
 class Road(Static):
     """The env's view: text (the ASCII road, an ``ansi`` render) or an ``rgb_array`` frame in half blocks.
 
@@ -215,6 +230,8 @@ class Road(Static):
 
     def watch_text(self, text: str) -> None:
         out = Text.from_ansi(text) if "\x1b" in text else Text(text)
+        if "\x1b" in text and self.app.no_color:  # NO_COLOR drops colours: what they marked stays marked
+            out = _marks_without_colour(out)
         if self.caption:
             out.append("\n" + self.caption, style="dim")
         self.update(out)

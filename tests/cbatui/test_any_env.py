@@ -178,6 +178,17 @@ async def test_without_colour_the_frame_is_drawn_in_shapes(tmp_path, monkeypatch
         await pilot.press("q")
 
 
+async def test_without_colour_the_agent_on_an_ansi_map_stays_marked(tmp_path, monkeypatch):
+    monkeypatch.setenv("NO_COLOR", "1")
+    app, _ = teach(tmp_path, FROZEN, "--env-kwargs", SOLID)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        text = road(app).render()
+        marked = [text.plain[s.start:s.end] for s in text.spans if "reverse" in str(s.style)]
+        assert marked == ["S"]  # FrozenLake draws the agent with a red background
+        await pilot.press("q")
+
+
 async def test_custom_keys_take_space_and_pause_moves_to_p(tmp_path):
     app, path = teach(tmp_path, CARTPOLE, "--keys", "a=0,d=push right,space=1")
     async with app.run_test(size=(80, 24)) as pilot:
