@@ -184,7 +184,7 @@ async def test_without_colour_the_agent_on_an_ansi_map_stays_marked(tmp_path, mo
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.pause()
         text = road(app).render()
-        marked = [text.plain[s.start:s.end] for s in text.spans if "reverse" in str(s.style)]
+        marked = [text.plain[s.start:s.end] for s in text.spans if getattr(s.style, "reverse", None)]
         assert marked == ["S"]  # FrozenLake draws the agent with a red background
         await pilot.press("q")
 
