@@ -42,6 +42,7 @@ async def _run(args) -> dict:
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed)
     keys = ScriptedKeys(ScriptedDriver(seed=args.seed), method=args.mode)
     async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("up")  # the start card: the person's first key starts the road
         seen = app.frame
         deadline = time.perf_counter() + args.frames / args.fps * 3 + 30
         while app.frame < args.frames and time.perf_counter() < deadline:

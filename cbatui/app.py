@@ -38,7 +38,8 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
 from cbatui.keys import HIGHWAY_KEYS, default_keys
-from cbatui.widgets import EpisodeStats, EvaluationScreen, HelpScreen, Road, StatusPanel, StatusView, TooSmall
+from cbatui.widgets import (EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel, StatusView,
+                            TooSmall)
 
 __all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "keys_help", "is_highway", "cba_field"]
 
@@ -217,7 +218,7 @@ class TeachApp(RoadApp):
     paused: reactive[bool] = reactive(False, init=False)
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
-                 evaluate_steps=1000, history=None, keys=None):
+                 evaluate_steps=1000, history=None, keys=None, start_card=None):
         super().__init__()
         from wrappers.envs import action_meanings, env_note
         method = wrapper.method
@@ -239,6 +240,8 @@ class TeachApp(RoadApp):
         self._seed = seed
         self.obs, self.info = obs, (info or {})
         self._ticking = bool(ticking)
+        self.starting = self._ticking if start_card is None else bool(start_card)
+        """True while the start card is shown (the road waits for the person's first key)."""
         self._evaluate = evaluate
         self._evaluate_steps = int(evaluate_steps)
         self.set_reactive(TeachApp.fps, float(fps))
@@ -293,6 +296,8 @@ class TeachApp(RoadApp):
         self._set_view_class()
         self._check_size(self.size.width, self.size.height)
         self._show()
+        if self.starting:
+            self.push_screen(StartScreen(self.start_text(), {b.key: b.action for b in self.keys}))
         if self._ticking:
             self._start_timer()
 
@@ -300,6 +305,64 @@ class TeachApp(RoadApp):
         if self._timer is not None:
             self._timer.stop()
         self._timer = self.set_interval(1.0 / self.fps, self.tick, name="frame")
+
+    def begin(self, action=None) -> None:
+        """Close the start card and start the road; ``action`` (the key that started it) becomes
+        the first frame's input. Nothing happens when the card is not shown or help is open over it."""
+        if not self.starting or self._modal:
+            return
+        self.starting = False
+        if isinstance(self.screen, StartScreen):
+            self.pop_screen()
+        self._key = action
+        self._show()
+
+    def recording_path(self):
+        """The recording's absolute path (a `pathlib.Path`), or None when nothing is recorded."""
+        path = self.wrapper.recording_path
+        return None if path is None else path.resolve()
+
+    def start_text(self) -> str:
+        """What the start card says: the initial phase, when the agent asks, what a key means while
+        it acts, the keys and where the recording goes (absolute); each line fits the card's box
+        at 80 columns (74 characters)."""
+        import textwrap
+
+        m, keys = self.wrapper.method, self.keys.hint()
+        drive = "drive" if self.highway else "act"
+        idle = "keep the lane" if self.highway else f"{self.action_names[self.wrapper.idle_action]}"
+        left = max(0, self.wrapper.initial_demos - self.wrapper.learner.demonstration_counts()["initial"])
+        paras = [f"{m.name.upper()}: {m.title}"]
+        if self.highway:
+            paras.append("You drive on a five-lane road: LS left shoulder, L C R the traffic lanes, "
+                         "RS right shoulder. The agent learns to drive from you.")
+        elif self.caption:
+            paras.append(f"{self.caption}. The agent learns from you.")
+        if left:
+            paras.append(f"First you {drive} alone for {left} demonstrations: each decision is one "
+                         f"(no key: {idle})" + ("; a lane change takes 3 frames and counts once." if self.highway
+                                                else "."))
+        if m.asks:
+            paras.append(f"Then the agent {drive}s. When it is unsure, or meets something unlike what you "
+                         f"showed it, everything stops and it asks: press {keys}.")
+        if m.corrections:
+            paras.append(f"When it does something wrong, press the right key at once: it corrects the "
+                         f"choice the agent just made.")
+        elif m.teacher_initiated:
+            paras.append(f"Then the agent {drive}s; press {keys} whenever you want to show it what to do.")
+        else:
+            paras.append("While it acts on its own, keys are ignored.")
+        pause = "space" if self.keys.action_for("space") is None else "p"
+        paras.append(f"Keys: {keys} {drive} · {pause} pause · e evaluate · ? help · q quit")
+        where = self.recording_path()
+        paras.append("Recording (line by line, so nothing is lost): "
+                     + (str(where) if where is not None else "none"))
+        lines = []
+        for i, p in enumerate(paras):
+            if i in (1, len(paras) - 2):
+                lines.append("")
+            lines += textwrap.wrap(p, 74, break_on_hyphens=False)
+        return "\n".join([*lines, "", f"Press {keys} to start (or enter)."])
 
     def watch_fps(self, fps: float) -> None:
         if not self._session_closed:
@@ -320,7 +383,8 @@ class TeachApp(RoadApp):
     @property
     def running(self) -> bool:
         """True when frames advance (not paused, not evaluating, no modal open, big enough)."""
-        return not (self.paused or self._evaluating or self._modal or self._too_small or self._session_closed)
+        return not (self.paused or self.starting or self._evaluating or self._modal or self._too_small
+                    or self._session_closed)
 
     @property
     def waiting(self) -> bool:
@@ -456,6 +520,8 @@ class TeachApp(RoadApp):
     def _phase(self) -> str:
         if self._evaluating:
             return "evaluating"
+        if self.starting:
+            return "ready"
         if self.paused:
             return "paused"
         if self.waiting:
@@ -503,10 +569,14 @@ class TeachApp(RoadApp):
 
     def action_teach(self, action) -> None:
         """Buffer an action (its number, or its name) for the next frame tick; ignored while frames
-        do not advance."""
+        do not advance. On the start card, the key starts the road (`begin`) and is its first input."""
+        key = self.action_names.index(action) if isinstance(action, str) else int(action)
+        if self.starting:
+            self.begin(key)
+            return
         if not self.running:
             return
-        self._key = self.action_names.index(action) if isinstance(action, str) else int(action)
+        self._key = key
 
     def action_toggle_fps(self) -> None:
         """Switch between 5 and 2 frames per second."""
@@ -514,7 +584,7 @@ class TeachApp(RoadApp):
 
     def action_pause(self) -> None:
         """Pause or resume the road."""
-        if self._too_small:
+        if self._too_small or self.starting:
             return
         self.paused = not self.paused
         self._key = None
@@ -530,7 +600,7 @@ class TeachApp(RoadApp):
         if self._evaluate is None:
             self.notify("no evaluation segment for this environment")
             return
-        if self._evaluating or self._too_small:
+        if self._evaluating or self._too_small or self.starting:
             return
         if self.wrapper.learner.trained_on == 0:
             self.notify("no policy to evaluate yet: give some demonstrations first")

@@ -25,7 +25,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 __all__ = ["StatusView", "EpisodeStats", "status_lines", "evaluation_rows", "Road", "StatusPanel", "TooSmall",
-           "HelpScreen", "EvaluationScreen", "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
+           "HelpScreen", "StartScreen", "EvaluationScreen", "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
 
 #: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
 LANE_LABELS = ("left shoulder", "left", "centre", "right", "right shoulder")
@@ -44,6 +44,7 @@ PHASES = {
     "paused": ("paused (space resumes)", "bold white on blue"),
     "evaluating": ("evaluating the policy on the evaluation segment…", "bold white on magenta"),
     "starting": ("starting…", "dim"),
+    "ready": ("ready: press {keys} to start", "bold white on blue"),
     "replay": ("replay", "cyan"),
     "replay-paused": ("replay paused (space plays, n steps one frame)", "bold white on blue"),
     "replay-end": ("end of the recording", "bold white on blue"),
@@ -313,6 +314,33 @@ class HelpScreen(ModalScreen[None]):
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)
+
+
+class StartScreen(ModalScreen[None]):
+    """The card the teaching app opens on: what happens first, the keys, the correction rule and
+    where the recording goes. The road waits behind it. A teaching key (``keys``: key -> action)
+    or enter starts the road (`cbatui.app.TeachApp.begin`; the teaching key is its first input);
+    ``?`` shows the help, ``q`` quits."""
+
+    BINDINGS = [Binding("enter", "begin", "Start"), Binding("q", "app.quit_session", "Quit"),
+                Binding("question_mark", "app.help", "Keys")]
+
+    def __init__(self, text: str, keys: dict | None = None) -> None:
+        super().__init__()
+        self._text = text
+        self._keys = dict(keys or {})
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="start-box"):
+            yield Static(self._text, id="start-text")
+
+    def on_key(self, event) -> None:
+        if event.key in self._keys:
+            event.stop()
+            self.app.begin(self._keys[event.key])
+
+    def action_begin(self) -> None:
+        self.app.begin()
 
 
 def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, session: EpisodeStats | None = None):

@@ -178,7 +178,7 @@ async def test_keys_pressed_while_nothing_advances_are_dropped(tmp_path):
 async def test_fps_switching_and_the_timer(tmp_path):
     path = tmp_path / "cd.jsonl"
     wrapper = make_session(mode="cd", seed=0, init_demos=0, record=path)
-    app = TeachApp(wrapper, seed=0)  # a real timer; cd defaults to 2 fps as in the paper
+    app = TeachApp(wrapper, seed=0, start_card=False)  # a real timer; cd defaults to 2 fps as in the paper
     async with app.run_test(size=MIN_SIZE) as pilot:
         assert app.fps == 2.0 and app._timer._interval == pytest.approx(0.5)
         await pilot.press("f")
@@ -204,6 +204,9 @@ async def test_the_real_timer_ticks_frames(tmp_path):
     wrapper = make_session(mode="ce_m", seed=0, init_demos=3, record=tmp_path / "t.jsonl")
     app = TeachApp(wrapper, fps=50.0, seed=0)
     async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause(0.2)
+        assert app.frame == 0 and app.starting  # the start card: the road waits for the person
+        await pilot.press("up")
         for _ in range(200):  # no timing assertion: the timer only has to tick, however busy the machine
             await pilot.pause(0.05)
             if app.frame >= 5:

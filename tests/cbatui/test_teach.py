@@ -149,8 +149,9 @@ from cbatui.session import make_session
 
 async def main():
     wrapper = make_session(mode="ce_m", seed=0, init_demos=20, record=sys.argv[1], made_by="kill -9 test")
-    app = TeachApp(wrapper, fps=40.0, seed=0)  # the real frame timer
+    app = TeachApp(wrapper, fps=40.0, seed=0)  # the real frame timer, opened on the start card
     async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("up")  # the person starts the road
         while True:
             await pilot.pause(0.05)
             if app.waiting:

@@ -1,0 +1,100 @@
+"""The teaching app as a person meets it (issue 12): the start card, help, the panel's words, undo,
+the road's colours and shapes, the evaluation on the set of segments, and the player.
+
+Each test drives a real session through Textual's Pilot (``run_test``, headless) and checks the
+state a key must leave: the screen shown, what the screen says, what the learner and the recording
+hold.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cbatui.app import MIN_SIZE, TeachApp
+from cbatui.session import make_session
+from cbatui.widgets import HelpScreen, StartScreen
+from wrappers.recording import read_recording
+from wrappers.replay import check_recording
+
+FORWARD, LEFT, RIGHT = 0, 1, 2
+BOX_WIDTH = 74  # the modal boxes' text width at 80 columns
+
+
+def make_app(tmp_path, mode="cba", *, init_demos=0, start_card=False, name=None, **options):
+    path = tmp_path / (name or f"{mode}.jsonl")
+    wrapper = make_session(mode=mode, seed=0, init_demos=init_demos, record=path, made_by="tests/cbatui/test_people.py",
+                           **options)
+    return TeachApp(wrapper, seed=0, ticking=False, start_card=start_card), path
+
+
+def fits_unwrapped(widget, text):
+    """The text fits its widget: no line longer than the box, and no line wrapped (the widget is
+    exactly as tall as the text has lines)."""
+    lines = text.splitlines()
+    return max(map(len, lines)) <= BOX_WIDTH and widget.size.height == len(lines)
+
+
+# -- 1. the start card --------------------------------------------------------------------------
+
+async def test_the_app_opens_paused_on_the_start_card_and_the_first_key_starts(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=300, start_card=True)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert isinstance(app.screen, StartScreen) and app.starting
+        text = app.screen_text()
+        for words in ("First you drive alone for 300 demonstrations", "a lane change takes 3 frames",
+                      "asks: press ← ↑ →", "corrects the", "Press ← ↑ → to start"):
+            assert words in " ".join(text.split()), words
+        assert str(path.resolve()) in text.replace("\n", "")  # where the recording goes, absolute
+        assert fits_unwrapped(app.screen.query_one("#start-text"), app.start_text())
+        for _ in range(3):  # the road waits for the person
+            app.tick()
+        assert app.frame == 0 and app.wrapper.learner.demonstrations == ()
+        await pilot.press("space", "e")  # neither pauses nor evaluates behind the card
+        assert not app.paused and not app._evaluating
+        await pilot.press("left")
+        assert not isinstance(app.screen, StartScreen) and not app.starting
+        app.tick()
+        demo = app.wrapper.learner.demonstrations[-1]
+        assert (app.frame, demo.source, demo.action) == (1, "initial", LEFT)  # the starting key was the input
+    assert check_recording(path).mismatches == 0
+
+
+async def test_enter_starts_without_a_key_and_help_over_the_card_holds_it(tmp_path):
+    app, path = make_app(tmp_path, "ce_m", init_demos=5, start_card=True)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert "keys are ignored" in " ".join(app.screen_text().split())  # ce_m takes no corrections
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        await pilot.press("left")  # help is open: the key does not start the road
+        await pilot.press("escape")
+        assert isinstance(app.screen, StartScreen) and app.starting
+        await pilot.press("enter")
+        assert not app.starting
+        app.tick()
+        assert app.wrapper.learner.demonstrations[-1].action == FORWARD  # no key: keep the lane
+
+
+async def test_q_on_the_start_card_quits_with_an_empty_recording(tmp_path):
+    app, path = make_app(tmp_path, "tg", init_demos=5, start_card=True)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert "whenever you want to show it" in " ".join(app.screen_text().split())
+        await pilot.press("q")
+    assert app.return_code == 0 and app.frame == 0
+    assert read_recording(path).frames == []
+
+
+async def test_a_timed_app_opens_on_the_card_by_default(tmp_path):
+    wrapper = make_session(mode="cd", seed=0, init_demos=10, record=tmp_path / "t.jsonl")
+    app = TeachApp(wrapper, fps=50.0, seed=0)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause(0.2)
+        assert isinstance(app.screen, StartScreen) and app.frame == 0
+        await pilot.press("up")
+        for _ in range(100):
+            await pilot.pause(0.05)
+            if app.frame >= 3:
+                break
+        assert app.frame >= 3
