@@ -41,7 +41,7 @@ from cbatui.keys import HIGHWAY_KEYS, default_keys
 from cbatui.widgets import (EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel, StatusView,
                             TooSmall)
 
-__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "keys_help", "is_highway", "cba_field"]
+__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "keys_help", "is_highway", "cba_field"]
 
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
@@ -51,44 +51,72 @@ _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
 
-KEYS_HELP = """\
-Keys
-  ← →    change lane left / right
-  ↑      keep the lane (forward)
-         The agent asks for help: the key is the demonstration it asked for.
-         It drives on its own: cd and cba take the key as a correction of
-         its decision, tg as a demonstration; ce_s and ce_m ignore it.
-  f      switch between 5 and 2 frames per second
-  space  pause / resume
-  + / -  autonomy knob: ask less / ask more (0.5: the learned thresholds)
-  e      evaluation segment: lane preference and collisions of the policy
-  q      quit (the recording is on disk, line by line)
-  ?      this help (escape closes it)
-"""
-#: What a person's key became, by step source: the person chose the executed action.
-_PERSON_SOURCES = ("demonstration", "teacher", "initial")
+#: The highway's keys in the help (the lanes' one naming, left to right: LS L C R RS).
+_HIGHWAY_KEY_LINES = ("  ← →    change lane left / right (lanes LS L C R RS, left to right)",
+                      "  ↑      keep the lane")
+_EVALUATE_LINE = "  e      the policy alone on seeded episodes: mean return beside yours"
+_HIGHWAY_EVALUATE_LINE = "  e      evaluate the policy on 10 road segments, beside the teacher's"
+#: The most lines the help box shows at 80x24 (its border takes two of 22 rows).
+HELP_ROWS = 20
 
 
-def keys_help(keys, *, pause="space",
-              evaluate="  e      the policy alone on seeded episodes: mean return beside yours") -> str:
-    """The help screen's text for a `cbatui.keys.KeyMap` (the highway's is `KEYS_HELP`); every line
-    fits the help box at 80 columns (74 characters).
+def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", initial=0, idle=None,
+              record=None, highway=False) -> str:
+    """The help screen's text: the keys (a `cbatui.keys.KeyMap`), then what a key means in the
+    session's ``method`` (the ``initial`` phase of that many demonstrations, asks, corrections),
+    undo, and where the ``record``\ ing goes; every line fits the help box at 80 columns (74
+    characters) and the whole fits 80x24 (`HELP_ROWS`).
 
     Example:
         >>> from cbatui.keys import HIGHWAY_KEYS, default_keys
         >>> print(keys_help(default_keys(("push left", "push right"), 2)).splitlines()[1])
           ←      Push left
+        >>> text = keys_help(HIGHWAY_KEYS, highway=True, initial=300, record="/tmp/r.jsonl")
+        >>> max(map(len, text.splitlines())) <= 74 and len(text.splitlines()) <= HELP_ROWS
+        True
     """
-    return "\n".join(["Keys", *keys.help_lines(),
-                      "         The agent asks for help: the key is the demonstration.",
-                      "         It acts on its own: cd and cba take the key as a correction",
-                      "         of its decision, tg as a demonstration; ce_s, ce_m ignore it.",
-                      "  f      switch between 5 and 2 frames per second",
-                      f"  {pause:<6} pause / resume",
-                      "  + / -  autonomy knob: ask less / ask more (0.5: the learned thresholds)",
-                      evaluate,
-                      "  q      quit (the recording is on disk, line by line)",
-                      "  ?      this help (escape closes it)", ""])
+    import textwrap
+
+    from cba import get_method
+
+    m = get_method(method)
+    drive = "drive" if highway else "act"
+    hint = keys.hint()
+    lines = ["Keys", *(_HIGHWAY_KEY_LINES if highway else keys.help_lines()),
+             "  f      switch between 5 and 2 frames per second",
+             f"  {pause:<6} pause / resume",
+             "  + / -  the knob: the agent asks less / more (0.5: as it learned)",
+             evaluate,
+             "  q      quit (the recording is on disk, line by line)",
+             "  ?      this help (escape closes it)", ""]
+    words = []
+    if initial:
+        lane = "; a lane change takes 3 frames and counts once" if highway else ""
+        words.append(f"First {initial} demonstrations: you {drive} alone and each decision is one "
+                     f"(no key: {idle or ('keep the lane' if highway else 'the first action')}{lane}).")
+    if m.asks:
+        words.append(f"When the agent asks, everything stops: your key ({hint}) answers, and runs.")
+    if m.corrections:
+        words.append(f"While it {drive}s on its own, a key corrects the choice it just made: press it "
+                     "right after a wrong move (the move itself still runs).")
+    elif m.teacher_initiated:
+        words.append(f"While it {drive}s, a key is a demonstration, and it runs.")
+    else:
+        words.append(f"While it {drive}s on its own, keys are ignored.")
+    for w in words:
+        lines += textwrap.wrap(w, 74, break_on_hyphens=False)
+    lines.append("Recording: none" if record is None else "Recording (every frame, one line at a time):")
+    if record is not None:
+        lines += textwrap.wrap(str(record), 74, break_on_hyphens=False, initial_indent="  ",
+                               subsequent_indent="  ")
+    return "\n".join(lines)
+
+
+#: The highway's help in cba with the paper's 300 initial demonstrations (the app's own says where
+#: its recording goes).
+KEYS_HELP = keys_help(HIGHWAY_KEYS, evaluate=_HIGHWAY_EVALUATE_LINE, initial=300, highway=True)
+#: What a person's key became, by step source: the person chose the executed action.
+_PERSON_SOURCES = ("demonstration", "teacher", "initial")
 
 
 def is_highway(env) -> bool:
@@ -626,12 +654,13 @@ class TeachApp(RoadApp):
         self.push_screen(HelpScreen(self.help_text()), self._modal_closed)
 
     def help_text(self) -> str:
-        """What ``?`` shows: `KEYS_HELP` on the highway with its own keys, else `keys_help`."""
-        if self.keys == HIGHWAY_KEYS and self.highway:
-            return KEYS_HELP
+        """What ``?`` shows (`keys_help` for this session: its keys, method, initial phase and recording)."""
         pause = "space" if self.keys.action_for("space") is None else "p"
-        evaluate = "  e      evaluation segment: lane preference and collisions of the policy" if self.highway else None
-        return keys_help(self.keys, pause=pause, **({"evaluate": evaluate} if evaluate else {}))
+        highway = self.highway and self.keys == HIGHWAY_KEYS
+        return keys_help(self.keys, pause=pause, evaluate=_HIGHWAY_EVALUATE_LINE if self.highway else _EVALUATE_LINE,
+                         method=self.method_name, initial=self.wrapper.initial_demos,
+                         idle=None if self.highway else self.action_names[self.wrapper.idle_action],
+                         record=self.recording_path(), highway=highway)
 
     def _modal_closed(self, _result=None) -> None:
         self._modal = False

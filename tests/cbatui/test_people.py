@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from cbatui.app import MIN_SIZE, TeachApp
+from cbatui.app import HELP_ROWS, MIN_SIZE, TeachApp
 from cbatui.session import make_session
 from cbatui.widgets import HelpScreen, StartScreen
 from wrappers.recording import read_recording
@@ -98,3 +98,38 @@ async def test_a_timed_app_opens_on_the_card_by_default(tmp_path):
             if app.frame >= 3:
                 break
         assert app.frame >= 3
+
+
+# -- 2. help and the recording's path ----------------------------------------------------------------
+
+@pytest.mark.parametrize("mode", ["cba", "cd", "tg", "ce_s"])
+async def test_help_fits_80x24_unwrapped_and_says_what_keys_mean(tmp_path, mode):
+    deep = tmp_path / ("a-rather-long-folder-name-for-recordings" * 2)
+    app, path = make_app(deep, mode, init_demos=300)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        text = app.help_text()
+        lines = text.splitlines()
+        assert len(lines) <= HELP_ROWS
+        widget = app.screen.query_one("#help-text")
+        assert fits_unwrapped(widget, text)
+        assert widget.region.bottom <= MIN_SIZE[1] and widget.region.y >= 0  # all of it on the screen
+        flat = " ".join(text.split())
+        assert "First 300 demonstrations: you drive alone" in flat
+        assert "".join(line.strip() for line in lines[lines.index("Recording (every frame, one line at a time):") + 1:]) \
+            == str(path.resolve())
+        meaning = {"cba": "a key corrects the choice it just made", "cd": "a key corrects the choice it just made",
+                   "tg": "a key is a demonstration", "ce_s": "keys are ignored"}[mode]
+        assert meaning in flat
+        assert ("When the agent asks" in flat) == (mode != "tg" and mode != "cd")
+
+
+def test_quit_prints_the_recording_path_absolute(tmp_path, monkeypatch, capsys):
+    from cbatui.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: None)
+    assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
+    out = capsys.readouterr().out.strip()
+    assert out.endswith(f"recording in {(tmp_path / 'sub' / 'rel.jsonl').resolve()}")
