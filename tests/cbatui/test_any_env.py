@@ -70,7 +70,8 @@ async def test_cartpole_keys_asks_and_the_half_block_view(tmp_path):
         app.tick()
         await pilot.pause(0)
         obs = app.obs.copy()
-        assert app.waiting and "agent asks for help: press ← → to show it what to do" in app.screen_text()
+        asks = next(line for line in app.screen_text().splitlines() if "agent asks for help" in line)
+        assert app.waiting and "← →" in asks and "↑" not in asks  # the prompt names this env's keys
         for _ in range(3):
             app.tick()
             assert app.waiting and (app.obs == obs).all()
@@ -79,7 +80,7 @@ async def test_cartpole_keys_asks_and_the_half_block_view(tmp_path):
         assert (cba["source"], cba["counted_as"], cba["action"]) == ("demonstration", "requested", 1)
         demo = app.wrapper.learner.demonstrations[-1]
         assert (demo.action, demo.source, list(demo.state)) == (1, "requested", obs.tolist())
-        assert "key push right counted as requested" in app.screen_text()
+        assert "push right" in app.message  # the last event names the action by its name
         if app.waiting:
             await answer(app, pilot, "left")
             assert app.last_cba["action"] == 0 and app.last_cba["counted_as"] == "requested"
