@@ -38,8 +38,9 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
 from cbatui.keys import HIGHWAY_KEYS, default_keys
-from cbatui.widgets import (EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel, StatusView,
-                            TooSmall)
+from cbatui.road import road_text
+from cbatui.widgets import (COUNTED_WORDS, EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel,
+                            StatusView, TooSmall, knob_words)
 
 __all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "keys_help", "is_highway", "cba_field"]
 
@@ -50,6 +51,8 @@ FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("e",), ("f",
 _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
+#: How long the panel's last line keeps an event (road seconds).
+MESSAGE_SECONDS = 2.0
 
 #: The highway's keys in the help (the lanes' one naming, left to right: LS L C R RS).
 _HIGHWAY_KEY_LINES = ("  ← →    change lane left / right (lanes LS L C R RS, left to right)",
@@ -406,6 +409,18 @@ class TeachApp(RoadApp):
     def watch_paused(self, paused: bool) -> None:
         self._show()
 
+    @property
+    def message(self) -> str:
+        """The last event in words (what a key counted as, a blocked move, ...); it fades after
+        `MESSAGE_SECONDS` of frames unless something new happens."""
+        if self.frame - self._message_frame > max(3, round(MESSAGE_SECONDS * self.fps)):
+            return ""
+        return self._message
+
+    @message.setter
+    def message(self, text: str) -> None:
+        self._message, self._message_frame = str(text), self.frame
+
     # -- the frame tick ------------------------------------------------------------------------
 
     @property
@@ -497,11 +512,24 @@ class TeachApp(RoadApp):
             self._recent.append(1 if cba_field(decision, "autonomous") else 0)
         counted = cba_field(cba, "counted_as")
         if key is not None and counted:
-            name = self.action_names[key] if 0 <= key < len(self.action_names) else str(key)
-            self.message = f"key {name} counted as {counted}"
+            self.message = f"key {self._key_name(key)} counted as {COUNTED_WORDS.get(counted, counted)}"
         elif source == "agent" and cba_field(cba, "action") is not None:
             a = cba_field(cba, "action")
             self.message = f"agent chose {self.action_names[a] if 0 <= a < len(self.action_names) else a}"
+        if self.highway and self.info.get("blocked"):
+            a = cba_field(cba, "action")
+            who = "your" if source in _PERSON_SOURCES else "the agent's"
+            side = "left of LS" if a == 1 else "right of RS"
+            self.message = f"BLOCKED: {who} {self._key_name(a)} leads off the road (no lane {side}); it kept the lane"
+
+    def _key_name(self, action) -> str:
+        """How the panel names an action: its key's glyph and name (``← left``), or the name alone."""
+        from cbatui.keys import GLYPHS
+
+        names = self.action_names
+        name = names[action] if isinstance(action, int) and 0 <= action < len(names) else str(action)
+        key = self.keys.key_for(action) if isinstance(action, int) else None
+        return f"{GLYPHS[key]} {name}" if key in GLYPHS else name
 
     # -- retraining off the UI thread ---------------------------------------------------------
 
@@ -590,7 +618,10 @@ class TeachApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:  # not composed yet (a reactive fired during start-up)
             return
-        road.show(self.wrapper.render(), self.caption)
+        rendered = self.wrapper.render()
+        if self.highway and isinstance(rendered, str):
+            rendered = road_text(rendered)
+        road.show(rendered, self.caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------
@@ -620,7 +651,7 @@ class TeachApp(RoadApp):
     def action_autonomy(self, delta: float) -> None:
         """Move the autonomy knob by ``delta`` within [0, 1]."""
         self.wrapper.learner.autonomy = min(1.0, max(0.0, round(float(self.wrapper.learner.autonomy) + float(delta), 2)))
-        self.message = f"autonomy knob {self.wrapper.learner.autonomy:.2f}"
+        self.message = f"knob moved: the agent {knob_words(self.wrapper.learner.autonomy)}"
         self._show()
 
     def action_evaluate(self) -> None:

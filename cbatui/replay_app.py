@@ -25,6 +25,7 @@ from textual.binding import Binding
 from textual.reactive import reactive
 
 from cbatui.app import RoadApp, is_highway
+from cbatui.road import road_text
 from cbatui.widgets import EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
@@ -280,7 +281,10 @@ class ReplayApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:
             return
-        road.show(self._road_text(), self._caption)
+        rendered = self._road_text()
+        if self.highway and self._last is not None and isinstance(rendered, str):
+            rendered = road_text(rendered)
+        road.show(rendered, self._caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

@@ -25,7 +25,8 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 __all__ = ["StatusView", "EpisodeStats", "status_lines", "evaluation_rows", "Road", "StatusPanel", "TooSmall",
-           "HelpScreen", "StartScreen", "EvaluationScreen", "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
+           "HelpScreen", "StartScreen", "EvaluationScreen", "knob_words", "ask_reason", "COUNTED_WORDS",
+           "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
 
 #: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
 LANE_LABELS = ("left shoulder", "left", "centre", "right", "right shoulder")
@@ -140,17 +141,87 @@ def _num(x, fmt="{:.2f}"):
     return fmt.format(x)
 
 
+def _method(name):
+    from cba import METHODS
+
+    return METHODS.get(name)
+
+
+def knob_words(autonomy) -> str:
+    """The autonomy knob in words: how often the agent asks compared with what it learned.
+
+    Example:
+        >>> knob_words(0.5), knob_words(0.65), knob_words(0.0)
+        ('asks as learned', 'asks less (knob 0.65)', 'always asks (knob 0.00)')
+    """
+    a = float(autonomy)
+    if a == 0.5:
+        return "asks as learned"
+    if a >= 1.0:
+        return "never asks (knob 1.00)"
+    if a <= 0.0:
+        return "always asks (knob 0.00)"
+    return f"asks {'less' if a > 0.5 else 'more'} (knob {a:.2f})"
+
+
+def ask_reason(view: StatusView) -> str:
+    """Why the agent asks, in words, from the decision's two tests (Algorithm 2, line 9): the
+    confidence test failed ("unsure here"), the distance test failed ("nothing like this in what
+    you showed me"), or both; "nothing learned yet" before the first model.
+
+    Example:
+        >>> ask_reason(StatusView(method="cba", fps=5, frame=1, confidence=0.4, confidence_threshold=0.8,
+        ...                       distance=1.0, distance_threshold=5.0, trained_on=300))
+        'unsure here'
+        >>> ask_reason(StatusView(method="cba", fps=5, frame=1, confidence=0.99, confidence_threshold=0.8,
+        ...                       distance=9.0, distance_threshold=5.0, trained_on=300))
+        'nothing like this in what you showed me'
+    """
+    c, tc, d, td = view.confidence, view.confidence_threshold, view.distance, view.distance_threshold
+    if not view.trained_on or c is None or math.isnan(c):
+        return "nothing learned yet"
+    unsure = tc is not None and not c > tc
+    unfamiliar = d is not None and td is not None and not d < td
+    if unsure and unfamiliar:
+        return "unsure, and nothing like this in what you showed me"
+    if unfamiliar:
+        return "nothing like this in what you showed me"
+    if unsure:
+        return "unsure here"
+    return "the knob says always ask"
+
+
+#: What a key counted as (the recording's ``counted_as``), in words.
+COUNTED_WORDS = {"initial": "an initial demonstration", "requested": "your answer",
+                 "corrective": "a correction of its last choice", "teacher": "a demonstration",
+                 "ignored": "ignored (this mode takes no keys while the agent acts)"}
+
+
+def _test(value, threshold, above: bool) -> str:
+    """``0.42 ✗ (acts above 0.80)``: a number, whether it passes its test, and the test."""
+    if threshold is None or (isinstance(threshold, float) and math.isinf(threshold)):
+        return _num(value)
+    ok = value is not None and not math.isnan(value) and (value > threshold if above else value < threshold)
+    return f"{_num(value)} {'✓' if ok else '✗'} (acts {'above' if above else 'below'} {_num(threshold)})"
+
+
 def status_lines(view: StatusView) -> list[str]:
-    """The status panel as plain lines of at most 80 characters (the panel adds the colours).
+    """The status panel as plain lines of at most 80 characters (the panel adds the colours): the
+    numbers that apply to the method (no confidence or knob where the agent never asks, cd and
+    tg), why the agent asks in words, lanes named as on the road (LS L C R RS).
 
     Example:
         >>> lines = status_lines(StatusView(method="tg", fps=2.0, frame=3, confidence=0.5, show_confidence=False))
         >>> any("confidence" in line for line in lines)
         False
+        >>> any("confidence" in line for line in status_lines(StatusView(method="cd", fps=2.0, frame=3)))
+        False
     """
     c = view.counts or {}
-    knob = "" if view.autonomy is None else f" · autonomy knob {view.autonomy:.2f}"
-    model = f" · model on {view.trained_on}" if view.trained_on else " · no model yet"
+    m = _method(view.method)
+    asks = m is None or m.asks
+    knob = "" if view.autonomy is None or not asks else f" · {knob_words(view.autonomy)}"
+    model = f" · model on {view.trained_on} demos" if view.trained_on else " · no model yet"
     if view.retraining:
         model += " (retraining)"
     head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
@@ -158,27 +229,41 @@ def status_lines(view: StatusView) -> list[str]:
     words = PHASES.get(view.phase, (view.phase, ""))[0].format(keys=view.keys, drive=drive)
     if view.phase == "initial" and view.initial_target:
         words = f"initial demonstrations {c.get('initial', 0)}/{view.initial_target}: you {drive} ({view.keys})"
+        if view.episodes is None:
+            words += "; a lane change counts once"
+    elif view.phase == "asks":
+        words = f"agent asks for help: {ask_reason(view)}. Press {view.keys} to show it what to do"
+        if len(words) > 80:
+            words = words[:words.index(" to show it")]
+    parts = [("initial", "initial")]
+    if m is None or m.asks:
+        parts.append(("requested", "answers"))
+    if m is None or m.corrections:
+        parts.append(("corrective", "corrections"))
+    if m is None or m.teacher_initiated:
+        parts.append(("teacher", "shown"))
     total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
-    demos = (f"demonstrations {total}: initial {c.get('initial', 0)} · requested {c.get('requested', 0)} · "
-             f"corrective {c.get('corrective', 0)} · teacher {c.get('teacher', 0)}")
-    share = "autonomous —" if view.autonomous_share is None else (
-        f"autonomous {100 * view.autonomous_share:.0f}% of last {view.recent} steps")
+    demos = f"demonstrations {total}: " + " · ".join(f"{name} {c.get(k, 0)}" for k, name in parts)
+    if asks:
+        share = "the agent acted —" if view.autonomous_share is None else (
+            f"the agent acted alone {100 * view.autonomous_share:.0f}% of the last {view.recent} steps")
+    else:
+        share = {"cd": f"the agent {drive}s; a key right after a wrong move corrects it",
+                 "tg": f"the agent {drive}s; press {view.keys} any time to show it"}.get(view.method, "")
     ep = view.episodes
     if ep is None:
         stats = f"{share} · collisions {view.collisions} timesteps"
     else:
         stats = f"{share} · episode {ep.number}: return {_ret(ep.current_return)} so far"
     lines = [head, words, demos, stats]
-    if view.show_confidence:
-        b = "" if view.boundary is None else f" (boundary {view.boundary})"
+    if view.show_confidence and asks:
         last = "" if view.decision_current else "last decision: "
-        lines.append(f"{last}confidence {_num(view.confidence)} vs {_num(view.confidence_threshold)}{b} · "
-                     f"distance {_num(view.distance)} vs {_num(view.distance_threshold)}")
+        lines.append(f"{last}confidence {_test(view.confidence, view.confidence_threshold, True)} · "
+                     f"distance {_test(view.distance, view.distance_threshold, False)}")
     if ep is not None:
         lines.append(_episodes_line(ep))
     elif view.lanes:
-        parts = [f"{name} {100 * f:.0f}%" for name, f in zip(LANE_SHORT, view.lanes)]
-        lines.append("lanes " + " | ".join(parts))
+        lines.append("lanes " + " · ".join(f"{name} {100 * f:.0f}%" for name, f in zip(LANE_SHORT, view.lanes)))
     else:
         lines.append("lanes —")
     lines.append(view.message)
@@ -238,10 +323,18 @@ class Road(Static):
         self.update(out)
 
     def show(self, rendered, caption=None) -> None:
-        """Show ``env.render()``'s result: a string (or None: nothing) or an (h, w, 3) array, with
-        ``caption`` on a line below it."""
+        """Show ``env.render()``'s result: a string (or None: nothing), an (h, w, 3) array, or a
+        styled `rich.text.Text` (the highway's road, `cbatui.road.road_text`), with ``caption`` on a
+        line below it."""
         changed = caption != self.caption
         self.caption = caption
+        if isinstance(rendered, Text):
+            self.image = None
+            out = rendered.copy()
+            if caption:
+                out.append("\n" + caption, style="dim")
+            self.update(out)
+            return
         if rendered is None or isinstance(rendered, str):
             self.image = None
             if changed and self.text == (rendered or ""):

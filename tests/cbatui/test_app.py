@@ -243,7 +243,7 @@ async def test_autonomy_knob_moves_and_is_recorded(tmp_path):
         assert app.wrapper.learner.autonomy == 1.0
         app.tick()
         await pilot.pause(0)
-        assert "autonomy knob 1.00" in screen_text(app)
+        assert "never asks (knob 1.00)" in screen_text(app)
     assert read_recording(path).frames[-1]["autonomy"] == 1.0
 
 

@@ -133,3 +133,107 @@ def test_quit_prints_the_recording_path_absolute(tmp_path, monkeypatch, capsys):
     assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
     out = capsys.readouterr().out.strip()
     assert out.endswith(f"recording in {(tmp_path / 'sub' / 'rel.jsonl').resolve()}")
+
+
+# -- 3. plain words in the panel ---------------------------------------------------------------------
+
+async def tick_until(app, pilot, predicate, limit=400):
+    for _ in range(limit):
+        if predicate():
+            return True
+        app.tick()
+        await pilot.pause(0)
+    return predicate()
+
+
+async def finish_initial_phase(app, pilot):
+    assert await tick_until(app, pilot, lambda: not app.initial_phase)
+    app._maybe_retrain()
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+def panel(app) -> list[str]:
+    from cbatui.widgets import status_lines
+
+    return status_lines(app.status_view())
+
+
+async def test_the_initial_phase_counts_demonstrations_and_a_blocked_move_is_flagged(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=20)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(2):  # two lane changes left: centre -> L -> LS
+            await pilot.press("left")
+            app.tick()
+            assert await tick_until(app, pilot, lambda: app.info["action_complete"])
+        assert app.info["lane"] == 0
+        words = panel(app)[1]
+        assert app.frame > 2 and words.startswith("initial demonstrations 2/20: you drive (← ↑ →)")
+        assert "a lane change counts once" in words
+        await pilot.press("left")  # off the road
+        app.tick()
+        await pilot.pause(0)
+        assert app.info["blocked"] and app.info["lane"] == 0
+        assert "BLOCKED: your ← left leads off the road (no lane left of LS)" in app.screen_text()
+        assert "BLOCKED" in app.screen_text()
+        for _ in range(11):  # the flag fades after 2 s of road
+            app.tick()
+        assert "BLOCKED" not in panel(app)[-1]
+        lanes = app.query_one("#road").render().plain.splitlines()
+        assert [line[:2] for line in lanes[1:10:2]] == ["LS", "L ", "C ", "R ", "RS"]
+        assert panel(app)[5].startswith("lanes LS ") and " · RS " in panel(app)[5]
+
+
+async def test_an_ask_says_which_test_failed(tmp_path):
+    from cbatui.scripted import ScriptedKeys
+    from wrappers.highway import FeatureDriver
+
+    app, path = make_app(tmp_path, "cba", init_demos=60)
+    keys = ScriptedKeys(FeatureDriver(), method="cba")
+    seen = set()
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(400):
+            if app.waiting:
+                d = app.last_decision
+                words = panel(app)[1]
+                reason = {(False, True): "unsure here", (True, False): "nothing like this in what you showed me",
+                          (False, False): "unsure, and nothing like this"}[(d.confident, d.familiar)]
+                assert words.startswith(f"agent asks for help: {reason}"), (words, d)
+                seen.add((d.confident, d.familiar))
+                line = panel(app)[4]
+                assert line.count("✗") == (not d.confident) + (not d.familiar)
+            key = keys.key(app)
+            if key is not None:
+                app.simulate_key(key)
+                await pilot.pause(0)
+            app.tick()
+            await pilot.pause(0)
+            if app.retrain_due or app._retraining:
+                await app.workers.wait_for_complete()
+        assert seen, "the agent never asked"
+
+
+@pytest.mark.parametrize("mode", ["cd", "tg"])
+async def test_modes_that_never_ask_show_no_confidence_numbers_nor_knob(tmp_path, mode):
+    app, path = make_app(tmp_path, mode, init_demos=12)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await finish_initial_phase(app, pilot)
+        for _ in range(5):
+            app.tick()
+        await pilot.pause(0)
+        body = "\n".join(panel(app))
+        assert "confidence" not in body and "distance" not in body and "knob" not in body
+        assert "asks" not in body and "acted alone" not in body
+        counts = panel(app)[2]
+        assert ("corrections" in counts) == (mode == "cd") and ("shown" in counts) == (mode == "tg")
+        assert "answers" not in counts  # nothing is requested in a mode that never asks
+
+
+async def test_the_knob_in_words(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=3)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        assert "asks as learned" in panel(app)[0]
+        await pilot.press("plus")
+        assert "asks less (knob 0.55)" in panel(app)[0] and "the agent asks less" in panel(app)[-1]
+        await pilot.press("minus", "minus")
+        assert "asks more (knob 0.45)" in panel(app)[0]
