@@ -301,6 +301,31 @@ class Algorithm2:
         self.running = Running(int(key), "demonstration", False)
         return Step(int(key), "demonstration", decision, True, "requested", key, key_from, "ask")
 
+    def withdraw(self):
+        """Take the last demonstration out of T (the teacher pressed a wrong key) and return it, or
+        None when T is empty. A model trained on it is replaced at once by the one trained on the
+        rest (``learner.sync_model``), so no later decision uses a withdrawn label; a withdrawn
+        initial demonstration reopens the non-interactive start. Call it while no retrain runs in
+        another thread.
+
+        Example:
+            >>> from cba import CBALearner
+            >>> loop = Algorithm2(CBALearner(retrain_every=1), initial_demos=0)
+            >>> loop.learner.fit([[0.0], [1.0], [2.0]], [0, 1, 1]).trained_on
+            3
+            >>> loop.withdraw().state, loop.learner.trained_on, len(loop.learner.demonstrations)
+            ((2.0,), 2, 2)
+        """
+        learner = self.learner
+        if not learner._demos:
+            return None
+        demo = learner._demos.pop()
+        n = len(learner._demos)
+        if learner.trained_on > n:
+            learner.sync_model(n)
+        self._initial_finished = not self.in_initial_phase  # a withdrawn initial demonstration reopens the start
+        return demo
+
     def after_action(self, step, state, answer) -> Step:
         """The teacher's verdict after the agent's action ran (``step.teacher_call == "correct"``).
 

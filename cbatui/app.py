@@ -47,7 +47,7 @@ __all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "keys_he
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
 #: Which of the app's keys the footer keeps when not all fit (the first first).
-FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("e",), ("f",), ("plus", "minus"))
+FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("u",), ("e",), ("f",), ("plus", "minus"))
 _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
@@ -57,8 +57,8 @@ MESSAGE_SECONDS = 2.0
 #: The highway's keys in the help (the lanes' one naming, left to right: LS L C R RS).
 _HIGHWAY_KEY_LINES = ("  ← →    change lane left / right (lanes LS L C R RS, left to right)",
                       "  ↑      keep the lane")
-_EVALUATE_LINE = "  e      the policy alone on seeded episodes: mean return beside yours"
-_HIGHWAY_EVALUATE_LINE = "  e      evaluate the policy on 10 road segments, beside the teacher's"
+_EVALUATE_LINE = "evaluate the policy alone"
+_HIGHWAY_EVALUATE_LINE = "evaluate on 10 road segments"
 #: The most lines the help box shows at 80x24 (its border takes two of 22 rows).
 HELP_ROWS = 20
 
@@ -85,13 +85,12 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
     m = get_method(method)
     drive = "drive" if highway else "act"
     hint = keys.hint()
+    pairs = ((pause, "pause / resume", "f", "5 or 2 frames per second"),
+             ("+ / -", "the agent asks less / more", "e", evaluate),
+             ("q", "quit (nothing is lost)", "?", "this help (escape closes it)"))
     lines = ["Keys", *(_HIGHWAY_KEY_LINES if highway else keys.help_lines()),
-             "  f      switch between 5 and 2 frames per second",
-             f"  {pause:<6} pause / resume",
-             "  + / -  the knob: the agent asks less / more (0.5: as it learned)",
-             evaluate,
-             "  q      quit (the recording is on disk, line by line)",
-             "  ?      this help (escape closes it)", ""]
+             "  u      undo: take back your last demonstration or correction",
+             *(f"  {a:<6} {x:<28} {b:<6} {y}" for a, x, b, y in pairs), ""]
     words = []
     if initial:
         lane = "; a lane change takes 3 frames and counts once" if highway else ""
@@ -241,6 +240,8 @@ class TeachApp(RoadApp):
         Binding("equals_sign", "autonomy(0.05)", "Auto+", show=False),
         Binding("minus", "autonomy(-0.05)", "Auto-"),
         Binding("e", "evaluate", "Eval"),
+        Binding("u", "undo", "Undo"),
+        Binding("backspace", "undo", "Undo", show=False),
         Binding("q", "quit_session", "Quit"),
         Binding("question_mark", "help", "Keys"),
     ]
@@ -294,6 +295,11 @@ class TeachApp(RoadApp):
         self.retrain_spans: list[tuple[float, float]] = []
         self._retraining = False
         self._evaluating = False
+        self._undoing = False       # a withdrawal runs (or waits for a retrain to finish): frames wait
+        self._undo_pending = False  # it waits for the retrain in progress
+        self._undo_floor = len(wrapper.learner.demonstrations)  # what this app session may take back
+        self.undos = 0
+        """Demonstrations taken back with ``u`` in this session."""
         self._too_small = False
         self._modal = False
         self._session_closed = False
@@ -384,7 +390,7 @@ class TeachApp(RoadApp):
         else:
             paras.append("While it acts on its own, keys are ignored.")
         pause = "space" if self.keys.action_for("space") is None else "p"
-        paras.append(f"Keys: {keys} {drive} · {pause} pause · e evaluate · ? help · q quit")
+        paras.append(f"Keys: {keys} {drive} · u undo · {pause} pause · e evaluate · ? help · q quit")
         where = self.recording_path()
         paras.append("Recording (line by line, so nothing is lost): "
                      + (str(where) if where is not None else "none"))
@@ -426,8 +432,8 @@ class TeachApp(RoadApp):
     @property
     def running(self) -> bool:
         """True when frames advance (not paused, not evaluating, no modal open, big enough)."""
-        return not (self.paused or self.starting or self._evaluating or self._modal or self._too_small
-                    or self._session_closed)
+        return not (self.paused or self.starting or self._evaluating or self._undoing or self._modal
+                    or self._too_small or self._session_closed)
 
     @property
     def waiting(self) -> bool:
@@ -559,6 +565,21 @@ class TeachApp(RoadApp):
                 self.retrains += 1
             elif event.state == WorkerState.ERROR:
                 self.notify(f"retrain failed: {worker.error}", severity="error", timeout=10)
+            if self._undoing:  # an undo waited for this retrain
+                self._withdraw()
+            self._show()
+        elif worker.group == "undo" and worker.is_finished:
+            self._undoing = False
+            if event.state == WorkerState.SUCCESS and worker.result is not None:
+                self.undos += 1
+                demo = worker.result
+                self.message = (f"took back {COUNTED_WORDS.get(demo.source, demo.source)}: "
+                                f"{self._key_name(demo.action)} (demonstrations {len(self.wrapper.learner.demonstrations)})")
+            elif event.state == WorkerState.ERROR:
+                if isinstance(worker.error, OSError):
+                    self._recording_failed(worker.error)
+                    return
+                self.notify(f"undo failed: {worker.error}", severity="error", timeout=10)
             self._show()
         elif worker.group == "evaluate" and worker.is_finished:
             self._evaluating = False
@@ -576,6 +597,8 @@ class TeachApp(RoadApp):
     def _phase(self) -> str:
         if self._evaluating:
             return "evaluating"
+        if self._undoing:
+            return "undoing"
         if self.starting:
             return "ready"
         if self.paused:
@@ -636,6 +659,32 @@ class TeachApp(RoadApp):
         if not self.running:
             return
         self._key = key
+
+    def action_undo(self) -> None:
+        """Take the last demonstration or correction of this session back (``wrapper.withdraw``, in
+        a worker: a model trained on it is retrained on the rest first). Frames wait until it is
+        done; a retrain in progress is waited for first. Recorded, so replays stay exact."""
+        if self.starting or self._too_small or self._modal or self._evaluating or self._undoing \
+                or self._session_closed:
+            return
+        if len(self.wrapper.learner.demonstrations) <= self._undo_floor:
+            self.message = "nothing to take back: no demonstration of yours since the start"
+            self._show()
+            return
+        self._undoing = self._undo_pending = True
+        self._key = None
+        if not self._retraining:
+            self._withdraw()
+        self._show()
+
+    def _withdraw(self) -> None:
+        if self._undo_pending:
+            self._undo_pending = False
+            self._run_withdraw()
+
+    @work(thread=True, group="undo", exit_on_error=False)
+    def _run_withdraw(self):
+        return self.wrapper.withdraw()
 
     def action_toggle_fps(self) -> None:
         """Switch between 5 and 2 frames per second."""

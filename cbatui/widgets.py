@@ -46,6 +46,7 @@ PHASES = {
     "evaluating": ("evaluating the policy on the evaluation segment…", "bold white on magenta"),
     "starting": ("starting…", "dim"),
     "ready": ("ready: press {keys} to start", "bold white on blue"),
+    "undoing": ("taking your last demonstration back…", "bold white on magenta"),
     "replay": ("replay", "cyan"),
     "replay-paused": ("replay paused (space plays, n steps one frame)", "bold white on blue"),
     "replay-end": ("end of the recording", "bold white on blue"),

@@ -563,11 +563,39 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._frame += 1
         self._writer.write(rec)
 
+    def withdraw(self):
+        """Take the last demonstration back out of the training set (the teacher pressed a wrong
+        key; `cba.Algorithm2.withdraw`: a model trained on it is retrained on the rest at once) and
+        record it as a ``withdraw`` record (``frame``: the next frame, ``demonstrations``: T's size
+        after it, the withdrawn ``source`` and ``action``), which a replay applies at the same place.
+
+        Returns:
+            the withdrawn `cba.Demonstration`, or None when there is none (nothing is recorded).
+
+        Raises:
+            OSError: the recording could not be written (the demonstration is withdrawn).
+
+        Example:
+            >>> import gymnasium as gym
+            >>> env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), initial_demos=3)
+            >>> _ = env.reset(seed=0)
+            >>> _ = env.step(1)
+            >>> env.withdraw().action, len(env.learner.demonstrations), env.in_initial_phase
+            (1, 0, True)
+        """
+        demo = self.loop.withdraw()
+        if demo is not None and self._writer is not None:
+            self._writer.write({"type": "withdraw", "frame": self._frame,
+                                "demonstrations": len(self.learner.demonstrations), "source": demo.source,
+                                "action": demo.action})
+        return demo
+
     def record_event(self, kind, **fields):
         """Append an event record ``{"type": kind, "frame": <next frame>, **fields}`` to the recording
         (e.g. ``record_event("fps", fps=2.0)`` from an app); nothing happens when not recording.
-        Replays skip events; they are there for the person reading the file."""
-        if kind in ("header", "frame", "reset"):
+        Replays skip events; they are there for the person reading the file (a withdrawn
+        demonstration is not an event: `withdraw` records it)."""
+        if kind in ("header", "frame", "reset", "withdraw"):
             raise ValueError(f"record_event: {kind!r} is a record type of its own, not an event")
         if self._writer is not None:
             self._writer.write({"type": str(kind), "frame": self._frame, **fields})

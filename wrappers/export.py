@@ -100,7 +100,8 @@ class Episode:
 def recording_demonstrations(path) -> RecordedDemonstrations:
     """The training set of a recording: the header's ``learner_state`` demonstrations, then each
     frame's demonstration (its ``counted_as``: the state and the key, or for the initial phase the
-    executed action; a correction labels the state of the last autonomous decision before it).
+    executed action; a correction labels the state of the last autonomous decision before it),
+    without those a ``withdraw`` record took back.
 
     Read from the records alone, without a replay: it does not depend on the numerics of the
     version that made the file. Fit a learner with ``CBALearner(...).fit(d.states, d.actions)``.
@@ -128,6 +129,11 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
         kind = r.get("type")
         if kind == "reset":
             running_autonomous = False
+            continue
+        if kind == "withdraw":  # the teacher took the last demonstration back
+            if not states:
+                raise RecordingError(f"{rec.path}:{line}: withdraw with no demonstration to take back")
+            states.pop(), actions.pop(), sources.pop()
             continue
         if kind != "frame":
             continue

@@ -17,6 +17,10 @@ The terminal app and `wrappers.RecordSession` write this format, `wrappers.Repla
     (``{"trained_on": n, "components": ...}``, written whenever the model in force changed),
     ``info`` (env-specific JSON values such as ``lane`` and ``collision``), ``autonomy``.
   - ``"reset"``: an episode began: ``seed`` (or null), ``state``.
+  - ``"withdraw"``: the teacher took the last demonstration back (undo): ``frame`` (the next
+    frame), ``demonstrations`` (the training set's size after it), the withdrawn ``source`` and
+    ``action``. Replays apply it (`wrappers.ConfidenceBasedAutonomy.withdraw`); readers of the
+    training set drop that demonstration.
   - any other type is an event a reader may skip.
 
 Writers also stamp the header with ``versions`` (cba-teach, numpy, scikit-learn, Python; see

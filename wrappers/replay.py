@@ -44,7 +44,7 @@ import json
 import math
 import numbers
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 
@@ -91,6 +91,9 @@ class ReplayStep:
     """The replayed step ended the episode."""
     truncated: bool = False
     """The replayed step truncated the episode."""
+    events: tuple = ()
+    """The records between the previous frame and this one other than resets (``withdraw``, ``fps``,
+    ...), in file order."""
 
 
 @dataclass(frozen=True)
@@ -258,10 +261,14 @@ class Replay:
             episode = 0
         index = 0
         self._over = self._recorded_over = False
+        events = []
         for rec, line in zip(records, self.recording.lines):
             kind = rec.get("type")
             at = f"{self.recording.path}:{line}"
-            if kind == "reset":
+            if kind == "withdraw":
+                self._withdraw(rec, at)
+                events.append(rec)
+            elif kind == "reset":
                 seed, options = rec.get("seed"), rec.get("options")
                 if seed is not None and not (_int(seed) and seed >= 0):
                     raise RecordingError(f"{at}: reset seed must be an integer >= 0 or null, got {seed!r}")
@@ -292,7 +299,23 @@ class Replay:
                 self.last_frame = rec
                 if not step.matches:
                     self.mismatches += 1
+                if events:
+                    step = replace(step, events=tuple(events))
+                    events = []
                 yield step
+            elif kind is not None:
+                events.append(rec)
+
+    def _withdraw(self, rec, at):
+        """A ``withdraw`` record: the last demonstration is taken back, as the live session did."""
+        n = rec.get("demonstrations")
+        if not (_int(n) and n >= 0):
+            raise RecordingError(f"{at}: withdraw: demonstrations must be an integer >= 0, got {n!r}")
+        demo = self.wrapper.withdraw()
+        if demo is None or len(self.wrapper.learner.demonstrations) != n:
+            have = len(self.wrapper.learner.demonstrations) + (demo is not None)
+            raise RecordingError(f"{at}: withdraw: the replay has {have} demonstrations to take one back from; "
+                                 f"the recording says {n + 1}")
 
     def _frame(self, index, rec, episode=0):
         w = self.wrapper

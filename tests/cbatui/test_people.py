@@ -237,3 +237,103 @@ async def test_the_knob_in_words(tmp_path):
         assert "asks less (knob 0.55)" in panel(app)[0] and "the agent asks less" in panel(app)[-1]
         await pilot.press("minus", "minus")
         assert "asks more (knob 0.45)" in panel(app)[0]
+
+
+# -- 4. undo -----------------------------------------------------------------------------------------
+
+async def undo(app, pilot, key="u"):
+    await pilot.press(key)
+    await app.workers.wait_for_complete()
+    await pilot.pause()
+
+
+async def test_undo_takes_back_a_wrong_answer_and_the_recording_replays(tmp_path):
+    from cbatui.cli import main
+
+    app, path = make_app(tmp_path, "cba", init_demos=20, retrain_every=1)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await undo(app, pilot)
+        assert "nothing to take back" in panel(app)[-1]
+        await finish_initial_phase(app, pilot)
+        assert await tick_until(app, pilot, lambda: app.waiting)
+        await pilot.press("left")  # a wrong answer
+        app.tick()
+        await app.workers.wait_for_complete()
+        before = app.wrapper.learner.demonstrations
+        assert before[-1].source == "requested" and app.wrapper.learner.trained_on == len(before)
+        await undo(app, pilot, "backspace")
+        after = app.wrapper.learner.demonstrations
+        assert after == before[:-1] and app.undos == 1
+        assert app.wrapper.learner.trained_on == len(after)  # the model no longer holds the wrong label
+        assert "took back your answer: ← left" in panel(app)[-1]
+        for _ in range(30):  # teaching goes on
+            app.tick()
+            if app.waiting:
+                await pilot.press("up")
+            await app.workers.wait_for_complete()
+        await undo(app, pilot)
+        frames = app.frame
+        await pilot.press("q")
+    rec = read_recording(path)
+    assert [r["type"] for r in rec.records].count("withdraw") == 2
+    result = check_recording(path)
+    assert (result.frames_checked, result.mismatches) == (frames, 0), result.detail
+    assert main(["replay", "--check", str(path)]) == 0
+
+
+async def test_undo_of_a_correction_and_of_an_initial_demonstration(tmp_path):
+    app, path = make_app(tmp_path, "cd", init_demos=8)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        app.tick()
+        app.tick()
+        await undo(app, pilot)  # in the initial phase: the start needs one more
+        assert app.wrapper.learner.demonstration_counts()["initial"] == 1 and app.initial_phase
+        await finish_initial_phase(app, pilot)
+        assert app.wrapper.learner.demonstration_counts()["initial"] == 8
+        assert await tick_until(app, pilot, lambda: app.last_cba.get("source") == "agent" and
+                                app.info["action_complete"])
+        await pilot.press("right")
+        app.tick()
+        assert app.last_cba["counted_as"] == "corrective"
+        n = len(app.wrapper.learner.demonstrations)
+        await undo(app, pilot)
+        assert len(app.wrapper.learner.demonstrations) == n - 1
+        assert app.wrapper.learner.demonstration_counts()["corrective"] == 0
+        assert "took back a correction of its last choice: → right" in panel(app)[-1]
+        app.tick()
+    assert check_recording(path).mismatches == 0
+
+
+async def test_undo_waits_for_a_retrain_in_progress_and_frames_wait_for_it(tmp_path):
+    import threading
+
+    app, path = make_app(tmp_path, "cd", init_demos=10)
+    gate, started = threading.Event(), threading.Event()
+    real = app.wrapper.learner.retrain
+
+    def slow_retrain(*args, **kwargs):
+        started.set()
+        gate.wait(10)
+        return real(*args, **kwargs)
+
+    app.wrapper.learner.retrain = slow_retrain
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        assert await tick_until(app, pilot, lambda: started.is_set(), limit=60)
+        n, frame = len(app.wrapper.learner.demonstrations), app.frame
+        await pilot.press("u")
+        for _ in range(3):
+            app.tick()
+        assert app.frame == frame and len(app.wrapper.learner.demonstrations) == n  # waits for the retrain
+        assert panel(app)[1].startswith("taking your last demonstration back")
+        app.wrapper.learner.retrain = real
+        gate.set()
+        for _ in range(50):
+            await app.workers.wait_for_complete()
+            await pilot.pause(0.02)
+            if not app._undoing:
+                break
+        assert len(app.wrapper.learner.demonstrations) == n - 1
+        assert app.wrapper.learner.trained_on <= n - 1  # the finished retrain's model was replaced
+        app.tick()
+        assert app.frame == frame + 1
+    assert check_recording(path).mismatches == 0
