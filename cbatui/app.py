@@ -38,7 +38,6 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
 from cbatui.keys import HIGHWAY_KEYS, default_keys
-from cbatui.road import road_text
 from cbatui.widgets import (COUNTED_WORDS, EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel,
                             StatusView, TooSmall, knob_words)
 
@@ -643,8 +642,9 @@ class TeachApp(RoadApp):
             return
         rendered = self.wrapper.render()
         if self.highway and isinstance(rendered, str):
-            rendered = road_text(rendered)
-        road.show(rendered, self.caption)
+            road.show_road(rendered)
+        else:
+            road.show(rendered, self.caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

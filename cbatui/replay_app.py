@@ -25,7 +25,6 @@ from textual.binding import Binding
 from textual.reactive import reactive
 
 from cbatui.app import RoadApp, is_highway
-from cbatui.road import road_text
 from cbatui.widgets import EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
@@ -283,8 +282,9 @@ class ReplayApp(RoadApp):
             return
         rendered = self._road_text()
         if self.highway and self._last is not None and isinstance(rendered, str):
-            rendered = road_text(rendered)
-        road.show(rendered, self._caption)
+            road.show_road(rendered)
+        else:
+            road.show(rendered, self._caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

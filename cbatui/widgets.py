@@ -245,21 +245,25 @@ def status_lines(view: StatusView) -> list[str]:
         parts.append(("teacher", "shown"))
     total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
     demos = f"demonstrations {total}: " + " · ".join(f"{name} {c.get(k, 0)}" for k, name in parts)
-    if asks:
+    if view.phase == "initial" or (asks and view.autonomous_share is None):
+        share = ""  # nothing decided yet: the start is all yours
+    elif asks:
         share = "the agent acted —" if view.autonomous_share is None else (
             f"the agent acted alone {100 * view.autonomous_share:.0f}% of the last {view.recent} steps")
     else:
         share = {"cd": f"the agent {drive}s; a key right after a wrong move corrects it",
                  "tg": f"the agent {drive}s; press {view.keys} any time to show it"}.get(view.method, "")
     ep = view.episodes
+    sep = " · " if share else ""
     if ep is None:
-        stats = f"{share} · collisions {view.collisions} timesteps"
+        stats = f"{share}{sep}collisions {view.collisions} timesteps"
     else:
-        stats = f"{share} · episode {ep.number}: return {_ret(ep.current_return)} so far"
+        stats = f"{share}{sep}episode {ep.number}: return {_ret(ep.current_return)} so far"
     lines = [head, words, demos, stats]
-    if view.show_confidence and asks:
+    if view.show_confidence and asks:  # blank before any decision: the panel keeps its height
         last = "" if view.decision_current else "last decision: "
-        lines.append(f"{last}confidence {_test(view.confidence, view.confidence_threshold, True)} · "
+        lines.append("" if view.phase == "initial" or not view.trained_on else
+                     f"{last}confidence {_test(view.confidence, view.confidence_threshold, True)} · "
                      f"distance {_test(view.distance, view.distance_threshold, False)}")
     if ep is not None:
         lines.append(_episodes_line(ep))
@@ -303,8 +307,12 @@ class Road(Static):
     """The env's view: text (the ASCII road, an ``ansi`` render) or an ``rgb_array`` frame in half blocks.
 
     `show` takes what ``env.render()`` returned; a frame is scaled to the widget's size, and drawn
-    again when the widget is resized.
+    again when the widget is resized. The highway's road (`show_road`) is styled by the component
+    classes `cbatui.road.ROAD_STYLES`, coloured in ``app.tcss``.
     """
+
+    COMPONENT_CLASSES = {"road--agent", "road--contact", "road--car", "road--shoulder", "road--line",
+                         "road--divider", "road--edge", "road--label", "road--ruler"}
 
     text = reactive("", layout=False)
 
@@ -322,6 +330,12 @@ class Road(Static):
         if self.caption:
             out.append("\n" + self.caption, style="dim")
         self.update(out)
+
+    def show_road(self, text: str) -> None:
+        """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles."""
+        from cbatui.road import ROAD_STYLES, road_text
+
+        self.show(road_text(text, {name: self.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}))
 
     def show(self, rendered, caption=None) -> None:
         """Show ``env.render()``'s result: a string (or None: nothing), an (h, w, 3) array, or a

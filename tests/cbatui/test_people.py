@@ -337,3 +337,75 @@ async def test_undo_waits_for_a_retrain_in_progress_and_frames_wait_for_it(tmp_p
         app.tick()
         assert app.frame == frame + 1
     assert check_recording(path).mismatches == 0
+
+
+# -- 5. colour and shapes on the road -----------------------------------------------------------------
+
+def _no_stray_brackets(row: str) -> bool:
+    """Every car on a lane row is whole ``[==]`` or marked as cut (``«=]``, ``[=»``); a car under the
+    agent (they overlap: contact) shows around the agent's glyph and is left out."""
+    import re
+
+    cars = re.sub(r"[\[=\]]*(\[@@>|\[\*\*>)[\[=\]]*", " ", row)
+    for joined, apart in (("][", "] ["), ("«[", "« ["), ("]»", "] »")):  # neighbours, one piece each
+        cars = cars.replace(joined, apart)
+    pieces = re.findall(r"[\[\]=«»]+", cars)
+    return all(re.fullmatch(r"(\[|«)=*(\]|»)|«", p) or p == "»" for p in pieces)
+
+
+def test_cars_cut_by_the_edges_are_marked_never_stray_brackets():
+    import numpy as np
+
+    from cbatui.road import road_text
+    from wrappers.highway import RoadView, render_road
+
+    rng = np.random.default_rng(0)
+    cut = {"«": 0, "»": 0}
+    for _ in range(400):
+        cars = tuple((int(rng.integers(1, 4)), float(rng.uniform(-22.0, 90.0))) for _ in range(6))
+        raw = render_road(RoadView(ego_lateral=float(rng.choice([0.0, 1.0, 2.0, 3.0, 4.0])), cars=cars))
+        lines = road_text("\n".join(raw)).plain.splitlines()
+        for lane in (1, 2, 3):
+            row = lines[1 + 2 * lane][2:]
+            assert _no_stray_brackets(row), (raw[1 + 2 * lane], row)
+            cut["«"] += row.startswith("«")
+            cut["»"] += row.endswith("»")
+        assert [line[:2] for line in lines[1:10:2]] == ["LS", "L ", "C ", "R ", "RS"]
+    assert cut["«"] > 10 and cut["»"] > 10  # both edges were met
+
+
+def _marks(style):
+    """What of a style survives NO_COLOR: its bold, reverse and underline."""
+    return (bool(style.bold), bool(style.reverse), bool(style.underline))
+
+
+@pytest.mark.parametrize("no_color", [False, True])
+async def test_agent_cars_contact_and_shoulders_are_styled_apart_with_and_without_colour(tmp_path, monkeypatch,
+                                                                                          no_color):
+    from cbatui.road import ROAD_STYLES, road_text
+    from wrappers.highway import RoadView, render_road
+
+    if no_color:
+        monkeypatch.setenv("NO_COLOR", "1")
+    app, path = make_app(tmp_path, "cba", init_demos=20)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert app.no_color == no_color
+        road = app.query_one("#road")
+        styles = {name: road.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}
+        agent, car, contact = styles["road--agent"], styles["road--car"], styles["road--contact"]
+        # the shapes alone tell them apart, colour or not: reverse / bold / reverse + underline
+        assert len({_marks(agent), _marks(car), _marks(contact), _marks(styles["road--shoulder"])}) == 4
+        if not no_color:
+            assert len({agent.color, car.color, contact.color}) == 3 and styles["road--shoulder"].bgcolor
+        # what the view shows: the agent's glyph in the agent's style, the cars in theirs
+        def shown_as(text, glyph, style):
+            at = text.plain.index(glyph)
+            rich = [getattr(s.style, "rich_style", s.style) for s in text.spans if s.start <= at < s.end]
+            return any(r == style for r in rich)
+
+        text = road.render()
+        assert shown_as(text, "[@@>", agent) and shown_as(text, "[==]", car)
+        hit = road_text("\n".join(render_road(RoadView(ego_lateral=2.0, cars=((2, 1.0),), collision=True))),
+                        styles)
+        assert shown_as(hit, "[**>", contact)
