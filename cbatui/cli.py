@@ -16,7 +16,8 @@ __all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "finite_float", 
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS = {
-    "teach": ("cbatui.cmd_teach", "teach the agent on the highway by keyboard (the default)"),
+    "teach": ("cbatui.cmd_teach", "teach the agent by keyboard on the highway, or on any discrete Gymnasium env "
+                                  "with --env (the default)"),
     "replay": ("cbatui.cmd_replay", "play a recorded session back, or --check it headlessly"),
     "experiment": ("cbatui.cmd_experiment", "reproduce the paper's experiment with a scripted teacher"),
     "table1": ("cbatui.cmd_table1", "reproduce section 4's classifier comparison (Table 1, Figures 3 and 5)"),

@@ -91,12 +91,13 @@ def session_keys(env, text=None, *, where="--keys"):
         >>> session_keys(gym.make("CartPole-v1")).spec(), session_keys(gym.make("CartPole-v1"), "a=0,d=1").spec()
         ('left=0,right=1', 'a=0,d=1')
     """
-    from cbatui.app import is_highway
     from cbatui.keys import HIGHWAY_KEYS, default_keys, parse_keys
+    from wrappers import ENV_ID
     from wrappers.envs import action_meanings
 
     names, n = action_meanings(env), int(env.action_space.n)
-    default = HIGHWAY_KEYS if is_highway(env) else default_keys(names, n)
+    spec = env.unwrapped.spec
+    default = HIGHWAY_KEYS if spec is not None and spec.id == ENV_ID else default_keys(names, n)
     if text is None:
         return default
     keys = parse_keys(text, n, names, where=where)

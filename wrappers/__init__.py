@@ -4,6 +4,8 @@
 - `ScriptedTeacher`, `ReplayTeacher`, `cartpole_expert`, `mountaincar_expert`, `acrobot_expert`,
   `FrozenLakeExpert`, `HighwayLaneExpert`: teachers (`wrappers.teachers`).
 - `recording` (the JSON Lines format) and `replay` (`Replay`, `check_recording`, `resume`).
+- `envs`: what teaching any registered env by keyboard needs (action names, the terminal's render
+  mode, seeded evaluation episodes); imported on use.
 - `highway`: the paper's five-lane road, registered as `ENV_ID` (``cba/PaperHighway-v0``).
 
 Importing this package is light: it registers the highway with an entry-point string, so
