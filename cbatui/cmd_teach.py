@@ -60,9 +60,10 @@ def add_arguments(parser):
     parser.add_argument("--policy", default="gmm", help="the classifier (default gmm)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the learner and the traffic (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
-                        help="where to write the recording (default recordings/<date>-<mode>.jsonl)")
+                        help="where to write the recording (default recordings/<date>-<mode>.jsonl, with --env "
+                             "recordings/<date>-<env>-<mode>.jsonl)")
     parser.add_argument("--resume", metavar="FILE", default=None,
                         help="continue a recorded session where it stopped (appends to FILE; the "
                              "method, seed and learner come from its header)")
@@ -73,21 +74,30 @@ def add_arguments(parser):
                         help="start from the demonstrations of a recording (any version's) instead of the "
                              "non-interactive start")
     parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
-                        help="timesteps of the evaluation segment run by the e key (default 1000); other envs: "
+                        help="timesteps of each evaluation segment run by the e key (default 1000); other envs: "
                              "the most steps per evaluation episode")
+    parser.add_argument("--eval-segments", type=count, default=10, metavar="N",
+                        help="the highway: how many fixed road segments the e key drives the policy and the "
+                             "teacher (FeatureDriver) on, shown as mean and 95%% interval (default 10; about 1.5 s "
+                             "per 10 segments of 1000 timesteps, in a worker)")
     parser.add_argument("--eval-episodes", type=count, default=10, metavar="N",
                         help="other envs than the highway: seeded episodes the e key runs the policy alone on "
                              "(default 10)")
 
 
-def _evaluator(env_id, env_kwargs, episodes):
-    """What ``e`` runs: the highway's evaluation segment, or the policy alone on seeded episodes."""
+def _evaluator(env_id, env_kwargs, episodes, segments=10):
+    """What ``e`` runs: the highway's set of segments (`wrappers.highway.evaluate_segments`), or the
+    policy alone on seeded episodes."""
     from wrappers import ENV_ID
 
     if env_id is None or env_id == ENV_ID:
-        from wrappers.highway import evaluate
+        from functools import partial
 
-        return evaluate
+        from wrappers.highway import evaluate_segments
+
+        if segments < 1:
+            raise CLIError("--eval-segments must be at least 1")
+        return partial(evaluate_segments, segments=segments)
     if episodes < 1:
         raise CLIError("--eval-episodes must be at least 1")
     from functools import partial
@@ -97,12 +107,25 @@ def _evaluator(env_id, env_kwargs, episodes):
     return partial(evaluate_episodes, env_id, env_kwargs=dict(env_kwargs or {}), episodes=episodes)
 
 
+def _reference(env_id):
+    """The policy ``e`` shows beside the learned one: the highway's teacher (`wrappers.highway.FeatureDriver`,
+    the experiment's), else none."""
+    from wrappers import ENV_ID
+
+    if env_id is None or env_id == ENV_ID:
+        from wrappers.highway import FeatureDriver
+
+        return FeatureDriver()
+    return None
+
+
 def build_app(args, *, ticking=True):
     """The `TeachApp` for parsed ``args`` (a new session, or the resumed one), and where it records."""
     if args.resume is not None and args.record is not None:
         raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
     env_id, env_kwargs = getattr(args, "env", None), getattr(args, "env_kwargs", None)
     keys_text, episodes = getattr(args, "keys", None), getattr(args, "eval_episodes", 10)
+    segments = getattr(args, "eval_segments", 10)
     if args.resume is not None and (env_id is not None or env_kwargs is not None):
         raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
     from cbatui.app import TeachApp
@@ -136,12 +159,14 @@ def build_app(args, *, ticking=True):
             keys = session_keys(wrapper, keys_text if keys_text is not None else recorded_keys,
                                 where="--keys" if keys_text is not None else f"{args.resume}:1: keys")
             env = header.get("env") or {}
-            evaluate = _evaluator(env.get("id"), env.get("kwargs"), episodes)
+            evaluate = _evaluator(env.get("id"), env.get("kwargs"), episodes, segments)
+            reference = _reference(env.get("id"))
         except BaseException:
             wrapper.close()
             raise
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
-                       evaluate_steps=args.eval_steps, history=history, keys=keys)
+                       evaluate_steps=args.eval_steps, history=history, keys=keys, reference=reference,
+                       reference_name="teacher (FeatureDriver)")
         return app, args.resume
     where = args.record or default_record_path(args.mode if env_id is None else
                                                f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
@@ -157,7 +182,8 @@ def build_app(args, *, ticking=True):
 
     highway = env_id is None or env_id == ENV_ID
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)
-    evaluate = _evaluator(env_id, env_kwargs, episodes)
+    evaluate = _evaluator(env_id, env_kwargs, episodes, segments)
+    reference = _reference(env_id)
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else init_demos,
                            threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
                            record=where, made_by="cbatui teach: a person at the keyboard",
@@ -171,7 +197,8 @@ def build_app(args, *, ticking=True):
             raise CLIError(f"{init_from}: its demonstrations do not fit this session: {e}") from None
     keys = session_keys(wrapper, wrapper.record_header["keys"])
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
-                   evaluate_steps=args.eval_steps, keys=keys)
+                   evaluate_steps=args.eval_steps, keys=keys, reference=reference,
+                   reference_name="teacher (FeatureDriver)")
     return app, where
 
 
