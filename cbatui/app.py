@@ -213,9 +213,14 @@ class TeachApp(RoadApp):
             session); without them the app calls ``wrapper.reset(seed=seed)`` at start.
         ticking: False for tests and scripted sessions: no timer, the caller calls `tick`.
         evaluate: ``evaluate(policy, steps=...)`` for the ``e`` key, ``policy(obs, info) -> action``:
-            ``{"lane_preference", "collision_percent"}`` (``wrappers.highway.evaluate``) or
-            ``{"mean_return", "returns", ...}`` (``wrappers.envs.evaluate_episodes``); None
-            disables the key.
+            the highway's set of segments (``wrappers.highway.evaluate_segments``: mean collisions
+            with their 95% interval, lane preference), one segment (``wrappers.highway.evaluate``)
+            or ``{"mean_return", "returns", ...}`` (``wrappers.envs.evaluate_episodes``); None
+            disables the key. It runs in a worker thread: the panel stays live, the road waits.
+        reference: a ``policy(obs, info)`` evaluated the same way and shown beside the learned one
+            (the highway: the experiment's teacher, ``wrappers.highway.FeatureDriver``); evaluated
+            once per session, since it does not learn.
+        reference_name: what the evaluation screen calls it.
         evaluate_steps: timesteps of the evaluation segment (1000 in the paper); for an episode
             evaluation, the most steps per episode.
         history: statistics of the frames before this run (a resumed session): ``frames``,
@@ -249,7 +254,8 @@ class TeachApp(RoadApp):
     paused: reactive[bool] = reactive(False, init=False)
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
-                 evaluate_steps=1000, history=None, keys=None, start_card=None):
+                 evaluate_steps=1000, history=None, keys=None, start_card=None, reference=None,
+                 reference_name="teacher"):
         super().__init__()
         from wrappers.envs import action_meanings, env_note
         method = wrapper.method
@@ -275,6 +281,8 @@ class TeachApp(RoadApp):
         """True while the start card is shown (the road waits for the person's first key)."""
         self._evaluate = evaluate
         self._evaluate_steps = int(evaluate_steps)
+        self._reference, self.reference_name = reference, str(reference_name)
+        self._reference_result = None  # the reference's evaluation, once made
         self.set_reactive(TeachApp.fps, float(fps))
         self._timer = None
         self._key = None
@@ -723,7 +731,12 @@ class TeachApp(RoadApp):
         from wrappers.autonomy import observation_flattener
 
         act, flat = self.wrapper.learner.act, observation_flattener(self.wrapper.observation_space)
-        return self._evaluate(lambda obs, info: act(flat(obs)), steps=self._evaluate_steps)
+        result = dict(self._evaluate(lambda obs, info: act(flat(obs)), steps=self._evaluate_steps))
+        if self._reference is not None:
+            if self._reference_result is None:
+                self._reference_result = self._evaluate(self._reference, steps=self._evaluate_steps)
+            result["reference"] = {"name": self.reference_name, **self._reference_result}
+        return result
 
     def action_help(self) -> None:
         """Show the keys."""

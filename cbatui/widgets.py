@@ -464,13 +464,7 @@ def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, sessio
         True
     """
     if "mean_return" not in result:
-        lanes = result.get("lane_preference") or []
-        rows = [f"Evaluation: {steps} timesteps on the evaluation segment, policy on {trained_on} demos", ""]
-        for name, f in zip(LANE_LABELS, lanes):
-            bar = "█" * int(round(40 * float(f)))
-            rows.append(f"{name:>14} {100 * float(f):5.1f}% {bar}")
-        return rows + ["", f"collisions: {float(result.get('collision_percent', 0.0)):.1f}% of timesteps",
-                       "", "(enter, escape or e closes)"]
+        return _road_rows(result, trained_on, steps)
     returns = [float(r) for r in result.get("returns") or []]
     seeds, lengths = result.get("seeds") or [], result.get("lengths") or []
     n = len(returns)
@@ -496,6 +490,44 @@ def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, sessio
     if lengths:
         rows.append(f"  steps per episode: mean {sum(lengths) / len(lengths):.1f}, at most {max(lengths)}")
     return rows + ["", "(enter, escape or e closes)"]
+
+
+def _collisions(r: dict) -> str:
+    ci = r.get("collision_ci95")
+    text = f"{float(r.get('collision_percent', 0.0)):.2f}%"
+    return text + (f" [{float(ci[0]):.2f}, {float(ci[1]):.2f}]" if ci else "")
+
+
+def _road_rows(result: dict, trained_on: int, steps: int) -> list[str]:
+    """The highway's evaluation: collisions (mean and 95% interval over the segments) and lane bars
+    of the policy, with the reference's (the teacher's) beside them; lanes as on the road."""
+    ref = result.get("reference")
+    n = result.get("segments")
+    where = (f"{n} road segments of {steps} timesteps (none seen in training)" if n
+             else f"the evaluation segment, {steps} timesteps")
+    width = 20 if ref else 40
+    col = width + 12
+
+    def pct(x):
+        return f"{float(x):.2f}%"
+
+    rows = [f"Evaluation on {where}", "",
+            f"{'':<11}{'your policy (' + str(trained_on) + ' demos)':<{col}}" + (ref.get("name", "reference") if ref else ""),
+            f"{'collisions':<11}{_collisions(result):<{col}}" + (_collisions(ref) if ref else "")]
+    if n:
+        rows.append(f"{'worst seg.':<11}{pct(result.get('collision_max', 0.0)):<{col}}"
+                    + (pct(ref.get("collision_max", 0.0)) if ref else ""))
+    rows.append("")
+
+    def bar(f):
+        return f"{100 * float(f):5.1f}% {'█' * int(round(width * float(f))):<{width}}"
+
+    mine, theirs = result.get("lane_preference") or [], (ref or {}).get("lane_preference") or []
+    for i, name in enumerate(LANE_SHORT):
+        if i < len(mine):
+            rows.append(f"{'lane ' + name:<11}{bar(mine[i])}     " + (bar(theirs[i]) if i < len(theirs) else ""))
+    rows += ["", "collisions: % of timesteps in contact with a car" + (", mean [95% interval]" if n else "")]
+    return [r.rstrip()[:74] for r in rows] + ["(enter, escape or e closes)"]
 
 
 class EvaluationScreen(ModalScreen[None]):

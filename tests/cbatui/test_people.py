@@ -409,3 +409,71 @@ async def test_agent_cars_contact_and_shoulders_are_styled_apart_with_and_withou
         hit = road_text("\n".join(render_road(RoadView(ego_lateral=2.0, cars=((2, 1.0),), collision=True))),
                         styles)
         assert shown_as(hit, "[**>", contact)
+
+
+# -- 6. e: the set of segments, the teacher beside -----------------------------------------------------
+
+async def test_e_evaluates_on_the_segments_in_a_worker_beside_the_teacher(tmp_path):
+    import threading
+    from functools import partial
+
+    from cbatui.widgets import EvaluationScreen
+    from wrappers.highway import FeatureDriver, evaluate_segments
+
+    gate, calls = threading.Event(), []
+    driver = FeatureDriver()
+
+    def teacher(obs, info):
+        if not calls:
+            gate.wait(10)  # the first step of the teacher's run waits: the evaluation is still running
+        calls.append(1)
+        return driver(obs, info)
+
+    path = tmp_path / "e.jsonl"
+    wrapper = make_session(mode="cba", seed=0, init_demos=12, record=path)
+    app = TeachApp(wrapper, seed=0, ticking=False, evaluate=partial(evaluate_segments, segments=2), evaluate_steps=40,
+                   reference=teacher, reference_name="teacher (FeatureDriver)")
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await finish_initial_phase(app, pilot)
+        await pilot.press("e")
+        await pilot.pause(0.05)
+        assert app._evaluating and panel(app)[1].startswith("evaluating")
+        frame = app.frame
+        app.tick()
+        assert app.frame == frame  # the road waits
+        await pilot.press("plus")  # the UI is not frozen: keys are handled while the worker runs
+        assert "asks less" in panel(app)[0]
+        gate.set()
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert isinstance(app.screen, EvaluationScreen)
+        result = app.screen.result
+        assert result["segments"] == 2 and len(result["per_segment"]) == 2
+        expect = evaluate_segments(FeatureDriver(), segments=2, steps=40)
+        ref = result["reference"]
+        assert ref["name"] == "teacher (FeatureDriver)"
+        assert ref["collision_percent"] == expect["collision_percent"] and ref["lane_preference"] == \
+            expect["lane_preference"]
+        text = app.screen_text()
+        assert "Evaluation on 2 road segments of 40 timesteps" in text and "teacher (FeatureDriver)" in text
+        low, high = result["collision_ci95"]
+        assert f"{result['collision_percent']:.2f}% [{low:.2f}, {high:.2f}]" in text
+        assert all(f"lane {name}" in text for name in ("LS", "L ", "C ", "R ", "RS"))
+        assert max(map(len, app.screen.query_one("#eval-text").render().plain.splitlines())) <= BOX_WIDTH
+        await pilot.press("escape")
+        n = len(calls)
+        await pilot.press("e")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert isinstance(app.screen, EvaluationScreen) and len(calls) == n  # the teacher is evaluated once
+
+
+def test_teach_wires_e_to_the_segments_and_the_feature_driver(tmp_path):
+    from cbatui.cli import build_parser
+    from cbatui.cmd_teach import build_app
+    from wrappers.highway import FeatureDriver
+
+    args = build_parser().parse_args(["teach", "--record", str(tmp_path / "w.jsonl"), "--eval-segments", "3"])
+    app, _ = build_app(args, ticking=False)
+    assert isinstance(app._reference, FeatureDriver) and app._evaluate.keywords == {"segments": 3}
+    app.wrapper.close()
