@@ -191,9 +191,14 @@ async def test_without_colour_the_agent_on_an_ansi_map_stays_marked(tmp_path, mo
 
 
 async def test_custom_keys_take_space_and_pause_moves_to_p(tmp_path):
-    app, path = teach(tmp_path, CARTPOLE, "--keys", "a=0,d=push right,space=1")
+    app, path = teach(tmp_path, CARTPOLE, "--keys", "a=0,d=push right,space=1", "--fps", "3")
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.pause()
+        assert app.fps == 3.0
+        await pilot.press("f")
+        assert app.fps == 5.0
+        await pilot.press("f")
+        assert app.fps == 2.0
         text = app.screen_text()
         assert "a Push left" in text and "d Push right" in text and "space Push right" in text
         assert "p Pause" in text
