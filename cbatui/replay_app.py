@@ -25,12 +25,14 @@ from textual.binding import Binding
 from textual.reactive import reactive
 
 from cbatui.app import RoadApp, is_highway
-from cbatui.widgets import EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
+from cbatui.widgets import COUNTED_WORDS, EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
 
-__all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS"]
+__all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS", "FROZEN_SECONDS"]
 
 #: The speeds ``+`` and ``-`` step through (times the recorded frame rate).
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+#: How long a frozen frame (the agent waited for the person's answer) is shown: they pass quickly.
+FROZEN_SECONDS = 0.02
 
 REPLAY_KEYS_HELP = """\
 Replay keys
@@ -39,8 +41,11 @@ Replay keys
   + / -     faster / slower (x0.25 .. x16 the recorded frame rate)
   q         quit
   ?         this help (escape closes it)
-Each frame's decision is re-computed from the header and the teacher's keys and compared
-with the recorded one; a mismatch is shown on the last line of the panel.
+
+The panel shows the key the person pressed on each frame (u: an undo).
+Frames where the agent waited for the person's answer pass quickly.
+Each frame's decision is computed again from the header and the person's
+keys and compared with the recorded one; a mismatch shows on the last line.
 """
 
 
@@ -100,7 +105,14 @@ class ReplayApp(RoadApp):
         """Why the replay stopped early (a frame that cannot be replayed), else None."""
         env = getattr(replay, "env", None)
         self.highway = env is None or is_highway(env)
-        self._names, self._keys = self._env_keys(env)
+        self._names, self._keymap = self._env_keys(env)
+        self._keys = self._keymap.hint()
+        recording = getattr(replay, "recording", None)
+        self._frame_records = list(recording.frames) if recording is not None else []
+        self.total = len(self._frame_records)
+        """How many frames the recording holds."""
+        self.pressed = None
+        """What the person pressed on the frame shown, in words (``← left``, ``no key``, ``u undo``)."""
         from wrappers.envs import env_note
 
         self._caption = None if self.highway or env is None else env_note(env)
@@ -113,15 +125,17 @@ class ReplayApp(RoadApp):
         from cbatui.session import session_keys
         from wrappers.envs import action_meanings
 
+        from cbatui.keys import HIGHWAY_KEYS
+
         if env is None:
-            return ("forward", "left", "right"), "← ↑ →"
+            return ("forward", "left", "right"), HIGHWAY_KEYS
         names = action_meanings(env) or tuple(str(a) for a in range(int(env.action_space.n)))
         text = self.header.get("keys")
         try:
             keys = session_keys(env, text if isinstance(text, str) else None)
         except ValueError:  # shown, not needed: a bad map falls back to the derived one
             keys = session_keys(env)
-        return names, keys.hint()
+        return names, keys
 
     def on_mount(self) -> None:
         self._iter = iter(self.replay)
@@ -131,14 +145,32 @@ class ReplayApp(RoadApp):
         if self._ticking:
             self._start_timer()
 
+    @property
+    def interval(self) -> float:
+        """Seconds between two frames at the current speed (frozen frames pass in `FROZEN_SECONDS`)."""
+        return 1.0 / (self.record_fps * self.speed)
+
+    def _next_frozen(self) -> bool:
+        """The next frame is one where the agent waited for the person's answer (the road was frozen)."""
+        nxt = self._frame_records[self.frames] if self.frames < len(self._frame_records) else None
+        return nxt is not None and nxt.get("counted_as") == "waiting"
+
+    @property
+    def next_delay(self) -> float:
+        """How long the frame shown stays before the next: `interval`, or `FROZEN_SECONDS` when the
+        next frame is a frozen one (the agent waited for the person)."""
+        return min(self.interval, FROZEN_SECONDS) if self._next_frozen() else self.interval
+
     def _start_timer(self) -> None:
         if self._timer is not None:
             self._timer.stop()
-        self._timer = self.set_interval(1.0 / (self.record_fps * self.speed), self._tick, name="replay-frame")
+        self._timer = self.set_timer(self.next_delay, self._tick, name="replay-frame")
 
     def _tick(self) -> None:
         if not (self.paused or self._too_small or self._modal or self.finished):
             self.step()
+        if not self.finished:
+            self._start_timer()
 
     # -- one frame ---------------------------------------------------------------------------
 
@@ -186,10 +218,21 @@ class ReplayApp(RoadApp):
                 self.first_mismatch = record.get("frame", item.index)
             self._message = f"frame {record.get('frame')}: MISMATCH ({item.reason or 'differs'})"
         key = record.get("key")
+        undos = sum(1 for e in item.events if e.get("type") == "withdraw") if hasattr(item, "events") else 0
+        pressed = [f"{self._key_glyph(key)}{self._action_name(key)}"] if key is not None else []
+        if undos:
+            pressed.insert(0, "u undo" + (f" x{undos}" if undos > 1 else ""))
+        self.pressed = " then ".join(pressed) if pressed else "no key"
         if key is not None and counted:
-            self._message += f" · key {self._action_name(key)}: {counted}"
+            self._message += f" · {COUNTED_WORDS.get(counted, counted)}"
         self._show()
         return True
+
+    def _key_glyph(self, action) -> str:
+        from cbatui.keys import GLYPHS
+
+        k = self._keymap.key_for(action) if isinstance(action, int) and not isinstance(action, bool) else None
+        return f"{GLYPHS[k]} " if k in GLYPHS else (f"{k} " if k else "")
 
     def _count_episode(self, item, counted) -> None:
         """The replayed episode's return (the replay's own rewards, not the file's)."""
@@ -251,7 +294,7 @@ class ReplayApp(RoadApp):
         total = sum(self._lanes.values())
         phase = "replay-end" if self.finished else ("replay-paused" if self.paused else "replay")
         if not self.finished and record.get("counted_as") == "waiting":
-            phase = "asks"
+            phase = "replay-asks"
 
         def num(name):
             v = d.get(name)
@@ -271,7 +314,8 @@ class ReplayApp(RoadApp):
             autonomy=self._autonomy, trained_on=self._trained_on,
             decision_current=record.get("decision") is not None, keys=self._keys,
             episodes=None if self.highway else self.episode_stats(),
-            message=self._message if self.finished else f"x{self.speed:g} · {self.mismatches} mismatches · {self._message}")
+            speed=self.speed, total=self.total, pressed=self.pressed,
+            message=self._message if self.finished else f"{self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:
         if not self.is_running:

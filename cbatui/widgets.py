@@ -48,6 +48,7 @@ PHASES = {
     "ready": ("ready: press {keys} to start", "bold white on blue"),
     "undoing": ("taking your last demonstration back…", "bold white on magenta"),
     "replay": ("replay", "cyan"),
+    "replay-asks": ("the agent asked here; frozen frames pass quickly", "bold black on yellow"),
     "replay-paused": ("replay paused (space plays, n steps one frame)", "bold white on blue"),
     "replay-end": ("end of the recording", "bold white on blue"),
 }
@@ -129,6 +130,12 @@ class StatusView:
     """The teaching keys, as the prompts name them."""
     episodes: EpisodeStats | None = None
     """Episodes and returns, shown instead of collisions and lanes (an env other than the highway)."""
+    speed: float | None = None
+    """The player's speed, times the recorded frame rate (None: a live session, whose fps is shown)."""
+    total: int | None = None
+    """The player: how many frames the recording holds."""
+    pressed: str | None = None
+    """The player: what the person pressed on the frame shown, in words."""
 
 
 def _num(x, fmt="{:.2f}"):
@@ -225,7 +232,11 @@ def status_lines(view: StatusView) -> list[str]:
     model = f" · model on {view.trained_on} demos" if view.trained_on else " · no model yet"
     if view.retraining:
         model += " (retraining)"
-    head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
+    if view.speed is not None:  # the player: speed as a multiplier, frame N of M
+        of = f" of {view.total}" if view.total else ""
+        head = f"{view.method.upper()} replay · x{view.speed:g} · frame {view.frame}{of}{knob}{model}"
+    else:
+        head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
     drive = "drive" if view.episodes is None else "act"
     words = PHASES.get(view.phase, (view.phase, ""))[0].format(keys=view.keys, drive=drive)
     if view.phase == "initial" and view.initial_target:
@@ -236,6 +247,10 @@ def status_lines(view: StatusView) -> list[str]:
         words = f"agent asks for help: {ask_reason(view)}. Press {view.keys} to show it what to do"
         if len(words) > 80:
             words = words[:words.index(" to show it")]
+    elif view.phase == "replay-asks":
+        words = f"the agent asked here ({ask_reason(view)}); frozen frames pass quickly"
+    if view.pressed is not None:
+        words = f"pressed: {view.pressed:<12} · {words}"
     parts = [("initial", "initial")]
     if m is None or m.asks:
         parts.append(("requested", "answers"))

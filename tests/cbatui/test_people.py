@@ -477,3 +477,59 @@ def test_teach_wires_e_to_the_segments_and_the_feature_driver(tmp_path):
     app, _ = build_app(args, ticking=False)
     assert isinstance(app._reference, FeatureDriver) and app._evaluate.keywords == {"segments": 3}
     app.wrapper.close()
+
+
+# -- 7. the player -------------------------------------------------------------------------------------
+
+async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_never_prompts(tmp_path):
+    from cbatui.replay_app import FROZEN_SECONDS, ReplayApp
+    from wrappers.replay import Replay
+
+    app, path = make_app(tmp_path, "cba", init_demos=10)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.press("left")
+        app.tick()
+        await finish_initial_phase(app, pilot)
+        answered = 0
+        for _ in range(200):
+            app.tick()
+            await pilot.pause(0)
+            if app.waiting and app.frame % 3 == 0:
+                await pilot.press("right")
+                answered += 1
+                if answered == 2:
+                    app.tick()
+                    await undo(app, pilot)
+            if app.retrain_due:
+                await app.workers.wait_for_complete()
+            if answered >= 4:
+                break
+        await pilot.press("q")
+    frames = read_recording(path).frames
+    waiting = [f["frame"] for f in frames if f["counted_as"] == "waiting"]
+    assert waiting and answered >= 4
+    player = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
+    names = {0: "↑ forward", 1: "← left", 2: "→ right"}
+    async with player.run_test(size=MIN_SIZE) as pilot:
+        seen_undo = seen_wait = False
+        while player.step():
+            await pilot.pause(0)
+            rec = player.last_step.record
+            lines = panel(player)
+            assert lines[0].startswith(f"CBA replay · x1 · frame {player.frames} of {len(frames)}")
+            assert "fps" not in lines[0]
+            undone = any(e["type"] == "withdraw" for e in player.last_step.events)
+            key = "no key" if rec["key"] is None else names[rec["key"]]
+            want = ("u undo then " + key if key != "no key" else "u undo") if undone else key
+            assert player.pressed == want and lines[1].startswith(f"pressed: {want}")
+            seen_undo |= undone
+            assert "Press " not in lines[1] and "to show it" not in lines[1]  # no teaching prompt
+            if rec["counted_as"] == "waiting":
+                seen_wait = True
+                assert "the agent asked here" in lines[1]
+            nxt = frames[player.frames] if player.frames < len(frames) else None
+            frozen = nxt is not None and nxt["counted_as"] == "waiting"
+            assert player.next_delay == (FROZEN_SECONDS if frozen else player.interval)
+        assert seen_undo and seen_wait and player.mismatches == 0
+        await pilot.press("plus")
+        assert panel(player)[0].startswith("CBA replay · x2 ")

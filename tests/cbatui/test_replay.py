@@ -212,7 +212,7 @@ async def test_replay_keys_pause_step_and_speed(small):
         await pilot.press("right")
         assert app.frames == shown + 2
         await pilot.press("plus", "plus")
-        assert app.speed == 4.0 and app._timer._interval == pytest.approx(1 / 20)
+        assert app.speed == 4.0 and app.interval == pytest.approx(1 / 20)
         await pilot.press("minus")
         assert app.speed == 2.0
         for _ in range(10):
