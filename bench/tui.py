@@ -37,7 +37,8 @@ async def _run(args) -> dict:
 
     record = Path(tempfile.mkdtemp()) / f"bench-{args.mode}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
-                           policy=args.policy,
+                           policy=args.policy, **({} if args.retrain_every is None else
+                                                  {"retrain_every": args.retrain_every}),
                            made_by="bench/tui.py: ScriptedKeys(ScriptedDriver(seed)) through Textual's Pilot")
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed)
     keys = ScriptedKeys(ScriptedDriver(seed=args.seed), method=args.mode)
@@ -73,6 +74,9 @@ def main(argv=None) -> int:
     p.add_argument("--init-demos", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", default="gmm", help="the classifier (gmm, random-forest, svm-quadratic, svm-rbf)")
+    p.add_argument("--retrain-every", type=int, default=None,
+                   help="retrain after this many new demonstrations (default: the learner's, 10); 1 or 2 keeps a "
+                        "retrain running most of the time")
     args = p.parse_args(argv)
     r = _run_sync(args)
     nominal = 1000.0 / args.fps
@@ -84,7 +88,7 @@ def main(argv=None) -> int:
         return (f"n={len(x)} p50={np.percentile(x, 50):.1f} ms p99={np.percentile(x, 99):.1f} ms "
                 f"max={x.max():.1f} ms")
 
-    print(f"mode={args.mode} policy={args.policy} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
+    print(f"mode={args.mode} policy={args.policy} retrain_every={args.retrain_every or 'default'} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
           f"init-demos={args.init_demos} demonstrations={r['counts']}")
     rt = np.array(r["retrain_ms"])
     print(f"retrains in a worker: {r['retrains']}" + (
