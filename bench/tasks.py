@@ -35,7 +35,7 @@ training and the wall time per run. ``--json`` prints the rows (and the summary)
 Usage:
     python bench/tasks.py [--tasks all] [--methods all] [--seeds 0-4] [--workers 2] [--quick]
                           [--json] [--out FILE.json] [--plot FILE.png]
-                          [--profile defaults|proposed] [--option KEY=VALUE ...] [--policy SPEC]
+                          [--profile defaults|proposed] [--option KEY=VALUE ...] [--policy SPEC] [--level 0.95]
 """
 
 from __future__ import annotations
@@ -147,8 +147,9 @@ def make_env(task):
 
 
 #: Learner options a named ``--profile`` sets (for every method: the classifier; for ce_m, cd and
-#: cba also the rest). ``defaults`` is what a new user gets.
-PROFILES = {"defaults": {}}
+#: cba also the rest). ``defaults`` is what a new user gets; ``proposed`` the default change that
+#: docs/tasks.md measures (the random forest instead of the Gaussian mixtures).
+PROFILES = {"defaults": {}, "proposed": {"policy": "random-forest"}}
 
 
 def baseline_options(options) -> dict:
@@ -222,24 +223,24 @@ class Evaluator:
             env.close()
 
 
-def target(expert_return) -> float:
-    """Expert level: the expert's return less (1 - `LEVEL`) of its magnitude.
+def target(expert_return, level=LEVEL) -> float:
+    """Expert level: the expert's return less (1 - ``level``) of its magnitude.
 
     Example:
-        >>> target(500.0), round(target(-120.0), 6)
-        (475.0, -126.0)
+        >>> target(500.0), round(target(-120.0), 6), target(500.0, level=1.0)
+        (475.0, -126.0, 500.0)
     """
-    return float(expert_return) - (1.0 - LEVEL) * abs(float(expert_return))
+    return float(expert_return) - (1.0 - float(level)) * abs(float(expert_return))
 
 
-def evaluate_expert(task, seed) -> dict:
-    """The expert's own evaluation (seeded: the highway's teacher is)."""
+def evaluate_expert(task, seed, level=LEVEL) -> dict:
+    """The expert's own evaluation (seeded: the highway's teacher is), and the level to reach."""
     ev = Evaluator(task)
     try:
         out = ev.expert(make_driver(task, seed))
     finally:
         ev.close()
-    out["target"] = target(out["return"])
+    out["target"] = target(out["return"], level)
     return out
 
 
@@ -433,10 +434,10 @@ def _worker(kind, args):
         return run_one(*args)
 
 
-def run_all(tasks, methods, seeds, options=None, workers=2, progress=None) -> dict:
+def run_all(tasks, methods, seeds, options=None, workers=2, progress=None, level=LEVEL) -> dict:
     """Every task, method and seed; the experts first. Returns ``{"rows", "experts", ...}``."""
     options = dict(options or {})
-    expert_jobs = [(t, s) for t in tasks for s in (seeds if t.name == "highway" else seeds[:1])]
+    expert_jobs = [(t, s, level) for t in tasks for s in (seeds if t.name == "highway" else seeds[:1])]
     t0 = time.perf_counter()
     experts = {}
 
@@ -447,8 +448,8 @@ def run_all(tasks, methods, seeds, options=None, workers=2, progress=None) -> di
     jobs.sort(key=lambda j: j[0].name != "highway")  # the longest first
     rows = [None] * len(jobs)
     if workers <= 1:
-        for t, s in expert_jobs:
-            experts[key(t, s)] = _worker("expert", (t, s))
+        for t, s, lv in expert_jobs:
+            experts[key(t, s)] = _worker("expert", (t, s, lv))
         for i, (t, m, s) in enumerate(jobs):
             rows[i] = _worker("run", (t, m, s, experts[key(t, s)], options))
             if progress:
@@ -457,7 +458,7 @@ def run_all(tasks, methods, seeds, options=None, workers=2, progress=None) -> di
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            futs = {pool.submit(_worker, "expert", (t, s)): (t, s) for t, s in expert_jobs}
+            futs = {pool.submit(_worker, "expert", job): job[:2] for job in expert_jobs}
             for f in as_completed(futs):
                 experts[key(*futs[f])] = f.result()
             futs = {pool.submit(_worker, "run", (t, m, s, experts[key(t, s)], options)): i
@@ -470,7 +471,7 @@ def run_all(tasks, methods, seeds, options=None, workers=2, progress=None) -> di
     tnames = [t.name for t in tasks]
     rows.sort(key=lambda r: (tnames.index(r["task"]), order[r["method"]], r["seed"]))
     return {"schema": SCHEMA, "tasks": [asdict(t) for t in tasks], "methods": list(methods), "seeds": list(seeds),
-            "options": {k: _describe(v) for k, v in options.items()}, "level": LEVEL,
+            "options": {k: _describe(v) for k, v in options.items()}, "level": float(level),
             "experts": [{"task": k[0], "seed": k[1], **v} for k, v in sorted(experts.items())],
             "rows": rows, "summary": summarize(rows), "workers": workers,
             "wall_time_s": time.perf_counter() - t0, "machine": {"cpus": os.cpu_count()}}
@@ -540,8 +541,11 @@ def plot(result, path):
     import matplotlib.pyplot as plt
 
     tasks = [t["name"] for t in result["tasks"]]
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.6), squeeze=False)
-    for ax, task in zip(axes[0], tasks):
+    cols = min(3, len(tasks))
+    rows_n = (len(tasks) + cols) // cols  # one panel more for the legend
+    fig, axes = plt.subplots(rows_n, cols, figsize=(4.6 * cols, 3.4 * rows_n), squeeze=False)
+    panels = list(axes.flat)
+    for ax, task in zip(panels, tasks):
         rows = [r for r in result["rows"] if r["task"] == task]
         budget = next(t["budget"] for t in result["tasks"] if t["name"] == task)
         for method in result["methods"]:
@@ -558,17 +562,21 @@ def plot(result, path):
             ys = np.array(ys)
             with np.errstate(all="ignore"):
                 mean = np.nanmean(ys, axis=0) if np.isfinite(ys).any() else ys[0]
-            ax.step(grid, mean, where="post", label=method)
+            ax.step(grid, mean, where="post", marker="o", markersize=2.5, label=method)
         ex = [r["expert_return"] for r in rows]
         tg = [r["target"] for r in rows]
         if ex:
             ax.axhline(float(np.mean(ex)), color="k", lw=0.8, ls="--", label="expert")
-            ax.axhline(float(np.mean(tg)), color="k", lw=0.8, ls=":", label="95% level")
+            ax.axhline(float(np.mean(tg)), color="k", lw=0.8, ls=":", label=f"{result['level']:.0%} level")
         ax.set_title(task)
         ax.set_xlabel("labels")
         ax.set_xlim(0, budget)
         ax.set_ylabel("return of the policy alone")
-    axes[0][0].legend(fontsize=7)
+    handles, labels = panels[0].get_legend_handles_labels()
+    for ax in panels[len(tasks):]:
+        ax.axis("off")
+    panels[-1].legend(handles, labels, loc="center", fontsize=9,
+                      title=f"mean over {len(result['seeds'])} seeds; a run stops at the level, its last return carried on")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -633,6 +641,8 @@ def main(argv=None) -> int:
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="a learner option (cba.CBAOptions), e.g. holdout=0.5 (repeatable; JSON values)")
     parser.add_argument("--policy", help="the classifier: gmm, random-forest, ..., or gmm:max_components=1")
+    parser.add_argument("--level", type=float, default=LEVEL,
+                        help=f"the share of the expert's return to reach (default {LEVEL}; 1: all of it)")
     args = parser.parse_args(argv)
     from cba import CBAOptions
     from experiments.section6 import parse_seeds
@@ -654,6 +664,8 @@ def main(argv=None) -> int:
         CBAOptions(**options)  # the learner's own checks, before any run
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if not 0.0 < args.level <= 1.0:
+            raise ValueError(f"--level must be in (0, 1], got {args.level}")
     except (ValueError, TypeError) as e:
         parser.error(str(e))
     if args.quick:
@@ -665,7 +677,7 @@ def main(argv=None) -> int:
                   f"labels {row['labels']:5d}  return {row['return'] if row['return'] is None else round(row['return'], 1)}"
                   f"  {row['wall_time_s']:.1f} s", file=sys.stderr, flush=True)
 
-    result = run_all(tasks, methods, seeds, options, workers=args.workers, progress=progress)
+    result = run_all(tasks, methods, seeds, options, workers=args.workers, progress=progress, level=args.level)
     result["command"] = "python bench/tasks.py " + " ".join(sys.argv[1:] if argv is None else argv)
     result["profile"] = args.profile
     if args.out:

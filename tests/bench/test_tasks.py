@@ -130,6 +130,7 @@ def test_quick_table_and_plot(tmp_path):
     (["--policy", "knn"], "unknown classifier 'knn'"),
     (["--profile", "best"], "unknown profile 'best'"),
     (["--workers", "0"], "--workers must be >= 1"),
+    (["--level", "1.5"], "--level must be in (0, 1]"),
 ])
 def test_bad_arguments_are_one_line_errors(args, message):
     out = _run(*args, timeout=60)
