@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from wrappers.teachers import as_driver, is_mistake
 
-__all__ = ["ScriptedKeys", "drive", "KEY_FOR_ACTION"]
+__all__ = ["ScriptedKeys", "drive", "KEY_FOR_ACTION", "read_road", "PersonModel", "SimulatedPerson"]
 
 #: action name -> the key that teaches it
 KEY_FOR_ACTION = {"forward": "up", "left": "left", "right": "right"}
@@ -105,3 +105,167 @@ async def drive(app, pilot, keys: ScriptedKeys, frames: int) -> None:
             await pilot.pause(0)
         app.tick()
         await pilot.pause(0)
+
+
+# -- a simulated person who reads the screen -----------------------------------------------------
+
+_AGENT_GLYPHS = ("[@@>", "[**>")
+_ORIGIN_COL = 14          # the agent's centre column on a line of the road (2 label columns + 12)
+_UNITS_PER_COL = 0.5      # one column is 1.25 m, half a distance unit
+_RANGE = 25.0             # the state's distances are clipped to +-25 units
+
+
+def read_road(text: str):
+    """What a person reads off the road as the app shows it (`cbatui.road.road_text`'s plain text):
+    ``(lane, features, on_lane)``, the agent's lane 0..4, the signed distance [units] to the nearest
+    car by absolute distance in each traffic lane (none in sight: 25; the view shows 6 units
+    behind to 33 ahead, to half a unit), and whether the agent sits on a lane (not mid-change:
+    a decision is due). None when no agent is drawn.
+
+    Example:
+        >>> from cbatui.road import road_text
+        >>> from wrappers.highway import RoadView, render_road
+        >>> view = RoadView(ego_lateral=2.0, cars=((2, 12.5), (1, -5.0)))
+        >>> lane, features, on_lane = read_road(road_text("\\n".join(render_road(view))).plain)
+        >>> lane, features, on_lane
+        (2, [2.0, -2.0, 5.0, 25.0], True)
+    """
+    import re
+
+    lines = text.split("\n")
+    row = col = None
+    for r, line in enumerate(lines[:11]):
+        for glyph in _AGENT_GLYPHS:
+            i = line.find(glyph)
+            if i >= 0:
+                row, col = r, i + 2
+    if row is None:
+        return None
+    on_lane = row % 2 == 1  # lane rows are 1, 3, .., 9; mid-change the agent is on a divider
+    lane = (row - 1) // 2 if on_lane else row // 2
+    features = [float(lane)]
+    for traffic in (1, 2, 3):
+        line = lines[1 + 2 * traffic] if 1 + 2 * traffic < len(lines) else ""
+        centres = []
+        for m in re.finditer(r"[\[«][=]*[\]»]|[«»]", line):
+            a, b = m.start(), m.end()
+            piece = m.group()
+            if piece[0] == "[":
+                centres.append(a + 2)
+            if piece[-1] == "]":
+                centres.append(b - 2)
+        ds = [(c - col) * _UNITS_PER_COL for c in centres]
+        if traffic == lane and on_lane and "[**>" in lines[row] and not any(abs(x) <= 2.5 for x in ds):
+            ds.append(0.0)  # touching a car the agent's glyph hides
+        d = min(ds, key=abs) if ds else _RANGE
+        features.append(float(max(-_RANGE, min(_RANGE, d))))
+    return lane, features, on_lane
+
+
+class PersonModel:
+    """How the simulated person differs from a perfect one; numbers fixed from what people do
+    before any result was looked at (issue 12), never tuned to a result.
+
+    - ``reaction_ms``: the time from something appearing on the screen to the key, uniform in this
+      range (a choice reaction among three keys takes people 300-500 ms);
+    - ``wrong_key``: the share of key presses that are another key than intended (4%);
+    - ``missed``: the share of things to react to that the person misses (5%): an agent's mistake
+      not corrected, a request answered one reaction later, a lane change in the start not made;
+    - ``notices_wrong_key``: the share of its own wrong keys the person notices and undoes with
+      ``u`` after a further reaction (an assumption: half).
+    """
+
+    def __init__(self, reaction_ms=(300.0, 500.0), wrong_key=0.04, missed=0.05, notices_wrong_key=0.5):
+        self.reaction_ms = (float(reaction_ms[0]), float(reaction_ms[1]))
+        self.wrong_key, self.missed, self.notices_wrong_key = float(wrong_key), float(missed), float(notices_wrong_key)
+
+
+class SimulatedPerson:
+    """A person at the keyboard of a running `cbatui.app.TeachApp` (hand-ticked), who knows only what
+    the screen shows: the road (`read_road`) and the panel's words. They drive by
+    ``driver.rule_action`` (a `wrappers.highway.FeatureDriver`) on what they read, answer requests,
+    correct the agent's visible choices that the rule would not make (``driver.rule_actions``, its
+    band of distances judged alike), and make the mistakes of a `PersonModel`; every reaction
+    lands ``reaction`` later, at the first frame after it (so a late correction labels whichever
+    decision is the latest then, as a person's would).
+
+    Use: ``key = person.key_before_tick()``, press it, ``app.tick()``, ``person.observe(app)``.
+    Counts: `pressed`, `wrong`, `undos`, `corrections`, `answers`.
+    """
+
+    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba"):
+        import numpy as np
+
+        from cbatui.keys import HIGHWAY_KEYS
+
+        self.driver = driver
+        self.model = model or PersonModel()
+        self.rng = np.random.default_rng(seed)
+        self.frame_ms = 1000.0 / float(fps)
+        self.method = method
+        self._keys = HIGHWAY_KEYS
+        self.t = 0                 # frames ticked
+        self._queue = []           # (due frame, key name, what) the person will press
+        self._seen = None          # (lane, features, on_lane) before the last tick
+        self.pressed = self.wrong = self.undos = self.corrections = self.answers = 0
+
+    def _delay(self) -> int:
+        import math
+
+        lo, hi = self.model.reaction_ms
+        return max(1, math.ceil(float(self.rng.uniform(lo, hi)) / self.frame_ms))
+
+    def _press(self, action, what, extra_delay=0):
+        wrong = self.rng.random() < self.model.wrong_key
+        if wrong:
+            action = int(self.rng.choice([a for a in range(3) if a != action]))
+        due = self.t + self._delay() + extra_delay
+        self._queue.append((due, self._keys.key_for(action), "wrong " + what if wrong else what))
+
+    def key_before_tick(self):
+        """The key the person presses before the next frame (None: none)."""
+        nxt = self.t + 1
+        for i, (due, key, what) in enumerate(self._queue):
+            if due <= nxt:
+                del self._queue[i]
+                self.pressed += 1
+                if what.startswith("wrong"):
+                    self.wrong += 1
+                    if self.rng.random() < self.model.notices_wrong_key:
+                        self._queue.append((nxt + self._delay(), "u", "undo"))
+                elif what == "undo":
+                    self.undos += 1
+                elif what == "correction":
+                    self.corrections += 1
+                elif what == "answer":
+                    self.answers += 1
+                return key
+        return None
+
+    def observe(self, app) -> None:
+        """Read the screen after a frame and plan what to press."""
+        from cbatui.widgets import status_lines
+
+        self.t += 1
+        road = read_road(app.query_one("#road").render().plain)
+        panel = status_lines(app.status_view())  # the panel's lines as shown
+        words, message = panel[1], panel[-1]
+        seen, self._seen = self._seen, road
+        if road is None or self._queue:
+            return  # one thing at a time
+        lane, features, on_lane = road
+        if words.startswith("initial demonstrations"):
+            if on_lane:
+                want = self.driver.rule_action(features)
+                if want != 0 and self.rng.random() >= self.model.missed:
+                    self._press(want, "drive")
+        elif words.startswith("agent asks for help"):
+            late = self._delay() if self.rng.random() < self.model.missed else 0
+            self._press(self.driver.rule_action(features), "answer", late)
+        elif message.startswith("agent chose") and self.method in ("cd", "cba") and seen is not None and seen[2]:
+            names = ("forward", "left", "right")
+            chose = names.index(message.split()[-1]) if message.split()[-1] in names else None
+            before = {"true_features": seen[1], "lane_change_steps": 3}
+            if chose is not None and chose not in self.driver.rule_actions(before) \
+                    and self.rng.random() >= self.model.missed:
+                self._press(self.driver.rule_action(seen[1]), "correction")

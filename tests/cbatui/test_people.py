@@ -533,3 +533,76 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
         assert seen_undo and seen_wait and player.mismatches == 0
         await pilot.press("plus")
         assert panel(player)[0].startswith("CBA replay · x2 ")
+
+
+# -- 9. the simulated person of bench/teaching.py ---------------------------------------------------------
+
+def test_the_person_reads_the_distances_off_the_road_to_the_view_s_resolution():
+    import gymnasium as gym
+
+    import wrappers  # noqa: F401 - registers the highway
+    from cbatui.road import road_text
+    from cbatui.scripted import read_road
+    from wrappers.highway import FeatureDriver
+
+    env = gym.make("cba/PaperHighway-v0", render_mode="ansi")
+    obs, info = env.reset(seed=5)
+    driver, checked = FeatureDriver(), 0
+    for _ in range(600):
+        lane, features, on_lane = read_road(road_text(env.render()).plain)
+        assert on_lane == info["action_complete"] or not info["action_complete"]
+        if info["action_complete"]:
+            true = info["true_features"].tolist()
+            assert lane == true[0]
+            view = env.unwrapped.road_view()
+            for k, d in enumerate(true[1:], start=1):
+                others = sorted(abs(dx) / 2.5 for ln, dx in view.cars if ln == k)
+                # the nearest car in view (6 units behind to 25 ahead) and not tied with a second one
+                if -5.5 <= d <= 24.5 and (len(others) < 2 or others[1] - others[0] > 1.0):
+                    assert abs(features[k] - d) <= 0.5 + 1e-6, (k, true, features)
+                    checked += 1
+        action = driver(obs, info) if info["action_complete"] else 0
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            obs, info = env.reset()
+    assert checked > 300
+
+
+async def test_the_simulated_person_teaches_through_the_screen(tmp_path):
+    from cbatui.scripted import PersonModel, SimulatedPerson
+    from wrappers.highway import FeatureDriver
+
+    app, path = make_app(tmp_path, "cba", init_demos=40, start_card=True)
+    person = SimulatedPerson(FeatureDriver(), model=PersonModel(wrong_key=0.2), seed=1, method="cba")
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        await pilot.press("up")
+        waited = []
+        for _ in range(500):
+            key = person.key_before_tick()
+            if key is not None:
+                app.simulate_key(key)
+                await pilot.pause(0)
+            if app._undoing or app._retraining:
+                await app.workers.wait_for_complete()
+            app.tick()
+            await pilot.pause(0)
+            if app.retrain_due or app._retraining:
+                app._maybe_retrain()
+                await app.workers.wait_for_complete()
+            person.observe(app)
+            waited.append(app.waiting)
+        await pilot.press("q")
+    assert app.wrapper.learner.demonstration_counts()["initial"] == 40
+    assert person.answers > 0 and person.wrong > 0 and person.undos > 0
+    assert sum(r["type"] == "withdraw" for r in read_recording(path).records) == person.undos
+    # every ask was answered after a reaction: at least 2 frozen frames at 5 fps (300-500 ms)
+    runs, run = [], 0
+    for w in waited:
+        if w:
+            run += 1
+        elif run:
+            runs.append(run)
+            run = 0
+    assert runs and sum(r >= 2 for r in runs) >= 0.8 * len(runs)
+    assert check_recording(path).mismatches == 0

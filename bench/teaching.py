@@ -1,0 +1,164 @@
+"""Teaching cost through the real app: how many minutes until a simulated person has taught a
+collision-free policy on the highway (issue 12).
+
+The app (`cbatui.app.TeachApp`, headless through Textual's ``run_test``) runs in simulated time:
+frames are ticked by hand, each one 1/fps s of the person's time (frozen frames included), and a
+retrain is waited for before the next frame (with the GMM it takes less than a frame). The person
+is `cbatui.scripted.SimulatedPerson`: it reads only the rendered screen (the road's text and the
+panel's words), drives by `wrappers.highway.FeatureDriver`'s rule on what it reads, answers
+requests, corrects the agent's visible choices that the rule would not make, and makes the
+mistakes of `cbatui.scripted.PersonModel` (reaction 300-500 ms, 4% wrong keys, 5% missed reactions,
+half of its wrong keys undone with u), all fixed before any result was seen. It starts the road
+from the start card with ↑.
+
+Every simulated minute the policy alone is judged on the set of segments
+(`wrappers.highway.evaluate_segments`, mean collisions over 10 segments of 1000 steps) and its lane
+preference compared with the teacher's (FeatureDriver on the same segments, total variation).
+"Collision-free" is mean collisions at most 0.3% with lane TV at most 0.2. The run stops there, or
+at the budget.
+
+Usage::
+
+    python bench/teaching.py                      # cba, 5 fps, 300 initial demonstrations, 20 min budget
+    python bench/teaching.py --seed 1 --json      # the last line is one JSON object
+    python bench/teaching.py --mode cd --fps 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: Mean collisions over the segments at most this [% of timesteps] ...
+COLLISION_FREE_PERCENT = 0.3
+#: ... with the lane preference this close to the teacher's (total variation).
+LANE_TV = 0.2
+
+
+def lane_tv(p, q) -> float:
+    """Total variation between two lane preferences."""
+    return 0.5 * sum(abs(float(a) - float(b)) for a, b in zip(p, q))
+
+
+async def _run(args) -> dict:
+    from cbatui.app import TeachApp
+    from cbatui.scripted import PersonModel, SimulatedPerson
+    from cbatui.session import make_session
+    from wrappers.autonomy import observation_flattener
+    from wrappers.highway import FeatureDriver, evaluate_segments
+
+    record = Path(tempfile.mkdtemp()) / f"teaching-{args.mode}-{args.seed}.jsonl"
+    wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
+                           policy=args.policy, made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
+                                                       "reading the screen, through Textual's Pilot")
+    teacher = evaluate_segments(FeatureDriver(), segments=args.segments)
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
+    person = SimulatedPerson(FeatureDriver(), model=PersonModel(), seed=args.seed, fps=args.fps, method=args.mode)
+    per_minute = int(round(60 * args.fps))
+    evaluations, minutes_to = [], None
+    asks = []                     # (frame, agent's own action == the person's, at the ask)
+    waiting_frames = 0
+    started = time.perf_counter()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        await pilot.press("up")  # the start card: the person starts the road
+        flat = observation_flattener(wrapper.observation_space)
+        was_waiting = False
+        for frame in range(1, int(args.minutes * per_minute) + 1):
+            key = person.key_before_tick()
+            if key is not None:
+                app.simulate_key(key)
+                await pilot.pause(0)
+            if app._undoing or app._retraining:
+                await app.workers.wait_for_complete()
+                await pilot.pause(0)
+            app.tick()
+            await pilot.pause(0)
+            if app.retrain_due or app._retraining:
+                app._maybe_retrain()
+                await app.workers.wait_for_complete()
+                await pilot.pause(0)
+            if app.waiting:
+                waiting_frames += 1
+                if not was_waiting:
+                    d = app.last_decision
+                    want = person.driver.rule_action(app.info["true_features"])  # measured, not seen
+                    asks.append((frame, d is not None and d.action == want))
+            was_waiting = app.waiting
+            person.observe(app)
+            if frame % per_minute == 0 and wrapper.learner.trained_on:
+                act = wrapper.learner.act
+                r = evaluate_segments(lambda obs, info: act(flat(obs)), segments=args.segments)
+                tv = lane_tv(r["lane_preference"], teacher["lane_preference"])
+                minute = frame // per_minute
+                evaluations.append({"minute": minute, "collision_percent": r["collision_percent"],
+                                    "collision_ci95": r["collision_ci95"], "lane_preference": r["lane_preference"],
+                                    "lane_tv": tv, "demonstrations": len(wrapper.learner.demonstrations)})
+                if not args.quiet:
+                    print(f"minute {minute:2d}: collisions {r['collision_percent']:.2f}% "
+                          f"[{r['collision_ci95'][0]:.2f}, {r['collision_ci95'][1]:.2f}] lane TV {tv:.2f} · "
+                          f"{len(wrapper.learner.demonstrations)} demonstrations", flush=True)
+                if r["collision_percent"] <= COLLISION_FREE_PERCENT and tv <= LANE_TV:
+                    minutes_to = minute
+                    break
+        frames = app.frame
+        counts = wrapper.learner.demonstration_counts()
+        collisions = app.collisions
+        await pilot.press("q")
+    minutes = frames / per_minute
+    after3 = [f for f, _ in asks if f > 3 * per_minute]
+    return {
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "policy": args.policy, "init_demos": args.init_demos,
+        "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
+        "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
+        "frozen_share": waiting_frames / frames if frames else None,
+        "redundant_request_share": (sum(1 for _, same in asks if same) / len(asks)) if asks else None,
+        "requests": len(asks), "demonstrations": sum(counts.values()), "counts": counts,
+        "training_collision_timesteps": collisions,
+        "person": {"pressed": person.pressed, "wrong_keys": person.wrong, "undos": person.undos,
+                   "corrections": person.corrections, "answers": person.answers},
+        "teacher_segments": {"collision_percent": teacher["collision_percent"],
+                             "lane_preference": teacher["lane_preference"]},
+        "evaluations": evaluations, "record": str(record), "wall_seconds": round(time.perf_counter() - started, 1),
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fps", type=float, default=5.0)
+    p.add_argument("--init-demos", type=int, default=300)
+    p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
+    p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
+    p.add_argument("--policy", default="gmm")
+    p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    p.add_argument("--quiet", action="store_true", help="no line per evaluation")
+    args = p.parse_args(argv)
+    r = asyncio.run(_run(args))
+    m = r["minutes_to_collision_free"]
+    print(f"{args.mode} seed {args.seed}: collision-free after "
+          f"{'—' if m is None else m} minutes (budget {args.minutes:g}; at most {COLLISION_FREE_PERCENT}% "
+          f"collisions over {args.segments} segments, lane TV at most {LANE_TV})")
+    rpm = r["requests_per_minute_after_3"]
+    print(f"requests {r['requests']} ({'—' if rpm is None else f'{rpm:.1f}'} a minute after minute 3), frozen share "
+          f"{100 * (r['frozen_share'] or 0):.1f}%, redundant requests "
+          f"{100 * (r['redundant_request_share'] or 0):.1f}%, demonstrations {r['demonstrations']} {r['counts']}")
+    print(f"person: {r['person']}; collision timesteps while teaching {r['training_collision_timesteps']}; "
+          f"{r['minutes']:.1f} simulated minutes in {r['wall_seconds']} s")
+    if args.json:
+        print(json.dumps(r))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
