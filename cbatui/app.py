@@ -508,8 +508,9 @@ class TeachApp(RoadApp):
         cba = self.last_cba
         source = cba_field(cba, "source")
         if source == "waiting":
-            self.message = ("the road waits for your answer" if self.highway
-                            else f"waiting for your answer ({self.keys.hint()})")
+            if not self.message:  # a fresh event (an undo, a blocked move) stays until it fades
+                self.message = ("the road waits for your answer" if self.highway
+                                else f"waiting for your answer ({self.keys.hint()})")
             return
         self._episode[0] += float(reward)
         self._episode[1] += 1

@@ -43,7 +43,7 @@ PHASES = {
     "acting": ("the agent {drive}s on its own", "green"),
     "teacher": ("the agent {drive}s; press {keys} to demonstrate", "green"),
     "paused": ("paused (space resumes)", "bold white on blue"),
-    "evaluating": ("evaluating the policy on the evaluation segment…", "bold white on magenta"),
+    "evaluating": ("evaluating the policy alone (the road waits)…", "bold white on magenta"),
     "starting": ("starting…", "dim"),
     "ready": ("ready: press {keys} to start", "bold white on blue"),
     "undoing": ("taking your last demonstration back…", "bold white on magenta"),
@@ -541,7 +541,7 @@ def _road_rows(result: dict, trained_on: int, steps: int) -> list[str]:
     for i, name in enumerate(LANE_SHORT):
         if i < len(mine):
             rows.append(f"{'lane ' + name:<11}{bar(mine[i])}     " + (bar(theirs[i]) if i < len(theirs) else ""))
-    rows += ["", "collisions: % of timesteps in contact with a car" + (", mean [95% interval]" if n else "")]
+    rows += ["", "collisions: % of timesteps touching a car" + ("; mean [95% interval]" if n else "")]
     return [r.rstrip()[:74] for r in rows] + ["(enter, escape or e closes)"]
 
 

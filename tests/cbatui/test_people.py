@@ -606,3 +606,20 @@ async def test_the_simulated_person_teaches_through_the_screen(tmp_path):
             run = 0
     assert runs and sum(r >= 2 for r in runs) >= 0.8 * len(runs)
     assert check_recording(path).mismatches == 0
+
+
+async def test_the_undo_message_stays_while_the_agent_waits_again(tmp_path):
+    app, path = make_app(tmp_path, "ce_m", init_demos=0)  # nothing learned: the agent asks at once
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        app.tick()
+        assert app.waiting
+        await pilot.press("left")
+        app.tick()
+        await undo(app, pilot)
+        assert app.wrapper.learner.demonstrations == ()
+        for _ in range(3):
+            app.tick()
+        assert app.waiting and panel(app)[-1].startswith("took back your answer: ← left")
+        for _ in range(12):  # it fades after 2 s of frames; then the waiting note returns
+            app.tick()
+        assert panel(app)[-1] == "the road waits for your answer"
