@@ -66,7 +66,7 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
               record=None, highway=False) -> str:
     """The help screen's text: the keys (a `cbatui.keys.KeyMap`), then what a key means in the
     session's ``method`` (the ``initial`` phase of that many demonstrations, asks, corrections),
-    undo, and where the ``record``\ ing goes; every line fits the help box at 80 columns (74
+    undo, and where the recording goes; every line fits the help box at 80 columns (74
     characters) and the whole fits 80x24 (`HELP_ROWS`).
 
     Example:
