@@ -147,9 +147,26 @@ def make_env(task):
 
 
 #: Learner options a named ``--profile`` sets (for every method: the classifier; for ce_m, cd and
-#: cba also the rest). ``defaults`` is what a new user gets; ``proposed`` the default change that
-#: docs/tasks.md measures (the random forest instead of the Gaussian mixtures).
-PROFILES = {"defaults": {}, "proposed": {"policy": "random-forest"}}
+#: cba also the rest). ``defaults`` is what a new user gets; ``proposed`` the default changes that
+#: docs/tasks.md measures: the random forest instead of the Gaussian mixtures, and a distance test
+#: of 10 (not 3) mean nearest-neighbour distances (states along trajectories lie close together).
+PROFILES = {"defaults": {}, "proposed": {"policy": "random-forest", "distance_factor": 10.0},
+            "forest": {"policy": "random-forest"}}
+
+
+def method_options(method, options) -> dict:
+    """The options CE_M, CD and CBA take: all, except a distance factor for a method whose preset has
+    no distance test (cd), so that a profile stands for a change of the default value.
+
+    Example:
+        >>> method_options("cd", {"distance_factor": 10.0, "holdout": 0.5})
+        {'holdout': 0.5}
+    """
+    from cba import get_method
+
+    if get_method(method).distance:
+        return dict(options)
+    return {k: v for k, v in options.items() if k != "distance_factor"}
 
 
 def baseline_options(options) -> dict:
@@ -353,7 +370,8 @@ class _Run:
 
         judge = self._judge()
         teacher = make_teacher(self.method, judge, self._config(), np.random.default_rng([self.seed, 7]))
-        w = ConfidenceBasedAutonomy(make_env(self.task), teacher, method=self.method, seed=self.seed, **self.options)
+        w = ConfidenceBasedAutonomy(make_env(self.task), teacher, method=self.method, seed=self.seed,
+                                    **method_options(self.method, self.options))
         self.learner = w.learner
         obs, info = w.reset(seed=self.seed)
         try:
@@ -639,7 +657,8 @@ def main(argv=None) -> int:
     parser.add_argument("--plot", help="write the learning curves (PNG) to this file")
     parser.add_argument("--profile", default="defaults", help=f"named learner options: {', '.join(PROFILES)}")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
-                        help="a learner option (cba.CBAOptions), e.g. holdout=0.5 (repeatable; JSON values)")
+                        help="a learner option (cba.CBAOptions), e.g. holdout=0.5 (repeatable; JSON values); "
+                             "bc, dagger and hg-dagger take only policy and retrain_every, cd no distance_factor")
     parser.add_argument("--policy", help="the classifier: gmm, random-forest, ..., or gmm:max_components=1")
     parser.add_argument("--level", type=float, default=LEVEL,
                         help=f"the share of the expert's return to reach (default {LEVEL}; 1: all of it)")
