@@ -4,6 +4,7 @@ headlessly; cut-off, corrupted and foreign files give the documented results."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ import pytest
 from wrappers.recording import read_recording
 from cbatui.cli import main
 from cbatui.replay_app import SPEEDS, ReplayApp
-from wrappers.replay import Replay, check_recording
+from wrappers.replay import FLOAT_TOLERANCE, Replay, check_recording
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = sorted((ROOT / "recordings").glob("sample-*.jsonl"))
@@ -51,7 +52,12 @@ def test_samples_exercise_their_method():
 def test_sample_replays_headlessly(path, capsys):
     n = len(read_recording(path).frames)
     assert main(["replay", "--check", str(path)]) == 0
-    assert capsys.readouterr().out.strip() == f"{n} frames checked, 0 mismatches"
+    # bit for bit where the libraries are those that recorded it; elsewhere (numpy, scikit-learn
+    # releases) float drift below the replay's tolerance is reported, never hidden
+    out = capsys.readouterr().out.strip()
+    m = re.fullmatch(rf"{n} frames checked, 0 mismatches(, floats within (\S+) of the recorded ones)?", out)
+    assert m, out
+    assert m.group(2) is None or float(m.group(2)) <= FLOAT_TOLERANCE
 
 
 @pytest.mark.slow
@@ -71,10 +77,18 @@ async def test_sample_replays_through_the_app(path):
             assert app.last_step.matches, app.last_step.reason
         assert app.finished and app.frames == len(frames) and app.mismatches == 0
         assert [s.record["frame"] for s in seen] == [f["frame"] for f in frames]
-        # the replayed decisions are the recorded ones, decision for decision
+        # the replayed decisions are the recorded ones, decision for decision: discrete fields
+        # exactly, floats within the replay's tolerance (library releases move the last digits)
         for step, rec in zip(seen, frames):
-            assert (None if step.decision is None else json.loads(json.dumps(step.decision.to_dict()))) == \
-                rec["decision"]
+            got = None if step.decision is None else json.loads(json.dumps(step.decision.to_dict()))
+            assert (got is None) == (rec["decision"] is None)
+            if got is not None:
+                assert got.keys() == rec["decision"].keys()
+                for key, value in got.items():
+                    if isinstance(value, float) and isinstance(rec["decision"][key], (int, float)):
+                        assert value == pytest.approx(rec["decision"][key], rel=FLOAT_TOLERANCE, abs=FLOAT_TOLERANCE), key
+                    else:
+                        assert value == rec["decision"][key], key
         await pilot.pause()
         assert f"end: {len(frames)} frames, 0 mismatches" in screen_text(app)
 
