@@ -147,11 +147,13 @@ def make_env(task):
 
 
 #: Learner options a named ``--profile`` sets (for every method: the classifier; for ce_m, cd and
-#: cba also the rest). ``defaults`` is what a new user gets; ``proposed`` the default changes that
-#: docs/tasks.md measures: the random forest instead of the Gaussian mixtures, and a distance test
-#: of 10 (not 3) mean nearest-neighbour distances (states along trajectories lie close together).
+#: cba also the rest). ``defaults`` is what a new user gets (since 2026-12-17 the random forest
+#: with a distance test of 10 mean nearest-neighbour distances); ``proposed`` names those values
+#: (the change docs/tasks.md measured before making it); ``paper`` the earlier defaults, the
+#: paper's Gaussian mixtures with a distance test of 3; ``forest`` the forest with 3.
 PROFILES = {"defaults": {}, "proposed": {"policy": "random-forest", "distance_factor": 10.0},
-            "forest": {"policy": "random-forest"}}
+            "paper": {"policy": "gmm", "distance_factor": 3.0},
+            "forest": {"policy": "random-forest", "distance_factor": 3.0}}
 
 
 def method_options(method, options) -> dict:

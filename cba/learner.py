@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .methods import Method, get_method
-from .options import CONFIDENCE_MODES, OPTION_NAMES, CBAOptions
+from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
 from .records import is_integer as _integer
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
@@ -88,7 +88,7 @@ class CBAMixin:
         (1, 'cd')
     """
 
-    def _cba_setup(self, policy="gmm", **options):
+    def _cba_setup(self, policy=DEFAULT_POLICY, **options):
         """Set the learner up with `cba.CBAOptions` (``policy`` and ``**options``, or a `CBAOptions`
         as ``policy``), validated once."""
         if isinstance(policy, CBAOptions):
@@ -600,7 +600,7 @@ class CBALearner(CBAMixin):
         1
     """
 
-    def __init__(self, policy="gmm", **options):
+    def __init__(self, policy=DEFAULT_POLICY, **options):
         self._cba_setup(policy, **options)
 
     def __repr__(self):

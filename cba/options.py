@@ -3,6 +3,8 @@
 Example:
     >>> CBAOptions(method="cd").distance_factor is None     # cd never asks: no distance test
     True
+    >>> CBAOptions().policy, CBAOptions().distance_factor, CBAOptions("gmm").distance_factor
+    ('random-forest', 10.0, 3.0)
     >>> CBAOptions(holdout=1.5)
     Traceback (most recent call last):
     ...
@@ -21,7 +23,18 @@ from .records import is_integer as _integer, is_real as _real
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
 CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 
-__all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT"]
+#: The policy of a learner made without one: the forest with out-of-bag confidence. It reaches
+#: expert level on more of `bench/tasks.py`'s tasks, with fewer labels, than the paper's mixture
+#: (``docs/tasks.md``); the paper's reproduction names ``"gmm"`` itself.
+DEFAULT_POLICY = "random-forest"
+
+#: tau_dist's factor (x the mean nearest-neighbour distance) when none is given, by policy name;
+#: 3 for any other policy. The forest's graded confidence already holds back its errors, so its
+#: distance test only catches states far off the visited paths (``docs/tasks.md``, section 2).
+DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0}
+DEFAULT_DISTANCE_FACTOR = 3.0
+
+__all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
@@ -40,9 +53,10 @@ DEFAULT = _Default()
 class CBAOptions:
     """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
 
-    policy: object = "gmm"
-    """``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn
-    classifier instance with ``predict_proba``/``decision_function`` (cloned, never changed)."""
+    policy: object = DEFAULT_POLICY
+    """``"random-forest"`` (the default), ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``,
+    or a scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned,
+    never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and
     ``distance_factor`` and what a teacher's key means (`cba.METHODS`)."""
@@ -50,7 +64,9 @@ class CBAOptions:
     """``"multiple"`` (mean of misclassified confidences per boundary), ``"multiple-max"``,
     ``"multiple-std"``, a float (one fixed threshold, CE_S), or None (no confidence test)."""
     distance_factor: object = DEFAULT
-    """tau_dist = factor x mean nearest-neighbour distance (3 by default), or None (no distance test)."""
+    """tau_dist = factor x mean nearest-neighbour distance, or None (no distance test). By default
+    10 for ``"random-forest"`` and 3 (the paper's) for every other policy
+    (`DEFAULT_DISTANCE_FACTORS`); None for the methods without a distance test."""
     retrain_every: int = 10
     """Retrain after this many new demonstrations (section 6.1 uses 10)."""
     auto_retrain: bool = True
@@ -84,7 +100,9 @@ class CBAOptions:
         if self.confidence is DEFAULT:
             set_(self, "confidence", m.confidence)
         if self.distance_factor is DEFAULT:
-            set_(self, "distance_factor", 3.0 if m.distance else None)
+            factor = DEFAULT_DISTANCE_FACTORS.get(self.policy, DEFAULT_DISTANCE_FACTOR) \
+                if isinstance(self.policy, str) else DEFAULT_DISTANCE_FACTOR
+            set_(self, "distance_factor", factor if m.distance else None)
         policy = self.policy
         if isinstance(policy, str):
             if policy not in CLASSIFIER_NAMES:
@@ -128,7 +146,20 @@ class CBAOptions:
             set_(self, "n_features", int(self.n_features))
 
     def replace(self, **changes) -> "CBAOptions":
-        """A copy with ``changes`` (validated again)."""
+        """A copy with ``changes`` (validated again). ``confidence`` and ``distance_factor``, where
+        they hold the default of the old policy and method, take the new ones' default.
+
+        Example:
+            >>> CBAOptions().replace(policy="gmm").distance_factor
+            3.0
+            >>> CBAOptions(distance_factor=5).replace(policy="gmm").distance_factor
+            5
+        """
+        if "policy" in changes or "method" in changes:
+            old = CBAOptions(self.policy, method=self.method)
+            for name in ("confidence", "distance_factor"):
+                if name not in changes and getattr(self, name) == getattr(old, name):
+                    changes[name] = DEFAULT
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:

@@ -104,7 +104,7 @@ def session_keys(env, text=None, *, where="--keys"):
     return default if keys.spec() == default.spec() else keys
 
 
-def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="gmm", autonomy=0.5, fps=None,
+def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=None, autonomy=0.5, fps=None,
                  record=None, made_by="cbatui teach", header=None, env_kwargs=None, env_id=None, keys=None,
                  **options):
     """A ``wrappers.ConfidenceBasedAutonomy`` around ``cba/PaperHighway-v0`` (ansi), or around
@@ -115,7 +115,8 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
         seed: the learner's seed (the app resets the env with the same seed).
         init_demos: length of the non-interactive start (0 skips it).
         threshold: the fixed confidence threshold of ce_s (default: the method's).
-        policy: the classifier name.
+        policy: the classifier name; None: ``"gmm"`` (the paper's) on the highway, `cba.DEFAULT_POLICY`
+            (the random forest) on other envs (``docs/tasks.md``).
         autonomy: the initial autonomy knob.
         fps: written to the recording's header.
         record: the recording's path (None: no recording).
@@ -127,10 +128,13 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy="
             map is written to the header (``keys``), where a resume reads it back.
         options: further keyword arguments of the wrapper.
     """
-    from cba import get_method
+    from cba import DEFAULT_POLICY, get_method
+    from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
+    if policy is None:
+        policy = "gmm" if env_id is None or env_id == ENV_ID else DEFAULT_POLICY
     if not (isinstance(init_demos, int) and init_demos >= 0):
         raise ValueError(f"init_demos must be an integer >= 0, got {init_demos!r}")
     if threshold is not None:

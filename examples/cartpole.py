@@ -6,10 +6,8 @@ the state is unfamiliar, and the expert corrects its autonomous mistakes (`Scrip
 After each teaching episode the learned policy (`act`, never asking) runs 10 seeded episodes
 on its own; teaching stops when it keeps the pole up for all 500 steps in every one of them.
 
-The policy is the paper's Gaussian classifier with one Gaussian per action: the expert's
-switching surface is a plane, which a single full-covariance Gaussian per action matches,
-while the default BIC-selected mixtures make it wiggle (it then fails some of the 10
-episodes even after 12 teaching episodes).
+The policy is the learner's default, the random forest with out-of-bag confidence (no special
+classifier is needed: ``docs/tasks.md`` measures the defaults on CartPole and four other tasks).
 
 Run:
     python examples/cartpole.py [--episodes 10] [--seed 0] [--record cartpole.jsonl]
@@ -21,7 +19,6 @@ import argparse
 
 import gymnasium as gym
 
-from cba import GaussianMixtureClassifier
 from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
 
 EVAL_SEEDS = range(100, 110)
@@ -29,7 +26,6 @@ EVAL_SEEDS = range(100, 110)
 
 def make_teaching_env(seed=0, record=None, **options):
     """CartPole-v1 inside the wrapper, taught by the scripted expert (which also corrects)."""
-    options.setdefault("policy", GaussianMixtureClassifier(max_components=1))
     return ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=record,
                                    method="cba", seed=seed, **options)
 

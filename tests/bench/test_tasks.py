@@ -146,7 +146,7 @@ def test_the_batched_evaluation_is_the_policy_alone():
 
     rng = np.random.default_rng(0)
     X = rng.normal(0, [0.5, 0.5, 0.1, 0.5], size=(60, 4))
-    learner = CBALearner(actions=2, seed=0).fit(X, [cartpole_expert(x) for x in X])
+    learner = CBALearner("gmm", actions=2, seed=0).fit(X, [cartpole_expert(x) for x in X])
     task = tasks.TASKS["cartpole"]
     ev = tasks.Evaluator(task)
     batched = ev.learner(learner)

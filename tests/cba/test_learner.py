@@ -291,11 +291,11 @@ def test_without_warm_start_a_retrain_is_a_fresh_fit():
     y = (X[:, 0] > 0).astype(int)
     counts = {}
     for warm in (True, False):
-        learner = CBALearner(seed=0, warm_start=warm, actions=2).fit(X[:40], y[:40])
+        learner = CBALearner("gmm", seed=0, warm_start=warm, actions=2).fit(X[:40], y[:40])
         for n in range(80, 401, 40):  # grows the data as teaching does, retraining on the way
             learner.fit(X[n - 40:n], y[n - 40:n])
         counts[warm] = learner.model_info["components"]
-        fresh = CBALearner(seed=0, actions=2).fit(X, y)  # one fit, no previous model
+        fresh = CBALearner("gmm", seed=0, actions=2).fit(X, y)  # one fit, no previous model
         if not warm:  # the same model as a learner that never trained before
             assert counts[warm] == fresh.model_info["components"]
             assert learner.decide(X[5]) == fresh.decide(X[5])
@@ -596,7 +596,7 @@ def test_save_and_load_give_the_same_decisions(policy, tmp_path):
 
 def test_load_from_a_dict_and_restore():
     learner = trained(seed=2)
-    other = CBALearner(seed=2).restore(learner.to_dict())
+    other = CBALearner("gmm", seed=2).restore(learner.to_dict())
     assert all(other.decide(s) == learner.decide(s) for s in QUERIES[:30])
 
 
