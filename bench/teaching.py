@@ -59,7 +59,9 @@ async def _run(args) -> dict:
     record = Path(tempfile.mkdtemp()) / f"teaching-{args.mode}-{args.seed}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
                            policy=args.policy, made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
-                                                       "reading the screen, through Textual's Pilot")
+                                                       "reading the screen, through Textual's Pilot",
+                           **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
+                                                ("distance_factor", args.distance_factor)) if v is not None})
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments)
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
     person = SimulatedPerson(FeatureDriver(), model=PersonModel(), seed=args.seed, fps=args.fps, method=args.mode)
@@ -117,7 +119,8 @@ async def _run(args) -> dict:
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "policy": args.policy, "init_demos": args.init_demos,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "policy": args.policy, "retrain_every": args.retrain_every, "confidence": args.confidence,
+        "distance_factor": args.distance_factor, "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
         "frozen_share": waiting_frames / frames if frames else None,
@@ -141,6 +144,13 @@ def main(argv=None) -> int:
     p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
     p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
     p.add_argument("--policy", default="gmm")
+    p.add_argument("--retrain-every", type=int, default=None,
+                   help="retrain after this many new demonstrations (default: the learner's, 10)")
+    p.add_argument("--confidence", default=None,
+                   help="the learner's confidence rule (cba.CBAOptions.confidence: multiple, multiple-max, a number, ...; "
+                        "default: the mode's)")
+    p.add_argument("--distance-factor", type=float, default=None,
+                   help="tau_dist's factor (default: the policy's, 3 for the GMM)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     p.add_argument("--quiet", action="store_true", help="no line per evaluation")
     args = p.parse_args(argv)
