@@ -1,0 +1,62 @@
+"""bench/requests.py counts, from a recording alone, the requests a live session made and why."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "bench" / "requests.py"
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("bench_requests", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+requests = _module()
+
+
+def test_the_counts_are_those_of_the_live_session(tmp_path):
+    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
+
+    path = tmp_path / "cp.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
+                                  policy="gmm", seed=0)
+    live = {"requests": 0, "redundant": 0, "low": 0, "unfamiliar": 0}
+    for episode in range(3):
+        env.reset(seed=episode)
+        while True:
+            _, _, terminated, truncated, info = env.step()
+            cba = info["cba"]
+            if cba["asked"] and cba["counted_as"] == "requested":
+                d = cba["decision"]
+                live["requests"] += 1
+                live["redundant"] += d.action is not None and d.action == cba["action"]
+                live["low"] += not d.confident
+                live["unfamiliar"] += not d.familiar
+            if terminated or truncated:
+                break
+    env.close()
+    r = requests.summarize([path])
+    assert r["requests"] == live["requests"] == env.learner.demonstration_counts()["requested"] > 0
+    assert round(r["redundant_share"] * r["requests"]) == live["redundant"]
+    assert r["low_confidence_only"] + r["both"] == live["low"]
+    assert r["unfamiliar_only"] + r["both"] == live["unfamiliar"]
+    assert 0 <= r["repeats"] < r["requests"]
+
+
+def test_the_command_line_reads_the_sample_recording_and_refuses_a_bad_file(tmp_path):
+    out = subprocess.run([sys.executable, str(SCRIPT), str(ROOT / "recordings" / "sample-cba.jsonl")],
+                         capture_output=True, text=True, check=True).stdout
+    assert "requests" in out and "redundant" in out and "by lane" in out
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("not a recording\n")
+    p = subprocess.run([sys.executable, str(SCRIPT), str(bad)], capture_output=True, text=True)
+    assert p.returncode == 2 and p.stderr.startswith("bench/requests.py: ") and "Traceback" not in p.stderr
