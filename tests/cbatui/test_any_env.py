@@ -377,3 +377,19 @@ def test_resume_takes_the_env_from_the_recording(tmp_path, capsys):
 def test_doctests(name):
     result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_the_default_policy_is_the_papers_on_the_highway_and_the_librarys_elsewhere():
+    from cba import DEFAULT_POLICY
+    from cbatui.session import make_session
+
+    highway = make_session(init_demos=0)
+    cartpole = make_session(env_id="CartPole-v1", init_demos=0)
+    chosen = make_session(env_id="CartPole-v1", init_demos=0, policy="gmm")
+    try:
+        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == ("gmm", 3.0)
+        assert (cartpole.learner.options.policy, cartpole.learner.options.distance_factor) == (DEFAULT_POLICY, 10.0)
+        assert (chosen.learner.options.policy, chosen.learner.options.distance_factor) == ("gmm", 3.0)
+    finally:
+        for w in (highway, cartpole, chosen):
+            w.close()
