@@ -50,55 +50,83 @@ def _share(part, whole):
     return None if not whole else part / whole
 
 
+def _decision(d, where):
+    """The recorded decision's numbers, checked: ``(action, c, tau_conf, d, tau_dist, autonomous)``."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: decision must be an object, got {type(d).__name__}")
+    out = []
+    for key in ("confidence", "confidence_threshold", "distance", "distance_threshold"):
+        x = _number(d.get(key))
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ValueError(f"{where}: decision.{key} must be a number, got {x!r}")
+        out.append(float(x))
+    return (d.get("action"), *out, d.get("autonomous") is True)
+
+
 def summarize(paths) -> dict:
-    """The request counts over the recordings at ``paths`` (see the module docstring)."""
+    """The request counts over the recordings at ``paths`` (see the module docstring).
+
+    A decision is a frame where the agent acted alone or had its request answered (the frames
+    spent waiting for the answer are the same decision). A demonstration the teacher took back
+    (a ``withdraw`` record, the app's undo) is not counted.
+    """
     from wrappers.recording import read_recording
 
-    n = red = low = unf = both = sat = sat_red = low_red = unf_red = repeats = decisions = 0
-    lanes: dict[int, list[int]] = {}
+    requests, decisions = [], 0
     for path in paths:
         rec = read_recording(path)
-        last_request = None
-        for f in rec.frames:
-            d = f.get("decision")
-            if d is None or f.get("counted_as") == "waiting":  # frames spent waiting for the answer
+        demos = []  # the index into `requests` of each demonstration (None: not a requested one)
+        for r in rec.records:
+            kind = r.get("type")
+            if kind == "withdraw":
+                if demos:
+                    i = demos.pop()
+                    if i is not None:
+                        requests[i]["withdrawn"] = True
                 continue
-            decisions += 1
-            if f.get("counted_as") != "requested":
+            if kind != "frame":
                 continue
-            n += 1
-            same = d.get("action") is not None and d["action"] == f.get("action")
-            red += same
-            c, tc = _number(d.get("confidence")), _number(d.get("confidence_threshold"))
-            dist, td = _number(d.get("distance")), _number(d.get("distance_threshold"))
-            is_low = not (c > tc)  # the learner's own tests (`cba.Decision.confident`, `.familiar`)
-            is_unf = not (dist < td)
-            low += is_low and not is_unf
-            unf += is_unf and not is_low
-            both += is_low and is_unf
-            low_red += is_low and same
-            unf_red += is_unf and same
-            if is_low and SATURATED <= tc <= 1.0:  # inf: no model yet
-                sat += 1
-                sat_red += same
-            if last_request is not None and decisions - last_request <= REPEAT_DECISIONS:
-                repeats += 1
-            last_request = decisions
-            lane = (f.get("info") or {}).get("lane")
-            if isinstance(lane, int):
-                lanes.setdefault(lane, [0, 0])
-                lanes[lane][0] += 1
-                lanes[lane][1] += same
-    lows = low + both
-    unfs = unf + both
+            counted = r.get("counted_as")
+            request = None
+            d = r.get("decision")
+            if d is not None:
+                action, c, tc, dist, td, autonomous = _decision(d, f"{path}: frame {r.get('frame')}")
+                if autonomous or counted == "requested":
+                    decisions += 1
+                if counted == "requested":
+                    request = len(requests)
+                    requests.append({
+                        "decision": decisions, "same": action is not None and action == r.get("action"),
+                        "low": not (c > tc), "unfamiliar": not (dist < td),  # `cba.Decision.confident`, `.familiar`
+                        "saturated": not (c > tc) and SATURATED <= tc <= 1.0,  # inf: no model yet
+                        "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path)})
+            if counted in ("initial", "requested", "corrective", "teacher"):
+                demos.append(request)
+    kept = [q for q in requests if not q["withdrawn"]]
+    n = len(kept)
+    count = lambda test: sum(1 for q in kept if test(q))
+    low = count(lambda q: q["low"] and not q["unfamiliar"])
+    unf = count(lambda q: q["unfamiliar"] and not q["low"])
+    both = count(lambda q: q["low"] and q["unfamiliar"])
+    lows, unfs, sat = low + both, unf + both, count(lambda q: q["saturated"])
+    repeats = sum(1 for p, q in zip(kept, kept[1:])
+                  if p["path"] == q["path"] and q["decision"] - p["decision"] <= REPEAT_DECISIONS)
+    lanes = sorted({q["lane"] for q in kept if isinstance(q["lane"], int)})
+    by_lane = {}
+    for lane in lanes:
+        here = [q for q in kept if q["lane"] == lane]
+        by_lane[str(lane)] = {"requests": len(here), "redundant_share": _share(sum(q["same"] for q in here), len(here))}
     return {
         "recordings": len(paths), "decisions": decisions, "requests": n,
-        "requests_per_decision": _share(n, decisions), "redundant_share": _share(red, n),
+        "withdrawn": len(requests) - n,
+        "requests_per_decision": _share(n, decisions), "redundant_share": _share(count(lambda q: q["same"]), n),
         "low_confidence_only": low, "unfamiliar_only": unf, "both": both,
-        "redundant_share_low_confidence": _share(low_red, lows), "redundant_share_unfamiliar": _share(unf_red, unfs),
-        "saturated": sat, "saturated_share_of_low_confidence": _share(sat, lows), "redundant_share_saturated": _share(sat_red, sat),
+        "redundant_share_low_confidence": _share(count(lambda q: q["low"] and q["same"]), lows),
+        "redundant_share_unfamiliar": _share(count(lambda q: q["unfamiliar"] and q["same"]), unfs),
+        "saturated": sat, "saturated_share_of_low_confidence": _share(sat, lows),
+        "redundant_share_saturated": _share(count(lambda q: q["saturated"] and q["same"]), sat),
         "repeats": repeats, "repeat_share": _share(repeats, n),
-        "by_lane": {str(k): {"requests": v[0], "redundant_share": _share(v[1], v[0])} for k, v in sorted(lanes.items())},
+        "by_lane": by_lane,
     }
 
 
@@ -119,7 +147,8 @@ def main(argv=None) -> int:
         print(f"bench/requests.py: {e}", file=sys.stderr)
         return 2
     print(f"{r['recordings']} recording(s), {r['decisions']} decisions, {r['requests']} requests "
-          f"({_pct(r['requests_per_decision'])} of decisions); redundant {_pct(r['redundant_share'])}")
+          f"({_pct(r['requests_per_decision'])} of decisions; {r['withdrawn']} more taken back); "
+          f"redundant {_pct(r['redundant_share'])}")
     print(f"low confidence only {r['low_confidence_only']}, unfamiliar only {r['unfamiliar_only']}, both {r['both']}; "
           f"redundant among low-confidence {_pct(r['redundant_share_low_confidence'])}, among unfamiliar "
           f"{_pct(r['redundant_share_unfamiliar'])}")

@@ -35,7 +35,7 @@ training and the wall time per run. ``--json`` prints the rows (and the summary)
 Usage:
     python bench/tasks.py [--tasks all] [--methods all] [--seeds 0-4] [--workers 2] [--quick]
                           [--json] [--out FILE.json] [--plot FILE.png]
-                          [--profile defaults|proposed] [--option KEY=VALUE ...] [--policy SPEC] [--level 0.95]
+                          [--profile defaults|proposed|paper|forest] [--option KEY=VALUE ...] [--policy SPEC] [--level 0.95]
 """
 
 from __future__ import annotations

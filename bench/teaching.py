@@ -114,13 +114,15 @@ async def _run(args) -> dict:
                     break
         frames = app.frame
         counts = wrapper.learner.demonstration_counts()
+        opts = wrapper.learner.options  # as resolved (the policy's own distance factor, ...)
+        learner_options = {k: getattr(opts, k) for k in ("policy", "confidence", "distance_factor", "retrain_every")}
         collisions = app.collisions
         await pilot.press("q")
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "policy": args.policy, "retrain_every": args.retrain_every, "confidence": args.confidence,
-        "distance_factor": args.distance_factor, "init_demos": args.init_demos,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "learner": learner_options,
+        "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
         "frozen_share": waiting_frames / frames if frames else None,
@@ -135,6 +137,14 @@ async def _run(args) -> dict:
     }
 
 
+def _confidence(text):
+    """``--confidence``: a rule's name, or a number (one fixed threshold, as for ce_s)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
@@ -146,7 +156,7 @@ def main(argv=None) -> int:
     p.add_argument("--policy", default="gmm")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10)")
-    p.add_argument("--confidence", default=None,
+    p.add_argument("--confidence", default=None, type=_confidence,
                    help="the learner's confidence rule (cba.CBAOptions.confidence: multiple, multiple-max, a number, ...; "
                         "default: the mode's)")
     p.add_argument("--distance-factor", type=float, default=None,

@@ -502,8 +502,9 @@ class CBAMixin:
     @staticmethod
     def options_from_config(config, where="", field="config") -> dict:
         """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
-        the policy decoded from the table of `cba.saved` (a file never names code), keys this
-        version does not know dropped, and every value checked as the constructor checks it.
+        the policy decoded from the table of `cba.saved` (a file never names code; one that names
+        none gets ``"gmm"``, every learner's default until 2026-12-17), keys this version does not
+        know dropped, and every value checked as the constructor checks it.
 
         Raises:
             ValueError: a value the constructor would refuse; the message starts with ``where``
@@ -511,16 +512,18 @@ class CBAMixin:
                 a recording's header).
 
         Example:
-            >>> CBAMixin.options_from_config({"policy": "gmm", "method": "cd", "future_option": 1})
-            {'policy': 'gmm', 'method': 'cd'}
+            >>> CBAMixin.options_from_config({"policy": "random-forest", "method": "cd", "future_option": 1})
+            {'policy': 'random-forest', 'method': 'cd'}
+            >>> CBAMixin.options_from_config({"method": "cd"})["policy"]
+            'gmm'
         """
         prefix = f"{where}: " if where else ""
         if not isinstance(config, dict):
             raise ValueError(f"{prefix}{field}: the learner configuration must be an object, "
                              f"got {type(config).__name__}")
         out = {k: v for k, v in config.items() if k in OPTION_NAMES}
-        if "policy" in out:
-            out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy")
+        # a file that names no policy was written when the mixture was every learner's default
+        out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy") if "policy" in out else "gmm"
         try:
             CBAOptions(**out)  # the constructor's own checks
         except (ValueError, TypeError) as e:

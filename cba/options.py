@@ -97,6 +97,9 @@ class CBAOptions:
         if not isinstance(self.method, str) or self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; expected one of {tuple(METHODS)}")
         m = get_method(self.method)
+        # which of the two were left to their default (replace() resolves those again)
+        set_(self, "_defaulted", frozenset(name for name in ("confidence", "distance_factor")
+                                           if getattr(self, name) is DEFAULT))
         if self.confidence is DEFAULT:
             set_(self, "confidence", m.confidence)
         if self.distance_factor is DEFAULT:
@@ -146,20 +149,17 @@ class CBAOptions:
             set_(self, "n_features", int(self.n_features))
 
     def replace(self, **changes) -> "CBAOptions":
-        """A copy with ``changes`` (validated again). ``confidence`` and ``distance_factor``, where
-        they hold the default of the old policy and method, take the new ones' default.
+        """A copy with ``changes`` (validated again). ``confidence`` and ``distance_factor``, when
+        they were left to their default, take the default of the new policy and method.
 
         Example:
             >>> CBAOptions().replace(policy="gmm").distance_factor
             3.0
-            >>> CBAOptions(distance_factor=5).replace(policy="gmm").distance_factor
-            5
+            >>> CBAOptions(distance_factor=10).replace(policy="gmm").distance_factor
+            10
         """
-        if "policy" in changes or "method" in changes:
-            old = CBAOptions(self.policy, method=self.method)
-            for name in ("confidence", "distance_factor"):
-                if name not in changes and getattr(self, name) == getattr(old, name):
-                    changes[name] = DEFAULT
+        for name in self._defaulted:
+            changes.setdefault(name, DEFAULT)
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:

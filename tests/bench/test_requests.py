@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -30,6 +31,7 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
     env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
                                   policy="gmm", seed=0)
     live = {"requests": 0, "redundant": 0, "low": 0, "unfamiliar": 0}
+    withdrawn = 0
     for episode in range(3):
         env.reset(seed=episode)
         while True:
@@ -37,14 +39,19 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
             cba = info["cba"]
             if cba["asked"] and cba["counted_as"] == "requested":
                 d = cba["decision"]
-                live["requests"] += 1
-                live["redundant"] += d.action is not None and d.action == cba["action"]
-                live["low"] += not d.confident
-                live["unfamiliar"] += not d.familiar
+                if live["requests"] % 7 == 3:  # now and then the teacher takes its answer back (undo)
+                    assert env.withdraw().source == "requested"
+                    withdrawn += 1
+                else:
+                    live["requests"] += 1
+                    live["redundant"] += d.action is not None and d.action == cba["action"]
+                    live["low"] += not d.confident
+                    live["unfamiliar"] += not d.familiar
             if terminated or truncated:
                 break
     env.close()
     r = requests.summarize([path])
+    assert r["withdrawn"] == withdrawn > 0
     assert r["requests"] == live["requests"] == env.learner.demonstration_counts()["requested"] > 0
     assert round(r["redundant_share"] * r["requests"]) == live["redundant"]
     assert r["low_confidence_only"] + r["both"] == live["low"]
@@ -60,3 +67,20 @@ def test_the_command_line_reads_the_sample_recording_and_refuses_a_bad_file(tmp_
     bad.write_text("not a recording\n")
     p = subprocess.run([sys.executable, str(SCRIPT), str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and p.stderr.startswith("bench/requests.py: ") and "Traceback" not in p.stderr
+
+
+def test_a_decision_that_is_not_numbers_is_a_one_line_error(tmp_path):
+    lines = (ROOT / "recordings" / "sample-cba.jsonl").read_text().splitlines()
+    for i, line in enumerate(lines):
+        if '"counted_as": "requested"' in line or '"counted_as":"requested"' in line:
+            record = json.loads(line)
+            record["decision"]["confidence"] = None
+            lines[i] = json.dumps(record)
+            break
+    else:
+        raise AssertionError("the sample has a requested frame")
+    bad = tmp_path / "bad-decision.jsonl"
+    bad.write_text("\n".join(lines) + "\n")
+    p = subprocess.run([sys.executable, str(SCRIPT), str(bad)], capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert "decision.confidence must be a number, got None" in p.stderr and len(p.stderr.strip().splitlines()) == 1
