@@ -39,28 +39,25 @@ SATURATED = 0.999
 REPEAT_DECISIONS = 3
 
 
-def _number(x):
-    """A recorded float: recordings write non-finite ones as "inf", "-inf", "nan"."""
-    if isinstance(x, str) and x in ("inf", "-inf", "nan"):
-        return float(x)
-    return x
-
-
 def _share(part, whole):
     return None if not whole else part / whole
 
 
 def _decision(d, where):
-    """The recorded decision's numbers, checked: ``(action, c, tau_conf, d, tau_dist, autonomous)``."""
+    """The recorded decision as a `cba.Decision` (its own tests say confident and familiar), checked."""
+    from cba import Decision
+
     if not isinstance(d, dict):
         raise ValueError(f"{where}: decision must be an object, got {type(d).__name__}")
-    out = []
+    try:
+        decision = Decision.from_dict(d)
+    except TypeError as e:
+        raise ValueError(f"{where}: decision: {e}") from None
     for key in ("confidence", "confidence_threshold", "distance", "distance_threshold"):
-        x = _number(d.get(key))
+        x = getattr(decision, key)
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise ValueError(f"{where}: decision.{key} must be a number, got {x!r}")
-        out.append(float(x))
-    return (d.get("action"), *out, d.get("autonomous") is True)
+    return decision
 
 
 def summarize(paths) -> dict:
@@ -90,15 +87,15 @@ def summarize(paths) -> dict:
             request = None
             d = r.get("decision")
             if d is not None:
-                action, c, tc, dist, td, autonomous = _decision(d, f"{path}: frame {r.get('frame')}")
-                if autonomous or counted == "requested":
+                dec = _decision(d, f"{path}: frame {r.get('frame')}")
+                if dec.autonomous or counted == "requested":
                     decisions += 1
                 if counted == "requested":
                     request = len(requests)
                     requests.append({
-                        "decision": decisions, "same": action is not None and action == r.get("action"),
-                        "low": not (c > tc), "unfamiliar": not (dist < td),  # `cba.Decision.confident`, `.familiar`
-                        "saturated": not (c > tc) and SATURATED <= tc <= 1.0,  # inf: no model yet
+                        "decision": decisions, "same": dec.action is not None and dec.action == r.get("action"),
+                        "low": not dec.confident, "unfamiliar": not dec.familiar,
+                        "saturated": not dec.confident and SATURATED <= dec.confidence_threshold <= 1.0,  # inf: no model yet
                         "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path)})
             if counted in ("initial", "requested", "corrective", "teacher"):
                 demos.append(request)

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .methods import Method, get_method
-from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, CBAOptions
+from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, PAPER_POLICY, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
 from .records import is_integer as _integer
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
@@ -523,7 +523,7 @@ class CBAMixin:
                              f"got {type(config).__name__}")
         out = {k: v for k, v in config.items() if k in OPTION_NAMES}
         # a file that names no policy was written when the mixture was every learner's default
-        out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy") if "policy" in out else "gmm"
+        out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy") if "policy" in out else PAPER_POLICY
         try:
             CBAOptions(**out)  # the constructor's own checks
         except (ValueError, TypeError) as e:

@@ -28,13 +28,18 @@ CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 #: (``docs/tasks.md``); the paper's reproduction names ``"gmm"`` itself.
 DEFAULT_POLICY = "random-forest"
 
+#: The paper's policy, the Gaussian mixtures: every learner's default until 2026-12-17, and still
+#: the highway's (the experiment and the terminal app name it).
+PAPER_POLICY = "gmm"
+
 #: tau_dist's factor (x the mean nearest-neighbour distance) when none is given, by policy name;
 #: 3 for any other policy. The forest's graded confidence already holds back its errors, so its
 #: distance test only catches states far off the visited paths (``docs/tasks.md``, section 2).
 DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
-__all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS"]
+__all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS",
+           "PAPER_POLICY"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}

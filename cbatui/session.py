@@ -128,13 +128,13 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
             map is written to the header (``keys``), where a resume reads it back.
         options: further keyword arguments of the wrapper.
     """
-    from cba import DEFAULT_POLICY, get_method
+    from cba import DEFAULT_POLICY, PAPER_POLICY, get_method
     from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
     if policy is None:
-        policy = "gmm" if env_id is None or env_id == ENV_ID else DEFAULT_POLICY
+        policy = PAPER_POLICY if env_id is None or env_id == ENV_ID else DEFAULT_POLICY
     if not (isinstance(init_demos, int) and init_demos >= 0):
         raise ValueError(f"init_demos must be an integer >= 0, got {init_demos!r}")
     if threshold is not None:
