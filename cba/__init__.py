@@ -20,7 +20,8 @@ Example:
 
 from .algorithm2 import Algorithm2, Phase, Step
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
-from .options import CLASSIFIER_NAMES, DEFAULT_DISTANCE_FACTORS, DEFAULT_POLICY, PAPER_POLICY, CBAOptions
+from .options import (CLASSIFIER_NAMES, DEFAULT_DISTANCE_FACTORS, DEFAULT_POLICY, PAPER_CLASSIFIERS, PAPER_POLICY,
+                      CBAOptions)
 from .methods import METHODS, Method, get_method
 from . import saved
 from .records import SOURCES, Decision, Demonstration
@@ -44,6 +45,7 @@ __all__ = [
     "DEFAULT_POLICY",
     "DEFAULT_DISTANCE_FACTORS",
     "PAPER_POLICY",
+    "PAPER_CLASSIFIERS",
     "GaussianMixtureClassifier",
     "CellGaussianMixtureClassifier",
     "SklearnConfidenceClassifier",

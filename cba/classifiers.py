@@ -8,8 +8,8 @@ Every classifier here is a scikit-learn estimator with the same small interface 
 - ``boundaries_for(X, actions)``: for each row, the boundary of the given action that claims it
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
-`make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``,
-``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+`make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"extra-trees"``,
+``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
 ``decision_function`` (it is cloned, never mutated).
 """
 
@@ -538,7 +538,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     runner-up for more. **The boundary** is the index of the chosen class in ``classes_``. With a
     single class seen so far, every query gets that class with confidence 1.
 
-    **Out of bag** (``out_of_bag=True``, the built-in ``"random-forest"``): a fully grown tree's
+    **Out of bag** (``out_of_bag=True``, the built-in ``"random-forest"`` and ``"extra-trees"``): a fully grown tree's
     leaves are pure on the points it was fitted on, so a forest's vote share is high wherever most
     trees agree, even where the classes overlap. With this option the confidence is the chosen
     class's share among the demonstrations each tree did *not* see (outside its bootstrap
@@ -705,7 +705,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
     """Build a fresh confidence classifier from a name or an instance.
 
     Args:
-        policy: ``"gmm"``, ``"random-forest"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
+        policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
             `GaussianMixtureClassifier`, or a scikit-learn classifier instance.
         seed: random state for the named classifiers.
         start_components: for ``"gmm"``, where the BIC search starts.
@@ -722,7 +722,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
                 return CellGaussianMixtureClassifier(discrete_features=tuple(discrete_features), random_state=seed,
                                                      start_components=start_components)
             return GaussianMixtureClassifier(random_state=seed, start_components=start_components)
-        from sklearn.ensemble import RandomForestClassifier
+        from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
         from sklearn.pipeline import make_pipeline
         from sklearn.preprocessing import StandardScaler
         from sklearn.svm import SVC
@@ -730,6 +730,12 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
         if policy == "random-forest":
             return SklearnConfidenceClassifier(RandomForestClassifier(n_estimators=50, random_state=seed, n_jobs=1),
                                                out_of_bag=True)
+        if policy == "extra-trees":
+            # each split: the best of all features at a random cut; the trees' steps then average
+            # to a smooth boundary, slanted where the rule is (docs/tasks.md, section 6)
+            return SklearnConfidenceClassifier(
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
+                out_of_bag=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale")))

@@ -4,7 +4,7 @@ Example:
     >>> CBAOptions(method="cd").distance_factor is None     # cd never asks: no distance test
     True
     >>> CBAOptions().policy, CBAOptions().distance_factor, CBAOptions("gmm").distance_factor
-    ('random-forest', 10.0, 3.0)
+    ('extra-trees', 10.0, 3.0)
     >>> CBAOptions(holdout=1.5)
     Traceback (most recent call last):
     ...
@@ -21,25 +21,30 @@ from .methods import METHODS, get_method
 from .records import is_integer as _integer, is_real as _real
 
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
-CLASSIFIER_NAMES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+CLASSIFIER_NAMES = ("gmm", "random-forest", "extra-trees", "svm-quadratic", "svm-rbf")
 
-#: The policy of a learner made without one: the forest with out-of-bag confidence. It reaches
-#: expert level on more of `bench/tasks.py`'s tasks, with fewer labels, than the paper's mixture
-#: (``docs/tasks.md``); the paper's reproduction names ``"gmm"`` itself.
-DEFAULT_POLICY = "random-forest"
+#: The classifiers of the paper's Table 1 (section 4.3), which its reproduction compares.
+PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+
+#: The policy of a learner made without one: extremely randomised trees, each split on the best
+#: of all features at a random cut, with out-of-bag confidence. On `bench/tasks.py`'s tasks they
+#: reach expert level with fewer labels than the paper's mixture and than the random forest, whose
+#: axis-aligned steps a slanted boundary such as CartPole's needs many labels to follow
+#: (``docs/tasks.md``, section 6); the paper's reproduction names ``"gmm"`` itself.
+DEFAULT_POLICY = "extra-trees"
 
 #: The paper's policy, the Gaussian mixtures: every learner's default until 2026-12-17, and still
 #: the highway's (the experiment and the terminal app name it).
 PAPER_POLICY = "gmm"
 
 #: tau_dist's factor (x the mean nearest-neighbour distance) when none is given, by policy name;
-#: 3 for any other policy. The forest's graded confidence already holds back its errors, so its
+#: 3 for any other policy. The forests' graded confidence already holds back their errors, so their
 #: distance test only catches states far off the visited paths (``docs/tasks.md``, section 2).
-DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0}
+DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
 __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS",
-           "PAPER_POLICY"]
+           "PAPER_POLICY", "PAPER_CLASSIFIERS"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
@@ -59,8 +64,8 @@ class CBAOptions:
     """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
 
     policy: object = DEFAULT_POLICY
-    """``"random-forest"`` (the default), ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``,
-    or a scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned,
+    """``"extra-trees"`` (the default), ``"random-forest"``, ``"gmm"`` (the paper's),
+    ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned,
     never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and
@@ -70,7 +75,7 @@ class CBAOptions:
     ``"multiple-std"``, a float (one fixed threshold, CE_S), or None (no confidence test)."""
     distance_factor: object = DEFAULT
     """tau_dist = factor x mean nearest-neighbour distance, or None (no distance test). By default
-    10 for ``"random-forest"`` and 3 (the paper's) for every other policy
+    10 for ``"extra-trees"`` and ``"random-forest"``, 3 (the paper's) for every other policy
     (`DEFAULT_DISTANCE_FACTORS`); None for the methods without a distance test."""
     retrain_every: int = 10
     """Retrain after this many new demonstrations (section 6.1 uses 10)."""

@@ -19,7 +19,7 @@ import time
 
 __all__ = ["add_arguments", "run"]
 
-_POLICIES = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+_POLICIES = ("gmm", "random-forest", "extra-trees", "svm-quadratic", "svm-rbf")
 
 
 def add_arguments(parser):

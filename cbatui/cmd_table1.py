@@ -11,7 +11,9 @@ __all__ = ["add_arguments", "run"]
 
 #: The most points --train or --test takes (the SVMs are quadratic in the training set).
 MAX_POINTS = 100_000
-_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+#: The paper's four (its Table 1), then the library's default policy.
+_PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
+_CLASSIFIERS = (*_PAPER_CLASSIFIERS, "extra-trees")
 _DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")
 
 
@@ -19,8 +21,9 @@ def add_arguments(parser):
     parser.add_argument("--json", action="store_true",
                         help="print a JSON list of rows (dataset, classifier, thresholds_mode, correct, "
                              "misclassified, unclassified, thresholds, ...) instead of tables")
-    parser.add_argument("--classifiers", nargs="+", choices=_CLASSIFIERS, default=list(_CLASSIFIERS),
-                        metavar="NAME", help=f"classifiers to compare (default: all of {', '.join(_CLASSIFIERS)})")
+    parser.add_argument("--classifiers", nargs="+", choices=_CLASSIFIERS, default=list(_PAPER_CLASSIFIERS),
+                        metavar="NAME", help=f"classifiers to compare, of {', '.join(_CLASSIFIERS)} (default: the "
+                                             f"paper's, {', '.join(_PAPER_CLASSIFIERS)})")
     parser.add_argument("--datasets", nargs="+", choices=_DATASETS, default=list(_DATASETS), metavar="NAME",
                         help=f"data sets (default: all of {', '.join(_DATASETS)})")
     parser.add_argument("--train", type=int, default=500, metavar="N", help="training points per data set (500)")
@@ -28,7 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=0, help="seed of the data and the learners (0)")
     parser.add_argument("--fixed", type=float, default=None, metavar="TAU",
                         help="the single fixed threshold for every classifier (default: 0.9 for the GMM and the "
-                             "random forest, 1.0 for the SVMs' margins)")
+                             "forests, 1.0 for the SVMs' margins)")
     parser.add_argument("--no-distance", action="store_true",
                         help="count the confidence test alone (default: a point failing the distance test "
                              "is unclassified too, as in Confident Execution)")

@@ -116,7 +116,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         init_demos: length of the non-interactive start (0 skips it).
         threshold: the fixed confidence threshold of ce_s (default: the method's).
         policy: the classifier name; None: ``"gmm"`` (the paper's) on the highway, `cba.DEFAULT_POLICY`
-            (the random forest) on other envs (``docs/tasks.md``).
+            (extremely randomised trees) on other envs (``docs/tasks.md``).
         autonomy: the initial autonomy knob.
         fps: written to the recording's header.
         record: the recording's path (None: no recording).
@@ -140,7 +140,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
     if threshold is not None:
         if method.name != "ce_s":
             raise ValueError(f"--threshold sets the single fixed threshold of ce_s; mode {method.name} does not use one")
-        low, high = (0.0, 1.0) if policy in ("gmm", "random-forest") else (0.0, math.inf)
+        low, high = (0.0, 1.0) if policy in ("gmm", "random-forest", "extra-trees") else (0.0, math.inf)
         if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not low <= threshold <= high:
             what = "a probability in [0, 1]" if high == 1.0 else "a margin >= 0"
             raise ValueError(f"--threshold for policy {policy} is {what}, got {threshold!r}")

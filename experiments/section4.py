@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from cba.classifiers import CLASSIFIER_NAMES
+from cba.options import PAPER_CLASSIFIERS
 from cba.learner import CBALearner
 
 __all__ = [
@@ -53,9 +54,9 @@ DATASETS = {
 THRESHOLD_MODES = ("single", "multiple")
 
 #: The one fixed confidence threshold of the "single" mode, per classifier: 0.9 (the ce_s
-#: preset) for the probabilities of the GMM and the random forest; 1.0, the SVM's own margin,
+#: preset) for the probabilities of the GMM and the forests; 1.0, the SVM's own margin,
 #: for the SVMs, whose confidence is the decision-function margin |f(s)|.
-FIXED_THRESHOLDS = {"gmm": 0.9, "random-forest": 0.9, "svm-quadratic": 1.0, "svm-rbf": 1.0}
+FIXED_THRESHOLDS = {"gmm": 0.9, "random-forest": 0.9, "extra-trees": 0.9, "svm-quadratic": 1.0, "svm-rbf": 1.0}
 
 #: The paper's Table 1: classifier -> (correct, misclassified, unclassified) in percent, thresholds.
 PAPER_TABLE1 = {
@@ -169,7 +170,7 @@ def evaluate(dataset, classifier, thresholds_mode, *, n_train=500, n_test=1000, 
     }
 
 
-def run(classifiers=CLASSIFIER_NAMES, datasets=tuple(DATASETS), *, n_train=500, n_test=1000, seed=0, distance=True,
+def run(classifiers=PAPER_CLASSIFIERS, datasets=tuple(DATASETS), *, n_train=500, n_test=1000, seed=0, distance=True,
         fixed=None):
     """All rows: Table 1 with multiple thresholds, the Figure 3 cases with both modes (options of `evaluate`).
 
