@@ -35,7 +35,8 @@ training and the wall time per run. ``--json`` prints the rows (and the summary)
 Usage:
     python bench/tasks.py [--tasks all] [--methods all] [--seeds 0-4] [--workers 2] [--quick]
                           [--json] [--out FILE.json] [--plot FILE.png]
-                          [--profile defaults|proposed|paper|forest] [--option KEY=VALUE ...] [--policy SPEC] [--level 0.95]
+                          [--profile defaults|extra-trees|proposed|paper|forest] [--option KEY=VALUE ...]
+                          [--policy SPEC] [--level 0.95]
 """
 
 from __future__ import annotations
@@ -147,11 +148,13 @@ def make_env(task):
 
 
 #: Learner options a named ``--profile`` sets (for every method: the classifier; for ce_m, cd and
-#: cba also the rest). ``defaults`` is what a new user gets (since 2026-12-17 the random forest
-#: with a distance test of 10 mean nearest-neighbour distances); ``proposed`` names those values
-#: (the change docs/tasks.md measured before making it); ``paper`` the earlier defaults, the
-#: paper's Gaussian mixtures with a distance test of 3; ``forest`` the forest with 3.
-PROFILES = {"defaults": {}, "proposed": {"policy": "random-forest", "distance_factor": 10.0},
+#: cba also the rest). ``defaults`` is what a new user gets (since 2026-12-18 extremely randomised
+#: trees with a distance test of 10 mean nearest-neighbour distances); ``extra-trees`` names those
+#: values; ``proposed`` the defaults of 2026-12-17 (the random forest with 10, the change
+#: docs/tasks.md measured before making it); ``paper`` the defaults before, the paper's Gaussian
+#: mixtures with a distance test of 3; ``forest`` the random forest with 3.
+PROFILES = {"defaults": {}, "extra-trees": {"policy": "extra-trees", "distance_factor": 10.0},
+            "proposed": {"policy": "random-forest", "distance_factor": 10.0},
             "paper": {"policy": "gmm", "distance_factor": 3.0},
             "forest": {"policy": "random-forest", "distance_factor": 3.0}}
 
