@@ -6,8 +6,9 @@ the state is unfamiliar, and the expert corrects its autonomous mistakes (`Scrip
 After each teaching episode the learned policy (`act`, never asking) runs 10 seeded episodes
 on its own; teaching stops when it keeps the pole up for all 500 steps in every one of them.
 
-The policy is the learner's default, the random forest with out-of-bag confidence (no special
-classifier is needed: ``docs/tasks.md`` measures the defaults on CartPole and four other tasks).
+The policy is the learner's default, extremely randomised trees with out-of-bag confidence (no
+special classifier is needed: ``docs/tasks.md`` measures the defaults on CartPole and four other
+tasks). Seed 0: 160 demonstrations in 2 teaching episodes, then 500 steps in all 10 episodes.
 
 Run:
     python examples/cartpole.py [--episodes 10] [--seed 0] [--record cartpole.jsonl]

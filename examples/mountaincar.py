@@ -1,7 +1,7 @@
 """Teach MountainCar-v0 by Confidence-Based Autonomy with a scripted expert, then let the policy drive alone.
 
 The expert pushes in the direction of motion (`wrappers.mountaincar_expert`), which swings
-the car up to the flag. The agent learns with the default policy (the random forest);
+the car up to the flag. The agent learns with the default policy (extremely randomised trees);
 after each teaching episode the learned policy (`act`, never asking) drives 10 seeded
 episodes alone, and teaching stops when it reaches the flag in all of them.
 

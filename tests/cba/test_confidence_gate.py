@@ -3,7 +3,7 @@
 `test_the_gate_holds_back_most_mistakes_and_acts_on_most_states` is the check of issue 11, item 3.
 
 The toy: two action classes, equally likely, ``N((0, 0), I)`` and ``N((1.7, 0), I)`` in 2-D, so
-the Bayes error is ``Phi(-0.85)`` = 19.8 %. For each built-in classifier (the four names of
+the Bayes error is ``Phi(-0.85)`` = 19.8 %. For each built-in classifier (the five names of
 `cba.CLASSIFIER_NAMES`, and `CellGaussianMixtureClassifier`, whose states get a discrete cell
 column drawn independently of the class), a `CBALearner` with ``method="ce_m"`` (the paper's
 multiple thresholds by the mean rule, and the distance test) is fitted on 500 demonstrations,
@@ -23,7 +23,7 @@ with the mean rule and unlimited data acts on 46 % of its mistakes and on 73 % o
 here, so the bound is not loose.
 
 Measured (mistakes acted on / states acted on, pooled): gmm 48.9 / 71.7 %, random-forest 45.0 /
-68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), svm-quadratic 43.1 / 69.3 %,
+68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), extra-trees 44.3 / 70.0 %, svm-quadratic 43.1 / 69.3 %,
 cell-gmm 49.5 / 69.3 %; svm-rbf fails with 51.3 / 74.1 % (`KNOWN_FAILURES`).
 """
 
@@ -115,10 +115,11 @@ def test_the_out_of_bag_confidence_is_closer_to_the_true_posterior_than_the_vote
     assert np.mean(c_oob >= 0.99) < 0.02 and np.mean(c_vote >= 0.99) > 0.1
 
 
-def test_the_built_in_forest_keeps_the_forests_vote_as_its_action_and_probabilities():
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+def test_the_built_in_forests_keep_the_forests_vote_as_their_action_and_probabilities(name):
     rng = np.random.default_rng(5)
     X, y = rng.normal(0, 1, (200, 3)), rng.integers(0, 3, 200)
-    clf = make_classifier("random-forest", seed=2).fit(X, y)
+    clf = make_classifier(name, seed=2).fit(X, y)
     Q = rng.normal(0, 2, (300, 3))
     P = clf.estimator_.predict_proba(Q)
     a, c, _ = clf.classify(Q)
@@ -147,11 +148,12 @@ def test_the_out_of_bag_confidence_counts_the_left_out_demonstrations_in_each_le
     np.testing.assert_allclose(c, expected / len(forest.estimators_), rtol=1e-12)
 
 
-def test_the_out_of_bag_confidence_is_deterministic_and_the_wrapper_clones():
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+def test_the_out_of_bag_confidence_is_deterministic_and_the_wrapper_clones(name):
     rng = np.random.default_rng(7)
     X, y = rng.normal(0, 1, (150, 2)), rng.integers(0, 2, 150)
     Q = rng.normal(0, 1, (50, 2))
-    first = make_classifier("random-forest", seed=3)
+    first = make_classifier(name, seed=3)
     twin = clone(first)
     assert twin.get_params()["out_of_bag"] is True
     np.testing.assert_array_equal(first.fit(X, y).classify(Q)[1], twin.fit(X, y).classify(Q)[1])
@@ -178,12 +180,13 @@ def test_extra_trees_with_bootstrap_take_the_out_of_bag_confidence_too():
     assert ((c > 0) & (c <= 1)).all() and not np.allclose(c, clf.estimator_.predict_proba(X).max(axis=1))
 
 
-def test_a_learner_with_the_built_in_forest_saves_and_restores(tmp_path):
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+def test_a_learner_with_a_built_in_forest_saves_and_restores(tmp_path, name):
     rng = np.random.default_rng(9)
     X, y = overlapping(300, rng)
-    learner = CBALearner("random-forest", seed=4).fit(X, y)
+    learner = CBALearner(name, seed=4).fit(X, y)
     again = CBALearner.load(learner.save(tmp_path / "forest.json"))
-    assert json.loads((tmp_path / "forest.json").read_text())["config"]["policy"] == "random-forest"
+    assert json.loads((tmp_path / "forest.json").read_text())["config"]["policy"] == name
     probe = overlapping(100, rng)[0]
     assert [again.decide(s) for s in probe] == [learner.decide(s) for s in probe]
 
@@ -203,3 +206,17 @@ def test_a_learner_with_an_out_of_bag_wrapper_instance_says_it_cannot_be_saved(t
 @parametrize_with_checks([SklearnConfidenceClassifier(RandomForestClassifier(5, random_state=0), out_of_bag=True)])
 def test_the_out_of_bag_wrapper_passes_scikit_learns_checks(estimator, check):
     check(estimator)
+
+
+def test_the_default_policy_is_extra_trees_that_split_on_every_feature_at_random_cuts():
+    """`cba.DEFAULT_POLICY`: 50 extremely randomised trees, all features at each split, bootstrap
+    samples (for the out-of-bag confidence), with a fixed random state (a learner's classifier is
+    a function of its demonstrations)."""
+    from cba import DEFAULT_POLICY
+
+    assert DEFAULT_POLICY == "extra-trees"
+    clf = CBALearner(seed=5).fit(*overlapping(60, np.random.default_rng(12))).model.classifier
+    assert isinstance(clf.estimator_, ExtraTreesClassifier) and clf.out_of_bag is True
+    params = clf.estimator_.get_params()
+    assert (params["n_estimators"], params["max_features"], params["bootstrap"], params["random_state"]) == \
+        (50, None, True, 0)

@@ -53,7 +53,7 @@ def test_cartpole_example_main_records_a_replayable_session(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "needed" in out and "10/10 episodes kept the pole up" in out
     rec = read_recording(path)
-    assert rec.header["learner"]["policy"] == "random-forest"  # the default, by name (a file never names code)
+    assert rec.header["learner"]["policy"] == "extra-trees"  # the default, by name (a file never names code)
     result = check_recording(path)
     assert result.mismatches == 0 and result.frames_checked == len(rec.frames)
 
