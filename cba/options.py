@@ -30,7 +30,7 @@ PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 #: of all features at a random cut, with out-of-bag confidence. On `bench/tasks.py`'s tasks they
 #: reach expert level with fewer labels than the paper's mixture and than the random forest, whose
 #: axis-aligned steps a slanted boundary such as CartPole's needs many labels to follow
-#: (``docs/tasks.md``, section 6); the paper's reproduction names ``"gmm"`` itself.
+#: (``docs/tasks.md``, section 5); the paper's reproduction names ``"gmm"`` itself.
 DEFAULT_POLICY = "extra-trees"
 
 #: The paper's policy, the Gaussian mixtures: every learner's default until 2026-12-17, and still
