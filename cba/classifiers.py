@@ -684,7 +684,7 @@ def _oob_tables(forest, X, y):
         oob[inbag] = False
         share = tree.tree_.value[:, 0, :]
         counts = np.zeros_like(share)
-        np.add.at(counts, (tree.apply(X32[oob], check_input=False), label[oob]), 1.0)
+        np.add.at(counts, (tree.tree_.apply(np.ascontiguousarray(X32[oob])), label[oob]), 1.0)
         prior = share / share.sum(axis=1, keepdims=True)
         tables.append(np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)]))
     return tables
@@ -696,7 +696,9 @@ def _forest_oob_proba(forest, tables, X):
     k = int(forest.n_classes_)
     out = np.zeros((len(X32), 2 * k))
     for tree, table in zip(forest.estimators_, tables):
-        out += table[tree.apply(X32, check_input=False)]
+        # the fitted Tree itself: the estimator's apply() first runs check_is_fitted, which costs
+        # more than the descent (scikit-learn 1.9: ~50 us a tree, 5x a one-row decide)
+        out += table[tree.tree_.apply(X32)]
     out /= len(tables)
     return out[:, :k], out[:, k:]
 
@@ -732,7 +734,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
                                                out_of_bag=True)
         if policy == "extra-trees":
             # each split: the best of all features at a random cut; the trees' steps then average
-            # to a smooth boundary, slanted where the rule is (docs/tasks.md, section 6)
+            # to a smooth boundary, slanted where the rule is (docs/tasks.md, section 5)
             return SklearnConfidenceClassifier(
                 ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
                 out_of_bag=True)
