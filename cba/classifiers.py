@@ -538,10 +538,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     runner-up for more. **The boundary** is the index of the chosen class in ``classes_``. With a
     single class seen so far, every query gets that class with confidence 1.
 
-    **Out of bag** (``out_of_bag=True``, the built-in ``"random-forest"`` and ``"extra-trees"``): a fully grown tree's
-    leaves are pure on the points it was fitted on, so a forest's vote share is high wherever most
-    trees agree, even where the classes overlap. With this option the confidence is the chosen
-    class's share among the demonstrations each tree did *not* see (outside its bootstrap
+    **Out of bag** (``out_of_bag=True``, the built-in ``"random-forest"`` and ``"extra-trees"``): a
+    fully grown tree's leaves are pure on the points it was fitted on, so a forest's vote share is
+    high wherever most trees agree, even where the classes overlap. With this option the
+    confidence is the chosen class's share among the demonstrations each tree did *not* see (outside its bootstrap
     sample) that reach the query's leaf, with the leaf's own class shares as one prior point,
     ``(n_oob(a) + p_leaf(a)) / (n_oob + 1)``, averaged over the trees. The action stays the
     forest's own (``predict`` and ``predict_proba`` are the forest's vote).
@@ -697,7 +697,7 @@ def _forest_oob_proba(forest, tables, X):
     out = np.zeros((len(X32), 2 * k))
     for tree, table in zip(forest.estimators_, tables):
         # the fitted Tree itself: the estimator's apply() first runs check_is_fitted, which costs
-        # more than the descent (scikit-learn 1.9: ~50 us a tree, 5x a one-row decide)
+        # more than the descent (scikit-learn 1.9.1: 1.3 of a one-row lookup's 1.9 ms, 50 trees)
         out += table[tree.tree_.apply(X32)]
     out /= len(tables)
     return out[:, :k], out[:, k:]

@@ -65,8 +65,8 @@ class CBAOptions:
 
     policy: object = DEFAULT_POLICY
     """``"extra-trees"`` (the default), ``"random-forest"``, ``"gmm"`` (the paper's),
-    ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with ``predict_proba``/``decision_function`` (cloned,
-    never changed)."""
+    ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
+    ``predict_proba``/``decision_function`` (cloned, never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and
     ``distance_factor`` and what a teacher's key means (`cba.METHODS`)."""
