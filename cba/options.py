@@ -23,6 +23,9 @@ from .records import is_integer as _integer, is_real as _real
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
 CLASSIFIER_NAMES = ("gmm", "random-forest", "extra-trees", "svm-quadratic", "svm-rbf")
 
+#: The built-in classifiers whose confidence is a probability in [0, 1] (the others': a margin >= 0).
+PROBABILITY_POLICIES = ("gmm", "random-forest", "extra-trees")
+
 #: The classifiers of the paper's Table 1 (section 4.3), which its reproduction compares.
 PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 
@@ -44,7 +47,7 @@ DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
 __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS",
-           "PAPER_POLICY", "PAPER_CLASSIFIERS"]
+           "PAPER_POLICY", "PAPER_CLASSIFIERS", "PROBABILITY_POLICIES"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}

@@ -129,6 +129,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         options: further keyword arguments of the wrapper.
     """
     from cba import DEFAULT_POLICY, PAPER_POLICY, get_method
+    from cba.options import PROBABILITY_POLICIES
     from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
@@ -140,7 +141,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
     if threshold is not None:
         if method.name != "ce_s":
             raise ValueError(f"--threshold sets the single fixed threshold of ce_s; mode {method.name} does not use one")
-        low, high = (0.0, 1.0) if policy in ("gmm", "random-forest", "extra-trees") else (0.0, math.inf)
+        low, high = (0.0, 1.0) if policy in PROBABILITY_POLICIES else (0.0, math.inf)
         if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not low <= threshold <= high:
             what = "a probability in [0, 1]" if high == 1.0 else "a margin >= 0"
             raise ValueError(f"--threshold for policy {policy} is {what}, got {threshold!r}")

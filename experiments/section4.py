@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from cba.classifiers import CLASSIFIER_NAMES
-from cba.options import PAPER_CLASSIFIERS
+from cba.options import PAPER_CLASSIFIERS, PROBABILITY_POLICIES
 from cba.learner import CBALearner
 
 __all__ = [
@@ -56,7 +56,7 @@ THRESHOLD_MODES = ("single", "multiple")
 #: The one fixed confidence threshold of the "single" mode, per classifier: 0.9 (the ce_s
 #: preset) for the probabilities of the GMM and the forests; 1.0, the SVM's own margin,
 #: for the SVMs, whose confidence is the decision-function margin |f(s)|.
-FIXED_THRESHOLDS = {"gmm": 0.9, "random-forest": 0.9, "extra-trees": 0.9, "svm-quadratic": 1.0, "svm-rbf": 1.0}
+FIXED_THRESHOLDS = {name: 0.9 if name in PROBABILITY_POLICIES else 1.0 for name in CLASSIFIER_NAMES}
 
 #: The paper's Table 1: classifier -> (correct, misclassified, unclassified) in percent, thresholds.
 PAPER_TABLE1 = {
