@@ -136,7 +136,8 @@ def ceiling(args) -> int:
         for n in sizes:
             learner = CBALearner(policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)
-            ev_set = domain.evaluate_segments(lambda o, i: learner.act(o), 1000, args.segments)
+            ev_set = domain.evaluate_segments(lambda o, i: learner.act_batch(np.stack(o)), 1000, args.segments,
+                                              batched=True)
             print(f"  behavioural cloning on {n:4d} teacher-driven demos: {ev['collision_percent']:5.1f}% collisions, "
                   f"TV {tv_distance(ev['lane_preference'], teacher['lane_preference']):.2f}, "
                   f"lanes {np.round(ev['lane_preference'], 2).tolist()}; over {args.segments} further segments "

@@ -191,7 +191,7 @@ class Evaluator:
     def learner(self, learner) -> dict:
         """The learned policy (``learner.act``, here in batches of the still-running episodes)."""
         if self.task.name == "highway":
-            return self.highway(lambda obs, info: learner.act(obs))
+            return self.highway(lambda obs, infos: learner.act_batch(np.stack(obs)), batched=True)
         classify = learner.model.classifier.classify  # what act() calls, for many rows at once
         return self.episodes(lambda obs, X: classify(X)[0])
 
@@ -223,11 +223,11 @@ class Evaluator:
             alive = still
         return {"return": float(returns.mean()), "returns": returns.tolist()}
 
-    def highway(self, policy, teacher=False) -> dict:
+    def highway(self, policy, teacher=False, batched=False) -> dict:
         from experiments.section6.runner import tv_distance
 
         t = self.task
-        r = highway_domain().evaluate_segments(policy, t.segment_steps, t.segments)
+        r = highway_domain().evaluate_segments(policy, t.segment_steps, t.segments, batched=batched)
         out = {"collision_percent": r["collision_percent"], "collision_ci95": r["collision_ci95"],
                "lane_preference": r["lane_preference"]}
         if teacher:

@@ -50,6 +50,8 @@ def lane_tv(p, q) -> float:
 
 
 async def _run(args) -> dict:
+    import numpy as np
+
     from cbatui.app import TeachApp
     from cbatui.scripted import PersonModel, SimulatedPerson
     from cbatui.session import make_session
@@ -98,8 +100,9 @@ async def _run(args) -> dict:
             was_waiting = app.waiting
             person.observe(app)
             if frame % per_minute == 0 and wrapper.learner.trained_on:
-                act = wrapper.learner.act
-                r = evaluate_segments(lambda obs, info: act(flat(obs)), segments=args.segments)
+                act = wrapper.learner.act_batch
+                r = evaluate_segments(lambda obs, infos: act(np.stack([flat(o) for o in obs])), segments=args.segments,
+                                      batched=True)
                 tv = lane_tv(r["lane_preference"], teacher["lane_preference"])
                 minute = frame // per_minute
                 evaluations.append({"minute": minute, "collision_percent": r["collision_percent"],

@@ -357,6 +357,28 @@ class CBAMixin:
             raise ValueError("act() needs a trained policy; give demonstrations first (fit or demonstrate)")
         return int(self._model.classifier.classify(s[None, :])[0][0])
 
+    def act_batch(self, states) -> np.ndarray:
+        """`act` for many states at once (rows of a 2-D array): one classifier call, the same actions.
+
+        For evaluating a policy on several episodes run in step (``wrappers.highway.evaluate_segments``
+        with ``batched=True``); a row gets exactly the action `act` gives it.
+
+        Example:
+            >>> CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1]).act_batch([[5.5], [0.5]]).tolist()
+            [1, 0]
+        """
+        try:
+            X = np.asarray(states, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"act_batch: states must be rows of numbers, got {states!r}") from None
+        if X.ndim != 2 or X.shape[0] == 0:
+            raise ValueError(f"act_batch: states must be a non-empty 2-D array (one state per row), got shape {X.shape}")
+        for row in X:
+            self._check_state(row)
+        if self._model is None:
+            raise ValueError("act_batch() needs a trained policy; give demonstrations first (fit or demonstrate)")
+        return np.asarray(self._model.classifier.classify(X)[0]).astype(int)
+
     def fit(self, states, actions, *, source="initial"):
         """Add a batch of demonstrations (e.g. the 300-point non-interactive start) and retrain now.
 

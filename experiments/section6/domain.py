@@ -83,10 +83,13 @@ class Domain:
         cls = FeatureDriver if self.driver == "feature" else ScriptedDriver
         return cls(seed, **self.teacher_kwargs)
 
-    def evaluate_segments(self, policy, steps, segments) -> dict:
+    def evaluate_segments(self, policy, steps, segments, *, batched=False) -> dict:
         """``policy`` over a fixed set of further segments: the mean collision percentage with its
-        95% interval, each segment's, and the mean lane preference (`wrappers.highway.evaluate_segments`)."""
+        95% interval, each segment's, and the mean lane preference (`wrappers.highway.evaluate_segments`;
+        ``batched``: ``policy(observations, infos) -> actions``, the segments run in step)."""
         if self.name == "toy":
+            if batched:
+                policy = (lambda batch: lambda obs, info: batch([obs], [info])[0])(policy)
             from wrappers.highway.evaluation import mean_interval
 
             from .toy import toy_evaluate
@@ -99,7 +102,7 @@ class Domain:
                     "lane_preference": [float(x) for x in np.mean([r["lane_preference"] for r in runs], axis=0)]}
         from wrappers.highway import evaluate_segments
 
-        return evaluate_segments(policy, segments=segments, steps=steps, config=dict(self.env_kwargs))
+        return evaluate_segments(policy, segments=segments, steps=steps, config=dict(self.env_kwargs), batched=batched)
 
     def evaluate(self, policy, steps) -> dict:
         """Lane preference and collision percentage of ``policy(obs, info)`` on the fixed evaluation segment."""

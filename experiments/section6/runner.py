@@ -346,8 +346,8 @@ class _Run:
         final_segments = None
         if cfg.eval_segments:
             t_eval, learner = time.perf_counter(), self.learner
-            final_segments = self.domain.evaluate_segments(lambda obs, info: learner.act(obs), cfg.eval_steps,
-                                                           cfg.eval_segments)
+            final_segments = self.domain.evaluate_segments(lambda obs, infos: learner.act_batch(np.stack(obs)),
+                                                           cfg.eval_steps, cfg.eval_segments, batched=True)
             self.eval_time += time.perf_counter() - t_eval
         counts = self.learner.demonstration_counts()
         last = {k: 0 for k in counts}

@@ -55,6 +55,33 @@ def test_act_needs_a_model():
         CBALearner().act([0.0])
 
 
+@pytest.mark.parametrize("policy", ["gmm", "extra-trees", "random-forest"])
+def test_act_batch_gives_each_row_the_action_act_gives_it(policy):
+    X, y = overlapping()
+    learner = CBALearner(policy).fit(X, y)
+    rows = np.random.default_rng(1).normal((0.75, 0.0), 1.5, (60, 2))
+    batch = learner.act_batch(rows)
+    assert batch.shape == (60,) and batch.dtype.kind == "i"
+    assert batch.tolist() == [learner.act(r) for r in rows]
+    assert 0 < batch.sum() < 60  # both actions occur, so the comparison means something
+
+
+def test_act_batch_bad_input():
+    with pytest.raises(ValueError, match="act_batch\\(\\) needs a trained policy"):
+        CBALearner().act_batch([[0.0]])
+    learner = trained()
+    with pytest.raises(ValueError, match="non-empty 2-D array"):
+        learner.act_batch([0.0, 0.0])
+    with pytest.raises(ValueError, match="non-empty 2-D array"):
+        learner.act_batch(np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        learner.act_batch([[0.0, 0.0], [np.nan, 0.0]])
+    with pytest.raises(ValueError, match="expected 2"):
+        learner.act_batch([[0.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="rows of numbers"):
+        learner.act_batch([["a", "b"]])
+
+
 # -- Confident Execution: requests (lines 7-19) ------------------------------------------------------
 
 def test_step_by_step_requests_demonstrations_then_acts():

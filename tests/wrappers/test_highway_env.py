@@ -407,6 +407,45 @@ def test_segment_zero_is_the_papers_and_the_set_differs_from_it():
     assert r["collision_max"] == max(r["per_segment"])
 
 
+def test_segments_in_step_give_the_same_result_as_one_by_one():
+    from cba import CBALearner
+    from wrappers.highway import FeatureDriver, evaluate_segments
+
+    # a learned policy that changes lanes (so lane changes interleave across the segments)
+    env = gym.make("cba/PaperHighway-v0")
+    driver, X, y = FeatureDriver(0), [], []
+    obs, info = env.reset(seed=5)
+    for _ in range(400):
+        a = driver(obs, info) if info["action_complete"] else 0
+        if info["action_complete"]:
+            X.append(obs)
+            y.append(a)
+        obs, _, _, _, info = env.step(a)
+    env.close()
+    learner = CBALearner(seed=0).fit(X, y)
+    calls = []
+
+    def batch(observations, infos):
+        calls.append(len(observations))
+        return learner.act_batch(np.stack(observations))
+
+    one = evaluate_segments(lambda o, i: learner.act(o), segments=3, steps=150)
+    assert evaluate_segments(batch, segments=3, steps=150, batched=True) == one
+    assert len(calls) <= 150 and max(calls) == 3 and min(calls) < 3  # one call a step; lane changes skip
+    assert max(one["lane_preference"]) < 1.0  # it did change lanes
+
+
+def test_segments_in_step_check_the_policy():
+    from wrappers.highway import evaluate_segments
+
+    with pytest.raises(ValueError, match="returned 1 actions for 2 observations"):
+        evaluate_segments(lambda obs, infos: [0], segments=2, steps=5, batched=True)
+    with pytest.raises(TypeError, match="callable policy"):
+        evaluate_segments(None, segments=2, steps=5, batched=True)
+    with pytest.raises(ValueError, match="steps must be an integer >= 1"):
+        evaluate_segments(lambda obs, infos: [0] * len(obs), segments=2, steps=0, batched=True)
+
+
 def test_mean_interval_and_bad_segments():
     from wrappers.highway import evaluate, evaluate_segments, mean_interval
 

@@ -120,14 +120,22 @@ def mean_interval(values) -> tuple[float, float, float]:
     return m, m - half, m + half
 
 
-def evaluate_segments(policy: Callable[[np.ndarray, dict], int], *, segments: int = EVAL_SEGMENTS,
-                      steps: int = EVAL_STEPS, config: dict | None = None) -> dict:
+def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps: int = EVAL_STEPS,
+                      config: dict | None = None, batched: bool = False) -> dict:
     """Drive ``policy`` over a fixed set of evaluation segments (1..``segments``, each ``steps``
     long, its own traffic and noise; none is a training segment, nor the paper's segment 0).
 
     One segment is too noisy to judge a policy (the same model on the same traffic swings by
     15 points of collisions when only the noise seed changes), so claims are made on the mean
     over the set, with its 95% interval, and with the lane preference beside it.
+
+    Args:
+        policy: ``policy(obs, info) -> action``, called when ``info["action_complete"]``; with
+            ``batched=True``, ``policy(observations, infos) -> actions`` instead, called once a step
+            for all segments that need a decision (the segments then run in step; e.g.
+            ``lambda obs, infos: learner.act_batch(np.stack(obs))``). Either gives the same result
+            for a deterministic policy.
+        segments, steps, config: how many segments, their length, further env settings (`evaluate`).
 
     Returns:
         ``{"collision_percent": mean, "collision_ci95": [low, high], "collision_max": worst
@@ -138,12 +146,54 @@ def evaluate_segments(policy: Callable[[np.ndarray, dict], int], *, segments: in
         >>> r = evaluate_segments(lambda obs, info: 0, segments=2, steps=20)
         >>> r["segments"], len(r["per_segment"]), round(sum(r["lane_preference"]), 6)
         (2, 2, 1.0)
+        >>> evaluate_segments(lambda obs, infos: [0] * len(obs), segments=2, steps=20, batched=True) == r
+        True
     """
     if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
         raise ValueError(f"evaluate_segments: segments must be an integer >= 1, got {segments!r}")
-    runs = [evaluate(policy, steps, config=config, segment=k) for k in range(1, segments + 1)]
+    if batched:
+        runs = _evaluate_in_step(policy, steps, config, range(1, segments + 1))
+    else:
+        runs = [evaluate(policy, steps, config=config, segment=k) for k in range(1, segments + 1)]
     per = [r["collision_percent"] for r in runs]
     mean, low, high = mean_interval(per)
     return {"collision_percent": mean, "collision_ci95": [max(0.0, float(low)), float(high)], "collision_max": max(per),
             "per_segment": per, "lane_preference": np.mean([r["lane_preference"] for r in runs], axis=0).tolist(),
             "segments": segments, "steps": int(steps)}
+
+
+def _evaluate_in_step(policy, steps, config, segments) -> list[dict]:
+    """`evaluate` on several segments at once: one ``policy(observations, infos)`` call a step."""
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise ValueError(f"evaluate_segments: steps must be an integer >= 1, got {steps!r}")
+    if not callable(policy):
+        raise TypeError(f"evaluate_segments requires a callable policy(observations, infos) -> actions, "
+                        f"got {type(policy).__name__}")
+    steps, segments = int(steps), list(segments)
+    envs = []
+    try:
+        for k in segments:
+            envs.append(make_eval_env(steps=steps, config=config, segment=k))
+        state = [env.reset(seed=EVAL_NOISE_SEED + k) for env, k in zip(envs, segments)]
+        lanes = np.zeros((len(envs), N_LANES), dtype=np.int64)
+        collisions = np.zeros(len(envs), dtype=np.int64)
+        for _ in range(steps):
+            actions = [FORWARD] * len(envs)
+            ask = [i for i, (_, info) in enumerate(state) if info["action_complete"]]
+            if ask:
+                chosen = list(policy([state[i][0] for i in ask], [state[i][1] for i in ask]))
+                if len(chosen) != len(ask):
+                    raise ValueError(f"evaluate_segments: the batched policy returned {len(chosen)} actions "
+                                     f"for {len(ask)} observations")
+                for i, a in zip(ask, chosen):
+                    actions[i] = a
+            for i, env in enumerate(envs):
+                obs, _, _, _, info = env.step(actions[i])
+                state[i] = (obs, info)
+                lanes[i, info["lane"]] += 1
+                collisions[i] += bool(info["collision"])
+    finally:
+        for env in envs:
+            env.close()
+    return [{"lane_preference": (lanes[i] / steps).tolist(), "collision_percent": 100.0 * int(collisions[i]) / steps}
+            for i in range(len(envs))]
