@@ -221,6 +221,9 @@ class TeachApp(RoadApp):
             (the highway: the experiment's teacher, ``wrappers.highway.FeatureDriver``); evaluated
             once per session, since it does not learn.
         reference_name: what the evaluation screen calls it.
+        evaluate_batch: the same evaluation as ``evaluate`` for a ``policy(observations, infos) ->
+            actions`` (e.g. ``evaluate_segments(..., batched=True)``: the segments in step); used for
+            the learned policy when given, ``evaluate`` for the reference.
         evaluate_steps: timesteps of the evaluation segment (1000 in the paper); for an episode
             evaluation, the most steps per episode.
         history: statistics of the frames before this run (a resumed session): ``frames``,
@@ -255,7 +258,7 @@ class TeachApp(RoadApp):
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
                  evaluate_steps=1000, history=None, keys=None, start_card=None, reference=None,
-                 reference_name="teacher"):
+                 reference_name="teacher", evaluate_batch=None):
         super().__init__()
         from wrappers.envs import action_meanings, env_note
         method = wrapper.method
@@ -279,7 +282,7 @@ class TeachApp(RoadApp):
         self._ticking = bool(ticking)
         self.starting = self._ticking if start_card is None else bool(start_card)
         """True while the start card is shown (the road waits for the person's first key)."""
-        self._evaluate = evaluate
+        self._evaluate, self._evaluate_batch = evaluate, evaluate_batch
         self._evaluate_steps = int(evaluate_steps)
         self._reference, self.reference_name = reference, str(reference_name)
         self._reference_result = None  # the reference's evaluation, once made
@@ -731,8 +734,12 @@ class TeachApp(RoadApp):
     def _run_evaluation(self) -> dict:
         from wrappers.autonomy import observation_flattener
 
-        act, flat = self.wrapper.learner.act, observation_flattener(self.wrapper.observation_space)
-        result = dict(self._evaluate(lambda obs, info: act(flat(obs)), steps=self._evaluate_steps))
+        learner, flat = self.wrapper.learner, observation_flattener(self.wrapper.observation_space)
+        if self._evaluate_batch is not None:  # the same evaluation, one classifier call a step
+            result = dict(self._evaluate_batch(lambda obs, infos: learner.act_batch([flat(o) for o in obs]),
+                                               steps=self._evaluate_steps))
+        else:
+            result = dict(self._evaluate(lambda obs, info: learner.act(flat(obs)), steps=self._evaluate_steps))
         if self._reference is not None:
             if self._reference_result is None:
                 self._reference_result = self._evaluate(self._reference, steps=self._evaluate_steps)

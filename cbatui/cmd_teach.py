@@ -88,8 +88,9 @@ def add_arguments(parser):
 
 
 def _evaluator(env_id, env_kwargs, episodes, segments=10):
-    """What ``e`` runs: the highway's set of segments (`wrappers.highway.evaluate_segments`), or the
-    policy alone on seeded episodes."""
+    """What ``e`` runs: ``(evaluate, evaluate_batch)``, the highway's set of segments
+    (`wrappers.highway.evaluate_segments`, also in step for the learned policy), or the policy alone
+    on seeded episodes (no batched form)."""
     from wrappers import ENV_ID
 
     if env_id is None or env_id == ENV_ID:
@@ -99,14 +100,14 @@ def _evaluator(env_id, env_kwargs, episodes, segments=10):
 
         if segments < 1:
             raise CLIError("--eval-segments must be at least 1")
-        return partial(evaluate_segments, segments=segments)
+        return partial(evaluate_segments, segments=segments), partial(evaluate_segments, segments=segments, batched=True)
     if episodes < 1:
         raise CLIError("--eval-episodes must be at least 1")
     from functools import partial
 
     from wrappers.envs import evaluate_episodes
 
-    return partial(evaluate_episodes, env_id, env_kwargs=dict(env_kwargs or {}), episodes=episodes)
+    return partial(evaluate_episodes, env_id, env_kwargs=dict(env_kwargs or {}), episodes=episodes), None
 
 
 def _reference(env_id):
@@ -161,14 +162,14 @@ def build_app(args, *, ticking=True):
             keys = session_keys(wrapper, keys_text if keys_text is not None else recorded_keys,
                                 where="--keys" if keys_text is not None else f"{args.resume}:1: keys")
             env = header.get("env") or {}
-            evaluate = _evaluator(env.get("id"), env.get("kwargs"), episodes, segments)
+            evaluate, evaluate_batch = _evaluator(env.get("id"), env.get("kwargs"), episodes, segments)
             reference = _reference(env.get("id"))
         except BaseException:
             wrapper.close()
             raise
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                        evaluate_steps=args.eval_steps, history=history, keys=keys, reference=reference,
-                       reference_name="teacher (FeatureDriver)")
+                       reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch)
         return app, args.resume
     where = args.record or default_record_path(args.mode if env_id is None else
                                                f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
@@ -184,7 +185,7 @@ def build_app(args, *, ticking=True):
 
     highway = env_id is None or env_id == ENV_ID
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)
-    evaluate = _evaluator(env_id, env_kwargs, episodes, segments)
+    evaluate, evaluate_batch = _evaluator(env_id, env_kwargs, episodes, segments)
     reference = _reference(env_id)
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else init_demos,
                            threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
@@ -200,7 +201,7 @@ def build_app(args, *, ticking=True):
     keys = session_keys(wrapper, wrapper.record_header["keys"])
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
                    evaluate_steps=args.eval_steps, keys=keys, reference=reference,
-                   reference_name="teacher (FeatureDriver)")
+                   reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch)
     return app, where
 
 

@@ -317,6 +317,34 @@ async def test_evaluate_key_shows_the_result(tmp_path):
         assert app.frame == frame + 1
 
 
+async def test_evaluate_key_runs_the_segments_in_step_when_it_can(tmp_path):
+    from functools import partial
+
+    from wrappers.highway import evaluate_segments
+
+    calls = []
+
+    def batch(policy, steps):
+        calls.append(steps)
+        return evaluate_segments(policy, segments=2, steps=steps, batched=True)
+
+    wrapper = make_session(mode="cba", seed=0, init_demos=10, record=tmp_path / "b.jsonl")
+    app = TeachApp(wrapper, seed=0, ticking=False, evaluate=partial(evaluate_segments, segments=2),
+                   evaluate_batch=batch, evaluate_steps=40, reference=lambda obs, info: 0)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await finish_initial_phase(app, pilot)
+        await pilot.press("e")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        result = app.screen.result
+        learner, one_by_one = app.wrapper.learner, evaluate_segments(lambda o, i: app.wrapper.learner.act(o),
+                                                                     segments=2, steps=40)
+        assert calls == [40] and learner.trained_on >= 10
+        assert {k: result[k] for k in one_by_one} == one_by_one
+        # the reference (a plain policy(obs, info)) goes through evaluate, one segment after another
+        assert result["reference"]["lane_preference"] == [0.0, 0.0, 1.0, 0.0, 0.0]
+
+
 async def test_quit_leaves_a_complete_recording_that_replays(tmp_path):
     app, path = make_app(tmp_path, "cba", init_demos=8)
     async with app.run_test(size=MIN_SIZE) as pilot:
