@@ -2,8 +2,11 @@
 collision-free policy on the highway (issue 12).
 
 The app (`cbatui.app.TeachApp`, headless through Textual's ``run_test``) runs in simulated time:
-frames are ticked by hand, each one 1/fps s of the person's time (frozen frames included), and a
-retrain is waited for before the next frame (with the GMM it takes less than a frame). The person
+frames are ticked by hand, each one 1/fps s of the person's time (frozen frames included), as
+fast as they compute, except while a retrain runs: then, as in the app, frames go on at the real
+frame rate on the previous model until the new one is in force (so a slow classifier pays for its
+retrains; the number of such frames depends on the machine). ``--wait-retrains`` holds the road
+instead, which makes a run deterministic given its seed. The person
 is `cbatui.scripted.SimulatedPerson`: it reads only the rendered screen (the road's text and the
 panel's words), drives by `wrappers.highway.FeatureDriver`'s rule on what it reads, answers
 requests, corrects the agent's visible choices that the rule would not make, and makes the
@@ -76,21 +79,27 @@ async def _run(args) -> dict:
         await pilot.pause()
         await pilot.press("up")  # the start card: the person starts the road
         flat = observation_flattener(wrapper.observation_space)
-        was_waiting = False
+        was_waiting, last_tick, lag_frames = False, 0.0, 0
         for frame in range(1, int(args.minutes * per_minute) + 1):
             key = person.key_before_tick()
             if key is not None:
                 app.simulate_key(key)
                 await pilot.pause(0)
-            if app._undoing or app._retraining:
+            if app._undoing or (app._retraining and args.wait_retrains):
                 await app.workers.wait_for_complete()
                 await pilot.pause(0)
+            if app._retraining:  # as in the app: frames go on at the frame rate, on the previous model
+                await asyncio.sleep(max(0.0, last_tick + 1.0 / args.fps - time.perf_counter()))
+                lag_frames += 1
+            last_tick = time.perf_counter()
             app.tick()
             await pilot.pause(0)
-            if app.retrain_due or app._retraining:
+            if app.retrain_due and not app._retraining:
                 app._maybe_retrain()
-                await app.workers.wait_for_complete()
                 await pilot.pause(0)
+                if args.wait_retrains:
+                    await app.workers.wait_for_complete()
+                    await pilot.pause(0)
             if app.waiting:
                 waiting_frames += 1
                 if not was_waiting:
@@ -100,9 +109,9 @@ async def _run(args) -> dict:
             was_waiting = app.waiting
             person.observe(app)
             if frame % per_minute == 0 and wrapper.learner.trained_on:
-                act = wrapper.learner.act_batch
-                r = evaluate_segments(lambda obs, infos: act(np.stack([flat(o) for o in obs])), segments=args.segments,
-                                      batched=True)
+                classify = wrapper.learner.model.classifier.classify  # the model in force (act_batch's call)
+                r = evaluate_segments(lambda obs, infos: classify(np.stack([flat(o) for o in obs]))[0],
+                                      segments=args.segments, batched=True)
                 tv = lane_tv(r["lane_preference"], teacher["lane_preference"])
                 minute = frame // per_minute
                 evaluations.append({"minute": minute, "collision_percent": r["collision_percent"],
@@ -120,6 +129,8 @@ async def _run(args) -> dict:
         opts = wrapper.learner.options  # as resolved (the policy's own distance factor, ...)
         learner_options = {k: getattr(opts, k) for k in ("policy", "confidence", "distance_factor", "retrain_every")}
         collisions = app.collisions
+        await app.workers.wait_for_complete()
+        spans = sorted(1000.0 * (b - a) for a, b in app.retrain_spans)
         await pilot.press("q")
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
@@ -132,6 +143,9 @@ async def _run(args) -> dict:
         "redundant_request_share": (sum(1 for _, same in asks if same) / len(asks)) if asks else None,
         "requests": len(asks), "demonstrations": sum(counts.values()), "counts": counts,
         "training_collision_timesteps": collisions,
+        "retrains": len(spans), "frames_during_retrains": lag_frames, "waited_for_retrains": args.wait_retrains,
+        "retrain_ms_median": spans[len(spans) // 2] if spans else None,
+        "retrain_ms_max": spans[-1] if spans else None,
         "person": {"pressed": person.pressed, "wrong_keys": person.wrong, "undos": person.undos,
                    "corrections": person.corrections, "answers": person.answers},
         "teacher_segments": {"collision_percent": teacher["collision_percent"],
@@ -164,6 +178,8 @@ def main(argv=None) -> int:
                         "default: the mode's)")
     p.add_argument("--distance-factor", type=float, default=None,
                    help="tau_dist's factor (default: the policy's, 3 for the GMM)")
+    p.add_argument("--wait-retrains", action="store_true",
+                   help="hold the road while a retrain runs (deterministic given the seed; the app does not wait)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     p.add_argument("--quiet", action="store_true", help="no line per evaluation")
     args = p.parse_args(argv)
@@ -178,6 +194,10 @@ def main(argv=None) -> int:
           f"{100 * (r['redundant_request_share'] or 0):.1f}%, demonstrations {r['demonstrations']} {r['counts']}")
     print(f"person: {r['person']}; collision timesteps while teaching {r['training_collision_timesteps']}; "
           f"{r['minutes']:.1f} simulated minutes in {r['wall_seconds']} s")
+    if r["retrains"]:
+        how = ("waited for (--wait-retrains)" if args.wait_retrains else
+               f"{r['frames_during_retrains']} frames ran on the previous model meanwhile, at the real frame rate")
+        print(f"retrains {r['retrains']}: median {r['retrain_ms_median']:.0f} ms, max {r['retrain_ms_max']:.0f} ms; {how}")
     if args.json:
         print(json.dumps(r))
     return 0

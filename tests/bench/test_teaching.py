@@ -1,0 +1,51 @@
+"""bench/teaching.py on a tiny budget: the JSON line has its fields, and --wait-retrains repeats exactly.
+
+It checks the output and the two ways of timing retrains, not the numbers (those are in docs/tui.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "bench" / "teaching.py"
+
+pytestmark = pytest.mark.slow
+
+ARGS = ("--init-demos", "20", "--minutes", "1", "--segments", "2", "--json", "--quiet")
+
+
+def _run(*args):
+    env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}
+    done = subprocess.run([sys.executable, str(SCRIPT), *ARGS, *args], capture_output=True, text=True, cwd=ROOT,
+                          timeout=900, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout, json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_a_short_run_reports_its_fields_and_waiting_for_retrains_is_deterministic():
+    text, a = _run("--wait-retrains", "--policy", "extra-trees")
+    for key in ("minutes_to_collision_free", "requests_per_minute_after_3", "frozen_share",
+                "redundant_request_share", "demonstrations", "retrains", "frames_during_retrains",
+                "retrain_ms_median", "retrain_ms_max", "evaluations"):
+        assert key in a
+    assert a["waited_for_retrains"] is True and a["frames_during_retrains"] == 0
+    assert a["retrains"] >= 2 and a["demonstrations"] >= 20
+    assert [e["minute"] for e in a["evaluations"]] == [1]
+    assert "waited for (--wait-retrains)" in text
+    _, b = _run("--wait-retrains", "--policy", "extra-trees")
+    drop = {"wall_seconds", "record", "retrain_ms_median", "retrain_ms_max"}
+    assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+
+
+def test_without_waiting_frames_run_on_the_previous_model_during_a_retrain():
+    text, r = _run("--policy", "extra-trees")
+    assert r["waited_for_retrains"] is False and r["retrains"] >= 2
+    assert r["frames_during_retrains"] >= 1  # fitting 50 trees outlasts one pass of the loop
+    assert "frames ran on the previous model meanwhile" in text
