@@ -69,7 +69,8 @@ async def _run(args) -> dict:
                                                 ("distance_factor", args.distance_factor)) if v is not None})
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments)
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
-    person = SimulatedPerson(FeatureDriver(), model=PersonModel(), seed=args.seed, fps=args.fps, method=args.mode)
+    model = PersonModel() if args.person == "typical" else PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0)
+    person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode)
     per_minute = int(round(60 * args.fps))
     evaluations, minutes_to = [], None
     asks = []                     # (frame, agent's own action == the person's, at the ask)
@@ -135,7 +136,7 @@ async def _run(args) -> dict:
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "learner": learner_options,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "learner": learner_options,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
@@ -170,14 +171,17 @@ def main(argv=None) -> int:
     p.add_argument("--init-demos", type=int, default=300)
     p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
     p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
-    p.add_argument("--policy", default="gmm")
+    p.add_argument("--policy", default=None, help="the classifier (default: the app's, cba.DEFAULT_POLICY)")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10)")
     p.add_argument("--confidence", default=None, type=_confidence,
                    help="the learner's confidence rule (cba.CBAOptions.confidence: multiple, multiple-max, a number, ...; "
                         "default: the mode's)")
     p.add_argument("--distance-factor", type=float, default=None,
-                   help="tau_dist's factor (default: the policy's, 3 for the GMM)")
+                   help="tau_dist's factor (default: the policy's, 10 for the forests, 3 for the GMM)")
+    p.add_argument("--person", choices=("typical", "perfect"), default="typical",
+                   help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
+                        "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")
     p.add_argument("--wait-retrains", action="store_true",
                    help="hold the road while a retrain runs (deterministic given the seed; the app does not wait)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")

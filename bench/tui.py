@@ -8,9 +8,9 @@ p99 within 30 ms of the nominal interval (200 ms at 5 fps).
 
 Usage::
 
-    /work/venv/bin/python bench/tui.py                      # cba, 5 fps, 100 initial demos, 400 frames
-    /work/venv/bin/python bench/tui.py --mode cd --fps 2 --frames 200
-    /work/venv/bin/python bench/tui.py --init-demos 300 --frames 700 --policy random-forest
+    python bench/tui.py                      # cba, 5 fps, 100 initial demos, 400 frames
+    python bench/tui.py --mode cd --fps 2 --frames 200
+    python bench/tui.py --init-demos 300 --frames 700 --policy random-forest
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ async def _run(args) -> dict:
         frames, retrains, spans = app.frame, app.retrains, list(app.retrain_spans)
         ticks = np.array(app.tick_times)
         counts = wrapper.learner.demonstration_counts()
+        policy = wrapper.learner.options.policy
         await app.workers.wait_for_complete()
     iv = np.diff(ticks) * 1000.0
     mid = ticks[1:]
@@ -63,7 +64,8 @@ async def _run(args) -> dict:
     for t0, t1 in spans:
         busy |= (mid >= t0) & (ticks[:-1] <= t1)
     return {"frames": frames, "retrains": retrains, "retrain_ms": [1000 * (b - a) for a, b in spans],
-            "intervals": iv, "busy": busy, "counts": counts, "record": record}
+            "intervals": iv, "busy": busy, "counts": counts, "record": record,
+            "policy": policy if isinstance(policy, str) else type(policy).__name__}
 
 
 def main(argv=None) -> int:
@@ -73,7 +75,8 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=int, default=400)
     p.add_argument("--init-demos", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--policy", default="gmm", help="the classifier (gmm, random-forest, svm-quadratic, svm-rbf)")
+    p.add_argument("--policy", default=None,
+                   help="the classifier (default: the app's, cba.DEFAULT_POLICY; gmm, random-forest, svm-quadratic, svm-rbf)")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10); 1 or 2 keeps a "
                         "retrain running most of the time")
@@ -88,7 +91,7 @@ def main(argv=None) -> int:
         return (f"n={len(x)} p50={np.percentile(x, 50):.1f} ms p99={np.percentile(x, 99):.1f} ms "
                 f"max={x.max():.1f} ms")
 
-    print(f"mode={args.mode} policy={args.policy} retrain_every={args.retrain_every or 'default'} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
+    print(f"mode={args.mode} policy={r['policy']} retrain_every={args.retrain_every or 'default'} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
           f"init-demos={args.init_demos} demonstrations={r['counts']}")
     rt = np.array(r["retrain_ms"])
     print(f"retrains in a worker: {r['retrains']}" + (

@@ -115,8 +115,9 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         seed: the learner's seed (the app resets the env with the same seed).
         init_demos: length of the non-interactive start (0 skips it).
         threshold: the fixed confidence threshold of ce_s (default: the method's).
-        policy: the classifier name; None: ``"gmm"`` (the paper's) on the highway, `cba.DEFAULT_POLICY`
-            (extremely randomised trees) on other envs (``docs/tasks.md``).
+        policy: the classifier name; None: `cba.DEFAULT_POLICY` (extremely randomised trees), on the
+            highway too (``docs/tui.md``: with them `bench/teaching.py`'s person meets half the
+            requests of the paper's mixtures and steadier policies); ``"gmm"`` for the paper's.
         autonomy: the initial autonomy knob.
         fps: written to the recording's header.
         record: the recording's path (None: no recording).
@@ -128,14 +129,13 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
             map is written to the header (``keys``), where a resume reads it back.
         options: further keyword arguments of the wrapper.
     """
-    from cba import DEFAULT_POLICY, PAPER_POLICY, get_method
+    from cba import DEFAULT_POLICY, get_method
     from cba.options import PROBABILITY_POLICIES
-    from wrappers import ENV_ID
     from wrappers.autonomy import ConfidenceBasedAutonomy
 
     method = get_method(mode)
     if policy is None:
-        policy = PAPER_POLICY if env_id is None or env_id == ENV_ID else DEFAULT_POLICY
+        policy = DEFAULT_POLICY
     if not (isinstance(init_demos, int) and init_demos >= 0):
         raise ValueError(f"init_demos must be an integer >= 0, got {init_demos!r}")
     if threshold is not None:

@@ -379,7 +379,7 @@ def test_doctests(name):
     assert result.failed == 0 and result.attempted > 0
 
 
-def test_the_default_policy_is_the_papers_on_the_highway_and_the_librarys_elsewhere():
+def test_the_default_policy_is_the_librarys_on_the_highway_and_elsewhere():
     from cba import DEFAULT_POLICY
     from cbatui.session import make_session
 
@@ -387,7 +387,7 @@ def test_the_default_policy_is_the_papers_on_the_highway_and_the_librarys_elsewh
     cartpole = make_session(env_id="CartPole-v1", init_demos=0)
     chosen = make_session(env_id="CartPole-v1", init_demos=0, policy="gmm")
     try:
-        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == ("gmm", 3.0)
+        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == (DEFAULT_POLICY, 10.0)
         assert (cartpole.learner.options.policy, cartpole.learner.options.distance_factor) == (DEFAULT_POLICY, 10.0)
         assert (chosen.learner.options.policy, chosen.learner.options.distance_factor) == ("gmm", 3.0)
     finally:

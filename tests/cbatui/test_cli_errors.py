@@ -251,7 +251,8 @@ def test_experiment_checks_json_before_the_run(tmp_path, capsys, monkeypatch, ta
     (["experiment", "--seeds", "5000000000"], "at most 1000 seeds, each at most 4294967295"),
     (["table1", "--train", "100000000"], "at most 100000 points"),
     (["table1", "--test", "100000000"], "at most 100000 points"),
-    (["teach", "--mode", "ce_s", "--threshold", "2"], "--threshold for policy gmm is a probability in [0, 1]"),
+    (["teach", "--mode", "ce_s", "--threshold", "2"], "--threshold for policy extra-trees is a probability in [0, 1]"),
+    (["teach", "--mode", "ce_s", "--policy", "gmm", "--threshold", "2"], "--threshold for policy gmm is a probability"),
     (["teach", "--mode", "ce_s", "--threshold", "-1"], "is a probability in [0, 1], got -1.0"),
     (["teach", "--mode", "ce_s", "--policy", "svm-rbf", "--threshold", "-1"], "is a margin >= 0"),
 ])
