@@ -433,7 +433,7 @@ class HelpScreen(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="help-box"):
-            yield Static(self._text, id="help-text")
+            yield Static(Text(self._text), id="help-text")  # plain text, e.g. a recording path with [ ]
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)
@@ -455,7 +455,7 @@ class StartScreen(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="start-box"):
-            yield Static(self._text, id="start-text")
+            yield Static(Text(self._text), id="start-text")
 
     def on_key(self, event) -> None:
         if event.key in self._keys:
@@ -561,7 +561,7 @@ class EvaluationScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         rows = evaluation_rows(self.result, trained_on=self._trained_on, steps=self._steps, session=self._session)
         with Vertical(id="eval-box"):
-            yield Static("\n".join(rows), id="eval-text")
+            yield Static(Text("\n".join(rows)), id="eval-text")  # plain text: "[95% interval]" is no markup
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)

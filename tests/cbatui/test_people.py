@@ -76,6 +76,16 @@ async def test_enter_starts_without_a_key_and_help_over_the_card_holds_it(tmp_pa
         assert app.wrapper.learner.demonstrations[-1].action == FORWARD  # no key: keep the lane
 
 
+async def test_a_recording_path_with_brackets_shows_as_it_is(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=5, start_card=True, name="[b]run[/b][1].jsonl")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        assert str(path.resolve()) in app.screen_text().replace("\n", "")  # no markup taken from the path
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        assert str(path.resolve()) in "".join(app.screen_text().split())  # help wraps and indents long paths
+
+
 async def test_q_on_the_start_card_quits_with_an_empty_recording(tmp_path):
     app, path = make_app(tmp_path, "tg", init_demos=5, start_card=True)
     async with app.run_test(size=MIN_SIZE) as pilot:
@@ -458,6 +468,7 @@ async def test_e_evaluates_on_the_segments_in_a_worker_beside_the_teacher(tmp_pa
         assert "Evaluation on 2 road segments of 40 timesteps" in text and "teacher (FeatureDriver)" in text
         low, high = result["collision_ci95"]
         assert f"{result['collision_percent']:.2f}% [{low:.2f}, {high:.2f}]" in text
+        assert "touching a car; mean [95% interval]" in text  # shown, not taken for markup
         assert all(f"lane {name}" in text for name in ("LS", "L ", "C ", "R ", "RS"))
         assert max(map(len, app.screen.query_one("#eval-text").render().plain.splitlines())) <= BOX_WIDTH
         await pilot.press("escape")
