@@ -88,8 +88,11 @@ class Domain:
         95% interval, each segment's, and the mean lane preference (`wrappers.highway.evaluate_segments`;
         ``batched``: ``policy(observations, infos) -> actions``, the segments run in step)."""
         if self.name == "toy":
-            if batched:
-                policy = (lambda batch: lambda obs, info: batch([obs], [info])[0])(policy)
+            if batched:  # the toy road drives one segment at a time: one row a call
+                batch = policy
+
+                def policy(obs, info):
+                    return batch([obs], [info])[0]
             from wrappers.highway.evaluation import mean_interval
 
             from .toy import toy_evaluate

@@ -79,22 +79,7 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
     steps = int(steps)
     if isinstance(segment, bool) or not isinstance(segment, int) or segment < 0:
         raise ValueError(f"evaluate: segment must be an integer >= 0, got {segment!r}")
-    env = make_eval_env(steps=steps, config=config, segment=segment)
-    try:
-        obs, info = env.reset(seed=EVAL_NOISE_SEED + segment)
-        lanes = np.zeros(N_LANES, dtype=np.int64)
-        collisions = 0
-        for _ in range(steps):
-            action = policy(obs, info) if info["action_complete"] else FORWARD
-            obs, _, _, _, info = env.step(action)
-            lanes[info["lane"]] += 1
-            collisions += bool(info["collision"])
-    finally:
-        env.close()
-    return {
-        "lane_preference": (lanes / steps).tolist(),
-        "collision_percent": 100.0 * collisions / steps,
-    }
+    return _drive(lambda observations, infos: [policy(observations[0], infos[0])], steps, config, [segment])[0]
 
 
 #: How many fixed segments `evaluate_segments` drives (segments 1..10, apart from the paper's 0).
@@ -152,7 +137,12 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
     if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
         raise ValueError(f"evaluate_segments: segments must be an integer >= 1, got {segments!r}")
     if batched:
-        runs = _evaluate_in_step(policy, steps, config, range(1, segments + 1))
+        if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+            raise ValueError(f"evaluate_segments: steps must be an integer >= 1, got {steps!r}")
+        if not callable(policy):
+            raise TypeError(f"evaluate_segments requires a callable policy(observations, infos) -> actions, "
+                            f"got {type(policy).__name__}")
+        runs = _drive(policy, int(steps), config, range(1, segments + 1))
     else:
         runs = [evaluate(policy, steps, config=config, segment=k) for k in range(1, segments + 1)]
     per = [r["collision_percent"] for r in runs]
@@ -162,14 +152,10 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
             "segments": segments, "steps": int(steps)}
 
 
-def _evaluate_in_step(policy, steps, config, segments) -> list[dict]:
-    """`evaluate` on several segments at once: one ``policy(observations, infos)`` call a step."""
-    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
-        raise ValueError(f"evaluate_segments: steps must be an integer >= 1, got {steps!r}")
-    if not callable(policy):
-        raise TypeError(f"evaluate_segments requires a callable policy(observations, infos) -> actions, "
-                        f"got {type(policy).__name__}")
-    steps, segments = int(steps), list(segments)
+def _drive(policy, steps, config, segments) -> list[dict]:
+    """The segments in step, one ``policy(observations, infos) -> actions`` call a step for those
+    whose action is complete (the others keep doing what they do); the two metrics of each."""
+    segments = list(segments)
     envs = []
     try:
         for k in segments:
