@@ -37,7 +37,7 @@ PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 DEFAULT_POLICY = "extra-trees"
 
 #: The paper's policy, the Gaussian mixtures: every learner's default until 2026-12-17, and still
-#: the highway's (the experiment and the terminal app name it).
+#: the paper's reproduction's (`cbatui experiment`); a saved learner without a policy has it.
 PAPER_POLICY = "gmm"
 
 #: tau_dist's factor (x the mean nearest-neighbour distance) when none is given, by policy name;

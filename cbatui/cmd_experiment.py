@@ -49,6 +49,9 @@ def add_arguments(parser):
                    help="TG and DAgger stop after this many evaluations without improvement (default 3)")
     g.add_argument("--ce-s-thresholds", default="0.8,0.9,0.95,0.99",
                    help="CE_S's fixed thresholds to sweep; the best is reported (default 0.8,0.9,0.95,0.99)")
+    g.add_argument("--distance-factor", type=float, default=3.0,
+                   help="the distance test's factor x the mean nearest-neighbour distance (default 3, the paper's; "
+                        "the learner's own default for the forests is 10)")
     g.add_argument("--teacher-inconsistency", type=float, default=0.0,
                    help="chance the scripted teacher picks among equally good actions at random (default 0)")
     g.add_argument("--driver", default=None, choices=("feature", "planner"),
@@ -77,6 +80,7 @@ def _config(args):
                             eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
                             ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
+                            distance_factor=getattr(args, "distance_factor", 3.0),
                             driver=getattr(args, "driver", None) or "feature")
 
 

@@ -78,6 +78,7 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--discrete-features", "lane"], "--discrete-features"),
     (["--discrete-features", "7"], "discrete_features"),
     (["--workers", "0"], "--workers"),
+    (["--distance-factor", "-1"], "distance_factor"),
     (["--max-demos", "10"], "max_demos"),
     (["--json", "/nonexistent-dir/r.json"], "does not exist"),
 ])
@@ -87,6 +88,16 @@ def test_bad_options_are_one_line_errors(argv, message, capsys):
     err = capsys.readouterr().err
     assert err.startswith("cbatui: error:") and message in err
     assert "Traceback" not in err
+
+
+def test_distance_factor_reaches_the_runs(tmp_path):
+    """`--distance-factor` sets CE's tau_dist factor for the methods that ask; 3 (the paper's) if not given."""
+    for argv, factor in (([], 3.0), (["--distance-factor", "10"], 10.0)):
+        out = tmp_path / f"r{factor}.json"
+        assert main(["experiment", "--domain", "toy", "--method", "cba", "--workers", "1", "--json", str(out),
+                     *TINY, *argv]) == 0
+        result = json.loads(out.read_text())
+        assert result["config"]["distance_factor"] == factor
 
 
 def test_help_lists_the_methods(capsys):
