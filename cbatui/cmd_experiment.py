@@ -129,7 +129,7 @@ def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
     for key in ("method", "seeds", "policy", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
-                "quiet_decisions", "patience", "ce_s_thresholds", "teacher_inconsistency", "driver", "domain", "workers",
+                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "teacher_inconsistency", "driver", "domain", "workers",
                 "json", "plots"):
         value = getattr(args, key, None)
         if value is not None and value != "":

@@ -98,6 +98,7 @@ def test_distance_factor_reaches_the_runs(tmp_path):
                      *TINY, *argv]) == 0
         result = json.loads(out.read_text())
         assert result["config"]["distance_factor"] == factor
+        assert f"--distance-factor {factor}" in result["command"]
 
 
 def test_help_lists_the_methods(capsys):
