@@ -13,10 +13,13 @@ demonstration, counts
   nearly every state it claims;
 - **repeats**: requests within 3 decisions of the previous request (the model retrains every 10
   demonstrations, so the next, nearly equal state is judged by the same model);
-- on the highway, the requests per lane.
+- on the highway, the requests per lane;
+- **requests a minute of road** in minutes 3-20 and after minute 20 of each session (road time:
+  the frames that moved, i.e. not those spent waiting for an answer, at the recording's frame rate,
+  or ``--fps`` for recordings without one, such as the experiment's at the highway's 5 a second).
 
 Run:
-    python bench/requests.py RECORDING.jsonl [...] [--json]
+    python bench/requests.py RECORDING.jsonl [...] [--json] [--fps 5]
 
 Example:
     >>> r = summarize(["recordings/sample-cba.jsonl"])
@@ -37,6 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 SATURATED = 0.999
 #: A request this many decisions or fewer after the previous one is a repeat.
 REPEAT_DECISIONS = 3
+#: The windows of road time (minutes) over which requests a minute are reported.
+MINUTE_WINDOWS = ((3.0, 20.0), (20.0, float("inf")))
 
 
 def _share(part, whole):
@@ -60,18 +65,24 @@ def _decision(d, where):
     return decision
 
 
-def summarize(paths) -> dict:
+def summarize(paths, fps=None) -> dict:
     """The request counts over the recordings at ``paths`` (see the module docstring).
 
     A decision is a frame where the agent acted alone or had its request answered (the frames
     spent waiting for the answer are the same decision). A demonstration the teacher took back
-    (a ``withdraw`` record, the app's undo) is not counted.
+    (a ``withdraw`` record, the app's undo) is not counted. ``fps`` is the frame rate of
+    recordings whose header has none; without either, their requests a minute are not counted.
     """
     from wrappers.recording import read_recording
 
+    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+        raise ValueError(f"fps must be a number > 0, got {fps!r}")
     requests, decisions = [], 0
+    road = [0.0] * len(MINUTE_WINDOWS)      # minutes of road in each window, over the recordings
     for path in paths:
         rec = read_recording(path)
+        rate = rec.header.get("fps") or fps
+        moved = 0                            # frames of road so far in this recording
         demos = []  # the index into `requests` of each demonstration (None: not a requested one)
         for r in rec.records:
             kind = r.get("type")
@@ -83,6 +94,8 @@ def summarize(paths) -> dict:
                 continue
             if kind != "frame":
                 continue
+            if r.get("source") != "waiting":
+                moved += 1
             counted = r.get("counted_as")
             request = None
             d = r.get("decision")
@@ -96,9 +109,14 @@ def summarize(paths) -> dict:
                         "decision": decisions, "same": dec.action is not None and dec.action == r.get("action"),
                         "low": not dec.confident, "unfamiliar": not dec.familiar,
                         "saturated": not dec.confident and SATURATED <= dec.confidence_threshold <= 1.0,  # inf: no model yet
-                        "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path)})
+                        "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path),
+                        "minute": None if not rate else (moved - 1) / rate / 60.0})
             if counted in ("initial", "requested", "corrective", "teacher"):
                 demos.append(request)
+        if rate:
+            minutes = moved / rate / 60.0
+            for i, (lo, hi) in enumerate(MINUTE_WINDOWS):
+                road[i] += max(0.0, min(minutes, hi) - lo)
     kept = [q for q in requests if not q["withdrawn"]]
     n = len(kept)
     count = lambda test: sum(1 for q in kept if test(q))
@@ -124,7 +142,14 @@ def summarize(paths) -> dict:
         "redundant_share_saturated": _share(count(lambda q: q["saturated"] and q["same"]), sat),
         "repeats": repeats, "repeat_share": _share(repeats, n),
         "by_lane": by_lane,
+        "requests_per_minute": {_window(lo, hi): None if not road[i] else
+                                count(lambda q: q["minute"] is not None and lo <= q["minute"] < hi) / road[i]
+                                for i, (lo, hi) in enumerate(MINUTE_WINDOWS)},
     }
+
+
+def _window(lo, hi) -> str:
+    return f"{lo:g}-{hi:g}" if hi != float("inf") else f"{lo:g}-"
 
 
 def _pct(x):
@@ -135,11 +160,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("recordings", nargs="+", help="recording files (.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames a second of recordings whose header has none (the experiment's: 5)")
     args = p.parse_args(argv)
     from wrappers.recording import RecordingError
 
     try:
-        r = summarize(args.recordings)
+        r = summarize(args.recordings, fps=args.fps)
     except (OSError, RecordingError, ValueError) as e:
         print(f"bench/requests.py: {e}", file=sys.stderr)
         return 2
@@ -156,6 +183,9 @@ def main(argv=None) -> int:
     if r["by_lane"]:
         print("by lane: " + ", ".join(f"{k}: {v['requests']} ({_pct(v['redundant_share'])} redundant)"
                                       for k, v in r["by_lane"].items()))
+    rpm = r["requests_per_minute"]
+    print("requests a minute of road: " + ", ".join(
+        f"minutes {k}: {'—' if v is None else f'{v:.1f}'}" for k, v in rpm.items()))
     if args.json:
         print(json.dumps(r))
     return 0

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "bench" / "requests.py"
@@ -57,6 +58,33 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
     assert r["low_confidence_only"] + r["both"] == live["low"]
     assert r["unfamiliar_only"] + r["both"] == live["unfamiliar"]
     assert 0 <= r["repeats"] < r["requests"]
+
+
+def test_requests_a_minute_of_road_are_counted_by_the_frame_they_came_on(tmp_path):
+    """At 1 frame a second (the header's), a request on frame f came at minute f / 60."""
+    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
+
+    path = tmp_path / "cp.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
+                                  record_header={"fps": 1.0}, policy="gmm", seed=0)
+    frames, minutes = 0, []
+    for episode in range(6):
+        env.reset(seed=episode)
+        while True:
+            _, _, terminated, truncated, info = env.step()
+            frames += 1
+            if info["cba"]["asked"] and info["cba"]["counted_as"] == "requested":
+                minutes.append((frames - 1) / 60.0)
+            if terminated or truncated:
+                break
+    env.close()
+    assert frames > 20 * 60, "the session must reach the last window"
+    r = requests.summarize([path])
+    expected = sum(1 for m in minutes if 3 <= m < 20) / 17.0
+    assert r["requests_per_minute"]["3-20"] == expected > 0
+    assert r["requests_per_minute"]["20-"] == sum(1 for m in minutes if m >= 20) / (frames / 60.0 - 20)
+    with pytest.raises(ValueError, match="fps must be a number > 0"):
+        requests.summarize([path], fps=0)
 
 
 def test_the_command_line_reads_the_sample_recording_and_refuses_a_bad_file(tmp_path):
