@@ -12,9 +12,10 @@ For each classifier and each number of demonstrations it prints:
   from the previous component counts): the median wall time, the worst, and the median CPU time
   of the process (on a busy machine the wall time grows with the load; the CPU time does not).
 
-The targets of issue 2 (teaching runs at 5 fps, one frame is 200 ms) are checked at the end:
-GMM ``decide`` p99 <= 1 ms at 1000 demonstrations and within 3x of the bare scoring call, and GMM
-retraining with thresholds <= 300 ms at 1000 demonstrations.
+The targets of issues 2 and 11 (teaching runs at 5 fps, one frame is 200 ms) are checked at the
+end, for the GMM and for the default policy (`cba.DEFAULT_POLICY`, the extra trees), each when it
+was run: ``decide`` p99 <= 1 ms at 1000 demonstrations and within 3x of the bare scoring call,
+and retraining with thresholds <= 300 ms at 1000 demonstrations.
 
 The data: states ``(lane, d_left, d_centre, d_right)`` with lane in 0..4 and distances in
 [-25, 25] (sensor noise, clipped), actions 0 forward / 1 left / 2 right from a scripted driver
@@ -23,7 +24,7 @@ the labels replaced at random (an inconsistent teacher).
 
 Usage::
 
-    python bench/core.py                       # all four classifiers at 300, 1000, 3000, 10000
+    python bench/core.py                       # every built-in classifier at 300, 1000, 3000, 10000
     python bench/core.py --classifiers gmm --sizes 300 1000 --json
     python bench/core.py --threads 1           # limit BLAS/OpenMP threads (see docs/core.md)
 """
@@ -129,17 +130,23 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
 
 
 def check_targets(rows):
-    """The issue's targets, as (name, measured, limit, met) for the GMM rows at 1000 demonstrations."""
+    """The issue's targets, as (name, measured, limit, met), at 1000 demonstrations: for the GMM (the
+    paper's policy) and for `cba.DEFAULT_POLICY` (the extra trees), for each that was run."""
+    from cba import DEFAULT_POLICY
+
+    names = {"gmm": "GMM", DEFAULT_POLICY: DEFAULT_POLICY + " (the default)"}
     out = []
     for r in rows:
-        if r["classifier"] == "gmm" and r["demonstrations"] == 1000:
-            out += [("GMM decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
-                    ("GMM decide p99 at 1000, thread CPU time (us)", r["decide_cpu_p99_us"], 1000.0,
-                     r["decide_cpu_p99_us"] <= 1000.0),
-                    ("GMM decide / bare score, p99", r["ratio_p99"], 3.0, r["ratio_p99"] <= 3.0),
-                    ("GMM decide / bare score, p50", r["ratio_p50"], 3.0, r["ratio_p50"] <= 3.0),
-                    ("GMM retrain at 1000 (ms, median)", r["retrain_ms"], 300.0, r["retrain_ms"] <= 300.0),
-                    ("GMM fit from scratch at 1000 (ms)", r["fit_ms"], 300.0, r["fit_ms"] <= 300.0)]
+        name = names.get(r["classifier"])
+        if name is None or r["demonstrations"] != 1000:
+            continue
+        out += [(f"{name} decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
+                (f"{name} decide p99 at 1000, thread CPU time (us)", r["decide_cpu_p99_us"], 1000.0,
+                 r["decide_cpu_p99_us"] <= 1000.0),
+                (f"{name} decide / bare score, p99", r["ratio_p99"], 3.0, r["ratio_p99"] <= 3.0),
+                (f"{name} decide / bare score, p50", r["ratio_p50"], 3.0, r["ratio_p50"] <= 3.0),
+                (f"{name} retrain at 1000 (ms, median)", r["retrain_ms"], 300.0, r["retrain_ms"] <= 300.0),
+                (f"{name} fit from scratch at 1000 (ms)", r["fit_ms"], 300.0, r["fit_ms"] <= 300.0)]
     return out
 
 

@@ -595,6 +595,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             self._forest = _is_single_output_forest(self.estimator_)
             if self.out_of_bag:
                 self.oob_tables_ = _oob_tables(self.estimator_, X, y)
+                self._flat = _FlatForest(self.estimator_, self.oob_tables_)
         return self
 
     def predict_proba(self, X):
@@ -615,7 +616,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if self.estimator_ is None:
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int)
         if self.oob_tables_ is not None:
-            P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
+            if n <= _FLAT_ROWS:  # a decision: all trees at once
+                P, Q = self._flat.proba(X)
+            else:
+                P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
             idx = P.argmax(axis=1)
             conf = Q[np.arange(n), idx]
         elif self._proba:
@@ -701,6 +705,51 @@ def _forest_oob_proba(forest, tables, X):
         out += table[tree.tree_.apply(X32)]
     out /= len(tables)
     return out[:, :k], out[:, k:]
+
+
+#: Up to this many rows, an out-of-bag forest is descended all trees at once (`_FlatForest`);
+#: with more, tree by tree, which is then faster (2000 rows: 12 ms against 37).
+_FLAT_ROWS = 16
+
+
+class _FlatForest:
+    """All trees of a fitted forest as one array of nodes, descended together, a level a step.
+
+    A scikit-learn tree's ``apply`` costs about 10 us a call whatever the rows, so one query
+    through 50 trees takes ~0.6 ms tree by tree and ~0.3 ms here. Each row reaches the same leaves
+    (a leaf is its own two children; a split sends x to the right when x > threshold, as
+    scikit-learn does, comparing the float32 row with the float64 threshold), and the tables are
+    summed in the same order as `_forest_oob_proba`, so the result is identical.
+    """
+
+    def __init__(self, forest, tables):
+        trees = [e.tree_ for e in forest.estimators_]
+        offsets = np.cumsum([0] + [t.node_count for t in trees])[:-1]
+        feature, threshold, children = [], [], []
+        for t, o in zip(trees, offsets):
+            leaf = t.children_left < 0
+            ids = np.arange(t.node_count) + o
+            children.append(np.c_[np.where(leaf, ids, t.children_left + o), np.where(leaf, ids, t.children_right + o)])
+            feature.append(np.where(leaf, 0, t.feature))
+            threshold.append(t.threshold)
+        self.roots = offsets.astype(np.intp)
+        self.feature = np.concatenate(feature).astype(np.intp)
+        self.threshold = np.concatenate(threshold)
+        self.children = np.concatenate(children).astype(np.intp)
+        self.depth = max(t.max_depth for t in trees)
+        self.table = np.concatenate(tables)
+        self.k = int(forest.n_classes_)
+
+    def proba(self, X):
+        """`_forest_oob_proba`'s two arrays for the rows of X."""
+        X32 = np.ascontiguousarray(X, dtype=np.float32)
+        node = np.repeat(self.roots[None, :], len(X32), axis=0)
+        rows = np.arange(len(X32))[:, None]
+        for _ in range(self.depth):
+            right = X32[rows, self.feature[node]] > self.threshold[node]
+            node = self.children[node, right.astype(np.intp)]
+        out = self.table[node].sum(axis=1) / len(self.roots)
+        return out[:, :self.k], out[:, self.k:]
 
 
 def make_classifier(policy, *, seed=0, start_components=None, discrete_features=None):

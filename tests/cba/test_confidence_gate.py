@@ -149,6 +149,33 @@ def test_the_out_of_bag_confidence_counts_the_left_out_demonstrations_in_each_le
 
 
 @pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_few_rows_descend_all_trees_at_once_to_the_same_numbers(name, seed):
+    """Up to 16 rows take `_FlatForest` (every tree at once), more the trees one by one: the
+    actions, confidences and boundaries are the same to the bit, on driving-shaped data with a
+    discrete lane, three actions, repeated states and queries on the split values themselves."""
+    from cba.classifiers import _FLAT_ROWS
+
+    rng = np.random.default_rng(seed)
+    X = np.c_[rng.integers(0, 5, 400), np.round(rng.uniform(-25, 25, (400, 3)), 1)]
+    X[200:220] = X[0]                                   # repeated states
+    y = np.where(X[:, 2] < -3 + 2 * X[:, 0], 1 + (X[:, 0] > 2), 0)
+    flip = rng.random(400) < 0.1                        # label noise
+    y[flip] = rng.integers(0, 3, int(flip.sum()))
+    clf = make_classifier(name, seed=seed).fit(X, y)
+    Q = np.r_[rng.normal(0, 12, (60, 4)), X[:20]]
+    tree = clf.estimator_.estimators_[0].tree_
+    Q[0, tree.feature[0]] = tree.threshold[0]           # exactly on the root's split
+    batch = clf.classify(Q)
+    assert len(Q) > _FLAT_ROWS
+    for size in (1, 3, _FLAT_ROWS):
+        for lo in range(0, len(Q), size):
+            part = clf.classify(Q[lo:lo + size])
+            for whole, piece in zip(batch, part):
+                np.testing.assert_array_equal(piece, whole[lo:lo + size])
+
+
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
 def test_the_out_of_bag_confidence_is_deterministic_and_the_wrapper_clones(name):
     rng = np.random.default_rng(7)
     X, y = rng.normal(0, 1, (150, 2)), rng.integers(0, 2, 150)
