@@ -15,8 +15,9 @@ demonstration, counts
   demonstrations, so the next, nearly equal state is judged by the same model);
 - on the highway, the requests per lane;
 - **requests a minute of road** in minutes 3-20 and after minute 20 of each session (road time:
-  the frames that moved, i.e. not those spent waiting for an answer, at the recording's frame rate,
-  or ``--fps`` for recordings without one, such as the experiment's at the highway's 5 a second).
+  the frames that moved, i.e. not those spent waiting for an answer, each 1/fps s at the frame
+  rate then in force: the header's, changed by the app's ``fps`` events; ``--fps`` for a
+  recording whose header has none).
 
 Run:
     python bench/requests.py RECORDING.jsonl [...] [--json] [--fps 5]
@@ -81,11 +82,15 @@ def summarize(paths, fps=None) -> dict:
     road = [0.0] * len(MINUTE_WINDOWS)      # minutes of road in each window, over the recordings
     for path in paths:
         rec = read_recording(path)
-        rate = rec.header.get("fps") or fps
-        moved = 0                            # frames of road so far in this recording
+        rate = _rate(rec.header.get("fps", fps), f"{path}: header fps") or fps
+        base, moved = (0.0 if rate else None), 0   # road minutes at the last rate change, frames since
         demos = []  # the index into `requests` of each demonstration (None: not a requested one)
         for r in rec.records:
             kind = r.get("type")
+            if kind == "fps" and base is not None:
+                base, moved = base + moved / rate / 60.0, 0
+                rate = _rate(r.get("fps"), f"{path}: fps event at frame {r.get('frame')}")
+                continue
             if kind == "withdraw":
                 if demos:
                     i = demos.pop()
@@ -94,6 +99,7 @@ def summarize(paths, fps=None) -> dict:
                 continue
             if kind != "frame":
                 continue
+            start = None if base is None else base + moved / rate / 60.0
             if r.get("source") != "waiting":
                 moved += 1
             counted = r.get("counted_as")
@@ -110,11 +116,11 @@ def summarize(paths, fps=None) -> dict:
                         "low": not dec.confident, "unfamiliar": not dec.familiar,
                         "saturated": not dec.confident and SATURATED <= dec.confidence_threshold <= 1.0,  # inf: no model yet
                         "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path),
-                        "minute": None if not rate else (moved - 1) / rate / 60.0})
+                        "minute": start})
             if counted in ("initial", "requested", "corrective", "teacher"):
                 demos.append(request)
-        if rate:
-            minutes = moved / rate / 60.0
+        if base is not None:
+            minutes = base + moved / rate / 60.0
             for i, (lo, hi) in enumerate(MINUTE_WINDOWS):
                 road[i] += max(0.0, min(minutes, hi) - lo)
     kept = [q for q in requests if not q["withdrawn"]]
@@ -148,6 +154,15 @@ def summarize(paths, fps=None) -> dict:
     }
 
 
+def _rate(x, where):
+    """A frame rate read from a recording: None, or a number > 0 (else a ValueError naming where)."""
+    if x is None:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not x > 0:
+        raise ValueError(f"{where} must be a number > 0, got {x!r}")
+    return float(x)
+
+
 def _window(lo, hi) -> str:
     return f"{lo:g}-{hi:g}" if hi != float("inf") else f"{lo:g}-"
 
@@ -161,7 +176,7 @@ def main(argv=None) -> int:
     p.add_argument("recordings", nargs="+", help="recording files (.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     p.add_argument("--fps", type=float, default=None,
-                   help="frames a second of recordings whose header has none (the experiment's: 5)")
+                   help="frames a second of a recording whose header has none")
     args = p.parse_args(argv)
     from wrappers.recording import RecordingError
 

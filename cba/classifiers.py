@@ -616,8 +616,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if self.estimator_ is None:
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int)
         if self.oob_tables_ is not None:
-            if n <= _FLAT_ROWS:  # a decision: all trees at once
-                P, Q = self._flat.proba(X)
+            if not np.isfinite(X).all():
+                raise ValueError("SklearnConfidenceClassifier: the out-of-bag confidence needs finite states "
+                                 "(a NaN or infinity in X)")
+            flat = getattr(self, "_flat", None)  # None: unpickled from before it existed
+            if flat is not None and n <= _FLAT_ROWS:  # a decision: all trees at once
+                P, Q = flat.proba(X)
             else:
                 P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
             idx = P.argmax(axis=1)

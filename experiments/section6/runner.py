@@ -471,14 +471,16 @@ def _worker(kind, args, config, domain, queue):
 
 
 def code_version() -> dict:
-    """The git commit of the code that ran, and whether the algorithm or the road had local changes."""
+    """The git commit of the code that ran, and whether the algorithm, the wrappers, the harness or its
+    command line had local changes."""
     import subprocess
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                                 timeout=10).stdout.strip() or None
-        dirty = subprocess.run(["git", "status", "--porcelain", "cba", "wrappers/highway", "experiments/section6"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "cba", "wrappers", "experiments/section6",
+                                "cbatui/cmd_experiment.py"],
                                cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}

@@ -61,30 +61,77 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
 
 
 def test_requests_a_minute_of_road_are_counted_by_the_frame_they_came_on(tmp_path):
-    """At 1 frame a second (the header's), a request on frame f came at minute f / 60."""
+    """At 1 frame a second (the header's), a request after f frames of road came at minute f / 60;
+    the frames spent waiting for an answer are not road, and withdrawn requests do not count."""
     from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
 
+    class Slow(ScriptedTeacher):
+        """Answers each request on its third call (two frames waiting)."""
+        waited = 0
+
+        def __call__(self, obs, info):
+            if self.waited < 2:
+                self.waited += 1
+                return None
+            self.waited = 0
+            return super().__call__(obs, info)
+
     path = tmp_path / "cp.jsonl"
-    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), Slow(cartpole_expert), record=path,
                                   record_header={"fps": 1.0}, policy="gmm", seed=0)
-    frames, minutes = 0, []
+    road, minutes, waiting, withdrawn = 0, [], 0, 0
     for episode in range(6):
         env.reset(seed=episode)
         while True:
             _, _, terminated, truncated, info = env.step()
-            frames += 1
-            if info["cba"]["asked"] and info["cba"]["counted_as"] == "requested":
-                minutes.append((frames - 1) / 60.0)
+            cba = info["cba"]
+            if cba["source"] == "waiting":
+                waiting += 1
+                continue
+            if cba["asked"] and cba["counted_as"] == "requested":
+                if len(minutes) % 5 == 2:
+                    env.withdraw()
+                    withdrawn += 1
+                    minutes.append(None)
+                else:
+                    minutes.append(road / 60.0)
+            road += 1
             if terminated or truncated:
                 break
     env.close()
-    assert frames > 20 * 60, "the session must reach the last window"
+    assert road > 20 * 60 and waiting > 0 and withdrawn > 0, "the session must reach the last window"
     r = requests.summarize([path])
-    expected = sum(1 for m in minutes if 3 <= m < 20) / 17.0
-    assert r["requests_per_minute"]["3-20"] == expected > 0
-    assert r["requests_per_minute"]["20-"] == sum(1 for m in minutes if m >= 20) / (frames / 60.0 - 20)
+    kept = [m for m in minutes if m is not None]
+    assert r["requests_per_minute"]["3-20"] == sum(1 for m in kept if 3 <= m < 20) / 17.0 > 0
+    assert r["requests_per_minute"]["20-"] == sum(1 for m in kept if m >= 20) / (road / 60.0 - 20)
     with pytest.raises(ValueError, match="fps must be a number > 0"):
         requests.summarize([path], fps=0)
+
+
+def test_a_change_of_frame_rate_changes_the_road_minutes(tmp_path):
+    """The app's ``fps`` events: frames after one take 1/new-rate seconds each; a bad rate is named."""
+    lines = (ROOT / "recordings" / "sample-cba.jsonl").read_text().splitlines()
+    header = json.loads(lines[0])
+    frames = [i for i, line in enumerate(lines) if json.loads(line).get("type") == "frame"]
+    header["fps"] = 1.0
+    half = frames[len(frames) // 2]
+    slow = [json.dumps(header)] + lines[1:half] + [json.dumps({"type": "fps", "frame": 0, "fps": 0.05})] + lines[half:]
+    (tmp_path / "slow.jsonl").write_text("\n".join(slow) + "\n")
+    (tmp_path / "same.jsonl").write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    moved = [json.loads(lines[i]).get("source") != "waiting" for i in frames]
+    before, after = sum(moved[:len(frames) // 2]), sum(moved[len(frames) // 2:])
+    minutes = before / 60.0 + after / 0.05 / 60.0
+    assert minutes > 20, "the slowed half must reach the last window"
+    r = requests.summarize([tmp_path / "slow.jsonl"])
+    kept = r["requests"]
+    assert kept > 0 and r["requests_per_minute"]["20-"] is not None
+    same = requests.summarize([tmp_path / "same.jsonl"])
+    assert same["requests_per_minute"]["20-"] is None                     # 1 fps throughout: under 20 minutes
+    bad = [json.dumps(header)] + lines[1:half] + [json.dumps({"type": "fps", "frame": 0, "fps": "fast"})] + lines[half:]
+    (tmp_path / "bad.jsonl").write_text("\n".join(bad) + "\n")
+    p = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "bad.jsonl")], capture_output=True, text=True)
+    assert p.returncode == 2 and "fps event at frame 0 must be a number > 0, got 'fast'" in p.stderr
+    assert "Traceback" not in p.stderr
 
 
 def test_the_command_line_reads_the_sample_recording_and_refuses_a_bad_file(tmp_path):

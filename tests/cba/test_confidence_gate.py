@@ -175,6 +175,17 @@ def test_a_few_rows_descend_all_trees_at_once_to_the_same_numbers(name, seed):
                 np.testing.assert_array_equal(piece, whole[lo:lo + size])
 
 
+def test_a_non_finite_state_is_refused_whatever_the_rows():
+    """The all-at-once descent and the tree-by-tree one would treat a NaN differently: refused."""
+    rng = np.random.default_rng(11)
+    clf = make_classifier("extra-trees").fit(rng.normal(0, 1, (60, 2)), rng.integers(0, 2, 60))
+    for rows in (1, 40):
+        Q = rng.normal(0, 1, (rows, 2))
+        Q[0, 1] = np.nan
+        with pytest.raises(ValueError, match="needs finite states"):
+            clf.classify(Q)
+
+
 @pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
 def test_the_out_of_bag_confidence_is_deterministic_and_the_wrapper_clones(name):
     rng = np.random.default_rng(7)
