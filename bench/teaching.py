@@ -70,7 +70,8 @@ async def _run(args) -> dict:
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments)
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
     model = PersonModel() if args.person == "typical" else PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0)
-    person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode)
+    person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode,
+                             sees=args.sees)
     per_minute = int(round(60 * args.fps))
     evaluations, minutes_to = [], None
     asks = []                     # (frame, agent's own action == the person's, at the ask)
@@ -136,7 +137,7 @@ async def _run(args) -> dict:
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "learner": learner_options,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees, "learner": learner_options,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
@@ -182,6 +183,9 @@ def main(argv=None) -> int:
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")
+    p.add_argument("--sees", choices=("screen", "state"), default="screen",
+                   help="a diagnosis: the person's distances from the noise-free state instead of the screen "
+                        "(default screen, what a person sees)")
     p.add_argument("--wait-retrains", action="store_true",
                    help="hold the road while a retrain runs (deterministic given the seed; the app does not wait)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")

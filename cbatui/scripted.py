@@ -191,9 +191,13 @@ class SimulatedPerson:
 
     Use: ``key = person.key_before_tick()``, press it, ``app.tick()``, ``person.observe(app)``.
     Counts: `pressed`, `wrong`, `undos`, `corrections`, `answers`.
+
+    ``sees="state"`` is a diagnosis, not a person: the distances come from the env's noise-free
+    state (``app.info["true_features"]``, what the experiment's scripted teacher reads) instead of
+    the screen; the lane, whether a decision is due and the panel are still read off the screen.
     """
 
-    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba"):
+    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba", sees="screen"):
         import numpy as np
 
         from cbatui.keys import HIGHWAY_KEYS
@@ -203,6 +207,9 @@ class SimulatedPerson:
         self.rng = np.random.default_rng(seed)
         self.frame_ms = 1000.0 / float(fps)
         self.method = method
+        if sees not in ("screen", "state"):
+            raise ValueError(f"SimulatedPerson: sees must be 'screen' or 'state', got {sees!r}")
+        self.sees = sees
         self._keys = HIGHWAY_KEYS
         self.t = 0                 # frames ticked
         self._queue = []           # (due frame, key name, what) the person will press
@@ -248,6 +255,10 @@ class SimulatedPerson:
 
         self.t += 1
         road = read_road(app.query_one("#road").render().plain)
+        if road is not None and self.sees == "state":
+            true = (getattr(app, "info", None) or {}).get("true_features")
+            if true is not None:
+                road = (road[0], [float(road[0])] + [float(x) for x in list(true)[1:]], road[2])
         panel = status_lines(app.status_view())  # the panel's lines as shown
         words, message = panel[1], panel[-1]
         seen, self._seen = self._seen, road

@@ -619,6 +619,38 @@ async def test_the_simulated_person_teaches_through_the_screen(tmp_path):
     assert check_recording(path).mismatches == 0
 
 
+async def test_a_person_who_sees_the_state_answers_by_the_noise_free_distances(tmp_path):
+    """`SimulatedPerson(sees="state")`, bench/teaching.py's diagnosis: each answer is the rule's
+    action on the env's noise-free state at the ask (a perfect person: the key at the next frame)."""
+    from cbatui.scripted import PersonModel, SimulatedPerson
+    from wrappers.highway import FeatureDriver
+
+    with pytest.raises(ValueError, match="sees must be 'screen' or 'state', got 'eyes'"):
+        SimulatedPerson(FeatureDriver(), sees="eyes")
+    app, _ = make_app(tmp_path, "ce_m", init_demos=0)
+    driver = FeatureDriver()
+    person = SimulatedPerson(driver, model=PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0),
+                             sees="state", method="ce_m")
+    asks, was_waiting = [], False
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(150):
+            key = person.key_before_tick()
+            if key is not None:
+                app.simulate_key(key)
+                await pilot.pause(0)
+            app.tick()
+            await pilot.pause(0)
+            if app.retrain_due:
+                app._maybe_retrain()
+                await app.workers.wait_for_complete()
+            if app.waiting and not was_waiting:  # a new ask: what the rule says on the true state
+                asks.append(driver.rule_action(app.info["true_features"]))
+            was_waiting = app.waiting
+            person.observe(app)
+    got = [d.action for d in app.wrapper.learner.demonstrations if d.source == "requested"]
+    assert person.answers >= 5 and got == asks[:len(got)] and len(asks) - len(got) <= 1
+
+
 async def test_the_undo_message_stays_while_the_agent_waits_again(tmp_path):
     app, path = make_app(tmp_path, "ce_m", init_demos=0)  # nothing learned: the agent asks at once
     async with app.run_test(size=MIN_SIZE) as pilot:
