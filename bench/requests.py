@@ -76,19 +76,21 @@ def summarize(paths, fps=None) -> dict:
     """
     from wrappers.recording import read_recording
 
-    if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
-        raise ValueError(f"fps must be a number > 0, got {fps!r}")
+    fps = _rate(fps, "fps")
     requests, decisions = [], 0
     road = [0.0] * len(MINUTE_WINDOWS)      # minutes of road in each window, over the recordings
     for path in paths:
         rec = read_recording(path)
-        rate = _rate(rec.header.get("fps", fps), f"{path}: header fps") or fps
+        rate = _rate(rec.header.get("fps"), f"{path}: header fps") or fps
         base, moved = (0.0 if rate else None), 0   # road minutes at the last rate change, frames since
+
+        def road_minutes():
+            return base + moved / rate / 60.0
         demos = []  # the index into `requests` of each demonstration (None: not a requested one)
         for r in rec.records:
             kind = r.get("type")
             if kind == "fps" and base is not None:
-                base, moved = base + moved / rate / 60.0, 0
+                base, moved = road_minutes(), 0
                 rate = _rate(r.get("fps"), f"{path}: fps event at frame {r.get('frame')}")
                 continue
             if kind == "withdraw":
@@ -99,7 +101,7 @@ def summarize(paths, fps=None) -> dict:
                 continue
             if kind != "frame":
                 continue
-            start = None if base is None else base + moved / rate / 60.0
+            start = None if base is None else road_minutes()
             if r.get("source") != "waiting":
                 moved += 1
             counted = r.get("counted_as")
@@ -120,7 +122,7 @@ def summarize(paths, fps=None) -> dict:
             if counted in ("initial", "requested", "corrective", "teacher"):
                 demos.append(request)
         if base is not None:
-            minutes = base + moved / rate / 60.0
+            minutes = road_minutes()
             for i, (lo, hi) in enumerate(MINUTE_WINDOWS):
                 road[i] += max(0.0, min(minutes, hi) - lo)
     kept = [q for q in requests if not q["withdrawn"]]

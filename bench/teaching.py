@@ -137,7 +137,8 @@ async def _run(args) -> dict:
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees, "learner": learner_options,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees,
+        "learner": learner_options,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
