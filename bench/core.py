@@ -7,7 +7,8 @@ For each classifier and each number of demonstrations it prints:
   row), measured in the same run on the same queries, and the ratio decide / bare;
 - the same two as thread CPU time (``--json`` only: ``*_cpu_*``): on a busy machine the wall-clock
   p99 is the scheduler's time slice, not the code;
-- retraining time (classifier plus both thresholds): ``fit`` from scratch, and ``retrain`` after
+- retraining time (classifier plus both thresholds): ``fit`` from scratch (after a warm-up fit on 20
+  points, so that importing scikit-learn's modules is not counted), and ``retrain`` after
   ``retrain_every`` (10) new demonstrations, as during teaching (the GMM's BIC search then starts
   from the previous component counts): the median wall time, the worst, and the median CPU time
   of the process (on a busy machine the wall time grows with the load; the CPU time does not).
@@ -86,6 +87,8 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
     """Time one classifier at ``n`` demonstrations; returns a row (times in ms and us)."""
     X, y = driving_demonstrations(n + retrain_every * repeats, seed=seed)
     Q, _ = driving_demonstrations(queries, seed=seed + 1)
+    # a first fit imports the classifier's scikit-learn modules (~1-2 s): not the fit's own cost
+    CBALearner(policy, seed=seed, auto_retrain=False).fit(X[:20], y[:20])
     t0 = time.perf_counter()
     learner = CBALearner(policy, seed=seed, retrain_every=retrain_every, auto_retrain=False).fit(X[:n], y[:n])
     fit_ms = (time.perf_counter() - t0) * 1e3
