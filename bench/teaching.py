@@ -25,6 +25,7 @@ Usage::
     python bench/teaching.py                      # cba, 5 fps, 300 initial demonstrations, 20 min budget
     python bench/teaching.py --seed 1 --json      # the last line is one JSON object
     python bench/teaching.py --mode cd --fps 2
+    python bench/teaching.py --autonomy 0.7       # the knob turned up: the agent asks less
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ async def _run(args) -> dict:
 
     record = Path(tempfile.mkdtemp()) / f"teaching-{args.mode}-{args.seed}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
-                           policy=args.policy, made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
+                           policy=args.policy, autonomy=args.autonomy, made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
                                                        "reading the screen, through Textual's Pilot",
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
@@ -130,6 +131,7 @@ async def _run(args) -> dict:
         counts = wrapper.learner.demonstration_counts()
         opts = wrapper.learner.options  # as resolved (the policy's own distance factor, ...)
         learner_options = {k: getattr(opts, k) for k in ("policy", "confidence", "distance_factor", "retrain_every")}
+        learner_options["autonomy"] = float(wrapper.learner.autonomy)
         collisions = app.collisions
         await app.workers.wait_for_complete()
         spans = sorted(1000.0 * (b - a) for a, b in app.retrain_spans)
@@ -166,6 +168,8 @@ def _confidence(text):
 
 
 def main(argv=None) -> int:
+    from cbatui.cli import unit_interval
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
     p.add_argument("--seed", type=int, default=0)
@@ -181,6 +185,9 @@ def main(argv=None) -> int:
                         "default: the mode's)")
     p.add_argument("--distance-factor", type=float, default=None,
                    help="tau_dist's factor (default: the policy's, 10 for the forests, 3 for the GMM)")
+    p.add_argument("--autonomy", type=unit_interval, default=0.5,
+                   help="the app's autonomy knob, as `cbatui teach --autonomy`: 0.5 the learned thresholds "
+                        "(default), above asks less, below more")
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")

@@ -49,3 +49,10 @@ def test_without_waiting_frames_run_on_the_previous_model_during_a_retrain():
     assert r["waited_for_retrains"] is False and r["retrains"] >= 2
     assert r["frames_during_retrains"] >= 1  # fitting 50 trees outlasts one pass of the loop
     assert "frames ran on the previous model meanwhile" in text
+
+
+def test_the_knob_reaches_the_app_at_one_the_agent_never_asks():
+    _, r = _run("--wait-retrains", "--policy", "extra-trees", "--autonomy", "1")
+    assert r["learner"]["autonomy"] == 1.0
+    assert r["requests"] == 0 and r["counts"]["requested"] == 0
+    assert r["counts"]["initial"] == 20
