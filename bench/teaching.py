@@ -26,6 +26,7 @@ Usage::
     python bench/teaching.py --seed 1 --json      # the last line is one JSON object
     python bench/teaching.py --mode cd --fps 2
     python bench/teaching.py --autonomy 0.7       # the knob turned up: the agent asks less
+    python bench/teaching.py --features ahead     # the distances to the cars ahead, not the paper's
 """
 
 from __future__ import annotations
@@ -62,17 +63,19 @@ async def _run(args) -> dict:
     from wrappers.autonomy import observation_flattener
     from wrappers.highway import FeatureDriver, evaluate_segments
 
+    env_kwargs = {"features": args.features} if args.features != "nearest" else None
     record = Path(tempfile.mkdtemp()) / f"teaching-{args.mode}-{args.seed}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
-                           policy=args.policy, autonomy=args.autonomy, made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
-                                                       "reading the screen, through Textual's Pilot",
+                           policy=args.policy, autonomy=args.autonomy, env_kwargs=env_kwargs,
+                           made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
+                                   "reading the screen, through Textual's Pilot",
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
-    teacher = evaluate_segments(FeatureDriver(), segments=args.segments)
+    teacher = evaluate_segments(FeatureDriver(), segments=args.segments, config=env_kwargs)
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
     model = PersonModel() if args.person == "typical" else PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0)
     person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode,
-                             sees=args.sees)
+                             sees=args.sees, features=args.features)
     per_minute = int(round(60 * args.fps))
     evaluations, minutes_to = [], None
     asks = []                     # (frame, agent's own action == the person's, at the ask)
@@ -114,7 +117,7 @@ async def _run(args) -> dict:
             if frame % per_minute == 0 and wrapper.learner.trained_on:
                 classify = wrapper.learner.model.classifier.classify  # the model in force (act_batch's call)
                 r = evaluate_segments(lambda obs, infos: classify(np.stack([flat(o) for o in obs]))[0],
-                                      segments=args.segments, batched=True)
+                                      segments=args.segments, config=env_kwargs, batched=True)
                 tv = lane_tv(r["lane_preference"], teacher["lane_preference"])
                 minute = frame // per_minute
                 evaluations.append({"minute": minute, "collision_percent": r["collision_percent"],
@@ -140,6 +143,7 @@ async def _run(args) -> dict:
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
         "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees,
+        "features": args.features,
         "learner": learner_options,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
@@ -188,6 +192,10 @@ def main(argv=None) -> int:
     p.add_argument("--autonomy", type=unit_interval, default=0.5,
                    help="the app's autonomy knob, as `cbatui teach --autonomy`: 0.5 the learned thresholds "
                         "(default), above asks less, below more")
+    p.add_argument("--features", choices=("nearest", "ahead"), default="nearest",
+                   help="the highway's distance features (its config key 'features'): nearest, the paper's (the "
+                        "car nearest by absolute distance, ahead or behind), or ahead (the nearest not wholly "
+                        "behind the agent); the person counts the same cars")
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")

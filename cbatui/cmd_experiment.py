@@ -57,6 +57,9 @@ def add_arguments(parser):
     g.add_argument("--driver", default=None, choices=("feature", "planner"),
                    help="the highway's scripted teacher: feature (FeatureDriver, a function of the noise-free "
                         "state; default) or planner (ScriptedDriver, plans over every car and their speeds)")
+    g.add_argument("--features", default="nearest", choices=("nearest", "ahead"),
+                   help="the highway's distance features: nearest (the paper's: the car nearest by absolute "
+                        "distance, ahead or behind; default) or ahead (the nearest not wholly behind the agent)")
     g.add_argument("--domain", default="highway", choices=("highway", "toy"),
                    help="highway (the paper's road, default) or toy (a tiny stand-in for tests)")
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
@@ -76,7 +79,11 @@ def _config(args):
     except ValueError:
         raise CLIError(f"--discrete-features must be column numbers separated by commas, got "
                        f"{args.discrete_features!r}") from None
-    return ExperimentConfig(policy=args.policy, initial_demos=args.initial_demos, eval_every=args.eval_every,
+    features = getattr(args, "features", "nearest")
+    if features != "nearest" and getattr(args, "domain", "highway") != "highway":
+        raise CLIError("--features is the highway's setting; the toy road has no such option")
+    env = {"features": features} if features != "nearest" else {}
+    return ExperimentConfig(policy=args.policy, env_kwargs=env, initial_demos=args.initial_demos, eval_every=args.eval_every,
                             eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
                             ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
@@ -129,8 +136,8 @@ def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
     for key in ("method", "seeds", "policy", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
-                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "teacher_inconsistency", "driver", "domain", "workers",
-                "json", "plots"):
+                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "teacher_inconsistency", "driver", "features", "domain",
+                "workers", "json", "plots"):
         value = getattr(args, key, None)
         if value is not None and value != "":
             parts += ["--" + key.replace("_", "-"), str(value)]

@@ -100,7 +100,9 @@ def _evaluator(env_id, env_kwargs, episodes, segments=10):
 
         if segments < 1:
             raise CLIError("--eval-segments must be at least 1")
-        return partial(evaluate_segments, segments=segments), partial(evaluate_segments, segments=segments, batched=True)
+        config = dict(env_kwargs or {}) or None  # the session's road settings (features, noise, ...)
+        return (partial(evaluate_segments, segments=segments, config=config),
+                partial(evaluate_segments, segments=segments, config=config, batched=True))
     if episodes < 1:
         raise CLIError("--eval-episodes must be at least 1")
     from functools import partial

@@ -115,12 +115,15 @@ _UNITS_PER_COL = 0.5      # one column is 1.25 m, half a distance unit
 _RANGE = 25.0             # the state's distances are clipped to +-25 units
 
 
-def read_road(text: str):
+def read_road(text: str, features: str = "nearest"):
     """What a person reads off the road as the app shows it (`cbatui.road.road_text`'s plain text):
     ``(lane, features, on_lane)``, the agent's lane 0..4, the signed distance [units] to the nearest
     car by absolute distance in each traffic lane (none in sight: 25; the view shows 6 units
     behind to 33 ahead, to half a unit), and whether the agent sits on a lane (not mid-change:
     a decision is due). None when no agent is drawn.
+
+    ``features`` is the env's config key of that name: with ``"ahead"`` a car wholly behind the
+    agent (centre 2 units or more behind) is not counted, as the env does not count it.
 
     Example:
         >>> from cbatui.road import road_text
@@ -129,8 +132,14 @@ def read_road(text: str):
         >>> lane, features, on_lane = read_road(road_text("\\n".join(render_road(view))).plain)
         >>> lane, features, on_lane
         (2, [2.0, -2.0, 5.0, 25.0], True)
+        >>> read_road(road_text("\\n".join(render_road(view))).plain, features="ahead")[1]
+        [2.0, 25.0, 5.0, 25.0]
     """
     import re
+
+    if features not in ("nearest", "ahead"):
+        raise ValueError(f"read_road: features must be 'nearest' or 'ahead', got {features!r}")
+    ahead_only = features == "ahead"
 
     lines = text.split("\n")
     row = col = None
@@ -143,7 +152,7 @@ def read_road(text: str):
         return None
     on_lane = row % 2 == 1  # lane rows are 1, 3, .., 9; mid-change the agent is on a divider
     lane = (row - 1) // 2 if on_lane else row // 2
-    features = [float(lane)]
+    read = [float(lane)]
     for traffic in (1, 2, 3):
         line = lines[1 + 2 * traffic] if 1 + 2 * traffic < len(lines) else ""
         centres = []
@@ -157,9 +166,11 @@ def read_road(text: str):
         ds = [(c - col) * _UNITS_PER_COL for c in centres]
         if traffic == lane and on_lane and "[**>" in lines[row] and not any(abs(x) <= 2.5 for x in ds):
             ds.append(0.0)  # touching a car the agent's glyph hides
+        if ahead_only:
+            ds = [x for x in ds if x > -2.0]  # a car length: wholly behind
         d = min(ds, key=abs) if ds else _RANGE
-        features.append(float(max(-_RANGE, min(_RANGE, d))))
-    return lane, features, on_lane
+        read.append(float(max(-_RANGE, min(_RANGE, d))))
+    return lane, read, on_lane
 
 
 class PersonModel:
@@ -195,9 +206,11 @@ class SimulatedPerson:
     ``sees="state"`` is a diagnosis, not a person: the distances come from the env's noise-free
     state (``app.info["true_features"]``, what the experiment's scripted teacher reads) instead of
     the screen; the lane, whether a decision is due and the panel are still read off the screen.
+    ``features`` is the env's config key of that name: which car of a lane the person counts
+    (`read_road`), as the env does.
     """
 
-    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba", sees="screen"):
+    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba", sees="screen", features="nearest"):
         import numpy as np
 
         from cbatui.keys import HIGHWAY_KEYS
@@ -210,6 +223,9 @@ class SimulatedPerson:
         if sees not in ("screen", "state"):
             raise ValueError(f"SimulatedPerson: sees must be 'screen' or 'state', got {sees!r}")
         self.sees = sees
+        if features not in ("nearest", "ahead"):
+            raise ValueError(f"SimulatedPerson: features must be 'nearest' or 'ahead', got {features!r}")
+        self.features = features
         self._keys = HIGHWAY_KEYS
         self.t = 0                 # frames ticked
         self._queue = []           # (due frame, key name, what) the person will press
@@ -254,7 +270,7 @@ class SimulatedPerson:
         from cbatui.widgets import status_lines
 
         self.t += 1
-        road = read_road(app.query_one("#road").render().plain)
+        road = read_road(app.query_one("#road").render().plain, self.features)
         if road is not None and self.sees == "state":
             true = (getattr(app, "info", None) or {}).get("true_features")
             if true is not None:

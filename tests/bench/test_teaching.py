@@ -56,3 +56,15 @@ def test_the_knob_reaches_the_app_at_one_the_agent_never_asks():
     assert r["learner"]["autonomy"] == 1.0
     assert r["requests"] == 0 and r["counts"]["requested"] == 0
     assert r["counts"]["initial"] == 20
+
+
+def test_features_ahead_reach_the_session_the_person_and_both_evaluations():
+    from wrappers.recording import read_recording
+
+    _, r = _run("--wait-retrains", "--policy", "extra-trees", "--features", "ahead")
+    assert r["features"] == "ahead"
+    assert read_recording(r["record"]).header["env"]["kwargs"] == {"features": "ahead"}
+    _, n = _run("--wait-retrains", "--policy", "extra-trees")
+    assert n["features"] == "nearest"
+    # the teacher beside the policy drives the same segments with the other features: not the same lanes
+    assert r["teacher_segments"]["lane_preference"] != n["teacher_segments"]["lane_preference"]

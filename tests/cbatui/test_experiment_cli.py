@@ -175,3 +175,28 @@ def test_experiment_export_writes_one_dataset_per_run(tmp_path, capsys, monkeypa
         assert check_recording(tmp_path / "recordings" / f"{name}-s0.jsonl").mismatches == 0
     assert main(argv) == 2  # the recordings folder is taken
     assert "already holds recordings" in capsys.readouterr().err
+
+
+def test_features_option_reaches_the_env_and_the_command(monkeypatch, capsys):
+    """``--features ahead`` becomes the highway's config (the runs' envs, their evaluations, the JSON's
+    config) and is spelled out in the recorded command; the paper's ``nearest`` adds no env setting."""
+    import experiments.section6
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def fake(methods, seeds, config, *, domain, workers, progress, record_dir=None):
+        seen.append((config, domain))
+        raise Stop
+
+    monkeypatch.setattr(experiments.section6, "run_experiment", fake)
+    for argv, env in (([], {}), (["--features", "ahead"], {"features": "ahead"})):
+        with pytest.raises(Stop):
+            main(["experiment", "--method", "cba", *TINY, *argv])
+        config, domain = seen[-1]
+        assert config.env_kwargs == domain.env_kwargs == env and config.to_dict()["env_kwargs"] == env
+    assert domain.make_env().unwrapped.config["features"] == "ahead"
+    assert main(["experiment", "--domain", "toy", "--features", "ahead", *TINY]) == 2
+    assert "--features is the highway's setting" in capsys.readouterr().err

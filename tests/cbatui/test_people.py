@@ -486,8 +486,35 @@ def test_teach_wires_e_to_the_segments_and_the_feature_driver(tmp_path):
 
     args = build_parser().parse_args(["teach", "--record", str(tmp_path / "w.jsonl"), "--eval-segments", "3"])
     app, _ = build_app(args, ticking=False)
-    assert isinstance(app._reference, FeatureDriver) and app._evaluate.keywords == {"segments": 3}
+    assert isinstance(app._reference, FeatureDriver) and app._evaluate.keywords == {"segments": 3, "config": None}
     app.wrapper.close()
+
+
+async def test_e_judges_on_the_session_s_own_road_settings_also_when_resumed(tmp_path):
+    """``--env-kwargs '{"features": "ahead"}'``: the segments of ``e`` (and the teacher beside the
+    policy) are driven with the session's features, not the default ones; a resumed session
+    takes them from its recording."""
+    from cbatui.cli import build_parser
+    from cbatui.cmd_teach import build_app
+
+    path = tmp_path / "a.jsonl"
+    args = build_parser().parse_args(["teach", "--record", str(path), "--eval-segments", "2",
+                                      "--env-kwargs", '{"features": "ahead"}', "--init-demos", "3"])
+    app, _ = build_app(args, ticking=False)
+    assert app.wrapper.env.unwrapped.config["features"] == "ahead"
+    for evaluate in (app._evaluate, app._evaluate_batch):
+        assert evaluate.keywords["config"] == {"features": "ahead"}
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(5):
+            app.tick()
+        await pilot.press("q")
+    assert read_recording(path).header["env"]["kwargs"] == {"features": "ahead"}
+    args = build_parser().parse_args(["teach", "--resume", str(path)])
+    app, _ = build_app(args, ticking=False)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        assert app.wrapper.env.unwrapped.config["features"] == "ahead"
+        assert app._evaluate.keywords["config"] == {"features": "ahead"}
+        await pilot.press("q")
 
 
 # -- 7. the player -------------------------------------------------------------------------------------
@@ -577,6 +604,38 @@ def test_the_person_reads_the_distances_off_the_road_to_the_view_s_resolution():
         if terminated or truncated:
             obs, info = env.reset()
     assert checked > 300
+
+
+def test_with_the_features_ahead_the_person_reads_the_env_s_ahead_features_off_the_road():
+    """``features="ahead"``: the person counts, as the env does, only the cars not wholly behind."""
+    import gymnasium as gym
+
+    import wrappers  # noqa: F401 - registers the highway
+    from cbatui.road import road_text
+    from cbatui.scripted import SimulatedPerson, read_road
+    from wrappers.highway import FeatureDriver
+
+    with pytest.raises(ValueError, match="features must be 'nearest' or 'ahead', got 'all'"):
+        read_road("", features="all")
+    with pytest.raises(ValueError, match="features must be 'nearest' or 'ahead', got 'all'"):
+        SimulatedPerson(FeatureDriver(), features="all")
+    env = gym.make("cba/PaperHighway-v0", render_mode="ansi", features="ahead")
+    obs, info = env.reset(seed=5)
+    driver, checked, behind = FeatureDriver(), 0, 0
+    for _ in range(600):
+        lane, features, on_lane = read_road(road_text(env.render()).plain, features="ahead")
+        if info["action_complete"]:
+            true = info["true_features"].tolist()
+            view = env.unwrapped.road_view()
+            for k, d in enumerate(true[1:], start=1):
+                behind += any(dx / 2.5 <= -2.5 and abs(dx) / 2.5 < abs(d) for ln, dx in view.cars if ln == k)
+                others = sorted(abs(dx) / 2.5 for ln, dx in view.cars if ln == k and dx / 2.5 > -2.0)
+                edge = any(abs(dx / 2.5 + 2.0) <= 0.5 for ln, dx in view.cars if ln == k)  # behind or alongside?
+                if d <= 24.5 and not edge and (len(others) < 2 or others[1] - others[0] > 1.0):
+                    assert abs(features[k] - d) <= 0.5 + 1e-6, (k, true, features)
+                    checked += 1
+        obs, _, terminated, truncated, info = env.step(driver(obs, info) if info["action_complete"] else 0)
+    assert checked > 300 and behind > 10  # and nearer cars behind were there to be left out
 
 
 async def test_the_simulated_person_teaches_through_the_screen(tmp_path):

@@ -172,6 +172,33 @@ def test_features_on_a_constructed_road(cars, expected):
     np.testing.assert_allclose(info["true_features"], expected, atol=1e-5)
 
 
+@pytest.mark.parametrize(
+    "cars, expected",
+    [
+        ([(2, 30.0, 10.0), (2, -12.5, 10.0)], [2, 25, 12, 25]),  # the car behind no longer hides the one ahead
+        ([(3, -10.0, 10.0)], [2, 25, 25, 25]),  # wholly behind: as if not there
+        ([(1, -4.0, 10.0), (1, 20.0, 10.0)], [2, -1.6, 25, 25]),  # alongside (less than a car length behind)
+        ([(2, -5.0, 10.0), (2, 40.0, 10.0)], [2, 25, 16, 25]),  # exactly a car length behind: wholly behind
+        ([(1, 5.0, 10.0), (2, 0.0, 10.0), (3, 70.0, 10.0)], [2, 2, 0, 25]),
+    ],
+)
+def test_features_ahead_count_only_cars_not_wholly_behind(cars, expected):
+    env = empty_road(features="ahead")
+    obs, info = env.set_traffic(cars)
+    np.testing.assert_allclose(info["true_features"], expected, atol=1e-5)
+    np.testing.assert_allclose(obs, expected, atol=1e-5)
+
+
+def test_features_nearest_is_the_default_and_the_gaps_do_not_depend_on_the_features():
+    assert PaperHighwayEnv.default_config()["features"] == "nearest"
+    cars = [(2, 30.0, 10.0), (2, -12.5, 10.0)]
+    _, near = empty_road().set_traffic(cars)
+    _, ahead = empty_road(features="ahead").set_traffic(cars)
+    assert near["true_features"][2] == -5.0 and ahead["true_features"][2] == 12.0
+    for key in ("gap_ahead", "gap_behind", "cars"):
+        np.testing.assert_array_equal(near[key], ahead[key])
+
+
 def test_gaps_are_bumper_to_bumper():
     env = empty_road()
     _, info = env.set_traffic([(1, 20.0, 10.0), (1, -12.0, 10.0), (3, 3.0, 10.0)])
@@ -294,6 +321,8 @@ def test_rgb_array_render_works_headless():
         ({"lane_change_steps": 0}, "lane_change_steps"),
         ({"initial_lane": 5}, "initial_lane"),
         ({"segment": "test"}, "segment"),
+        ({"features": "behind"}, "features"),
+        ({"features": None}, "features"),
         ({"policy_frequency": 15}, "policy_frequency"),
     ],
 )

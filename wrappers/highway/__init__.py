@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from wrappers import ENV_ID
 from wrappers.highway.driver import FeatureDriver, ScriptedDriver
-from wrappers.highway.env import PaperHighwayEnv
+from wrappers.highway.env import FEATURES, PaperHighwayEnv
 from wrappers.highway.evaluation import (EVAL_NOISE_SEED, EVAL_SEGMENTS, EVAL_STEPS, evaluate, evaluate_segments,
                                          make_eval_env, mean_interval)
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
@@ -38,6 +38,7 @@ __all__ = [
     "EVAL_NOISE_SEED",
     "EVAL_STEPS",
     "FEATURE_RANGE",
+    "FEATURES",
     "FeatureDriver",
     "PaperHighwayEnv",
     "RoadView",

@@ -325,7 +325,9 @@ class FeatureDriver:
 
     What it cannot see: the second car of a lane, and closing speeds. So it waits on a shoulder
     until a lane is certainly free, which is often on the paper's dense road (``docs/highway.md``
-    has its lane preference and collisions over the evaluation segments).
+    has its lane preference and collisions over the evaluation segments). With the env's
+    ``features="ahead"`` no car wholly behind is reported, so nothing hides the car ahead and the
+    same rules enter the traffic lanes far more often (``docs/highway.md``).
 
     Its safety judgement (`would_collide`) looks at the whole road: it is a `ScriptedDriver`'s
     prediction with perfect perception. `acceptable_actions` are the actions the rule takes

@@ -18,6 +18,11 @@ units of 2.5 m (half a car length), negative when the car is behind, plus Gaussi
 ``noise_std`` units, clipped to [-25, 25] (+-62.5 m). A lane with no car in the window reads +25.
 Two cars touch when they share a lane and ``|d| < 2``.
 
+Which car is "the nearest" is the config key ``features``: ``"nearest"`` (the default, the
+paper's: the nearest by absolute distance, which can be behind the agent and then hides the car
+ahead) or ``"ahead"`` (the nearest that is not wholly behind the agent, ``d > -2``: the car ahead
+or alongside; every other car is slower than the agent, so a car wholly behind never matters).
+
 Example:
     >>> import gymnasium as gym
     >>> import wrappers  # registers cba/PaperHighway-v0
@@ -66,11 +71,13 @@ from wrappers.highway.geometry import (
 from wrappers.highway.render import RoadView, render_road
 from wrappers.highway.traffic import TrafficStream
 
-__all__ = ["EVAL_TRAFFIC_ENTROPY", "PaperHighwayEnv", "TrafficCar"]
+__all__ = ["EVAL_TRAFFIC_ENTROPY", "FEATURES", "PaperHighwayEnv", "TrafficCar"]
 
 EVAL_TRAFFIC_ENTROPY = 20090601
 """Entropy of the evaluation segment's traffic (used with its own spawn key, see ``_TRAFFIC_KEYS``)."""
 _TRAFFIC_KEYS = {"training": (1,), "evaluation": (2,)}
+#: The values of the config key ``features``: which car of a lane the distance features describe.
+FEATURES = ("nearest", "ahead")
 """``SeedSequence`` spawn keys: no training seed can produce the evaluation segment's traffic."""
 _NOISE_KEY = (3,)
 
@@ -159,6 +166,8 @@ def _validate_config(config: dict, base: dict) -> dict:
     out["lane_change_steps"] = _check_int("lane_change_steps", out["lane_change_steps"], 1, 50)
     out["initial_lane"] = _check_int("initial_lane", out["initial_lane"], 0, N_LANES - 1)
     out["evaluation_segment"] = _check_int("evaluation_segment", out.get("evaluation_segment", 0), 0, 10**6)
+    if out["features"] not in FEATURES:
+        raise ValueError(f"PaperHighwayEnv: config 'features' must be one of {list(FEATURES)}, got {out['features']!r}")
     if out["segment"] not in _TRAFFIC_KEYS:
         raise ValueError(
             f"PaperHighwayEnv: config 'segment' must be one of {sorted(_TRAFFIC_KEYS)}, got {out['segment']!r}"
@@ -280,6 +289,9 @@ class PaperHighwayEnv(HighwayEnv):
         - ``ego_speed_mph`` [mph]: the agent's fixed speed.
         - ``lane_change_steps`` [steps]: decisions one lane change takes (3 = 0.6 s).
         - ``initial_lane``: the lane the agent starts in (0..4).
+        - ``features``: ``"nearest"`` (the paper's: the car nearest by absolute distance in each
+          traffic lane, ahead or behind) or ``"ahead"`` (the nearest car that is not wholly behind
+          the agent: ahead or alongside); see the module's docstring.
         - ``segment``: ``"training"`` (traffic drawn from ``reset(seed)``) or ``"evaluation"``
           (a fixed evaluation segment; ``reset(seed)`` then only seeds the noise).
         - ``evaluation_segment``: which fixed segment ``"evaluation"`` means: 0 the paper's (the
@@ -302,6 +314,7 @@ class PaperHighwayEnv(HighwayEnv):
             "ego_speed_mph": 60.0,
             "lane_change_steps": 3,
             "initial_lane": 2,
+            "features": "nearest",
             "segment": "training",
             "evaluation_segment": 0,
             "screen_width": 600,
@@ -503,19 +516,19 @@ class PaperHighwayEnv(HighwayEnv):
         true[0] = lane
         gap_ahead = np.full(N_LANES, np.inf)
         gap_behind = np.full(N_LANES, np.inf)
+        ahead_only = self._cfg["features"] == "ahead"
         for i, lane_id in enumerate(TRAFFIC_LANES):
             d = dx[lanes == lane_id]
+            seen = d[d > -CAR_LENGTH_M] if ahead_only else d  # "ahead": not wholly behind the agent
+            true[1 + i] = (np.clip(seen[np.argmin(np.abs(seen))] / DISTANCE_UNIT_M, -FEATURE_RANGE, FEATURE_RANGE)
+                           if seen.size else FEATURE_RANGE)
             if d.size:
-                nearest = d[np.argmin(np.abs(d))]
-                true[1 + i] = np.clip(nearest / DISTANCE_UNIT_M, -FEATURE_RANGE, FEATURE_RANGE)
                 ahead = d[d >= 0]
                 behind = d[d < 0]
                 if ahead.size:
                     gap_ahead[lane_id] = ahead.min() - CAR_LENGTH_M
                 if behind.size:
                     gap_behind[lane_id] = -behind.max() - CAR_LENGTH_M
-            else:
-                true[1 + i] = FEATURE_RANGE
         noise = self._noise_rng.standard_normal(3) * self._cfg["noise_std"]
         obs = true.copy()
         obs[1:] = np.clip(true[1:] + noise, -FEATURE_RANGE, FEATURE_RANGE)
