@@ -76,9 +76,9 @@ __all__ = ["EVAL_TRAFFIC_ENTROPY", "FEATURES", "PaperHighwayEnv", "TrafficCar"]
 EVAL_TRAFFIC_ENTROPY = 20090601
 """Entropy of the evaluation segment's traffic (used with its own spawn key, see ``_TRAFFIC_KEYS``)."""
 _TRAFFIC_KEYS = {"training": (1,), "evaluation": (2,)}
+"""``SeedSequence`` spawn keys: no training seed can produce the evaluation segment's traffic."""
 #: The values of the config key ``features``: which car of a lane the distance features describe.
 FEATURES = ("nearest", "ahead")
-"""``SeedSequence`` spawn keys: no training seed can produce the evaluation segment's traffic."""
 _NOISE_KEY = (3,)
 
 AHEAD_M = 150.0
