@@ -26,6 +26,8 @@ collisions), so its "return" is the experiment's score turned round: 100 - (coll
 the total-variation distance of the lane preference to the teacher's), 100 - its collision % for
 the teacher. "Expert level" is a mean return of at least the expert's minus 5% of its magnitude
 (95% of it for a positive return; for MountainCar's and Acrobot's negative returns, 5% more steps).
+``--tasks highway-ahead`` (`EXTRA_TASKS`, not part of ``all``) is the highway with its distance
+features ahead (``features="ahead"``, not the paper's), teacher and segments included.
 
 Run on 2 worker processes by default (one BLAS thread each). The table gives, per task and method
 over the seeds, how many runs reached expert level, the labels they needed (mean +- standard
@@ -87,6 +89,11 @@ class Task:
     segments: int = 10
     segment_steps: int = 1000
 
+    @property
+    def highway(self) -> bool:
+        """Whether this is the paper's highway (judged on its segments, taught by its teacher)."""
+        return self.env_id == "cba/PaperHighway-v0"
+
     def checkpoint_after(self, labels) -> int:
         """The next number of labels at which the policy is evaluated.
 
@@ -113,6 +120,14 @@ TASKS = {t.name: t for t in (
     Task("frozenlake", "FrozenLake-v1", {"is_slippery": False}, budget=60, eval_every=2, max_steps=2_000),
     Task("highway", "cba/PaperHighway-v0", budget=1000, eval_every=100, max_steps=15_000),
 )}
+#: Tasks ``--tasks`` names but ``all`` leaves out: the highway with its distance features ahead
+#: (``features="ahead"``, `docs/highway.md`; not the paper's), with the highway's budgets.
+EXTRA_TASKS = {t.name: t for t in (
+    Task("highway-ahead", "cba/PaperHighway-v0", {"features": "ahead"}, budget=1000, eval_every=100,
+         max_steps=15_000),
+)}
+#: The names of the highway's tasks (their rows hold the final collisions and lane TV).
+HIGHWAY_TASKS = tuple(t.name for t in (*TASKS.values(), *EXTRA_TASKS.values()) if t.highway)
 
 
 def _experts():
@@ -122,18 +137,20 @@ def _experts():
             "acrobot": lambda: acrobot_expert, "frozenlake": FrozenLakeExpert}
 
 
-def highway_domain():
-    """The experiment's highway with its default teacher (`ExperimentConfig`'s ``driver``)."""
+def highway_domain(task=None):
+    """The experiment's highway with its default teacher (`ExperimentConfig`'s ``driver``), and the
+    task's env settings (``highway-ahead``'s features)."""
     from experiments.section6 import Domain, ExperimentConfig
 
     cfg = ExperimentConfig()
-    return Domain("highway", cfg.env_kwargs, cfg.teacher_kwargs, cfg.driver)
+    env = {**cfg.env_kwargs, **(task.env_kwargs if task is not None else {})}
+    return Domain("highway", env, cfg.teacher_kwargs, cfg.driver)
 
 
 def make_driver(task, seed):
     """The task's scripted expert as a `wrappers.teachers.Driver` (the highway's is seeded)."""
-    if task.name == "highway":
-        return highway_domain().make_driver(seed)
+    if task.highway:
+        return highway_domain(task).make_driver(seed)
     from wrappers.teachers import PolicyDriver
 
     return PolicyDriver(_experts()[task.name]())
@@ -190,13 +207,13 @@ class Evaluator:
 
     def learner(self, learner) -> dict:
         """The learned policy (``learner.act``, here in batches of the still-running episodes)."""
-        if self.task.name == "highway":
+        if self.task.highway:
             return self.highway(lambda obs, infos: learner.act_batch(np.stack(obs)), batched=True)
         classify = learner.model.classifier.classify  # what act() calls, for many rows at once
         return self.episodes(lambda obs, X: classify(X)[0])
 
     def expert(self, driver) -> dict:
-        if self.task.name == "highway":
+        if self.task.highway:
             return self.highway(driver, teacher=True)
         return self.episodes(lambda obs, X: [driver(o, {}) for o in obs])
 
@@ -227,7 +244,7 @@ class Evaluator:
         from experiments.section6.runner import tv_distance
 
         t = self.task
-        r = highway_domain().evaluate_segments(policy, t.segment_steps, t.segments, batched=batched)
+        r = highway_domain(t).evaluate_segments(policy, t.segment_steps, t.segments, batched=batched)
         out = {"collision_percent": r["collision_percent"], "collision_ci95": r["collision_ci95"],
                "lane_preference": r["lane_preference"]}
         if teacher:
@@ -351,7 +368,7 @@ class _Run:
                "components": self.learner.model_info["components"], "curve": self.curve,
                "wall_time_s": time.perf_counter() - t0, "cpu_time_s": time.process_time() - c0,
                "eval_time_s": self.eval_time}
-        if self.task.name == "highway":
+        if self.task.highway:
             row["final"] = {k: last.get(k) for k in ("collision_percent", "collision_ci95", "lane_preference",
                                                      "tv_distance")}
         return row
@@ -460,15 +477,15 @@ def _worker(kind, args):
 def run_all(tasks, methods, seeds, options=None, workers=2, progress=None, level=LEVEL) -> dict:
     """Every task, method and seed; the experts first. Returns ``{"rows", "experts", ...}``."""
     options = dict(options or {})
-    expert_jobs = [(t, s, level) for t in tasks for s in (seeds if t.name == "highway" else seeds[:1])]
+    expert_jobs = [(t, s, level) for t in tasks for s in (seeds if t.highway else seeds[:1])]
     t0 = time.perf_counter()
     experts = {}
 
     def key(task, seed):
-        return (task.name, seed if task.name == "highway" else seeds[0])
+        return (task.name, seed if task.highway else seeds[0])
 
     jobs = [(t, m, s) for t in tasks for s in seeds for m in methods]
-    jobs.sort(key=lambda j: j[0].name != "highway")  # the longest first
+    jobs.sort(key=lambda j: not j[0].highway)  # the longest first
     rows = [None] * len(jobs)
     if workers <= 1:
         for t, s, lv in expert_jobs:
@@ -525,7 +542,7 @@ def summarize(rows) -> list:
                              ("labels", [r["labels"] for r in rs]), ("return", [r["return"] for r in rs]),
                              ("mistakes", [r["mistakes"] for r in rs]), ("wall_time_s", [r["wall_time_s"] for r in rs])):
             s[name], s[name + "_sd"] = _ms(values)
-        if task == "highway":
+        if task in HIGHWAY_TASKS:
             for k in ("collision_percent", "tv_distance"):
                 s[k], s[k + "_sd"] = _ms([(r.get("final") or {}).get(k) for r in rs])
         out.append(s)
@@ -544,7 +561,7 @@ def format_table(result) -> str:
              "| mistakes in training | wall s |", "|---|---|---|---|---|---|---|---|---|"]
     for s in result["summary"]:
         ret = _fmt(s["return"], s["return_sd"], 1)
-        if s["task"] == "highway" and s.get("collision_percent") is not None:
+        if s["task"] in HIGHWAY_TASKS and s.get("collision_percent") is not None:
             ret += f" (coll. {s['collision_percent']:.1f} %, TV {s['tv_distance']:.2f})"
         lines.append(f"| {s['task']} | {s['method']} | {s['reached']}/{s['runs']} | "
                      f"{_fmt(s['labels_to_expert'], s['labels_to_expert_sd'])} | {_fmt(s['labels'], s['labels_sd'])} | "
@@ -652,7 +669,8 @@ def _policy(spec):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", default="all", help=f"some of {', '.join(TASKS)} or all")
+    parser.add_argument("--tasks", default="all",
+                        help=f"some of {', '.join((*TASKS, *EXTRA_TASKS))}, or all (the first {len(TASKS)})")
     parser.add_argument("--methods", default="all", help=f"some of {', '.join(METHODS)} or all")
     parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,2")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
@@ -672,7 +690,9 @@ def main(argv=None) -> int:
     from experiments.section6 import parse_seeds
 
     try:
-        tasks = [TASKS[n] for n in _parse_list(args.tasks, tuple(TASKS), "task")]
+        named = {**TASKS, **EXTRA_TASKS}
+        everything = "all" in [n.strip().lower() for n in str(args.tasks).split(",")]
+        tasks = [named[n] for n in (list(TASKS) if everything else _parse_list(args.tasks, tuple(named), "task"))]
         methods = _parse_list(args.methods, METHODS, "method")
         seeds = parse_seeds(args.seeds)
         if args.profile not in PROFILES:

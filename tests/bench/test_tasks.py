@@ -167,3 +167,24 @@ def test_the_batched_evaluation_is_the_policy_alone():
 
 def test_expert_level():
     assert tasks.target(500.0) == 475.0 and tasks.target(-100.0) == -105.0 and tasks.target(0.0) == 0.0
+
+
+def test_the_highway_with_its_features_ahead_is_named_but_not_part_of_all():
+    assert "highway-ahead" not in tasks.TASKS and tasks.EXTRA_TASKS["highway-ahead"].highway
+    assert set(tasks.HIGHWAY_TASKS) == {"highway", "highway-ahead"}
+    env = tasks.highway_domain(tasks.EXTRA_TASKS["highway-ahead"]).make_env()
+    assert env.unwrapped.config["features"] == "ahead"
+    assert tasks.highway_domain().make_env().unwrapped.config["features"] == "nearest"
+
+
+@pytest.mark.slow
+def test_a_quick_run_of_the_highway_with_its_features_ahead():
+    out = _run("--quick", "--json", "--tasks", "highway-ahead", "--methods", "cba", "--seeds", "0", "--workers", "1")
+    assert out.returncode == 0, out.stderr[-3000:]
+    result = json.loads(out.stdout)
+    assert [t["name"] for t in result["tasks"]] == ["highway-ahead"]
+    assert result["tasks"][0]["env_kwargs"] == {"features": "ahead"}
+    (row,) = result["rows"]
+    assert row["task"] == "highway-ahead" and set(row["final"]) == {"collision_percent", "collision_ci95",
+                                                                      "lane_preference", "tv_distance"}
+    assert result["summary"][0]["collision_percent"] == row["final"]["collision_percent"]
