@@ -625,6 +625,23 @@ def plot(result, path):
 
 # -- command line ----------------------------------------------------------------------------------
 
+def parse_tasks(text) -> list:
+    """``--tasks``: names of `TASKS` and `EXTRA_TASKS`; ``all`` is every task of `TASKS`, and an
+    extra task named beside it is added.
+
+    Example:
+        >>> [t.name for t in parse_tasks("all,highway-ahead")][-2:], [t.name for t in parse_tasks("highway-ahead")]
+        (['highway', 'highway-ahead'], ['highway-ahead'])
+    """
+    named = {**TASKS, **EXTRA_TASKS}
+    asked = [n.strip().lower() for n in str(text).split(",") if n.strip()]
+    others = ",".join(n for n in asked if n != "all")
+    chosen = (list(TASKS) if "all" in asked else []) + (_parse_list(others, tuple(named), "task") if others else [])
+    if not chosen:
+        raise ValueError(f"no task in {text!r}; expected some of {', '.join(named)} or all")
+    return [named[n] for n in dict.fromkeys(chosen)]
+
+
 def _parse_list(text, known, what):
     names = [p.strip().lower().replace("_", "-") for p in str(text).split(",") if p.strip()]
     canon = {k.replace("_", "-"): k for k in known}
@@ -670,7 +687,8 @@ def _policy(spec):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="all",
-                        help=f"some of {', '.join((*TASKS, *EXTRA_TASKS))}, or all (the first {len(TASKS)})")
+                        help=f"some of {', '.join((*TASKS, *EXTRA_TASKS))}, or all ({', '.join(TASKS)}; "
+                             f"all,highway-ahead adds the other)")
     parser.add_argument("--methods", default="all", help=f"some of {', '.join(METHODS)} or all")
     parser.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,2")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
@@ -690,9 +708,7 @@ def main(argv=None) -> int:
     from experiments.section6 import parse_seeds
 
     try:
-        named = {**TASKS, **EXTRA_TASKS}
-        everything = "all" in [n.strip().lower() for n in str(args.tasks).split(",")]
-        tasks = [named[n] for n in (list(TASKS) if everything else _parse_list(args.tasks, tuple(named), "task"))]
+        tasks = parse_tasks(args.tasks)
         methods = _parse_list(args.methods, METHODS, "method")
         seeds = parse_seeds(args.seeds)
         if args.profile not in PROFILES:

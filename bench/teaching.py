@@ -1,5 +1,7 @@
-"""Teaching cost through the real app: how many minutes until a simulated person has taught a
-collision-free policy on the highway (issue 12).
+"""Teaching cost through the real app: minutes until a simulated person has taught a safe policy.
+
+How many minutes until a simulated person has taught a collision-free policy on the highway
+(issue 12).
 
 The app (`cbatui.app.TeachApp`, headless through Textual's ``run_test``) runs in simulated time:
 frames are ticked by hand, each one 1/fps s of the person's time (frozen frames included), as

@@ -30,7 +30,8 @@ def add_arguments(parser):
     parser.add_argument("--plots", metavar="DIR", help="write Figure 8 and Figure 9 as PNG files into DIR")
     parser.add_argument("--export", metavar="DIR",
                         help="record each run of tg, ce_s, ce_m, cd and cba and write it as a Minari dataset in DIR "
-                             "(cba/highway-<method>-s<seed>-v0; needs cba-teach[minari]; DAgger runs do not record)")
+                             "(cba/highway-<method>-s<seed>-v0, cba/highway-ahead-... with --features ahead; needs "
+                             "cba-teach[minari]; DAgger runs do not record)")
     parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
     parser.add_argument("--discrete-features", default="", metavar="COLS",
                         help="state columns the learner treats as discrete, e.g. 0 (the lane: with gmm, one mixture "
@@ -189,7 +190,8 @@ def _export(result, folder):
             continue
         path = os.path.join(folder, "recordings", record_name(run["method"], run["seed"], run["threshold"]))
         th = "" if run["threshold"] is None else f"-t{run['threshold']:g}".replace(".", "")
-        dataset_id = f"cba/highway-{run['method'].replace('_', '')}{th}-s{run['seed']}-v0"
+        road = "highway" + ("-ahead" if (result["config"].get("env_kwargs") or {}).get("features") == "ahead" else "")
+        dataset_id = f"cba/{road}-{run['method'].replace('_', '')}{th}-s{run['seed']}-v0"
         target = export_minari([path], dataset_id, to=folder, overwrite=True,
                                description=f"cbatui experiment, {run['method']}, seed {run['seed']}")
         print(f"wrote dataset {dataset_id} to {target}")

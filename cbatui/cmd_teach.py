@@ -177,13 +177,22 @@ def build_app(args, *, ticking=True):
                                                f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
     init_from = getattr(args, "init_from", None)
     demos = None
+    from wrappers import ENV_ID
+
     if init_from is not None:
         from wrappers.export import recording_demonstrations
+        from wrappers.recording import read_recording
 
         demos = recording_demonstrations(init_from)
         if not len(demos.actions):
             raise CLIError(f"{init_from}: the recording holds no demonstrations to start from")
-    from wrappers import ENV_ID
+        recorded = read_recording(init_from).header.get("env")
+        here = {"id": env_id or ENV_ID, "kwargs": dict(env_kwargs or {})}
+        if isinstance(recorded, dict) and (recorded.get("id"), recorded.get("kwargs") or {}) != (here["id"],
+                                                                                                here["kwargs"]):
+            raise CLIError(f"{init_from}: its demonstrations were recorded on {recorded.get('id')} with "
+                           f"{json.dumps(recorded.get('kwargs') or {})}, this session is {here['id']} with "
+                           f"{json.dumps(here['kwargs'])}: give the same --env and --env-kwargs")
 
     highway = env_id is None or env_id == ENV_ID
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)

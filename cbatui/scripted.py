@@ -123,7 +123,9 @@ def read_road(text: str, features: str = "nearest"):
     a decision is due). None when no agent is drawn.
 
     ``features`` is the env's config key of that name: with ``"ahead"`` a car wholly behind the
-    agent (centre 2 units or more behind) is not counted, as the env does not count it.
+    agent (centre 2 units or more behind) is not counted, as the env does not count it. The road
+    is drawn to half a unit, so a car just inside that line (``-2 < d <= -1.75``: alongside by less
+    than 0.6 m, which the env counts) is drawn exactly 2 units behind, where it reads as behind.
 
     Example:
         >>> from cbatui.road import road_text
@@ -207,10 +209,10 @@ class SimulatedPerson:
     state (``app.info["true_features"]``, what the experiment's scripted teacher reads) instead of
     the screen; the lane, whether a decision is due and the panel are still read off the screen.
     ``features`` is the env's config key of that name: which car of a lane the person counts
-    (`read_road`), as the env does.
+    (`read_road`), as the env does; None (the default) takes the app's env's own.
     """
 
-    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba", sees="screen", features="nearest"):
+    def __init__(self, driver, *, model=None, seed=0, fps=5.0, method="cba", sees="screen", features=None):
         import numpy as np
 
         from cbatui.keys import HIGHWAY_KEYS
@@ -223,9 +225,9 @@ class SimulatedPerson:
         if sees not in ("screen", "state"):
             raise ValueError(f"SimulatedPerson: sees must be 'screen' or 'state', got {sees!r}")
         self.sees = sees
-        if features not in ("nearest", "ahead"):
+        if features not in (None, "nearest", "ahead"):
             raise ValueError(f"SimulatedPerson: features must be 'nearest' or 'ahead', got {features!r}")
-        self.features = features
+        self.features = features  # None: the app's env's own (its config key "features")
         self._keys = HIGHWAY_KEYS
         self.t = 0                 # frames ticked
         self._queue = []           # (due frame, key name, what) the person will press
@@ -270,6 +272,9 @@ class SimulatedPerson:
         from cbatui.widgets import status_lines
 
         self.t += 1
+        if self.features is None:
+            config = getattr(getattr(app.wrapper.env, "unwrapped", None), "config", None) or {}
+            self.features = config.get("features", "nearest")
         road = read_road(app.query_one("#road").render().plain, self.features)
         if road is not None and self.sees == "state":
             true = (getattr(app, "info", None) or {}).get("true_features")

@@ -171,6 +171,12 @@ def test_expert_level():
 
 def test_the_highway_with_its_features_ahead_is_named_but_not_part_of_all():
     assert "highway-ahead" not in tasks.TASKS and tasks.EXTRA_TASKS["highway-ahead"].highway
+    assert [t.name for t in tasks.parse_tasks("all")] == list(tasks.TASKS)
+    assert [t.name for t in tasks.parse_tasks("highway-ahead, all")] == [*tasks.TASKS, "highway-ahead"]
+    assert [t.name for t in tasks.parse_tasks("highway_ahead,cartpole")] == ["cartpole", "highway-ahead"]
+    for bad, message in (("", "no task"), ("all,nope", "unknown task nope")):
+        with pytest.raises(ValueError, match=message):
+            tasks.parse_tasks(bad)
     assert set(tasks.HIGHWAY_TASKS) == {"highway", "highway-ahead"}
     env = tasks.highway_domain(tasks.EXTRA_TASKS["highway-ahead"]).make_env()
     assert env.unwrapped.config["features"] == "ahead"

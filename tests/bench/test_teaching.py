@@ -58,8 +58,36 @@ def test_the_knob_reaches_the_app_at_one_the_agent_never_asks():
     assert r["counts"]["initial"] == 20
 
 
-def test_features_ahead_reach_the_session_the_person_and_both_evaluations():
+def test_features_ahead_reach_the_session_the_person_and_both_evaluations(monkeypatch, capsys):
+    """In process: every segment evaluation (the teacher's and each minute's policy's) gets the
+    features, and so does the simulated person."""
+    import importlib.util
+
+    import cbatui.scripted
+    import wrappers.highway
     from wrappers.recording import read_recording
+
+    configs, people = [], []
+    real_evaluate, real_person = wrappers.highway.evaluate_segments, cbatui.scripted.SimulatedPerson
+
+    def evaluate(*args, **kwargs):
+        configs.append(kwargs.get("config"))
+        return real_evaluate(*args, **kwargs)
+
+    class Person(real_person):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            people.append(self)
+
+    monkeypatch.setattr(wrappers.highway, "evaluate_segments", evaluate)
+    monkeypatch.setattr(cbatui.scripted, "SimulatedPerson", Person)
+    spec = importlib.util.spec_from_file_location("bench_teaching", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main([*ARGS, "--wait-retrains", "--policy", "extra-trees", "--features", "ahead"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["features"] == "ahead"
+    assert len(configs) == 2 and all(c == {"features": "ahead"} for c in configs)  # the teacher, minute 1
+    assert [p.features for p in people] == ["ahead"]
 
     _, r = _run("--wait-retrains", "--policy", "extra-trees", "--features", "ahead")
     assert r["features"] == "ahead"

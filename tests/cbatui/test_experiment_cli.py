@@ -198,5 +198,10 @@ def test_features_option_reaches_the_env_and_the_command(monkeypatch, capsys):
         config, domain = seen[-1]
         assert config.env_kwargs == domain.env_kwargs == env and config.to_dict()["env_kwargs"] == env
     assert domain.make_env().unwrapped.config["features"] == "ahead"
+    from cbatui.cli import build_parser
+    from cbatui.cmd_experiment import _command
+
+    assert "--features ahead" in _command(build_parser().parse_args(["experiment", "--features", "ahead"]))
+    assert "--features nearest" in _command(build_parser().parse_args(["experiment"]))
     assert main(["experiment", "--domain", "toy", "--features", "ahead", *TINY]) == 2
     assert "--features is the highway's setting" in capsys.readouterr().err

@@ -104,4 +104,27 @@ def test_init_from_a_recording_of_another_task_is_one_line(tmp_path, capsys):
     env.close()
     assert main(["teach", "--init-from", str(mc), "--record", str(tmp_path / "a.jsonl")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"cbatui: error: {mc}: its demonstrations do not fit this session: state has length 2")
+    assert err.startswith(f"cbatui: error: {mc}: its demonstrations were recorded on MountainCar-v0 with {{}}, "
+                          "this session is cba/PaperHighway-v0 with {}")
+
+
+def test_init_from_a_recording_of_other_road_settings_is_one_line(tmp_path, capsys):
+    """A highway recording made with ``features="ahead"`` does not silently seed a session of the
+    paper's features: its states would mean other distances."""
+    ahead = tmp_path / "ahead.jsonl"
+    import gymnasium as gym
+
+    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher
+    from wrappers.highway import FeatureDriver
+
+    env = ConfidenceBasedAutonomy(gym.make("cba/PaperHighway-v0", features="ahead"), ScriptedTeacher(FeatureDriver()),
+                                  record=ahead)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step()
+    env.close()
+    assert main(["teach", "--init-from", str(ahead), "--record", str(tmp_path / "a.jsonl")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"cbatui: error: {ahead}: its demonstrations were recorded on cba/PaperHighway-v0 with "
+                          '{"features": "ahead"}, this session is cba/PaperHighway-v0 with {}')
+    assert "\n" not in err

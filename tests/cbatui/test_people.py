@@ -504,10 +504,16 @@ async def test_e_judges_on_the_session_s_own_road_settings_also_when_resumed(tmp
     assert app.wrapper.env.unwrapped.config["features"] == "ahead"
     for evaluate in (app._evaluate, app._evaluate_batch):
         assert evaluate.keywords["config"] == {"features": "ahead"}
+    from cbatui.scripted import SimulatedPerson
+    from wrappers.highway import FeatureDriver
+
+    person = SimulatedPerson(FeatureDriver())  # counts the cars as the app's env does
     async with app.run_test(size=MIN_SIZE) as pilot:
         for _ in range(5):
             app.tick()
+            person.observe(app)
         await pilot.press("q")
+    assert person.features == "ahead"
     assert read_recording(path).header["env"]["kwargs"] == {"features": "ahead"}
     args = build_parser().parse_args(["teach", "--resume", str(path)])
     app, _ = build_app(args, ticking=False)
@@ -619,6 +625,17 @@ def test_with_the_features_ahead_the_person_reads_the_env_s_ahead_features_off_t
         read_road("", features="all")
     with pytest.raises(ValueError, match="features must be 'nearest' or 'ahead', got 'all'"):
         SimulatedPerson(FeatureDriver(), features="all")
+    from wrappers.highway import RoadView, render_road
+
+    def reads(cars):
+        return read_road(road_text("\n".join(render_road(RoadView(ego_lateral=2.0, cars=cars)))).plain,
+                         features="ahead")[1]
+
+    assert reads(((1, -4.0), (1, 20.0))) == [2.0, -1.5, 25.0, 25.0]  # alongside: counted
+    assert reads(((1, -6.0), (1, 20.0)))[1] == 8.0  # wholly behind: the car ahead
+    # the view's half unit: a car alongside by less than 0.6 m is drawn 2 units behind and read as
+    # behind (the env counts it: -4.7 m is -1.88 units), the band `read_road` documents
+    assert reads(((1, -4.7), (1, 20.0)))[1] == 8.0
     env = gym.make("cba/PaperHighway-v0", render_mode="ansi", features="ahead")
     obs, info = env.reset(seed=5)
     driver, checked, behind = FeatureDriver(), 0, 0
