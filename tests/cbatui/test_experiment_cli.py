@@ -126,10 +126,9 @@ def test_smoke_every_method_on_the_real_highway(tmp_path):
     assert len(firsts) == 1
 
 
-def test_driver_option_reaches_the_teacher(monkeypatch):
-    """``--driver feature`` reaches the config (recorded in the JSON), the domain, and its driver."""
+def _config_and_domain(monkeypatch, argv):
+    """The `ExperimentConfig` and `Domain` that ``cbatui experiment ARGV`` would run (nothing runs)."""
     import experiments.section6
-    from wrappers.highway import FeatureDriver, ScriptedDriver
 
     class Stop(Exception):
         pass
@@ -141,10 +140,17 @@ def test_driver_option_reaches_the_teacher(monkeypatch):
         raise Stop
 
     monkeypatch.setattr(experiments.section6, "run_experiment", fake)
+    with pytest.raises(Stop):
+        main(["experiment", "--method", "cba", *TINY, *argv])
+    return seen[-1]
+
+
+def test_driver_option_reaches_the_teacher(monkeypatch):
+    """``--driver feature`` reaches the config (recorded in the JSON), the domain, and its driver."""
+    from wrappers.highway import FeatureDriver, ScriptedDriver
+
     for argv, name, cls in (([], "feature", FeatureDriver), (["--driver", "planner"], "planner", ScriptedDriver)):
-        with pytest.raises(Stop):
-            main(["experiment", "--method", "cba", *TINY, *argv])
-        config, domain = seen[-1]
+        config, domain = _config_and_domain(monkeypatch, argv)
         assert config.driver == domain.driver == name and config.to_dict()["driver"] == name
         assert type(domain.make_driver(0)) is cls
 
@@ -180,22 +186,8 @@ def test_experiment_export_writes_one_dataset_per_run(tmp_path, capsys, monkeypa
 def test_features_option_reaches_the_env_and_the_command(monkeypatch, capsys):
     """``--features ahead`` becomes the highway's config (the runs' envs, their evaluations, the JSON's
     config) and is spelled out in the recorded command; the paper's ``nearest`` adds no env setting."""
-    import experiments.section6
-
-    class Stop(Exception):
-        pass
-
-    seen = []
-
-    def fake(methods, seeds, config, *, domain, workers, progress, record_dir=None):
-        seen.append((config, domain))
-        raise Stop
-
-    monkeypatch.setattr(experiments.section6, "run_experiment", fake)
     for argv, env in (([], {}), (["--features", "ahead"], {"features": "ahead"})):
-        with pytest.raises(Stop):
-            main(["experiment", "--method", "cba", *TINY, *argv])
-        config, domain = seen[-1]
+        config, domain = _config_and_domain(monkeypatch, argv)
         assert config.env_kwargs == domain.env_kwargs == env and config.to_dict()["env_kwargs"] == env
     assert domain.make_env().unwrapped.config["features"] == "ahead"
     from cbatui.cli import build_parser

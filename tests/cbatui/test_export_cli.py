@@ -91,40 +91,43 @@ def test_init_from_errors(tmp_path, capsys):
     assert "give one of them" in capsys.readouterr().err
 
 
-def test_init_from_a_recording_of_another_task_is_one_line(tmp_path, capsys):
-    import gymnasium as gym
-
-    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, mountaincar_expert
-
-    mc = tmp_path / "mc.jsonl"
-    env = ConfidenceBasedAutonomy(gym.make("MountainCar-v0"), ScriptedTeacher(mountaincar_expert), record=mc)
-    env.reset(seed=0)
-    for _ in range(5):
-        env.step()
-    env.close()
-    assert main(["teach", "--init-from", str(mc), "--record", str(tmp_path / "a.jsonl")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith(f"cbatui: error: {mc}: its demonstrations were recorded on MountainCar-v0 with {{}}, "
-                          "this session is cba/PaperHighway-v0 with {}")
-
-
-def test_init_from_a_recording_of_other_road_settings_is_one_line(tmp_path, capsys):
-    """A highway recording made with ``features="ahead"`` does not silently seed a session of the
-    paper's features: its states would mean other distances."""
-    ahead = tmp_path / "ahead.jsonl"
-    import gymnasium as gym
-
+def _record_five_steps(path, env, expert):
+    """A short recording of ``env`` taught by the scripted ``expert``."""
     from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher
+
+    wrapped = ConfidenceBasedAutonomy(env, ScriptedTeacher(expert), record=path)
+    wrapped.reset(seed=0)
+    for _ in range(5):
+        wrapped.step()
+    wrapped.close()
+    return path
+
+
+def _mountaincar():
+    import gymnasium as gym
+
+    from wrappers import mountaincar_expert
+
+    return gym.make("MountainCar-v0"), mountaincar_expert
+
+
+def _highway_ahead():
+    import gymnasium as gym
+
     from wrappers.highway import FeatureDriver
 
-    env = ConfidenceBasedAutonomy(gym.make("cba/PaperHighway-v0", features="ahead"), ScriptedTeacher(FeatureDriver()),
-                                  record=ahead)
-    env.reset(seed=0)
-    for _ in range(5):
-        env.step()
-    env.close()
-    assert main(["teach", "--init-from", str(ahead), "--record", str(tmp_path / "a.jsonl")]) == 2
+    return gym.make("cba/PaperHighway-v0", features="ahead"), FeatureDriver()
+
+
+@pytest.mark.parametrize("name, make, recorded", [
+    ("MountainCar", _mountaincar, "MountainCar-v0 with {}"),
+    # a highway recording with features="ahead" must not seed a session of the paper's features
+    ("ahead", _highway_ahead, 'cba/PaperHighway-v0 with {"features": "ahead"}'),
+])
+def test_init_from_a_recording_of_another_env_or_other_settings_is_one_line(tmp_path, capsys, name, make, recorded):
+    path = _record_five_steps(tmp_path / f"{name}.jsonl", *make())
+    assert main(["teach", "--init-from", str(path), "--record", str(tmp_path / "a.jsonl")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"cbatui: error: {ahead}: its demonstrations were recorded on cba/PaperHighway-v0 with "
-                          '{"features": "ahead"}, this session is cba/PaperHighway-v0 with {}')
+    assert err.startswith(f"cbatui: error: {path}: its demonstrations were recorded on {recorded}, "
+                          "this session is cba/PaperHighway-v0 with {}")
     assert "\n" not in err
