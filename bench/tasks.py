@@ -615,8 +615,9 @@ def plot(result, path):
     handles, labels = panels[0].get_legend_handles_labels()
     for ax in panels[len(tasks):]:
         ax.axis("off")
+    title = f"mean over {len(result['seeds'])} seeds; a run stops at the level, its last return carried on"
     panels[-1].legend(handles, labels, loc="center", fontsize=9,
-                      title=f"mean over {len(result['seeds'])} seeds; a run stops at the level, its last return carried on")
+                      title=title if cols > 1 else title.replace("; ", ";\n").replace(", its", ",\nits"))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
