@@ -79,7 +79,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.segments < 1 or args.steps < 1:
         p.error("--segments and --steps must be at least 1")
-    rows = [measure(f, segments=args.segments, steps=args.steps) for f in ("nearest", "ahead")]
+    from wrappers import HIGHWAY_FEATURES
+
+    rows = [measure(f, segments=args.segments, steps=args.steps) for f in HIGHWAY_FEATURES]
     if args.json:
         print(json.dumps(rows))
         return 0

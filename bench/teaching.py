@@ -175,6 +175,7 @@ def _confidence(text):
 
 def main(argv=None) -> int:
     from cbatui.cli import unit_interval
+    from wrappers import HIGHWAY_FEATURES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
@@ -194,7 +195,7 @@ def main(argv=None) -> int:
     p.add_argument("--autonomy", type=unit_interval, default=0.5,
                    help="the app's autonomy knob, as `cbatui teach --autonomy`: 0.5 the learned thresholds "
                         "(default), above asks less, below more")
-    p.add_argument("--features", choices=("nearest", "ahead"), default="nearest",
+    p.add_argument("--features", choices=HIGHWAY_FEATURES, default="nearest",
                    help="the highway's distance features (its config key 'features'): nearest, the paper's (the "
                         "car nearest by absolute distance, ahead or behind), or ahead (the nearest not wholly "
                         "behind the agent); the person counts the same cars")

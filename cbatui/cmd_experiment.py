@@ -58,6 +58,7 @@ def add_arguments(parser):
     g.add_argument("--driver", default=None, choices=("feature", "planner"),
                    help="the highway's scripted teacher: feature (FeatureDriver, a function of the noise-free "
                         "state; default) or planner (ScriptedDriver, plans over every car and their speeds)")
+    # `wrappers.HIGHWAY_FEATURES`, spelled out: the command line is built before anything is imported
     g.add_argument("--features", default="nearest", choices=("nearest", "ahead"),
                    help="the highway's distance features: nearest (the paper's: the car nearest by absolute "
                         "distance, ahead or behind; default) or ahead (the nearest not wholly behind the agent)")

@@ -187,12 +187,13 @@ def build_app(args, *, ticking=True):
         if not len(demos.actions):
             raise CLIError(f"{init_from}: the recording holds no demonstrations to start from")
         recorded = read_recording(init_from).header.get("env")
-        here = {"id": env_id or ENV_ID, "kwargs": dict(env_kwargs or {})}
-        if isinstance(recorded, dict) and (recorded.get("id"), recorded.get("kwargs") or {}) != (here["id"],
-                                                                                                here["kwargs"]):
-            raise CLIError(f"{init_from}: its demonstrations were recorded on {recorded.get('id')} with "
-                           f"{json.dumps(recorded.get('kwargs') or {})}, this session is {here['id']} with "
-                           f"{json.dumps(here['kwargs'])}: give the same --env and --env-kwargs")
+        if isinstance(recorded, dict):
+            theirs = (recorded.get("id"), dict(recorded.get("kwargs") or {}))
+            ours = (env_id or ENV_ID, dict(env_kwargs or {}))
+            if theirs != ours:
+                raise CLIError(f"{init_from}: its demonstrations were recorded on {theirs[0]} with "
+                               f"{json.dumps(theirs[1])}, this session is {ours[0]} with {json.dumps(ours[1])}: "
+                               f"give the same --env and --env-kwargs")
 
     highway = env_id is None or env_id == ENV_ID
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)

@@ -13,6 +13,7 @@ Example (inside ``async with app.run_test() as pilot``)::
 
 from __future__ import annotations
 
+from wrappers import HIGHWAY_FEATURES
 from wrappers.teachers import as_driver, is_mistake
 
 __all__ = ["ScriptedKeys", "drive", "KEY_FOR_ACTION", "read_road", "PersonModel", "SimulatedPerson"]
@@ -139,7 +140,7 @@ def read_road(text: str, features: str = "nearest"):
     """
     import re
 
-    if features not in ("nearest", "ahead"):
+    if features not in HIGHWAY_FEATURES:
         raise ValueError(f"read_road: features must be 'nearest' or 'ahead', got {features!r}")
     ahead_only = features == "ahead"
 
@@ -225,7 +226,7 @@ class SimulatedPerson:
         if sees not in ("screen", "state"):
             raise ValueError(f"SimulatedPerson: sees must be 'screen' or 'state', got {sees!r}")
         self.sees = sees
-        if features not in (None, "nearest", "ahead"):
+        if features is not None and features not in HIGHWAY_FEATURES:
             raise ValueError(f"SimulatedPerson: features must be 'nearest' or 'ahead', got {features!r}")
         self.features = features  # None: the app's env's own (its config key "features")
         self._keys = HIGHWAY_KEYS

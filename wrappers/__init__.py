@@ -22,6 +22,9 @@ import gymnasium as _gym
 
 #: The paper's highway (`wrappers.highway.PaperHighwayEnv`), the env the terminal app teaches on.
 ENV_ID = "cba/PaperHighway-v0"
+#: The values of the highway's config key ``features``: which car of a lane its distances describe
+#: (``"nearest"``, the paper's and the default, or ``"ahead"``; `wrappers.highway.env`).
+HIGHWAY_FEATURES = ("nearest", "ahead")
 
 if ENV_ID not in _gym.registry:
     _gym.register(id=ENV_ID, entry_point="wrappers.highway.env:PaperHighwayEnv")
@@ -32,7 +35,7 @@ from wrappers.replay import Replay, ReplayResult, ReplayStep, check_recording, r
 from wrappers.teachers import (FrozenLakeExpert, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher,  # noqa: E402
                                Teacher, acrobot_expert, cartpole_expert, mountaincar_expert)
 
-__all__ = ["ENV_ID", "ConfidenceBasedAutonomy", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
+__all__ = ["ENV_ID", "HIGHWAY_FEATURES", "ConfidenceBasedAutonomy", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
            "HighwayLaneExpert", "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert",
            "recording", "replay", "Replay", "ReplayStep", "ReplayResult", "check_recording", "resume", "highway"]
 

@@ -52,6 +52,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
 
+from wrappers import HIGHWAY_FEATURES
 from wrappers.highway.geometry import (
     ACTION_NAMES,
     CAR_LENGTH_M,
@@ -78,7 +79,7 @@ EVAL_TRAFFIC_ENTROPY = 20090601
 _TRAFFIC_KEYS = {"training": (1,), "evaluation": (2,)}
 """``SeedSequence`` spawn keys: no training seed can produce the evaluation segment's traffic."""
 #: The values of the config key ``features``: which car of a lane the distance features describe.
-FEATURES = ("nearest", "ahead")
+FEATURES = HIGHWAY_FEATURES
 _NOISE_KEY = (3,)
 
 AHEAD_M = 150.0
