@@ -28,6 +28,7 @@ Usage::
     python bench/core.py                       # every built-in classifier at 300, 1000, 3000, 10000
     python bench/core.py --classifiers gmm --sizes 300 1000 --json
     python bench/core.py --threads 1           # limit BLAS/OpenMP threads (see docs/core.md)
+    python bench/core.py --classifiers extra-trees --sizes 1000 --holdout 0.25 out-of-bag   # both ways to set the thresholds
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cba import CLASSIFIER_NAMES, CBALearner  # noqa: E402
+from cba import CLASSIFIER_NAMES, CBALearner, CBAOptions  # noqa: E402
 
 __all__ = ["driving_demonstrations", "bench_one", "main"]
 
@@ -83,14 +84,15 @@ def _percentiles(ns):
     return float(np.percentile(us, 50)), float(np.percentile(us, 99))
 
 
-def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
+def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10, holdout=0.25):
     """Time one classifier at ``n`` demonstrations; returns a row (times in ms and us)."""
     X, y = driving_demonstrations(n + retrain_every * repeats, seed=seed)
     Q, _ = driving_demonstrations(queries, seed=seed + 1)
     # a first fit imports the classifier's scikit-learn modules (~1-2 s): not the fit's own cost
-    CBALearner(policy, seed=seed, auto_retrain=False).fit(X[:20], y[:20])
+    CBALearner(policy, seed=seed, auto_retrain=False, holdout=holdout).fit(X[:20], y[:20])
     t0 = time.perf_counter()
-    learner = CBALearner(policy, seed=seed, retrain_every=retrain_every, auto_retrain=False).fit(X[:n], y[:n])
+    learner = CBALearner(policy, seed=seed, retrain_every=retrain_every, auto_retrain=False,
+                         holdout=holdout).fit(X[:n], y[:n])
     fit_ms = (time.perf_counter() - t0) * 1e3
     retrain, retrain_cpu = [], []
     for r in range(repeats):  # as during teaching: 10 new demonstrations, then a retrain
@@ -122,7 +124,7 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10):
     dc50, dc99 = _percentiles(decide_cpu)
     bc50, bc99 = _percentiles(bare_cpu)
     return {
-        "classifier": policy, "demonstrations": n,
+        "classifier": policy, "holdout": holdout, "demonstrations": n,
         "decide_p50_us": d50, "decide_p99_us": d99, "bare_p50_us": b50, "bare_p99_us": b99,
         "ratio_p50": d50 / b50, "ratio_p99": d99 / b99,
         "decide_cpu_p50_us": dc50, "decide_cpu_p99_us": dc99, "bare_cpu_p50_us": bc50, "bare_cpu_p99_us": bc99,
@@ -137,12 +139,16 @@ def check_targets(rows):
     paper's policy) and for `cba.DEFAULT_POLICY` (the extra trees), for each that was run."""
     from cba import DEFAULT_POLICY
 
+    from cba import CBAOptions
+
     names = {"gmm": "GMM", DEFAULT_POLICY: DEFAULT_POLICY + " (the default)"}
     out = []
     for r in rows:
         name = names.get(r["classifier"])
         if name is None or r["demonstrations"] != 1000:
             continue
+        if r["holdout"] != CBAOptions.holdout:  # not the default way: an option, named as such
+            name = f"{r['classifier']} with holdout={r['holdout']} (an option)"
         out += [(f"{name} decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
                 (f"{name} decide p99 at 1000, thread CPU time (us)", r["decide_cpu_p99_us"], 1000.0,
                  r["decide_cpu_p99_us"] <= 1000.0),
@@ -161,8 +167,18 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3, help="retrains per row (default 3)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=None, help="limit BLAS/OpenMP threads (threadpoolctl)")
+    p.add_argument("--holdout", nargs="+", default=["0.25"], metavar="H",
+                   help="how the thresholds are set (cba.CBAOptions.holdout): a held-out share (default 0.25) or "
+                        "out-of-bag (the forests only); several: a row for each")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = p.parse_args(argv)
+    try:
+        holdouts = [_number_or_text(h) for h in args.holdout]
+        for policy in args.classifiers:
+            for h in holdouts:
+                CBAOptions(policy, holdout=h)
+    except ValueError as e:
+        p.error(f"--holdout: {e}")
     limiter = None
     if args.threads is not None:
         from threadpoolctl import threadpool_limits
@@ -172,10 +188,12 @@ def main(argv=None):
            "load_before": os.getloadavg()[0]}
     rows = []
     for policy in args.classifiers:
-        for n in args.sizes:
-            rows.append(bench_one(policy, n, queries=args.queries, repeats=args.repeats, seed=args.seed))
-            if not args.json:
-                _print_row(rows[-1], header=len(rows) == 1)
+        for holdout in holdouts:
+            for n in args.sizes:
+                rows.append(bench_one(policy, n, queries=args.queries, repeats=args.repeats, seed=args.seed,
+                                      holdout=holdout))
+                if not args.json:
+                    _print_row(rows[-1], header=len(rows) == 1)
     env["load_after"] = os.getloadavg()[0]
     targets = check_targets(rows)
     if args.json:
@@ -191,12 +209,20 @@ def main(argv=None):
     return 0
 
 
+def _number_or_text(text):
+    try:
+        return float(text)
+    except ValueError:
+        return text  # CBAOptions names what it accepts
+
+
 def _print_row(r, header):
     if header:
-        print(f"{'classifier':<14}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
+        print(f"{'classifier':<26}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
               f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} "
               f"{'cpu':>7} | components")
-    print(f"{r['classifier']:<14}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us "
+    label = r["classifier"] if r["holdout"] == 0.25 else f"{r['classifier']} ({r['holdout']})"
+    print(f"{label:<26}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us "
           f"{r['decide_p99_us']:>6.1f}us | {r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | "
           f"{r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} {r['decide_cpu_p99_us']:>6.1f}us | "
           f"{r['fit_ms']:>8.1f} {r['retrain_ms']:>10.1f} {r['retrain_max_ms']:>7.1f} {r['retrain_cpu_ms']:>7.1f} | "

@@ -20,8 +20,8 @@ Example:
 
 from .algorithm2 import Algorithm2, Phase, Step
 from .learner import CONFIDENCE_MODES, CBALearner, CBAMixin
-from .options import (CLASSIFIER_NAMES, DEFAULT_DISTANCE_FACTORS, DEFAULT_POLICY, PAPER_CLASSIFIERS, PAPER_POLICY,
-                      CBAOptions)
+from .options import (CLASSIFIER_NAMES, DEFAULT_DISTANCE_FACTORS, DEFAULT_POLICY, OUT_OF_BAG, PAPER_CLASSIFIERS,
+                      PAPER_POLICY, CBAOptions)
 from .methods import METHODS, Method, get_method
 from . import saved
 from .records import SOURCES, Decision, Demonstration
@@ -46,6 +46,7 @@ __all__ = [
     "DEFAULT_DISTANCE_FACTORS",
     "PAPER_POLICY",
     "PAPER_CLASSIFIERS",
+    "OUT_OF_BAG",
     "GaussianMixtureClassifier",
     "CellGaussianMixtureClassifier",
     "SklearnConfidenceClassifier",

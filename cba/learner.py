@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .methods import Method, get_method
-from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, PAPER_POLICY, CBAOptions
+from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, OUT_OF_BAG, PAPER_POLICY, CBAOptions
 from .records import MAX_ABS_STATE, Decision, Demonstration
 from .records import is_integer as _integer
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
@@ -488,8 +488,16 @@ class CBAMixin:
         conf = cfg.confidence
         if isinstance(conf, str):
             thresholds = np.zeros(clf.n_boundaries_)
-            h = int(round(cfg.holdout * n))
-            if n >= 4 and 1 <= h < n:
+            if cfg.holdout == OUT_OF_BAG:  # held out by the trees that did not see a point: no second fit
+                if not callable(getattr(clf, "classify_out_of_bag", None)) or not getattr(clf, "out_of_bag", False):
+                    raise ValueError(f"holdout={OUT_OF_BAG!r} needs a classifier that classifies its demonstrations "
+                                     f"out of bag (a SklearnConfidenceClassifier with out_of_bag=True), got "
+                                     f"{type(clf).__name__}")
+                if n >= 4:
+                    a_m, c, b, used = clf.classify_out_of_bag()
+                    thresholds = boundary_thresholds(clf.n_boundaries_, b, c, a_m != y[used], CONFIDENCE_MODES[conf],
+                                                     cfg.confidence_std)
+            elif n >= 4 and 1 <= (h := int(round(cfg.holdout * n))) < n:
                 idx = rng.permutation(n)
                 test, train = idx[:h], idx[h:]
                 probe = self._classifier(components, fixed=True)

@@ -8,7 +8,7 @@ Example:
     >>> CBAOptions(holdout=1.5)
     Traceback (most recent call last):
     ...
-    ValueError: holdout must be a number in (0, 1), got 1.5
+    ValueError: holdout must be a number in (0, 1) or 'out-of-bag', got 1.5
 """
 
 from __future__ import annotations
@@ -46,8 +46,16 @@ PAPER_POLICY = "gmm"
 DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
+#: ``holdout`` that sets the multiple thresholds from the out-of-bag classification of every
+#: demonstration (each judged by the trees that did not see it) instead of a second classifier
+#: fitted on a share of them; for the forests with out-of-bag confidence.
+OUT_OF_BAG = "out-of-bag"
+
+#: The built-in policies that can classify their own demonstrations out of bag.
+OUT_OF_BAG_POLICIES = ("random-forest", "extra-trees")
+
 __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS",
-           "PAPER_POLICY", "PAPER_CLASSIFIERS", "PROBABILITY_POLICIES"]
+           "PAPER_POLICY", "PAPER_CLASSIFIERS", "PROBABILITY_POLICIES", "OUT_OF_BAG", "OUT_OF_BAG_POLICIES"]
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
@@ -86,8 +94,12 @@ class CBAOptions:
     """Retrain inside `demonstrate`/`correct` when due; False: the caller runs `retrain` (a thread)."""
     autonomy: float = 0.5
     """The sliding control: 0 always ask, 0.5 the learned thresholds, 1 never ask."""
-    holdout: float = 0.25
-    """Share of demonstrations held out to set the multiple thresholds."""
+    holdout: float | str = 0.25
+    """Share of demonstrations held out to set the multiple thresholds (a second classifier is
+    fitted on the rest), or `OUT_OF_BAG` (``"out-of-bag"``): every demonstration is classified
+    by the trees of the forest that did not see it, and no second classifier is fitted (for
+    ``"random-forest"``, ``"extra-trees"`` or a `SklearnConfidenceClassifier` with
+    ``out_of_bag=True``)."""
     confidence_std: float = 1.0
     """k of ``"multiple-std"`` (mean + k standard deviations)."""
     actions: object = None
@@ -144,8 +156,17 @@ class CBAOptions:
             raise ValueError(f"warm_start must be True or False, got {self.warm_start!r}")
         if not (_real(self.autonomy) and 0.0 <= self.autonomy <= 1.0):
             raise ValueError(f"autonomy must be a number in [0, 1], got {self.autonomy!r}")
-        if not (_real(self.holdout) and 0.0 < self.holdout < 1.0):
-            raise ValueError(f"holdout must be a number in (0, 1), got {self.holdout!r}")
+        if isinstance(self.holdout, str) and self.holdout == OUT_OF_BAG:
+            if isinstance(policy, str) and policy not in OUT_OF_BAG_POLICIES:
+                raise ValueError(f"holdout={OUT_OF_BAG!r} needs a forest with out-of-bag confidence "
+                                 f"{OUT_OF_BAG_POLICIES}, got policy {policy!r}")
+            if not isinstance(policy, str) and not (getattr(policy, "out_of_bag", False) is True
+                                                    and callable(getattr(policy, "classify_out_of_bag", None))):
+                raise ValueError(f"holdout={OUT_OF_BAG!r} needs a classifier that classifies its demonstrations out "
+                                 f"of bag (a SklearnConfidenceClassifier with out_of_bag=True), got "
+                                 f"{type(policy).__name__}")
+        elif not (_real(self.holdout) and 0.0 < self.holdout < 1.0):
+            raise ValueError(f"holdout must be a number in (0, 1) or {OUT_OF_BAG!r}, got {self.holdout!r}")
         if not (_real(self.confidence_std) and self.confidence_std >= 0):
             raise ValueError(f"confidence_std must be a finite number >= 0, got {self.confidence_std!r}")
         if not (_integer(self.seed) and self.seed >= 0):
@@ -156,8 +177,10 @@ class CBAOptions:
         set_(self, "discrete_features", _discrete(self.discrete_features, self.n_features))
         for name in ("retrain_every", "seed"):
             set_(self, name, int(getattr(self, name)))
-        for name in ("autonomy", "holdout", "confidence_std"):
+        for name in ("autonomy", "confidence_std"):
             set_(self, name, float(getattr(self, name)))
+        if not isinstance(self.holdout, str):
+            set_(self, "holdout", float(self.holdout))
         if self.n_features is not None:
             set_(self, "n_features", int(self.n_features))
 

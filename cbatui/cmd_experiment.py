@@ -53,6 +53,10 @@ def add_arguments(parser):
     g.add_argument("--distance-factor", type=float, default=3.0,
                    help="the distance test's factor x the mean nearest-neighbour distance (default 3, the paper's; "
                         "the learner's own default for the forests is 10)")
+    g.add_argument("--holdout", default="0.25",
+                   help="how CE_M's and CBA's thresholds are set: the share of demonstrations held out from a "
+                        "second classifier (default 0.25), or out-of-bag (the forests: each demonstration judged "
+                        "by the trees that did not see it)")
     g.add_argument("--teacher-inconsistency", type=float, default=0.0,
                    help="chance the scripted teacher picks among equally good actions at random (default 0)")
     g.add_argument("--driver", default=None, choices=("feature", "planner"),
@@ -65,6 +69,14 @@ def add_arguments(parser):
     g.add_argument("--domain", default="highway", choices=("highway", "toy"),
                    help="highway (the paper's road, default) or toy (a tiny stand-in for tests)")
     parser.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+
+
+def _holdout(text):
+    """A share as a number, anything else as given (ExperimentConfig names what it accepts)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def _config(args):
@@ -90,6 +102,7 @@ def _config(args):
                             quiet_decisions=args.quiet_decisions, patience=args.patience,
                             ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
                             distance_factor=getattr(args, "distance_factor", 3.0),
+                            holdout=_holdout(getattr(args, "holdout", "0.25")),
                             driver=getattr(args, "driver", None) or "feature")
 
 
@@ -138,7 +151,7 @@ def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
     for key in ("method", "seeds", "policy", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
-                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "teacher_inconsistency", "driver", "features", "domain",
+                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "holdout", "teacher_inconsistency", "driver", "features", "domain",
                 "workers", "json", "plots"):
         value = getattr(args, key, None)
         if value is not None and value != "":

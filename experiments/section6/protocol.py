@@ -104,6 +104,10 @@ class ExperimentConfig:
     """CE_S: the fixed confidence thresholds swept; the best is reported (section 6.2.2)."""
     distance_factor: float = 3.0
     """CE's distance threshold: this factor x the mean nearest-neighbour distance (section 4.1)."""
+    holdout: float | str = 0.25
+    """How CE_M's and CBA's multiple thresholds are set (`cba.CBAOptions.holdout`): the share of
+    demonstrations held out from a second classifier (section 4.2.2), or ``"out-of-bag"`` (the
+    forests only: each demonstration judged by the trees that did not see it)."""
     dagger_beta_decay: float = 0.5
     """DAgger: beta (the chance the teacher's action is executed) is this to the power of the
     number of evaluations so far, so it halves every 100 demonstrations."""
@@ -143,6 +147,12 @@ class ExperimentConfig:
         object.__setattr__(self, "discrete_features", tuple(sorted(cols)))
         if not (isinstance(self.distance_factor, numbers.Real) and self.distance_factor >= 0):
             raise ValueError(f"ExperimentConfig.distance_factor must be a number >= 0, got {self.distance_factor!r}")
+        from cba import CBAOptions  # the learner's own check of holdout and its policy
+
+        try:
+            CBAOptions(policy=self.policy, holdout=self.holdout)
+        except ValueError as e:
+            raise ValueError(f"ExperimentConfig: {e}") from None
         if not 0.0 <= self.dagger_beta_decay <= 1.0:
             raise ValueError(f"ExperimentConfig.dagger_beta_decay must be in [0, 1], got {self.dagger_beta_decay!r}")
         for name in ("env_kwargs", "teacher_kwargs"):

@@ -80,7 +80,7 @@ def learner_options(method, config, threshold=None) -> dict:
             raise ValueError("ce_s needs a fixed confidence threshold")
         opts.update(method="ce_s", confidence=float(threshold), distance_factor=config.distance_factor)
     elif method in ("ce_m", "cba"):
-        opts.update(method=method, distance_factor=config.distance_factor)
+        opts.update(method=method, distance_factor=config.distance_factor, holdout=config.holdout)
     elif method == "cd":
         opts.update(method="cd")
     else:

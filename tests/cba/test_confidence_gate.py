@@ -24,7 +24,10 @@ here, so the bound is not loose.
 
 Measured (mistakes acted on / states acted on, pooled): gmm 48.9 / 71.7 %, random-forest 45.0 /
 68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), extra-trees 44.3 / 70.0 %, svm-quadratic 43.1 / 69.3 %,
-cell-gmm 49.5 / 69.3 %; svm-rbf fails with 51.3 / 74.1 % (`KNOWN_FAILURES`).
+cell-gmm 49.5 / 69.3 %; svm-rbf fails with 51.3 / 74.1 % (`KNOWN_FAILURES`). With the
+thresholds set out of bag (``holdout="out-of-bag"``, no second forest): random-forest 47.5 /
+72.4 %, extra-trees 47.0 / 71.6 % (the same run gave 45.8 / 70.7 and 44.3 / 70.0 % with the
+default 25 % held out).
 """
 
 import json
@@ -64,13 +67,13 @@ def _policy(name):
     return CellGaussianMixtureClassifier(discrete_features=(0,)) if name == "cell-gmm" else name
 
 
-def gate(name, seed):
+def gate(name, seed, **options):
     """(acted on, mistaken) for each fresh state: the learner's own decisions."""
     rng = np.random.default_rng([seed, 11])
     cell = name == "cell-gmm"
     X, y = overlapping(N_TRAIN, rng, cell)
     Xt, yt = overlapping(N_TEST, rng, cell)
-    learner = CBALearner(_policy(name), method="ce_m", seed=seed).fit(X, y)
+    learner = CBALearner(_policy(name), method="ce_m", seed=seed, **options).fit(X, y)
     decisions = [learner.decide(s) for s in Xt]
     acted = np.array([d.autonomous for d in decisions])
     wrong = np.array([d.action for d in decisions]) != yt
@@ -83,6 +86,18 @@ def gate(name, seed):
 def test_the_gate_holds_back_most_mistakes_and_acts_on_most_states(name):
     acted, wrong = map(np.concatenate, zip(*(gate(name, seed) for seed in SEEDS)))
     assert 0.15 < wrong.mean() < 0.30  # the classifier itself errs about as often as the overlap makes it
+    mistakes_acted_on = acted[wrong].mean()
+    assert mistakes_acted_on < 0.5, f"{name}: the gate acts on {mistakes_acted_on:.1%} of the mistakes"
+    assert acted.mean() > 0.5, f"{name}: the gate acts on only {acted.mean():.1%} of the states"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+def test_the_gate_holds_with_thresholds_set_out_of_bag(name):
+    """The same bounds with ``holdout="out-of-bag"`` (no second forest; every demonstration judged
+    by the trees that did not see it)."""
+    acted, wrong = map(np.concatenate, zip(*(gate(name, seed, holdout="out-of-bag") for seed in SEEDS)))
+    assert 0.15 < wrong.mean() < 0.30
     mistakes_acted_on = acted[wrong].mean()
     assert mistakes_acted_on < 0.5, f"{name}: the gate acts on {mistakes_acted_on:.1%} of the mistakes"
     assert acted.mean() > 0.5, f"{name}: the gate acts on only {acted.mean():.1%} of the states"
@@ -146,6 +161,88 @@ def test_the_out_of_bag_confidence_counts_the_left_out_demonstrations_in_each_le
             share = tree.tree_.value[leaf, 0] / tree.tree_.value[leaf, 0].sum()
             expected[i] += (np.sum(labels == a[i]) + share[a[i]]) / (len(labels) + 1)
     np.testing.assert_allclose(c, expected / len(forest.estimators_), rtol=1e-12)
+
+
+@pytest.mark.parametrize("forest", [RandomForestClassifier(7, random_state=1),
+                                    ExtraTreesClassifier(7, bootstrap=True, random_state=2)])
+def test_each_demonstration_is_classified_by_the_trees_that_did_not_see_it(forest):
+    """`classify_out_of_bag` against a direct count: for demonstration i, only the trees whose
+    bootstrap left it out; their vote, and per tree the other out-of-bag points in its leaf."""
+    rng = np.random.default_rng(8)
+    X, y = rng.normal(0, 1, (90, 2)), rng.integers(0, 3, 90)
+    clf = SklearnConfidenceClassifier(forest, out_of_bag=True).fit(X, y)
+    a, c, db, used = clf.classify_out_of_bag()
+    n = len(X)
+    votes, conf, trees = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
+    X32 = X.astype(np.float32)
+    for tree, inbag in zip(clf.estimator_.estimators_, clf.estimator_.estimators_samples_):
+        out = np.setdiff1d(np.arange(n), inbag)
+        leaves = tree.apply(X32[out])
+        for i, leaf in zip(out, leaves):
+            value = tree.tree_.value[leaf, 0]
+            others = y[out][(leaves == leaf) & (out != i)]
+            votes[i] += value
+            conf[i] += [(np.sum(others == k) + value[k] / value.sum()) / (len(others) + 1) for k in range(3)]
+            trees[i] += 1
+    assert used.tolist() == (trees > 0).tolist() and 0 < used.sum() < n  # 7 trees: a few are never out
+    expected = votes[used].argmax(axis=1)
+    np.testing.assert_array_equal(a, clf.classes_[expected])
+    np.testing.assert_allclose(c, conf[used][np.arange(used.sum()), expected] / trees[used], rtol=1e-12)
+    np.testing.assert_array_equal(db, expected)
+
+
+def test_classify_out_of_bag_with_one_class_or_without_the_option():
+    one = SklearnConfidenceClassifier(RandomForestClassifier(5), out_of_bag=True).fit(np.zeros((4, 1)), [2, 2, 2, 2])
+    a, c, db, used = one.classify_out_of_bag()
+    assert a.tolist() == [2] * 4 and c.tolist() == [1.0] * 4 and db.tolist() == [0] * 4 and used.all()
+    plain = SklearnConfidenceClassifier(RandomForestClassifier(5)).fit(np.zeros((4, 1)), [0, 1, 0, 1])
+    with pytest.raises(ValueError, match="classify_out_of_bag needs out_of_bag=True"):
+        plain.classify_out_of_bag()
+
+
+@pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
+def test_out_of_bag_thresholds_come_from_the_forest_itself_with_no_second_fit(name, monkeypatch):
+    """``holdout="out-of-bag"``: one classifier is fitted per retrain, and the thresholds are the
+    paper's rule (the mean confidence of the mistakes, per boundary) on its out-of-bag
+    classification of every demonstration."""
+    from cba import boundary_thresholds
+
+    fits = []
+    real_fit = SklearnConfidenceClassifier.fit
+    monkeypatch.setattr(SklearnConfidenceClassifier, "fit", lambda self, X, y: fits.append(len(X)) or real_fit(self, X, y))
+    X, y = overlapping(300, np.random.default_rng(3))
+    learner = CBALearner(name, method="ce_m", seed=4, holdout="out-of-bag").fit(X, y)
+    assert fits == [300]
+    clf = learner.model.classifier
+    a, c, db, used = clf.classify_out_of_bag()
+    assert used.all() and 0.1 < np.mean(a != y) < 0.35  # held-out mistakes, as the overlap makes
+    np.testing.assert_allclose(learner.model.thresholds, boundary_thresholds(2, db, c, a != y, "mean"))
+    fits.clear()
+    CBALearner(name, method="ce_m", seed=4).fit(X, y)
+    assert fits == [300, 225]  # the default: a second classifier on 75 % of them
+
+
+@pytest.mark.parametrize("options, message", [
+    (dict(holdout="oob"), "holdout must be a number in \\(0, 1\\) or 'out-of-bag', got 'oob'"),
+    (dict(policy="gmm", holdout="out-of-bag"), "holdout='out-of-bag' needs a forest with out-of-bag confidence"),
+    (dict(policy="svm-quadratic", holdout="out-of-bag"), "got policy 'svm-quadratic'"),
+    (dict(policy=SklearnConfidenceClassifier(RandomForestClassifier(5)), holdout="out-of-bag"),
+     "needs a classifier that classifies its demonstrations out of bag .* got SklearnConfidenceClassifier"),
+    (dict(policy=SklearnConfidenceClassifier(SVC()), holdout="out-of-bag"), "out of bag"),
+])
+def test_out_of_bag_thresholds_need_an_out_of_bag_forest(options, message):
+    with pytest.raises(ValueError, match=message):
+        CBALearner(**options)
+
+
+def test_a_learner_with_out_of_bag_thresholds_saves_and_loads_to_the_same_model(tmp_path):
+    X, y = overlapping(80, np.random.default_rng(13))
+    learner = CBALearner(method="cba", seed=2, holdout="out-of-bag").fit(X, y)
+    back = CBALearner.load(learner.save(tmp_path / "oob.json"))
+    assert back.options.holdout == "out-of-bag"
+    np.testing.assert_array_equal(back.model.thresholds, learner.model.thresholds)
+    Q = overlapping(50, np.random.default_rng(14))[0]
+    assert [back.decide(s) for s in Q] == [learner.decide(s) for s in Q]
 
 
 @pytest.mark.parametrize("name", ["random-forest", "extra-trees"])

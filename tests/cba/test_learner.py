@@ -521,8 +521,8 @@ def test_a_failed_fit_does_not_change_the_learner():
     (dict(distance_factor="3"), ValueError, "distance_factor must be a number >= 0 or None"),
     (dict(retrain_every=0), ValueError, "retrain_every must be an integer >= 1, got 0"),
     (dict(retrain_every=2.5), ValueError, "retrain_every must be an integer >= 1, got 2.5"),
-    (dict(holdout=0.0), ValueError, "holdout must be a number in \\(0, 1\\), got 0.0"),
-    (dict(holdout=1.0), ValueError, "holdout must be a number in \\(0, 1\\), got 1.0"),
+    (dict(holdout=0.0), ValueError, "holdout must be a number in \\(0, 1\\) or .out-of-bag., got 0.0"),
+    (dict(holdout=1.0), ValueError, "holdout must be a number in \\(0, 1\\) or .out-of-bag., got 1.0"),
     (dict(warm_start=1), ValueError, "warm_start must be True or False, got 1"),
 ])
 def test_bad_options(kw, exc, message):

@@ -79,6 +79,8 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--discrete-features", "7"], "discrete_features"),
     (["--workers", "0"], "--workers"),
     (["--distance-factor", "-1"], "distance_factor"),
+    (["--holdout", "half"], "holdout must be a number in (0, 1) or 'out-of-bag', got 'half'"),
+    (["--holdout", "out-of-bag"], "holdout='out-of-bag' needs a forest with out-of-bag confidence"),  # policy gmm
     (["--max-demos", "10"], "max_demos"),
     (["--json", "/nonexistent-dir/r.json"], "does not exist"),
 ])
@@ -99,6 +101,24 @@ def test_distance_factor_reaches_the_runs(tmp_path):
         result = json.loads(out.read_text())
         assert result["config"]["distance_factor"] == factor
         assert f"--distance-factor {factor}" in result["command"]
+
+
+def test_holdout_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypatch):
+    """`--holdout out-of-bag` (a forest only): CE_M's and CBA's learners set their thresholds so;
+    the others never use them. In the JSON config and the command."""
+    from experiments.section6 import runner
+
+    seen = {}
+    real = runner.learner_options
+    monkeypatch.setattr(runner, "learner_options",
+                        lambda method, config, threshold=None: seen.setdefault(method, real(method, config, threshold)))
+    out = tmp_path / "r.json"
+    assert main(["experiment", "--domain", "toy", "--method", "ce_m,cd,cba", "--workers", "1", "--json", str(out),
+                 "--policy", "extra-trees", "--holdout", "out-of-bag", *TINY]) == 0
+    assert seen["ce_m"]["holdout"] == seen["cba"]["holdout"] == "out-of-bag" and "holdout" not in seen["cd"]
+    result = json.loads(out.read_text())
+    assert result["config"]["holdout"] == "out-of-bag" and "--holdout out-of-bag" in result["command"]
+    assert json.loads(out.read_text())["config"]["policy"] == "extra-trees"
 
 
 def test_help_lists_the_methods(capsys):

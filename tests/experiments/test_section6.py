@@ -79,6 +79,8 @@ def test_parse_methods_rejects(text):
     ({"ce_s_thresholds": ()}, "ce_s_thresholds"),
     ({"ce_s_thresholds": (float("nan"),)}, "ce_s_thresholds"),
     ({"distance_factor": -1}, "distance_factor"),
+    ({"holdout": 0.0}, "holdout must be a number in \\(0, 1\\) or 'out-of-bag'"),
+    ({"holdout": "out-of-bag"}, "holdout='out-of-bag' needs a forest"),  # the paper's GMM
     ({"dagger_beta_decay": 2.0}, "dagger_beta_decay"),
     ({"lane_patience": -1}, "lane_patience"),
 ])

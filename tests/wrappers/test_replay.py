@@ -366,3 +366,13 @@ def test_check_line_reports_the_drift(recorded, tmp_path, capsys):
     assert main(["replay", "--check", str(path)]) == 0
     out = capsys.readouterr().out.strip()
     assert re.fullmatch(r"250 frames checked, 0 mismatches, floats within (2\.0|1\.9)e-12 of the recorded ones", out)
+
+
+def test_a_session_with_thresholds_set_out_of_bag_replays(tmp_path):
+    """``holdout="out-of-bag"`` is in the recording's learner header and the replay sets the
+    thresholds the same way: no mismatch."""
+    path = tmp_path / "oob.jsonl"
+    env = teach(path, 150, initial_demos=15, holdout="out-of-bag", seed=1)
+    assert read_recording(path).header["learner"]["holdout"] == "out-of-bag"
+    assert env.learner.model.thresholds is not None and env.learner.demonstration_counts()["requested"] > 0
+    assert check_recording(path).mismatches == 0
