@@ -91,7 +91,10 @@ def summarize(paths, fps=None) -> dict:
             kind = r.get("type")
             if kind == "fps" and base is not None:
                 base, moved = road_minutes(), 0
-                rate = _rate(r.get("fps"), f"{path}: fps event at frame {r.get('frame')}")
+                where = f"{path}: fps event at frame {r.get('frame')}"
+                rate = _rate(r.get("fps"), where)
+                if rate is None:
+                    raise ValueError(f"{where} has no fps (the new frame rate)")
                 continue
             if kind == "withdraw":
                 if demos:

@@ -132,6 +132,11 @@ def test_a_change_of_frame_rate_changes_the_road_minutes(tmp_path):
     p = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "bad.jsonl")], capture_output=True, text=True)
     assert p.returncode == 2 and "fps event at frame 0 must be a number > 0, got 'fast'" in p.stderr
     assert "Traceback" not in p.stderr
+    bare = [json.dumps(header)] + lines[1:half] + [json.dumps({"type": "fps", "frame": 0})] + lines[half:]
+    (tmp_path / "bare.jsonl").write_text("\n".join(bare) + "\n")
+    p = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "bare.jsonl")], capture_output=True, text=True)
+    assert p.returncode == 2 and "fps event at frame 0 has no fps (the new frame rate)" in p.stderr
+    assert "Traceback" not in p.stderr
 
 
 def test_the_command_line_reads_the_sample_recording_and_refuses_a_bad_file(tmp_path):
