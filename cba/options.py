@@ -58,7 +58,8 @@ __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT
            "PAPER_POLICY", "PAPER_CLASSIFIERS", "PROBABILITY_POLICIES", "OUT_OF_BAG", "OUT_OF_BAG_POLICIES"]
 
 #: The confidence settings that name a multiple-threshold rule.
-CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std"}
+CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std",
+                    "multiple-median": "median"}
 
 
 class _Default:

@@ -23,8 +23,9 @@ __all__ = [
     "CONFIDENCE_RULES",
 ]
 
-#: Names of the multiple-threshold rules: the paper's mean, and its two more conservative variants.
-CONFIDENCE_RULES = ("mean", "max", "mean+std")
+#: Names of the multiple-threshold rules: the paper's mean, its two more conservative variants, and
+#: the median (less moved than the mean by a few confidently misclassified points, e.g. wrong labels).
+CONFIDENCE_RULES = ("mean", "max", "mean+std", "median")
 
 
 def mean_nearest_neighbour_distance(states, tree=None) -> float:
@@ -65,7 +66,8 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
         boundaries: for each held-out point, the boundary that claimed it.
         confidences: for each held-out point, the classifier's confidence.
         misclassified: for each held-out point, whether the claimed action was wrong.
-        rule: ``"mean"`` (the paper's), ``"max"``, or ``"mean+std"`` (mean + k standard deviations).
+        rule: ``"mean"`` (the paper's), ``"max"``, ``"mean+std"`` (mean + k standard deviations), or
+            ``"median"``.
         k: the number of standard deviations for ``"mean+std"``.
 
     Returns:
@@ -74,6 +76,8 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
     Example:
         >>> boundary_thresholds(3, [0, 0, 1, 2], [0.6, 0.8, 0.9, 0.7], [True, True, False, True])
         array([0.7, 0. , 0.7])
+        >>> boundary_thresholds(1, [0, 0, 0], [0.5, 0.6, 0.99], [True, True, True], "median")  # mean: 0.697
+        array([0.6])
     """
     if rule not in CONFIDENCE_RULES:
         raise ValueError(f"unknown threshold rule {rule!r}; expected one of {CONFIDENCE_RULES}")
@@ -89,6 +93,8 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
             out[i] = ci.mean()
         elif rule == "max":
             out[i] = ci.max()
+        elif rule == "median":
+            out[i] = np.median(ci)
         else:
             out[i] = ci.mean() + k * ci.std()
     return out

@@ -380,6 +380,14 @@ def test_conservative_variants_are_at_least_the_mean(variant):
     assert np.all(other >= mean - 1e-12) and np.any(other > mean)
 
 
+def test_the_median_rule_is_a_learner_option():
+    X, y = overlapping(seed=3)
+    learner = CBALearner("gmm", confidence="multiple-median", seed=4).fit(X, y)
+    mean = np.array(CBALearner("gmm", confidence="multiple", seed=4).fit(X, y).thresholds["confidence"])
+    median = np.array(learner.thresholds["confidence"])
+    assert median.shape == mean.shape and np.any(median != mean) and np.all((median >= 0) & (median <= 1))
+
+
 def test_both_tests_off_always_acts_once_trained():
     learner = trained(confidence=None, distance_factor=None)
     for s in (HOME, FAR, [3.0, 0.0]):

@@ -90,6 +90,7 @@ RULE_CASES = [
     ("mean+std", 1.0, [0.8, 0.7, 0.0, 0.0]),  # std of (0.6, 0.8) is 0.1; of (0.7,) is 0
     ("mean+std", 2.0, [0.9, 0.7, 0.0, 0.0]),
     ("mean+std", 0.0, [0.7, 0.7, 0.0, 0.0]),
+    ("median", 1.0, [0.7, 0.7, 0.0, 0.0]),  # the median of two points is their mean
 ]
 
 
@@ -153,6 +154,16 @@ def test_a_boundary_with_no_misclassified_point_gets_zero(case, rule):
             assert min(wrong) - 1e-12 <= out[i] <= max(wrong) + 1e-12
         elif rule == "max":
             assert out[i] == max(wrong)
+        elif rule == "median":
+            assert out[i] == pytest.approx(float(np.median(wrong)))
+
+
+def test_the_median_is_not_moved_by_one_confident_mistake():
+    """Three mistakes near 0.6 and one at 0.99 (say a wrong label in a region the classifier has
+    right): the mean rises by 0.1, the median stays with the three."""
+    c = [0.58, 0.6, 0.62, 0.99]
+    assert boundary_thresholds(1, [0] * 4, c, [True] * 4, rule="mean")[0] == pytest.approx(0.6975)
+    assert boundary_thresholds(1, [0] * 4, c, [True] * 4, rule="median")[0] == pytest.approx(0.61)
 
 
 @settings(max_examples=100, deadline=None)
