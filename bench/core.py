@@ -173,7 +173,7 @@ def main(argv=None):
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = p.parse_args(argv)
     try:
-        holdouts = [_number_or_text(h) for h in args.holdout]
+        holdouts = list(dict.fromkeys(_number_or_text(h) for h in args.holdout))  # each once, in order
         for policy in args.classifiers:
             for h in holdouts:
                 CBAOptions(policy, holdout=h)
@@ -221,7 +221,7 @@ def _print_row(r, header):
         print(f"{'classifier':<26}{'demos':>6} | {'decide p50':>10} {'p99':>8} | {'bare p50':>9} {'p99':>8} | "
               f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} "
               f"{'cpu':>7} | components")
-    label = r["classifier"] if r["holdout"] == 0.25 else f"{r['classifier']} ({r['holdout']})"
+    label = r["classifier"] if r["holdout"] == CBAOptions.holdout else f"{r['classifier']} ({r['holdout']})"
     print(f"{label:<26}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us "
           f"{r['decide_p99_us']:>6.1f}us | {r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | "
           f"{r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} {r['decide_cpu_p99_us']:>6.1f}us | "

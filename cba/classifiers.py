@@ -589,26 +589,29 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.n_boundaries_ = len(self.classes_)
         self.estimator_ = None
         self.oob_tables_ = None
-        self.n_fitted_ = len(X)
+        self.fitted_digest_ = _digest(X, y)
         if len(self.classes_) > 1:
             self.estimator_ = clone(est).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)
             if self.out_of_bag:
-                self.oob_tables_, self._oob_held_out = _oob_tables(self.estimator_, X, y)
+                self.oob_tables_ = _oob_tables(self.estimator_, X, y)
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
         return self
 
-    def classify_out_of_bag(self):
-        """``(actions, confidences, boundaries, used)`` for the demonstrations the forest was fitted
-        on, each classified by the trees that did not see it (``out_of_bag=True`` only).
+    def classify_out_of_bag(self, X, y):
+        """``(actions, confidences, boundaries, used)`` for the demonstrations ``X, y`` the forest was
+        fitted on, each classified by the trees that did not see it (``out_of_bag=True`` only).
 
-        A demonstration's action is the vote of those trees and its confidence their out-of-bag
-        share, counted without the demonstration itself: what `classify` gives a state that no
-        tree was fitted on. ``used`` is the boolean mask of the demonstrations that are out of bag
-        for at least one tree (with 50 trees, all but about one in 10^10); the other three arrays
-        hold those only, in order. This is a held-out evaluation with no second fit, which
-        ``CBALearner(holdout="out-of-bag")`` uses to set its thresholds.
+        A demonstration's action is the vote of those trees (about 37 % of them) and its confidence
+        their out-of-bag share, counted without the demonstration itself: a held-out evaluation
+        with no second fit, which ``CBALearner(holdout="out-of-bag")`` uses to set its thresholds.
+        ``used`` is the boolean mask of the demonstrations that are out of bag for at least one
+        tree (with 50 trees, all but about one in 10^10); the other three arrays hold those only,
+        in order.
+
+        Raises:
+            ValueError: without ``out_of_bag=True``, or ``X, y`` are not the data of the last fit.
 
         Example:
             >>> from sklearn.ensemble import ExtraTreesClassifier
@@ -616,7 +619,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             >>> X = rng.normal(0, 1, (200, 1)); y = (X[:, 0] + rng.normal(0, 0.5, 200) > 0).astype(int)
             >>> forest = ExtraTreesClassifier(50, bootstrap=True, random_state=0)
             >>> clf = SklearnConfidenceClassifier(forest, out_of_bag=True).fit(X, y)
-            >>> a, c, db, used = clf.classify_out_of_bag()
+            >>> a, c, db, used = clf.classify_out_of_bag(X, y)
             >>> int(used.sum()), round(float((a != y[used]).mean()), 2)   # the error on unseen states
             (200, 0.2)
             >>> round(float((clf.classify(X)[0] != y).mean()), 2)        # not what the fitted points say
@@ -625,10 +628,14 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         check_is_fitted(self)
         if not self.out_of_bag:
             raise ValueError("SklearnConfidenceClassifier: classify_out_of_bag needs out_of_bag=True")
+        X, y = np.asarray(X, dtype=np.float64), np.asarray(y)
+        if getattr(self, "fitted_digest_", None) != _digest(X, y):
+            raise ValueError("SklearnConfidenceClassifier: classify_out_of_bag needs the demonstrations of the last "
+                             "fit (X and y as given to fit)")
+        n = len(X)
         if self.estimator_ is None:  # one class seen: every demonstration is that class, surely
-            n = self.n_fitted_
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int), np.ones(n, dtype=bool)
-        P, Q, m = self._oob_held_out
+        P, Q, m = _oob_held_out(self.estimator_, X, y)
         used = m > 0
         P, Q = P[used], Q[used] / m[used, None]
         idx = P.argmax(axis=1)
@@ -714,38 +721,60 @@ def _is_bootstrap_forest(estimator):
 
 
 def _oob_tables(forest, X, y):
-    """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``; and
-    the out-of-bag classification of the demonstrations themselves.
+    """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``.
 
     The first half is what the tree's ``predict_proba`` returns at a leaf, so the vote computed
     from it is exactly the forest's. The second counts, per class, the demonstrations outside the
     tree's bootstrap sample that reach the node, plus the node's own shares as one prior point.
-
-    The second result, ``(P, Q, m)``, holds for each demonstration the sums over the ``m[i]``
-    trees that did not see it of the same two halves at its leaf, the out-of-bag counts without
-    the demonstration itself: what `_forest_oob_proba` gives a state that no tree was fitted on.
     """
     X32 = np.ascontiguousarray(X, dtype=np.float32)  # what the forest itself fitted and predicts on
     label = np.searchsorted(forest.classes_, y)
     n = len(X32)
-    k = int(forest.n_classes_)
     tables = []
-    P, Q, m = np.zeros((n, k)), np.zeros((n, k)), np.zeros(n, dtype=np.intp)
     for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
         oob = np.ones(n, dtype=bool)
         oob[inbag] = False
         share = tree.tree_.value[:, 0, :]
         counts = np.zeros_like(share)
-        leaf = tree.tree_.apply(np.ascontiguousarray(X32[oob]))
-        np.add.at(counts, (leaf, label[oob]), 1.0)
+        np.add.at(counts, (tree.tree_.apply(np.ascontiguousarray(X32[oob])), label[oob]), 1.0)
         prior = share / share.sum(axis=1, keepdims=True)
         tables.append(np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)]))
-        own = counts[leaf]  # the leaf's out-of-bag counts, less the demonstration itself
-        own[np.arange(len(leaf)), label[oob]] -= 1.0
+    return tables
+
+
+def _oob_held_out(forest, X, y):
+    """For each demonstration, the sums over the ``m[i]`` trees that did not see it of the two
+    halves of `_oob_tables` at its leaf, the out-of-bag counts without the demonstration itself:
+    ``(P, Q, m)``, what `_forest_oob_proba` gives a state that none of those trees was fitted on."""
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    label = np.searchsorted(forest.classes_, y)
+    n, k = len(X32), int(forest.n_classes_)
+    P, Q, m = np.zeros((n, k)), np.zeros((n, k)), np.zeros(n, dtype=np.intp)
+    for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
+        oob = np.ones(n, dtype=bool)
+        oob[inbag] = False
+        share = tree.tree_.value[:, 0, :]
+        leaf = tree.tree_.apply(np.ascontiguousarray(X32[oob]))
+        counts = np.zeros_like(share)
+        np.add.at(counts, (leaf, label[oob]), 1.0)
+        prior = share / share.sum(axis=1, keepdims=True)
+        own = counts[leaf]
+        own[np.arange(len(leaf)), label[oob]] -= 1.0  # the demonstration itself is not counted
         P[oob] += share[leaf]
         Q[oob] += (own + prior[leaf]) / (own.sum(axis=1, keepdims=True) + 1.0)
         m[oob] += 1
-    return tables, (P, Q, m)
+    return P, Q, m
+
+
+def _digest(X, y):
+    """A fingerprint of the data a classifier was fitted on."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    for arr in (np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(y)):
+        h.update(str((arr.shape, arr.dtype.str)).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
 
 
 def _forest_oob_proba(forest, tables, X):

@@ -494,7 +494,7 @@ class CBAMixin:
                                      f"out of bag (a SklearnConfidenceClassifier with out_of_bag=True), got "
                                      f"{type(clf).__name__}")
                 if n >= 4:
-                    a_m, c, b, used = clf.classify_out_of_bag()
+                    a_m, c, b, used = clf.classify_out_of_bag(X, y)
                     thresholds = boundary_thresholds(clf.n_boundaries_, b, c, a_m != y[used], CONFIDENCE_MODES[conf],
                                                      cfg.confidence_std)
             elif n >= 4 and 1 <= (h := int(round(cfg.holdout * n))) < n:

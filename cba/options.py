@@ -84,7 +84,8 @@ class CBAOptions:
     ``distance_factor`` and what a teacher's key means (`cba.METHODS`)."""
     confidence: object = DEFAULT
     """``"multiple"`` (mean of misclassified confidences per boundary), ``"multiple-max"``,
-    ``"multiple-std"``, a float (one fixed threshold, CE_S), or None (no confidence test)."""
+    ``"multiple-std"``, ``"multiple-median"``, a float (one fixed threshold, CE_S), or None (no
+    confidence test)."""
     distance_factor: object = DEFAULT
     """tau_dist = factor x mean nearest-neighbour distance, or None (no distance test). By default
     10 for ``"extra-trees"`` and ``"random-forest"``, 3 (the paper's) for every other policy
@@ -99,8 +100,9 @@ class CBAOptions:
     """Share of demonstrations held out to set the multiple thresholds (a second classifier is
     fitted on the rest), or `OUT_OF_BAG` (``"out-of-bag"``): every demonstration is classified
     by the trees of the forest that did not see it, and no second classifier is fitted (for
-    ``"random-forest"``, ``"extra-trees"`` or a `SklearnConfidenceClassifier` with
-    ``out_of_bag=True``)."""
+    ``"random-forest"``, ``"extra-trees"`` or a `SklearnConfidenceClassifier` of a bootstrap
+    forest with ``out_of_bag=True``). The built-in forests have a fixed random state, so for
+    them ``seed`` only draws the held-out share: out of bag, it changes nothing."""
     confidence_std: float = 1.0
     """k of ``"multiple-std"`` (mean + k standard deviations)."""
     actions: object = None
@@ -161,11 +163,14 @@ class CBAOptions:
             if isinstance(policy, str) and policy not in OUT_OF_BAG_POLICIES:
                 raise ValueError(f"holdout={OUT_OF_BAG!r} needs a forest with out-of-bag confidence "
                                  f"{OUT_OF_BAG_POLICIES}, got policy {policy!r}")
-            if not isinstance(policy, str) and not (getattr(policy, "out_of_bag", False) is True
-                                                    and callable(getattr(policy, "classify_out_of_bag", None))):
-                raise ValueError(f"holdout={OUT_OF_BAG!r} needs a classifier that classifies its demonstrations out "
-                                 f"of bag (a SklearnConfidenceClassifier with out_of_bag=True), got "
-                                 f"{type(policy).__name__}")
+            if not isinstance(policy, str):
+                from .classifiers import SklearnConfidenceClassifier, _is_bootstrap_forest  # the instance needs scikit-learn
+
+                if not (isinstance(policy, SklearnConfidenceClassifier) and policy.out_of_bag is True
+                        and _is_bootstrap_forest(policy.estimator)):
+                    raise ValueError(f"holdout={OUT_OF_BAG!r} needs a classifier that classifies its demonstrations "
+                                     f"out of bag (a SklearnConfidenceClassifier of a bootstrap forest with "
+                                     f"out_of_bag=True), got {policy!r}")
         elif not (_real(self.holdout) and 0.0 < self.holdout < 1.0):
             raise ValueError(f"holdout must be a number in (0, 1) or {OUT_OF_BAG!r}, got {self.holdout!r}")
         if not (_real(self.confidence_std) and self.confidence_std >= 0):
@@ -180,8 +185,7 @@ class CBAOptions:
             set_(self, name, int(getattr(self, name)))
         for name in ("autonomy", "confidence_std"):
             set_(self, name, float(getattr(self, name)))
-        if not isinstance(self.holdout, str):
-            set_(self, "holdout", float(self.holdout))
+        set_(self, "holdout", str(self.holdout) if isinstance(self.holdout, str) else float(self.holdout))
         if self.n_features is not None:
             set_(self, "n_features", int(self.n_features))
 

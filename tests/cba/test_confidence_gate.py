@@ -170,8 +170,10 @@ def test_each_demonstration_is_classified_by_the_trees_that_did_not_see_it(fores
     bootstrap left it out; their vote, and per tree the other out-of-bag points in its leaf."""
     rng = np.random.default_rng(8)
     X, y = rng.normal(0, 1, (90, 2)), rng.integers(0, 3, 90)
+    X[60:75] = X[45:60]  # repeated states, some with another label
+    X = np.round(X, 1)   # and states that share a value
     clf = SklearnConfidenceClassifier(forest, out_of_bag=True).fit(X, y)
-    a, c, db, used = clf.classify_out_of_bag()
+    a, c, db, used = clf.classify_out_of_bag(X, y)
     n = len(X)
     votes, conf, trees = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
     X32 = X.astype(np.float32)
@@ -191,13 +193,18 @@ def test_each_demonstration_is_classified_by_the_trees_that_did_not_see_it(fores
     np.testing.assert_array_equal(db, expected)
 
 
-def test_classify_out_of_bag_with_one_class_or_without_the_option():
+def test_classify_out_of_bag_with_one_class_without_the_option_or_on_other_data():
     one = SklearnConfidenceClassifier(RandomForestClassifier(5), out_of_bag=True).fit(np.zeros((4, 1)), [2, 2, 2, 2])
-    a, c, db, used = one.classify_out_of_bag()
+    a, c, db, used = one.classify_out_of_bag(np.zeros((4, 1)), [2, 2, 2, 2])
     assert a.tolist() == [2] * 4 and c.tolist() == [1.0] * 4 and db.tolist() == [0] * 4 and used.all()
     plain = SklearnConfidenceClassifier(RandomForestClassifier(5)).fit(np.zeros((4, 1)), [0, 1, 0, 1])
     with pytest.raises(ValueError, match="classify_out_of_bag needs out_of_bag=True"):
-        plain.classify_out_of_bag()
+        plain.classify_out_of_bag(np.zeros((4, 1)), [0, 1, 0, 1])
+    X, y = np.arange(8.0)[:, None], np.array([0, 1] * 4)
+    fitted = SklearnConfidenceClassifier(RandomForestClassifier(5), out_of_bag=True).fit(X, y)
+    for other in ((X + 1, y), (X, 1 - y), (X[:6], y[:6])):
+        with pytest.raises(ValueError, match="needs the demonstrations of the last fit"):
+            fitted.classify_out_of_bag(*other)
 
 
 @pytest.mark.parametrize("name", ["random-forest", "extra-trees"])
@@ -214,7 +221,7 @@ def test_out_of_bag_thresholds_come_from_the_forest_itself_with_no_second_fit(na
     learner = CBALearner(name, method="ce_m", seed=4, holdout="out-of-bag").fit(X, y)
     assert fits == [300]
     clf = learner.model.classifier
-    a, c, db, used = clf.classify_out_of_bag()
+    a, c, db, used = clf.classify_out_of_bag(X, y)
     assert used.all() and 0.1 < np.mean(a != y) < 0.35  # held-out mistakes, as the overlap makes
     np.testing.assert_allclose(learner.model.thresholds, boundary_thresholds(2, db, c, a != y, "mean"))
     fits.clear()
@@ -224,11 +231,15 @@ def test_out_of_bag_thresholds_come_from_the_forest_itself_with_no_second_fit(na
 
 @pytest.mark.parametrize("options, message", [
     (dict(holdout="oob"), "holdout must be a number in \\(0, 1\\) or 'out-of-bag', got 'oob'"),
+    (dict(holdout=True), "holdout must be a number"),
     (dict(policy="gmm", holdout="out-of-bag"), "holdout='out-of-bag' needs a forest with out-of-bag confidence"),
     (dict(policy="svm-quadratic", holdout="out-of-bag"), "got policy 'svm-quadratic'"),
     (dict(policy=SklearnConfidenceClassifier(RandomForestClassifier(5)), holdout="out-of-bag"),
      "needs a classifier that classifies its demonstrations out of bag .* got SklearnConfidenceClassifier"),
     (dict(policy=SklearnConfidenceClassifier(SVC()), holdout="out-of-bag"), "out of bag"),
+    (dict(policy=SklearnConfidenceClassifier(ExtraTreesClassifier(5), out_of_bag=True), holdout="out-of-bag"),
+     "a bootstrap forest"),  # bootstrap=False: no tree leaves any demonstration out
+    (dict(policy=RandomForestClassifier(5), holdout="out-of-bag"), "got RandomForestClassifier"),  # wrapped without
 ])
 def test_out_of_bag_thresholds_need_an_out_of_bag_forest(options, message):
     with pytest.raises(ValueError, match=message):

@@ -123,8 +123,8 @@ def test_negative_confidences_are_kept_as_they_are():
 
 
 def test_unknown_rule_is_rejected():
-    with pytest.raises(ValueError, match="unknown threshold rule 'median'"):
-        boundary_thresholds(2, [0], [0.5], [True], rule="median")
+    with pytest.raises(ValueError, match="unknown threshold rule 'mode'"):
+        boundary_thresholds(2, [0], [0.5], [True], rule="mode")
 
 
 def test_mismatched_lengths_are_rejected():
@@ -155,7 +155,7 @@ def test_a_boundary_with_no_misclassified_point_gets_zero(case, rule):
         elif rule == "max":
             assert out[i] == max(wrong)
         elif rule == "median":
-            assert out[i] == pytest.approx(float(np.median(wrong)))
+            assert sorted(wrong)[(len(wrong) - 1) // 2] - 1e-12 <= out[i] <= sorted(wrong)[len(wrong) // 2] + 1e-12
 
 
 def test_the_median_is_not_moved_by_one_confident_mistake():
