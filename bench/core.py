@@ -139,8 +139,6 @@ def check_targets(rows):
     paper's policy) and for `cba.DEFAULT_POLICY` (the extra trees), for each that was run."""
     from cba import DEFAULT_POLICY
 
-    from cba import CBAOptions
-
     names = {"gmm": "GMM", DEFAULT_POLICY: DEFAULT_POLICY + " (the default)"}
     out = []
     for r in rows:

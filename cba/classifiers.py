@@ -589,7 +589,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.n_boundaries_ = len(self.classes_)
         self.estimator_ = None
         self.oob_tables_ = None
-        self.fitted_digest_ = _digest(X, y)
+        self.fitted_digest_ = _digest(X, y) if self.out_of_bag else None  # for classify_out_of_bag
         if len(self.classes_) > 1:
             self.estimator_ = clone(est).fit(X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
@@ -629,7 +629,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if not self.out_of_bag:
             raise ValueError("SklearnConfidenceClassifier: classify_out_of_bag needs out_of_bag=True")
         X, y = np.asarray(X, dtype=np.float64), np.asarray(y)
-        if getattr(self, "fitted_digest_", None) != _digest(X, y):
+        if getattr(self, "fitted_digest_", None) != _digest(X, y):  # None: fitted before the option was set
             raise ValueError("SklearnConfidenceClassifier: classify_out_of_bag needs the demonstrations of the last "
                              "fit (X and y as given to fit)")
         n = len(X)
@@ -720,36 +720,13 @@ def _is_bootstrap_forest(estimator):
     return isinstance(estimator, (RandomForestClassifier, ExtraTreesClassifier)) and estimator.bootstrap is True
 
 
-def _oob_tables(forest, X, y):
-    """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``.
-
-    The first half is what the tree's ``predict_proba`` returns at a leaf, so the vote computed
-    from it is exactly the forest's. The second counts, per class, the demonstrations outside the
-    tree's bootstrap sample that reach the node, plus the node's own shares as one prior point.
-    """
+def _oob_leaves(forest, X, y):
+    """Per tree: which demonstrations are outside its bootstrap sample, the leaves they reach,
+    their labels (as indices into ``classes_``), the nodes' class shares, the per-node counts of
+    those demonstrations by class, and the shares normalised (one prior point)."""
     X32 = np.ascontiguousarray(X, dtype=np.float32)  # what the forest itself fitted and predicts on
     label = np.searchsorted(forest.classes_, y)
     n = len(X32)
-    tables = []
-    for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
-        oob = np.ones(n, dtype=bool)
-        oob[inbag] = False
-        share = tree.tree_.value[:, 0, :]
-        counts = np.zeros_like(share)
-        np.add.at(counts, (tree.tree_.apply(np.ascontiguousarray(X32[oob])), label[oob]), 1.0)
-        prior = share / share.sum(axis=1, keepdims=True)
-        tables.append(np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)]))
-    return tables
-
-
-def _oob_held_out(forest, X, y):
-    """For each demonstration, the sums over the ``m[i]`` trees that did not see it of the two
-    halves of `_oob_tables` at its leaf, the out-of-bag counts without the demonstration itself:
-    ``(P, Q, m)``, what `_forest_oob_proba` gives a state that none of those trees was fitted on."""
-    X32 = np.ascontiguousarray(X, dtype=np.float32)
-    label = np.searchsorted(forest.classes_, y)
-    n, k = len(X32), int(forest.n_classes_)
-    P, Q, m = np.zeros((n, k)), np.zeros((n, k)), np.zeros(n, dtype=np.intp)
     for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
         oob = np.ones(n, dtype=bool)
         oob[inbag] = False
@@ -757,9 +734,29 @@ def _oob_held_out(forest, X, y):
         leaf = tree.tree_.apply(np.ascontiguousarray(X32[oob]))
         counts = np.zeros_like(share)
         np.add.at(counts, (leaf, label[oob]), 1.0)
-        prior = share / share.sum(axis=1, keepdims=True)
+        yield oob, leaf, label[oob], share, counts, share / share.sum(axis=1, keepdims=True)
+
+
+def _oob_tables(forest, X, y):
+    """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``.
+
+    The first half is what the tree's ``predict_proba`` returns at a leaf, so the vote computed
+    from it is exactly the forest's. The second counts, per class, the demonstrations outside the
+    tree's bootstrap sample that reach the node, plus the node's own shares as one prior point.
+    """
+    return [np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)])
+            for _, _, _, share, counts, prior in _oob_leaves(forest, X, y)]
+
+
+def _oob_held_out(forest, X, y):
+    """For each demonstration, the sums over the ``m[i]`` trees that did not see it of the two
+    halves of `_oob_tables` at its leaf, the out-of-bag counts without the demonstration itself:
+    ``(P, Q, m)``, what `_forest_oob_proba` gives a state that none of those trees was fitted on."""
+    n, k = len(X), int(forest.n_classes_)
+    P, Q, m = np.zeros((n, k)), np.zeros((n, k)), np.zeros(n, dtype=np.intp)
+    for oob, leaf, label, share, counts, prior in _oob_leaves(forest, X, y):
         own = counts[leaf]
-        own[np.arange(len(leaf)), label[oob]] -= 1.0  # the demonstration itself is not counted
+        own[np.arange(len(leaf)), label] -= 1.0  # the demonstration itself is not counted
         P[oob] += share[leaf]
         Q[oob] += (own + prior[leaf]) / (own.sum(axis=1, keepdims=True) + 1.0)
         m[oob] += 1

@@ -488,11 +488,7 @@ class CBAMixin:
         conf = cfg.confidence
         if isinstance(conf, str):
             thresholds = np.zeros(clf.n_boundaries_)
-            if cfg.holdout == OUT_OF_BAG:  # held out by the trees that did not see a point: no second fit
-                if not callable(getattr(clf, "classify_out_of_bag", None)) or not getattr(clf, "out_of_bag", False):
-                    raise ValueError(f"holdout={OUT_OF_BAG!r} needs a classifier that classifies its demonstrations "
-                                     f"out of bag (a SklearnConfidenceClassifier with out_of_bag=True), got "
-                                     f"{type(clf).__name__}")
+            if cfg.holdout == OUT_OF_BAG:  # no second fit (CBAOptions checked that the policy can do this)
                 if n >= 4:
                     a_m, c, b, used = clf.classify_out_of_bag(X, y)
                     thresholds = boundary_thresholds(clf.n_boundaries_, b, c, a_m != y[used], CONFIDENCE_MODES[conf],
