@@ -29,6 +29,7 @@ Usage::
     python bench/core.py --classifiers gmm --sizes 300 1000 --json
     python bench/core.py --threads 1           # limit BLAS/OpenMP threads (see docs/core.md)
     python bench/core.py --classifiers extra-trees --sizes 1000 --holdout 0.25 out-of-bag   # both ways to set the thresholds
+    python bench/core.py --classifiers extra-trees --sizes 1000 --forest-fit fast scikit-learn   # both ways to fit a forest
 """
 
 from __future__ import annotations
@@ -84,8 +85,23 @@ def _percentiles(ns):
     return float(np.percentile(us, 50)), float(np.percentile(us, 99))
 
 
-def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10, holdout=0.25):
-    """Time one classifier at ``n`` demonstrations; returns a row (times in ms and us)."""
+def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10, holdout=0.25, forest_fit="fast"):
+    """Time one classifier at ``n`` demonstrations; returns a row (times in ms and us).
+
+    ``forest_fit="scikit-learn"`` fits the forests with scikit-learn's own loop instead of
+    `cba.classifiers`' faster one (the same forests; ``cba.classifiers.FAST_FOREST_FIT``).
+    """
+    from cba import classifiers
+
+    saved, classifiers.FAST_FOREST_FIT = classifiers.FAST_FOREST_FIT, forest_fit == "fast"
+    try:
+        return _bench_one(policy, n, queries=queries, repeats=repeats, seed=seed, retrain_every=retrain_every,
+                          holdout=holdout, forest_fit=forest_fit)
+    finally:
+        classifiers.FAST_FOREST_FIT = saved
+
+
+def _bench_one(policy, n, *, queries, repeats, seed, retrain_every, holdout, forest_fit):
     X, y = driving_demonstrations(n + retrain_every * repeats, seed=seed)
     Q, _ = driving_demonstrations(queries, seed=seed + 1)
     # a first fit imports the classifier's scikit-learn modules (~1-2 s): not the fit's own cost
@@ -124,7 +140,7 @@ def bench_one(policy, n, *, queries=2000, repeats=3, seed=0, retrain_every=10, h
     dc50, dc99 = _percentiles(decide_cpu)
     bc50, bc99 = _percentiles(bare_cpu)
     return {
-        "classifier": policy, "holdout": holdout, "demonstrations": n,
+        "classifier": policy, "holdout": holdout, "forest_fit": forest_fit, "demonstrations": n,
         "decide_p50_us": d50, "decide_p99_us": d99, "bare_p50_us": b50, "bare_p99_us": b99,
         "ratio_p50": d50 / b50, "ratio_p99": d99 / b99,
         "decide_cpu_p50_us": dc50, "decide_cpu_p99_us": dc99, "bare_cpu_p50_us": bc50, "bare_cpu_p99_us": bc99,
@@ -147,6 +163,8 @@ def check_targets(rows):
             continue
         if r["holdout"] != CBAOptions.holdout:  # not the default way: an option, named as such
             name = f"{r['classifier']} with holdout={r['holdout']} (an option)"
+        if r.get("forest_fit", "fast") != "fast":
+            name += " with scikit-learn's forest fit"
         out += [(f"{name} decide p99 at 1000 (us)", r["decide_p99_us"], 1000.0, r["decide_p99_us"] <= 1000.0),
                 (f"{name} decide p99 at 1000, thread CPU time (us)", r["decide_cpu_p99_us"], 1000.0,
                  r["decide_cpu_p99_us"] <= 1000.0),
@@ -168,6 +186,9 @@ def main(argv=None):
     p.add_argument("--holdout", nargs="+", default=["0.25"], metavar="H",
                    help="how the thresholds are set (cba.CBAOptions.holdout): a held-out share (default 0.25) or "
                         "out-of-bag (the forests only); several: a row for each")
+    p.add_argument("--forest-fit", nargs="+", default=["fast"], choices=("fast", "scikit-learn"),
+                   help="how the forests are fitted: fast (the default, cba.classifiers.FAST_FOREST_FIT) or "
+                        "scikit-learn's own loop (the same forests); several: a row for each")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = p.parse_args(argv)
     try:
@@ -187,11 +208,12 @@ def main(argv=None):
     rows = []
     for policy in args.classifiers:
         for holdout in holdouts:
-            for n in args.sizes:
-                rows.append(bench_one(policy, n, queries=args.queries, repeats=args.repeats, seed=args.seed,
-                                      holdout=holdout))
-                if not args.json:
-                    _print_row(rows[-1], header=len(rows) == 1)
+            for fit in dict.fromkeys(args.forest_fit):
+                for n in args.sizes:
+                    rows.append(bench_one(policy, n, queries=args.queries, repeats=args.repeats, seed=args.seed,
+                                          holdout=holdout, forest_fit=fit))
+                    if not args.json:
+                        _print_row(rows[-1], header=len(rows) == 1)
     env["load_after"] = os.getloadavg()[0]
     targets = check_targets(rows)
     if args.json:
@@ -220,6 +242,8 @@ def _print_row(r, header):
               f"{'ratio p50':>9} {'p99':>5} {'cpu p99':>8} | {'fit ms':>8} {'retrain ms':>10} {'max':>7} "
               f"{'cpu':>7} | components")
     label = r["classifier"] if r["holdout"] == CBAOptions.holdout else f"{r['classifier']} ({r['holdout']})"
+    if r.get("forest_fit", "fast") != "fast":
+        label += " (sk fit)"
     print(f"{label:<26}{r['demonstrations']:>6} | {r['decide_p50_us']:>8.1f}us "
           f"{r['decide_p99_us']:>6.1f}us | {r['bare_p50_us']:>7.1f}us {r['bare_p99_us']:>6.1f}us | "
           f"{r['ratio_p50']:>9.2f} {r['ratio_p99']:>5.2f} {r['decide_cpu_p99_us']:>6.1f}us | "

@@ -591,11 +591,11 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.oob_tables_ = None
         self.fitted_digest_ = _digest(X, y) if self.out_of_bag else None  # for classify_out_of_bag
         if len(self.classes_) > 1:
-            self.estimator_ = clone(est).fit(X, y)
+            self.estimator_, in_bag = _fit_estimator(est, X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
             self._forest = _is_single_output_forest(self.estimator_)
             if self.out_of_bag:
-                self.oob_tables_ = _oob_tables(self.estimator_, X, y)
+                self.oob_tables_ = _oob_tables(self.estimator_, X, y, in_bag)
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
         return self
 
@@ -691,6 +691,118 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
 
 
+# -- a bootstrap forest fitted with less overhead, tree for tree the same as scikit-learn's --------
+
+#: Fit plain bootstrap forests with `_fit_forest_fast` (the same forests as scikit-learn's own
+#: fit, about 1.6x faster at 1000 demonstrations); ``False`` uses scikit-learn's fit throughout.
+FAST_FOREST_FIT = True
+
+#: scikit-learn's bound for the seeds it draws for each tree (``sklearn.ensemble._base``).
+_MAX_INT = np.iinfo(np.int32).max
+
+
+def _fast_forest_applies(est):
+    """Whether `_fit_forest_fast` reproduces ``clone(est).fit(X, y)`` for this forest: a plain
+    bootstrap forest with an integer seed and none of the options that change the sampling."""
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
+
+    return (type(est) in (ExtraTreesClassifier, RandomForestClassifier) and est.bootstrap is True
+            and est.max_samples is None and est.class_weight is None and est.oob_score is False
+            and est.warm_start is False and est.n_estimators >= 2
+            and isinstance(est.random_state, numbers.Integral) and not isinstance(est.random_state, bool))
+
+
+def _bootstrap_counts(rs, seed, n):
+    """A tree's bootstrap draw as scikit-learn makes it (``RandomState(seed).randint(0, n, n)``),
+    on a reused RandomState: building one costs more than the draw (0.25 ms on numpy 2.4)."""
+    rs.seed(seed)
+    return rs.randint(0, n, n).astype(np.int32)
+
+
+def _fit_forest_fast(est, X, y):
+    """``(forest, in_bag)``: ``clone(est).fit(X, y)`` for a forest that `_fast_forest_applies` to,
+    and each tree's bootstrap sample (its ``estimators_samples_``).
+
+    scikit-learn fits a forest tree by tree, and at the sizes of interactive teaching its own
+    work per tree (cloning the tree, checking the targets, four new RandomStates) costs about
+    twice the tree's growth. Here scikit-learn fits the first tree, which sets every fitted
+    attribute of the forest; the others are grown from the same seeds (drawn in the same order),
+    on the same bootstrap samples and the same encoded labels, through the tree's public ``fit``.
+    `_fast_forest_works` checks once per process and class that the result is the same to the
+    bit as scikit-learn's; if it is not (another scikit-learn), forests are fitted as before.
+    """
+    from sklearn import config_context
+
+    n = len(X)
+    forest = clone(est).set_params(n_estimators=1).fit(X, y)
+    seeds = np.random.RandomState(est.random_state).randint(_MAX_INT, size=est.n_estimators)
+    first = forest.estimators_[0]
+    if int(first.random_state) != int(seeds[0]):
+        raise RuntimeError("the forest's first tree was not grown from the expected seed")
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
+    params = first.get_params(deep=False)
+    rs = np.random.RandomState(0)
+    in_bag = [_bootstrap_counts(rs, int(seeds[0]), n)]
+    with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
+        for seed in seeds[1:]:
+            seed = int(seed)
+            inbag = _bootstrap_counts(rs, seed, n)
+            rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
+            tree = type(first)(**{**params, "random_state": rs})
+            tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
+            tree.random_state = seed  # what scikit-learn leaves there (estimators_samples_ reads it)
+            forest.estimators_.append(tree)
+            in_bag.append(inbag)
+    forest.n_estimators = est.n_estimators
+    return forest, in_bag
+
+
+def _estimators_samples(forest, n):
+    """The forest's ``estimators_samples_`` (fitted on ``n`` rows), drawn on one reused
+    RandomState where `_fast_forest_works` has shown that to be the same."""
+    if _fast_forest_applies(forest) and _fast_forest_works(type(forest)):
+        rs = np.random.RandomState(0)
+        return [_bootstrap_counts(rs, int(t.random_state), n) for t in forest.estimators_]
+    return forest.estimators_samples_
+
+
+_FAST_FOREST_OK: dict = {}
+
+
+def _fast_forest_works(cls):
+    """Whether `_fit_forest_fast` gives scikit-learn's forest of class ``cls`` to the bit (checked
+    once per process on a small problem: every tree's nodes, the bootstrap samples, the votes)."""
+    ok = _FAST_FOREST_OK.get(cls)
+    if ok is None:
+        try:
+            rng = np.random.default_rng(0)
+            X = rng.normal(0, 1, (60, 3))
+            y = rng.choice([2, 5, 7], 60)
+            est = cls(n_estimators=4, bootstrap=True, random_state=3, n_jobs=1)
+            ref = clone(est).fit(X, y)
+            fast, in_bag = _fit_forest_fast(est, X, y)
+            ok = len(fast.estimators_) == 4 and np.array_equal(fast.predict_proba(X), ref.predict_proba(X))
+            for a, b, s, t in zip(ref.estimators_, fast.estimators_, ref.estimators_samples_, in_bag):
+                ta, tb = a.tree_, b.tree_
+                ok = ok and a.random_state == b.random_state and np.array_equal(s, t) and all(
+                    np.array_equal(getattr(ta, k), getattr(tb, k))
+                    for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples"))
+            ok = bool(ok) and all(np.array_equal(s, t) for s, t in zip(fast.estimators_samples_, in_bag))
+        except Exception:  # any failure: scikit-learn's own fit
+            ok = False
+        _FAST_FOREST_OK[cls] = ok
+    return ok
+
+
+def _fit_estimator(est, X, y):
+    """``(fitted, in_bag)``: the estimator cloned and fitted (in_bag: the trees' bootstrap samples
+    when they came from `_fit_forest_fast`, else None)."""
+    if FAST_FOREST_FIT and _fast_forest_applies(est) and _fast_forest_works(type(est)):
+        return _fit_forest_fast(est, X, y)
+    return clone(est).fit(X, y), None
+
+
 def _is_single_output_forest(estimator):
     if not type(estimator).__module__.startswith("sklearn.ensemble"):
         return False
@@ -720,14 +832,17 @@ def _is_bootstrap_forest(estimator):
     return isinstance(estimator, (RandomForestClassifier, ExtraTreesClassifier)) and estimator.bootstrap is True
 
 
-def _oob_leaves(forest, X, y):
+def _oob_leaves(forest, X, y, in_bag=None):
     """Per tree: which demonstrations are outside its bootstrap sample, the leaves they reach,
     their labels (as indices into ``classes_``), the nodes' class shares, the per-node counts of
-    those demonstrations by class, and the shares normalised (one prior point)."""
+    those demonstrations by class, and the shares normalised (one prior point). ``in_bag``: the
+    trees' bootstrap samples if known (else ``estimators_samples_`` draws them again)."""
     X32 = np.ascontiguousarray(X, dtype=np.float32)  # what the forest itself fitted and predicts on
     label = np.searchsorted(forest.classes_, y)
     n = len(X32)
-    for tree, inbag in zip(forest.estimators_, forest.estimators_samples_):
+    if in_bag is None:
+        in_bag = _estimators_samples(forest, n)
+    for tree, inbag in zip(forest.estimators_, in_bag):
         oob = np.ones(n, dtype=bool)
         oob[inbag] = False
         share = tree.tree_.value[:, 0, :]
@@ -737,7 +852,7 @@ def _oob_leaves(forest, X, y):
         yield oob, leaf, label[oob], share, counts, share / share.sum(axis=1, keepdims=True)
 
 
-def _oob_tables(forest, X, y):
+def _oob_tables(forest, X, y, in_bag=None):
     """Per tree, one row per node: ``[the node's class shares | their out-of-bag estimate]``.
 
     The first half is what the tree's ``predict_proba`` returns at a leaf, so the vote computed
@@ -745,7 +860,7 @@ def _oob_tables(forest, X, y):
     tree's bootstrap sample that reach the node, plus the node's own shares as one prior point.
     """
     return [np.ascontiguousarray(np.c_[share, (counts + prior) / (counts.sum(axis=1, keepdims=True) + 1.0)])
-            for _, _, _, share, counts, prior in _oob_leaves(forest, X, y)]
+            for _, _, _, share, counts, prior in _oob_leaves(forest, X, y, in_bag)]
 
 
 def _oob_held_out(forest, X, y):

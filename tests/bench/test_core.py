@@ -37,3 +37,19 @@ def test_a_holdout_the_classifier_cannot_take_is_one_line():
     done = _run("--holdout", "half")
     assert done.returncode == 2 and "--holdout: holdout must be a number in (0, 1) or 'out-of-bag', got 'half'" \
         in done.stderr and "Traceback" not in done.stderr
+
+
+def test_both_ways_of_fitting_a_forest_get_a_row_and_leave_the_switch_as_it_was():
+    from cba import classifiers
+
+    done = _run("--classifiers", "random-forest", "--sizes", "300", "--queries", "20", "--repeats", "1",
+                "--forest-fit", "fast", "scikit-learn", "--json")
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = json.loads(done.stdout)["rows"]
+    assert [(r["classifier"], r["forest_fit"]) for r in rows] == [("random-forest", "fast"),
+                                                                 ("random-forest", "scikit-learn")]
+    import bench.core as core  # in-process: the module switch is restored after the row
+
+    assert classifiers.FAST_FOREST_FIT is True
+    core.bench_one("random-forest", 40, queries=5, repeats=1, forest_fit="scikit-learn")
+    assert classifiers.FAST_FOREST_FIT is True

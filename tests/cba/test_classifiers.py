@@ -317,3 +317,102 @@ def test_gmm_confidence_is_the_posterior_with_several_components_per_class():
     np.testing.assert_allclose(c, post.max(axis=1), rtol=1e-12, atol=1e-15)
     own = np.where(clf.component_class_[None, :] == a[:, None], L, -np.inf)
     np.testing.assert_array_equal(db, own.argmax(axis=1))
+
+
+# -- the forests' fit: scikit-learn's forest, with less overhead ----------------------------------
+
+def _same_forest(a, b):
+    assert len(a.estimators_) == len(b.estimators_) == a.n_estimators == b.n_estimators
+    for s, t in zip(a.estimators_, b.estimators_):
+        assert s.random_state == t.random_state
+        for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples"):
+            np.testing.assert_array_equal(getattr(s.tree_, k), getattr(t.tree_, k))
+    for s, t in zip(a.estimators_samples_, b.estimators_samples_):
+        np.testing.assert_array_equal(s, t)
+
+
+@pytest.mark.parametrize("kind, params", [
+    ("extra", {"max_features": None}),
+    ("extra", {"max_features": 2, "min_samples_leaf": 3, "criterion": "entropy"}),
+    ("forest", {}),
+    ("forest", {"max_depth": 4, "max_leaf_nodes": 9}),
+])
+@pytest.mark.parametrize("n, labels", [(7, (0, 1)), (400, (0, 1, 2)), (250, (-3, 4, 9, 10))])
+def test_fast_forest_fit_is_scikit_learns_to_the_bit(kind, params, n, labels):
+    from sklearn.base import clone
+    from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
+
+    from cba.classifiers import _estimators_samples, _fit_forest_fast
+
+    rng = np.random.default_rng(n)
+    X = rng.normal(0, 1, (n, 4))
+    X[:, 0] = rng.integers(0, 5, n)
+    y = rng.choice(labels, n)
+    y[: len(labels)] = labels
+    cls = ExtraTreesClassifier if kind == "extra" else RandomForestClassifier
+    est = cls(n_estimators=20, bootstrap=True, random_state=int(rng.integers(1000)), **params)
+    ref = clone(est).fit(X, y)
+    fast, in_bag = _fit_forest_fast(est, np.asfortranarray(X) if n == 250 else X, y)
+    _same_forest(ref, fast)
+    np.testing.assert_array_equal(ref.classes_, fast.classes_)
+    np.testing.assert_array_equal(ref.predict_proba(X), fast.predict_proba(X))
+    for s, t, u in zip(ref.estimators_samples_, in_bag, _estimators_samples(fast, n)):
+        np.testing.assert_array_equal(s, t)
+        np.testing.assert_array_equal(s, u)
+    assert est.n_estimators == 20 and not hasattr(est, "estimators_")  # the given forest is not touched
+
+
+def test_the_confidence_classifier_fits_the_same_forest_either_way(monkeypatch):
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from cba import classifiers
+
+    X, y = blobs(THREE, n=80, spread=2.0, seed=4)
+    fast = make_classifier("extra-trees", seed=0).fit(X, y)
+    assert classifiers._FAST_FOREST_OK[ExtraTreesClassifier] is True  # on this scikit-learn, the fast path ran
+    monkeypatch.setitem(classifiers._FAST_FOREST_OK, ExtraTreesClassifier, False)
+    slow = make_classifier("extra-trees", seed=0).fit(X, y)
+    _same_forest(slow.estimator_, fast.estimator_)
+    for s, t in zip(slow.oob_tables_, fast.oob_tables_):
+        np.testing.assert_array_equal(s, t)
+    Q = np.random.default_rng(1).normal(3, 4, (40, 2))
+    for s, t in zip(slow.classify(Q), fast.classify(Q)):
+        np.testing.assert_array_equal(s, t)
+    for s, t in zip(slow.classify_out_of_bag(X, y), fast.classify_out_of_bag(X, y)):
+        np.testing.assert_array_equal(s, t)
+
+
+@pytest.mark.parametrize("change", [
+    {"bootstrap": False}, {"max_samples": 0.5}, {"class_weight": "balanced"}, {"oob_score": True},
+    {"warm_start": True}, {"random_state": None}, {"random_state": np.random.RandomState(0)},
+    {"n_estimators": 1},
+])
+def test_fast_forest_fit_only_where_it_is_scikit_learns(change):
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from cba.classifiers import _fast_forest_applies
+
+    assert _fast_forest_applies(ExtraTreesClassifier(10, bootstrap=True, random_state=0))
+    params = {"n_estimators": 10, "bootstrap": True, "random_state": 0, **change}
+    assert not _fast_forest_applies(ExtraTreesClassifier(**params))
+
+    class MyForest(ExtraTreesClassifier):
+        pass
+
+    assert not _fast_forest_applies(MyForest(10, bootstrap=True, random_state=0))
+
+
+def test_a_failing_fast_path_falls_back_to_scikit_learn(monkeypatch):
+    from sklearn.ensemble import RandomForestClassifier
+
+    from cba import classifiers
+
+    def broken(est, X, y):
+        raise RuntimeError("another scikit-learn")
+
+    monkeypatch.setattr(classifiers, "_FAST_FOREST_OK", {})
+    monkeypatch.setattr(classifiers, "_fit_forest_fast", broken)
+    assert classifiers._fast_forest_works(RandomForestClassifier) is False
+    X, y = blobs(THREE, n=30, seed=2)
+    clf = make_classifier("random-forest", seed=0).fit(X, y)  # scikit-learn's own fit
+    assert len(clf.estimator_.estimators_) == 50 and (clf.predict(X) == y).mean() > 0.9
