@@ -139,9 +139,16 @@ class Algorithm2:
     """
 
     def __init__(self, learner, *, initial_demos=0, idle_action=0):
+        from .learner import CBAMixin
+        from .records import is_integer
+
+        if not isinstance(learner, CBAMixin):
+            raise TypeError(f"Algorithm2 needs a cba.CBALearner (or any cba.CBAMixin), got {type(learner).__name__}")
+        if not (is_integer(initial_demos) and initial_demos >= 0):
+            raise ValueError(f"Algorithm2 initial_demos must be an integer >= 0, got {initial_demos!r}")
         self.learner = learner
         self.initial_demos = int(initial_demos)
-        self.idle_action = int(idle_action)
+        self.idle_action = learner._check_action(idle_action)
         self.running: Running | None = None
         """The action in progress (None at the start of an episode)."""
         self._waiting = False
@@ -245,7 +252,7 @@ class Algorithm2:
             if key is None and ask is not None:
                 key = ask()
                 key_from = None if key is None else "teacher"
-            execute = self.idle_action if key is None else int(key)
+            execute = self.idle_action if key is None else learner._check_action(key)
             learner.demonstrate(s, execute, source="initial", retrain=False)  # no model is needed yet
             self.running = Running(execute, "initial", False)
             if learner.options.auto_retrain and self.retrain_due:

@@ -593,6 +593,16 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if len(self.classes_) > 1:
             self.estimator_, in_bag = _fit_estimator(est, X, y)
             self._proba = hasattr(self.estimator_, "predict_proba")
+            if not self._proba and len(self.classes_) > 2:
+                cols = np.shape(self.estimator_.decision_function(X[:1]))[-1]
+                ovo = any(k.endswith("decision_function_shape") and v == "ovo"
+                          for k, v in self.estimator_.get_params(deep=True).items())
+                if ovo or cols != len(self.classes_):
+                    what = "a column per pair of classes (decision_function_shape='ovo')" if ovo else \
+                        f"{cols} columns for {len(self.classes_)} classes"
+                    raise ValueError(f"SklearnConfidenceClassifier: {type(est).__name__}.decision_function gives "
+                                     f"{what}; the confidence needs one per class (for an SVC: "
+                                     f"decision_function_shape='ovr')")
             self._forest = _is_single_output_forest(self.estimator_)
             if self.out_of_bag:
                 self.oob_tables_ = _oob_tables(self.estimator_, X, y, in_bag)
@@ -953,7 +963,8 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
     Args:
         policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
             `GaussianMixtureClassifier`, or a scikit-learn classifier instance.
-        seed: random state for the named classifiers.
+        seed: random state for the named classifiers, and for every ``random_state`` an instance
+            left at None (the instance is cloned, never changed).
         start_components: for ``"gmm"``, where the BIC search starts.
         discrete_features: for ``"gmm"``, column indices that select a cell: the classifier is
             then a `CellGaussianMixtureClassifier`; the other names ignore it.
@@ -984,18 +995,29 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
                 out_of_bag=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
-                make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale")))
+                make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",
+                                                    random_state=seed)))  # else SVC draws from numpy's global state
         if policy == "svm-rbf":
-            return SklearnConfidenceClassifier(make_pipeline(StandardScaler(), SVC(kernel="rbf", gamma="scale")))
+            return SklearnConfidenceClassifier(make_pipeline(StandardScaler(), SVC(kernel="rbf", gamma="scale",
+                                                                                   random_state=seed)))
         raise ValueError(f"unknown policy {policy!r}; expected one of {CLASSIFIER_NAMES} or a classifier instance")
     if isinstance(policy, (GaussianMixtureClassifier, CellGaussianMixtureClassifier)):
         params = policy.get_params()
         params.update(random_state=seed, start_components=start_components or params["start_components"])
         return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
-        return SklearnConfidenceClassifier(policy.estimator, out_of_bag=policy.out_of_bag)
-    if isinstance(policy, (numbers.Number, bool)) or policy is None:
+        return SklearnConfidenceClassifier(_seeded(policy.estimator, seed), out_of_bag=policy.out_of_bag)
+    if isinstance(policy, (numbers.Number, bool, type)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
     if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
         raise TypeError(f"a confidence classifier needs predict_proba or decision_function, got {type(policy).__name__}")
-    return SklearnConfidenceClassifier(policy)
+    return SklearnConfidenceClassifier(_seeded(policy, seed))
+
+
+def _seeded(estimator, seed):
+    """A clone of ``estimator`` whose ``random_state`` parameters left at None (its own and its
+    parts', e.g. a pipeline's steps) are ``seed``: else it would draw from numpy's global state,
+    and a retrain would not depend only on the learner's seed and demonstrations."""
+    params = estimator.get_params(deep=True) if hasattr(estimator, "get_params") else {}
+    unset = {k: seed for k, v in params.items() if (k == "random_state" or k.endswith("__random_state")) and v is None}
+    return clone(estimator).set_params(**unset) if unset else estimator  # fit() clones it anyway

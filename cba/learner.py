@@ -42,7 +42,7 @@ import numpy as np
 
 from .methods import Method, get_method
 from .options import CONFIDENCE_MODES, DEFAULT_POLICY, OPTION_NAMES, OUT_OF_BAG, PAPER_POLICY, CBAOptions
-from .records import MAX_ABS_STATE, Decision, Demonstration
+from .records import MAX_ABS_STATE, SOURCES, Decision, Demonstration
 from .records import is_integer as _integer
 from .saved import (check_demonstrations, check_model_info, check_saved_learner, policy_from_json, policy_to_json,
                     read_json_file, software_versions)
@@ -384,7 +384,8 @@ class CBAMixin:
 
         ``source`` is one of `cba.SOURCES` for all of them, or a sequence with one per state (the
         demonstrations of a recording, `wrappers.export.recording_demonstrations`). Nothing is
-        added when any state, action or source is bad.
+        added when any state, action or source is bad, or when the classifier cannot be fitted
+        on them.
 
         Returns:
             self.
@@ -397,12 +398,16 @@ class CBAMixin:
             X = np.asarray(states, dtype=float)
         except (TypeError, ValueError):
             raise ValueError("fit() states must be numbers") from None
+        if isinstance(actions, (str, bytes)) or not hasattr(actions, "__iter__"):
+            raise ValueError(f"fit() actions must be a sequence with one action per state, got {actions!r}")
         y = list(actions)
         if X.ndim == 2 and len(X) == 0 and not y:
             raise ValueError("fit() needs at least one demonstration, got none")
         if X.ndim != 2 or len(X) != len(y):
             raise ValueError(f"fit() needs a 2-D array of states and one action per state, got shape {X.shape} "
                              f"and {len(y)} actions")
+        if not isinstance(source, str) and not hasattr(source, "__iter__"):
+            raise ValueError(f"fit() source must be one of {SOURCES} or a sequence of them, got {source!r}")
         sources = [source] * len(y) if isinstance(source, str) else list(source)
         if len(sources) != len(y):
             raise ValueError(f"fit() needs one source per state, got {len(sources)} for {len(y)} states")
@@ -413,10 +418,16 @@ class CBAMixin:
                 raise ValueError(f"state has length {s.size}, expected {n_features}")
             n_features = s.size
             new.append(Demonstration(tuple(s.tolist()), self._check_action(a), src, self._t))
-        if self._options.n_features is None:
-            self._options = self._options.replace(n_features=n_features)
+        options, before = self._options, len(self._demos)
+        if options.n_features is None:
+            self._options = options.replace(n_features=n_features)
         self._demos.extend(new)
-        self.retrain()
+        try:
+            self.retrain()
+        except BaseException:  # the classifier refused them: the learner is as it was
+            del self._demos[before:]
+            self._options = options
+            raise
         return self
 
     def _add(self, demo, retrain=True):

@@ -139,6 +139,9 @@ class CBAOptions:
             if policy not in CLASSIFIER_NAMES:
                 raise ValueError(f"unknown policy {policy!r}; expected one of {CLASSIFIER_NAMES} or a classifier "
                                  f"instance")
+        elif isinstance(policy, type):
+            raise TypeError(f"policy must be a classifier name or an instance, got the class {policy.__name__} "
+                            f"(write {policy.__name__}())")
         elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
             raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
                             f"decision_function, got {type(policy).__name__}")
@@ -228,6 +231,8 @@ def _actions(actions):
     actions = list(actions)
     if not actions or len(actions) > MAX_ACTIONS or not all(_integer(a) for a in actions):
         raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
+    if len(set(int(a) for a in actions)) != len(actions):
+        raise ValueError(f"actions must not repeat an action, got {actions!r}")
     return tuple(sorted(int(a) for a in actions))
 
 

@@ -13,8 +13,9 @@ __all__ = ["Decision", "Demonstration", "SOURCES", "MAX_ABS_STATE"]
 #: Demonstration, labels s_c), or the teacher's own initiative (teacher-guided).
 SOURCES = ("initial", "requested", "corrective", "teacher")
 
-#: States are refused beyond this magnitude: squared distances of larger values overflow to inf.
-MAX_ABS_STATE = 1e100
+#: States are refused beyond this magnitude: the forests fit and predict on float32 copies
+#: (largest 3.4e38), and squared distances of much larger values overflow to inf.
+MAX_ABS_STATE = 1e30
 
 
 @dataclass(frozen=True)

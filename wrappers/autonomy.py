@@ -25,6 +25,7 @@ Example:
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import numbers
 from pathlib import Path
@@ -55,10 +56,35 @@ def _check_learner(learner, options, actions, n_features):
     if known is not None and not set(known) <= set(actions):
         raise ValueError(f"ConfidenceBasedAutonomy: the learner's actions {list(known)} are not all actions of the "
                          f"env ({actions})")
+    taught = sorted({d.action for d in learner.demonstrations} - set(actions))
+    if taught:
+        raise ValueError(f"ConfidenceBasedAutonomy: the learner was taught actions {taught}, which are not actions of "
+                         f"the env ({actions})")
     n = learner.options.n_features
     if n is not None and n != n_features:
         raise ValueError(f"ConfidenceBasedAutonomy: the learner takes states of length {n}, the env's flat "
                          f"observation has {n_features}")
+
+
+def _check_teacher(teacher):
+    """A teacher is None or callable as ``teacher(obs, info)``; a policy ``obs -> action`` is a
+    common slip, with its own hint."""
+    if teacher is None:
+        return
+    if not callable(teacher):
+        raise TypeError(f"ConfidenceBasedAutonomy teacher must be callable as teacher(obs, info) or None, "
+                        f"got {type(teacher).__name__}")
+    try:
+        signature = inspect.signature(teacher)
+    except (TypeError, ValueError):  # a builtin without one: taken as it is
+        return
+    try:
+        signature.bind(None, None)
+    except TypeError:
+        name = getattr(teacher, "__name__", type(teacher).__name__)
+        raise TypeError(f"ConfidenceBasedAutonomy teacher must be callable as teacher(obs, info), but {name} takes "
+                        f"{signature}; a policy obs -> action can be passed as wrappers.teachers.ScriptedTeacher"
+                        f"({name})") from None
 
 
 def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
@@ -203,7 +229,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     **Observations.** ``Box`` of any shape (flattened), ``Discrete`` (one-hot), ``Tuple``/``Dict`` of
     those (gymnasium's flatten). `step` and `reset` return the env's own observation; the learner
-    sees the flat vector (`last_state`). NaN, inf or values beyond +-1e100 in an observation are a
+    sees the flat vector (`last_state`). NaN, inf or values beyond +-1e30 in an observation are a
     ValueError.
 
     **Recording.** With ``record=path`` a JSON Lines recording (`wrappers.recording`) is written: the
@@ -270,19 +296,24 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def __init__(self, env, teacher=None, *, learner=None, record=None, record_header=None, initial_demos=0,
                  idle_action=None, **learner_options):
+        if not isinstance(env, gym.Env):
+            raise TypeError(f"ConfidenceBasedAutonomy wraps a gymnasium.Env (e.g. gym.make({env!r}) for an id), "
+                            f"got {type(env).__name__}" if isinstance(env, str) else
+                            f"ConfidenceBasedAutonomy wraps a gymnasium.Env, got {type(env).__name__}")
         space = env.action_space
         if not isinstance(space, spaces.Discrete):
             raise TypeError(f"ConfidenceBasedAutonomy requires a Discrete action space, got {space}")
         flat = observation_flattener(env.observation_space)
-        if teacher is not None and not callable(teacher):
-            raise TypeError(f"ConfidenceBasedAutonomy teacher must be callable as teacher(obs, info) or None, "
-                            f"got {type(teacher).__name__}")
+        _check_teacher(teacher)
         if isinstance(initial_demos, bool) or not isinstance(initial_demos, numbers.Integral) or initial_demos < 0:
             raise ValueError(f"initial_demos must be an integer >= 0, got {initial_demos!r}")
         if record_header is not None and not isinstance(record_header, dict):
             raise TypeError(f"record_header must be a dict, got {type(record_header).__name__}")
         actions = list(range(int(space.start), int(space.start) + int(space.n)))
         n_features = flatdim(env.observation_space)
+        if n_features == 0:
+            raise ValueError(f"ConfidenceBasedAutonomy: the observation space {env.observation_space} holds no values "
+                             f"to learn from")
         if learner is None:
             options = dict(learner_options)
             options.setdefault("actions", actions)
@@ -295,7 +326,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             _check_learner(learner, learner_options, actions, n_features)
         if record is not None:
             path = Path(record)
-            if path.exists() and path.stat().st_size > 0:
+            if path.is_file() and path.stat().st_size > 0:  # a folder: check_writable says so
                 raise FileExistsError(f"{path} already exists; choose another path or resume it "
                                       f"(wrappers.replay.resume)")
             check_writable(path)  # a read-only folder or a full disk is found now, not at the first frame
@@ -371,9 +402,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     @teacher.setter
     def teacher(self, teacher):
-        if teacher is not None and not callable(teacher):
-            raise TypeError(f"ConfidenceBasedAutonomy teacher must be callable as teacher(obs, info) or None, "
-                            f"got {type(teacher).__name__}")
+        _check_teacher(teacher)
         self._teacher = teacher
         # the protocol's optional part, resolved once: correct(obs, action_taken, next_obs, info)
         correct = getattr(teacher, "correct", None)

@@ -226,8 +226,13 @@ def test_make_classifier_returns_a_fresh_gmm_with_the_seed():
                          ids=lambda e: type(e).__name__)
 def test_a_plugged_in_instance_is_cloned_not_fitted(estimator):
     X, y = blobs(THREE, n=30)
-    clf = make_classifier(estimator).fit(X, y)
-    assert clf.estimator is estimator and clf.estimator_ is not estimator
+    params = estimator.get_params()
+    clf = make_classifier(estimator, seed=5).fit(X, y)
+    assert clf.estimator_ is not estimator and estimator.get_params() == params
+    if params.get("random_state", 0) is None:  # an unseeded one gets the seed, on a copy
+        assert clf.estimator is not estimator and clf.estimator.random_state == 5
+    else:
+        assert clf.estimator is estimator
     with pytest.raises(NotFittedError):
         check_is_fitted(estimator)
     np.testing.assert_array_equal(clf.classify(np.array(THREE))[0], [0, 1, 2])

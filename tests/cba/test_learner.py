@@ -739,3 +739,82 @@ def test_discrete_features_beyond_the_first_state_are_refused_there():
     with pytest.raises(ValueError, match="discrete_features names column 3"):
         learner.demonstrate([0.0, 1.0], 0)
     assert len(learner.demonstrations) == 0
+
+
+# -- bad input found by a new user's tries (2026-12-18) ------------------------------------------
+
+def test_a_fit_the_classifier_refuses_adds_nothing():
+    from sklearn.base import BaseEstimator, ClassifierMixin
+
+    class Refuses(ClassifierMixin, BaseEstimator):
+        def fit(self, X, y):
+            raise ValueError("no, thanks")
+
+        def predict_proba(self, X):
+            return np.ones((len(X), 1))
+
+    learner = CBALearner(Refuses())
+    with pytest.raises(ValueError, match="no, thanks"):
+        learner.fit([[0.0], [1.0]], [0, 1])
+    assert learner.demonstrations == () and learner.options.n_features is None and learner.trained_on == 0
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda l: l.fit([[0.0], [1.0]], 0), r"fit\(\) actions must be a sequence with one action per state, got 0"),
+    (lambda l: l.fit([[0.0], [1.0]], "01"), r"fit\(\) actions must be a sequence"),
+    (lambda l: l.fit([[0.0], [1.0]], [0, 1], source=None), r"fit\(\) source must be one of"),
+])
+def test_fit_names_a_bad_argument(call, message):
+    learner = CBALearner()
+    with pytest.raises(ValueError, match=message):
+        call(learner)
+    assert learner.demonstrations == ()
+
+
+def test_repeated_actions_and_classes_are_refused():
+    from sklearn.ensemble import RandomForestClassifier
+
+    with pytest.raises(ValueError, match=r"actions must not repeat an action, got \[0, 0, 1\]"):
+        CBALearner(actions=[0, 0, 1])
+    with pytest.raises(TypeError, match=r"got the class RandomForestClassifier \(write RandomForestClassifier\(\)\)"):
+        CBALearner(RandomForestClassifier)
+
+
+def test_an_unseeded_instance_depends_only_on_the_learners_data_not_on_numpys_global_state():
+    from sklearn.ensemble import RandomForestClassifier
+
+    rng = np.random.default_rng(0)
+    X, y, Q = rng.normal(size=(80, 2)), rng.integers(0, 3, 80), rng.normal(size=(50, 2))
+    runs = []
+    for g in (1, 2):
+        np.random.seed(g)
+        learner = CBALearner(RandomForestClassifier(20), seed=3).fit(X, y)
+        runs.append([learner.decide(q) for q in Q])
+    assert runs[0] == runs[1]
+    np.random.seed(7)
+    loaded = CBALearner.load(learner.to_dict())  # a saved learner rebuilds the same model
+    assert [(d.action, d.confidence) for d in (loaded.decide(q) for q in Q)] == \
+        [(d.action, d.confidence) for d in runs[1]]
+
+
+@pytest.mark.parametrize("policy", ["svm-quadratic", "svm-rbf"])
+def test_the_svms_leave_numpys_global_state_alone(policy):
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(60, 2)), rng.integers(0, 3, 60)
+    np.random.seed(0)
+    expected = np.random.rand()
+    np.random.seed(0)
+    CBALearner(policy).fit(X, y)
+    assert np.random.rand() == expected
+
+
+def test_a_one_against_one_svm_is_refused_not_misread():
+    from sklearn.svm import SVC
+
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(60, 2)), rng.integers(0, 3, 60)
+    learner = CBALearner(SVC(decision_function_shape="ovo"))
+    with pytest.raises(ValueError, match=r"a column per pair of classes \(decision_function_shape='ovo'\)"):
+        learner.fit(X, y)
+    assert learner.demonstrations == ()
+    CBALearner(SVC()).fit(X, y)  # one-against-rest: one column per class

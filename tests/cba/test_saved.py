@@ -205,11 +205,21 @@ def test_saved_learners_are_stamped_with_versions(tmp_path):
 
 def test_huge_states_are_refused_instead_of_giving_nan():
     learner = CBALearner().fit([[0.0, 1.0], [1.0, 0.0], [5.0, 5.0], [6.0, 5.0]], [0, 0, 1, 1])
-    for bad in ([1e200, 0.0], [0.0, -1e308]):
-        with pytest.raises(ValueError, match=r"within \+-1e\+100"):
+    for bad in ([1e200, 0.0], [0.0, -1e308], [1e39, 0.0], [0.0, 1.1e30]):  # 1e39: inf as a float32
+        with pytest.raises(ValueError, match=r"within \+-1e\+30"):
             learner.decide(bad)
-    d = learner.decide([1e99, 1e99])  # the largest states taken give finite numbers
+    d = learner.decide([1e30, -1e30])  # the largest states taken give finite numbers
     assert math.isfinite(d.confidence) and math.isfinite(d.distance)
+
+
+@pytest.mark.parametrize("policy", ["extra-trees", "gmm"])
+def test_a_state_too_large_for_the_classifier_is_refused_and_the_learner_goes_on(policy):
+    learner = CBALearner(policy, seed=0)
+    with pytest.raises(ValueError, match=r"within \+-1e\+30"):
+        learner.fit([[1e39, 0.0], [0.0, 1.0], [1.0, 1.0], [2.0, 2.0]], [0, 1, 0, 1])
+    assert learner.demonstrations == ()
+    learner.fit([[1e29, 0.0], [0.0, 1.0], [1.0, 1.0], [2.0, 2.0]], [0, 1, 0, 1])
+    assert learner.trained_on == 4
 
 
 @pytest.mark.parametrize("call, message", [

@@ -585,3 +585,46 @@ def test_restoring_fewer_demonstrations_reopens_the_initial_phase():
     empty = CBALearner(method="cba").to_dict()
     env.learner.restore(empty)
     assert env.in_initial_phase
+
+
+# -- bad input found by a new user's tries (2026-12-18) ------------------------------------------
+
+def test_a_saved_ovo_svm_is_a_value_error_when_loaded():
+    from cba import CBALearner
+
+    rng = np.random.default_rng(0)
+    data = CBALearner("svm-rbf").fit(rng.normal(size=(30, 2)), rng.integers(0, 3, 30)).to_dict()
+    data["config"]["policy"] = {"class": "SVC", "params": {"decision_function_shape": "ovo"}}
+    with pytest.raises(ValueError, match="decision_function_shape='ovo'"):
+        CBALearner.load(data)
+
+
+@pytest.mark.parametrize("make, error, message", [
+    (lambda: ConfidenceBasedAutonomy("CartPole-v1"), TypeError,
+     r"wraps a gymnasium.Env \(e.g. gym.make\('CartPole-v1'\) for an id\), got str"),
+    (lambda: ConfidenceBasedAutonomy(gym.make("CartPole-v1"), cartpole_expert), TypeError,
+     r"cartpole_expert takes \(obs\).*wrappers.teachers.ScriptedTeacher\(cartpole_expert\)"),
+    (lambda: ConfidenceBasedAutonomy(gym.make("CartPole-v1"), lambda obs, info: 0,
+                                     learner=CBALearner(autonomy=1.0).fit([[0.0] * 4, [1.0] * 4], [7, 0])),
+     ValueError, r"the learner was taught actions \[7\], which are not actions of the env \(\[0, 1\]\)"),
+])
+def test_what_the_wrapper_is_given_is_checked_when_it_is_made(make, error, message):
+    with pytest.raises(error, match=message):
+        make()
+
+
+def test_a_folder_as_the_recording_is_a_value_error(tmp_path):
+    (tmp_path / "old.jsonl").write_text("keep me\n")
+    with pytest.raises(ValueError, match="it is a folder"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=tmp_path)
+    assert (tmp_path / "old.jsonl").read_text() == "keep me\n"
+
+
+def test_an_observation_space_without_values_is_named():
+    class Empty(gym.Env):
+        observation_space = spaces.Box(0.0, 1.0, (0,))
+        action_space = spaces.Discrete(2)
+
+    with pytest.raises(ValueError, match=r"the observation space Box\(\[\], \[\], \(0,\), float32\) holds no "
+                                         r"values to learn from"):
+        ConfidenceBasedAutonomy(Empty())
