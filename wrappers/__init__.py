@@ -30,12 +30,12 @@ if ENV_ID not in _gym.registry:
     _gym.register(id=ENV_ID, entry_point="wrappers.highway.env:PaperHighwayEnv")
 
 from wrappers import recording, replay  # noqa: E402
-from wrappers.autonomy import STEP_SOURCES, ConfidenceBasedAutonomy  # noqa: E402
+from wrappers.autonomy import STEP_SOURCES, ConfidenceBasedAutonomy, ObservationRefused  # noqa: E402
 from wrappers.replay import Replay, ReplayResult, ReplayStep, check_recording, resume  # noqa: E402
 from wrappers.teachers import (FrozenLakeExpert, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher,  # noqa: E402
                                Teacher, acrobot_expert, cartpole_expert, mountaincar_expert)
 
-__all__ = ["ENV_ID", "HIGHWAY_FEATURES", "ConfidenceBasedAutonomy", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
+__all__ = ["ENV_ID", "HIGHWAY_FEATURES", "ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
            "HighwayLaneExpert", "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert",
            "recording", "replay", "Replay", "ReplayStep", "ReplayResult", "check_recording", "resume", "highway"]
 

@@ -41,9 +41,21 @@ from cba.algorithm2 import STEP_SOURCES
 from cba.records import MAX_ABS_STATE
 from wrappers.recording import RecordingWriter, check_writable
 
-__all__ = ["ConfidenceBasedAutonomy", "STEP_SOURCES", "discrete_columns", "observation_flattener"]
+__all__ = ["ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "discrete_columns",
+           "observation_flattener"]
 
 _SCALARS = (bool, int, float, str, np.bool_, np.integer, np.floating)
+
+
+class ObservationRefused(ValueError):
+    """The env's new observation cannot be a state (NaN, inf, out of range, wrong size): the step
+    happened and was recorded, and the episode can only be `reset`. ``result`` is what `step`
+    would have returned, ``(obs, reward, terminated, truncated, info)`` with ``info["cba"]``.
+    """
+
+    def __init__(self, message, result):
+        super().__init__(message)
+        self.result = result
 
 
 def _check_learner(learner, options, actions, n_features):
@@ -449,8 +461,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             ``(obs, reward, terminated, truncated, info)`` of the env, with ``info["cba"]``.
 
         Raises:
-            ValueError: ``action`` or the teacher's answer is not an action of the space, or the
-                new observation contains NaN/inf (the frame is recorded first).
+            ValueError: ``action`` or the teacher's answer is not an action of the space.
+            ObservationRefused: (a ValueError) the new observation contains NaN/inf or values
+                out of range; the frame is recorded first, and a replay expects the same.
             gymnasium.error.ResetNeeded: before the first `reset`, and after a step that returned
                 ``terminated`` or ``truncated`` until the next `reset`.
             OSError: the recording could not be written (the env stepped; the frame is lost and the
@@ -497,9 +510,12 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             except OSError:
                 self._advance(obs2, info2, ended)
                 raise
-        self._advance(obs2, info2, ended)
         info = dict(info2)
         info["cba"] = self._cba_info(step)
+        try:
+            self._advance(obs2, info2, ended)
+        except ValueError as e:
+            raise ObservationRefused(str(e), (obs2, reward, terminated, truncated, info)) from None
         return obs2, reward, terminated, truncated, info
 
     def _advance(self, obs2, info2, ended=None):

@@ -52,7 +52,7 @@ from cba import CBAMixin, METHODS
 from wrappers.recording import RecordingError, RecordingWriter, jsonable, read_recording
 from cba.saved import check_model_info, version_differences
 
-from .autonomy import ConfidenceBasedAutonomy
+from .autonomy import ConfidenceBasedAutonomy, ObservationRefused
 
 __all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "resume", "check_env_id",
            "check_env_kwargs", "ENV_PACKAGES"]
@@ -339,9 +339,14 @@ class Replay:
             raise ValueError(f"key_from must be \"step\", \"teacher\" or null, got {key_from!r}")
         state = w.last_state.tolist() if w.last_state is not None else None
         self._teacher.key = key if key_from == "teacher" else None
-        obs, reward, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
-        self._teacher.key = None
-        self._over = bool(terminated or truncated)
+        refused = False
+        try:
+            obs, reward, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
+        except ObservationRefused as e:  # as live, where the frame was recorded before the error
+            (obs, reward, terminated, truncated, info), refused = e.result, True
+        finally:
+            self._teacher.key = None
+        self._over = bool(terminated or truncated or refused)  # only a reset can follow
         d = info["cba"]["decision"]
         replayed = None if d is None else _as_json(d.to_dict())
         drift = 0.0

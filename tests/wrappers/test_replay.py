@@ -9,6 +9,7 @@ import threading
 import time
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 import wrappers.replay
@@ -376,3 +377,54 @@ def test_a_session_with_thresholds_set_out_of_bag_replays(tmp_path):
     assert read_recording(path).header["learner"]["holdout"] == "out-of-bag"
     assert env.learner.model.thresholds is not None and env.learner.demonstration_counts()["requested"] > 0
     assert check_recording(path).mismatches == 0
+
+
+class _NaNAtStep5(gym.Env):
+    """Moves a point; its fifth observation of each episode has a NaN."""
+    observation_space = gym.spaces.Box(-10.0, 10.0, (2,))
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.x = 0, self.np_random.uniform(-1, 1, 2).astype(np.float32)
+        return self.x.copy(), {}
+
+    def step(self, action):
+        self.t += 1
+        self.x = (self.x + (0.1 if action else -0.1)).astype(np.float32)
+        obs = self.x.copy()
+        if self.t == 5:
+            obs[0] = np.nan
+        return obs, 0.0, False, self.t >= 20, {}
+
+
+def test_a_session_whose_env_gave_a_nan_replays_and_resumes(tmp_path):
+    from wrappers import ObservationRefused
+
+    gym.register("tests/NaNAtStep5-v0", entry_point=_NaNAtStep5)
+    try:
+        path = tmp_path / "nan.jsonl"
+        env = ConfidenceBasedAutonomy(gym.make("tests/NaNAtStep5-v0"), lambda obs, info: int(obs[0] < 0),
+                                      record=path, seed=0)
+        refused = 0
+        for episode in range(3):
+            env.reset(seed=episode)
+            for _ in range(10):
+                try:
+                    env.step()
+                except ObservationRefused as e:  # a ValueError, raised after the frame was recorded
+                    refused += 1
+                    assert isinstance(e, ValueError) and "NaN" in str(e) and e.result[4]["cba"]["action"] in (0, 1)
+                    break
+        env.close()
+        assert refused == 3
+        result = check_recording(path)
+        assert (result.frames_checked, result.mismatches, result.detail) == (15, 0, None)
+        again = resume(path)
+        assert len(again.learner.demonstrations) == 15
+        again.reset(seed=9)
+        again.step()
+        again.close()
+        assert check_recording(path).frames_checked == 16
+    finally:
+        gym.registry.pop("tests/NaNAtStep5-v0", None)
