@@ -148,7 +148,8 @@ class Algorithm2:
             raise ValueError(f"Algorithm2 initial_demos must be an integer >= 0, got {initial_demos!r}")
         self.learner = learner
         self.initial_demos = int(initial_demos)
-        self.idle_action = learner._check_action(idle_action)
+        # the initial phase's demonstration when the teacher gives none: checked where there is one
+        self.idle_action = learner._check_action(idle_action) if self.initial_demos > 0 else idle_action
         self.running: Running | None = None
         """The action in progress (None at the start of an episode)."""
         self._waiting = False

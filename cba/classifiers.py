@@ -704,7 +704,8 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
 # -- a bootstrap forest fitted with less overhead, tree for tree the same as scikit-learn's --------
 
 #: Fit plain bootstrap forests with `_fit_forest_fast` (the same forests as scikit-learn's own
-#: fit, about 1.6x faster at 1000 demonstrations); ``False`` uses scikit-learn's fit throughout.
+#: fit, about 1.5x faster at 1000 demonstrations) and draw their bootstrap samples again the same
+#: way; ``False`` uses scikit-learn's fit and ``estimators_samples_`` throughout.
 FAST_FOREST_FIT = True
 
 #: scikit-learn's bound for the seeds it draws for each tree (``sklearn.ensemble._base``).
@@ -771,7 +772,8 @@ def _fit_forest_fast(est, X, y):
 def _estimators_samples(forest, n):
     """The forest's ``estimators_samples_`` (fitted on ``n`` rows), drawn on one reused
     RandomState where `_fast_forest_works` has shown that to be the same."""
-    if _fast_forest_applies(forest) and _fast_forest_works(type(forest)):
+    fitted_plain = getattr(forest, "_n_samples_bootstrap", None) == n and getattr(forest, "_sample_weight", 0) is None
+    if FAST_FOREST_FIT and fitted_plain and _fast_forest_applies(forest) and _fast_forest_works(type(forest)):
         rs = np.random.RandomState(0)
         return [_bootstrap_counts(rs, int(t.random_state), n) for t in forest.estimators_]
     return forest.estimators_samples_

@@ -211,7 +211,7 @@ class CBAMixin:
             if not np.isfinite(s).all():
                 raise ValueError(f"state contains NaN or inf: {s.tolist()}")
             raise ValueError(f"state values must lie within +-{MAX_ABS_STATE:g} (larger ones overflow the "
-                             f"distances), got {s.tolist()}")
+                             f"forests' float32 copies), got {s.tolist()}")
         return s
 
     def _check_action(self, action) -> int:

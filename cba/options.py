@@ -142,6 +142,10 @@ class CBAOptions:
         elif isinstance(policy, type):
             raise TypeError(f"policy must be a classifier name or an instance, got the class {policy.__name__} "
                             f"(write {policy.__name__}())")
+        elif hasattr(policy, "get_params") and any(
+                k.endswith("decision_function_shape") and v == "ovo" for k, v in policy.get_params(deep=True).items()):
+            raise ValueError(f"policy {type(policy).__name__}(decision_function_shape='ovo') gives a margin per pair of "
+                             f"classes; the confidence needs one per class: decision_function_shape='ovr'")
         elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
             raise TypeError(f"policy must be a classifier name or an instance with predict_proba or "
                             f"decision_function, got {type(policy).__name__}")

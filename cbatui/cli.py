@@ -10,9 +10,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
 
-__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "finite_float", "count", "unit_interval"]
+__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "finite_float", "count", "positive_count",
+           "unit_interval", "frame_rate", "recorded_rate", "MAX_RATE"]
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS = {
@@ -42,6 +44,27 @@ def _number(text, kind, ok, expected):
 def positive_float(text):
     """argparse type: a finite number > 0."""
     return _number(text, float, lambda v: v > 0 and math.isfinite(v), "a positive number")
+
+
+#: The largest frame rate (and replay speed) the app takes: its timers need an interval it can schedule.
+MAX_RATE = 1000.0
+
+
+def frame_rate(text):
+    """argparse type: a number in (0, MAX_RATE] (frames per second, or a replay's speed)."""
+    return _number(text, float, lambda v: 0 < v <= MAX_RATE, f"a number in (0, {MAX_RATE:g}]")
+
+
+def recorded_rate(fps, where):
+    """A recording header's ``fps`` (None: not recorded), checked: a one-line CLIError naming ``where``."""
+    if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= MAX_RATE):
+        raise CLIError(f"{where}:1: fps must be a number in (0, {MAX_RATE:g}], got {fps!r}")
+    return fps
+
+
+def positive_count(text):
+    """argparse type: an integer >= 1."""
+    return _number(text, int, lambda v: v >= 1, "an integer >= 1")
 
 
 def finite_float(text):
@@ -81,6 +104,9 @@ def _load(module):
 
 
 def main(argv=None) -> int:
+    # pygame (an env's rgb_array frames) would otherwise take SIGINT and SIGTERM for SDL's event
+    # queue, which nothing reads: a terminal app drawing CartPole then ignored kill and timeout
+    os.environ.setdefault("SDL_NO_SIGNAL_HANDLERS", "1")
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
         argv = ["teach", *argv]

@@ -173,11 +173,39 @@ def _check_output(path):
     if os.path.isfile(path) and os.path.getsize(path) > 0:
         if not os.access(path, os.W_OK):
             raise CLIError(f"--json: {path} is not writable")
+        if not _is_results(path):
+            raise CLIError(f"--json: {path} exists and is not the results of a cbatui experiment; "
+                           f"choose another name (results are replaced, other files never)")
         return  # an existing results file is replaced at the end
     try:
         check_writable(path, "results")
     except ValueError as e:
         raise CLIError(f"--json: {e}") from None
+
+
+def _is_results(path):
+    """Whether ``path`` holds what ``--json`` writes (an object with the run's config and runs)."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("runs"), list) and isinstance(data.get("config"), dict)
+
+
+def _check_plots(folder):
+    """--plots is checked before the run: it must be a folder, or a path one can be made at."""
+    from cbatui.cli import CLIError
+
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise CLIError(f"--plots: {folder} is a file; give a folder for the figures")
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):  # the nearest part of the path that exists
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing) or not os.access(existing, os.W_OK):
+        raise CLIError(f"--plots: cannot write the figures into {folder}")
 
 
 def _check_export(folder, domain):
@@ -224,6 +252,8 @@ def run(args) -> int:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
     if args.json:
         _check_output(args.json)
+    if args.plots:
+        _check_plots(args.plots)
     export = getattr(args, "export", None)
     if export is not None:
         _check_export(export, args.domain)

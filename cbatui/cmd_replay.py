@@ -11,7 +11,7 @@ header ends in a one-line error naming the file and the line (exit code 2).
 
 from __future__ import annotations
 
-from cbatui.cli import positive_float
+from cbatui.cli import frame_rate, recorded_rate
 
 __all__ = ["add_arguments", "run", "check_line", "versions_line", "player_report"]
 
@@ -21,7 +21,7 @@ def add_arguments(parser):
     parser.add_argument("--check", action="store_true",
                         help="re-run the session headlessly from its header and the teacher's keys, verify every "
                              "decision, print one line and exit 0 only if all match")
-    parser.add_argument("--speed", type=positive_float, default=1.0,
+    parser.add_argument("--speed", type=frame_rate, default=1.0,
                         help="playback speed, times the recorded frame rate (default 1)")
 
 
@@ -85,7 +85,8 @@ def versions_line(differences) -> str | None:
 def run(args) -> int:
     from wrappers.recording import read_recording
 
-    read_recording(args.file)  # a bad file fails here, before anything heavy starts
+    recording = read_recording(args.file)  # a bad file fails here, before anything heavy starts
+    recorded_rate(recording.header.get("fps"), args.file)
     if args.check:
         from wrappers.replay import check_recording
 

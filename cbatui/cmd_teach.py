@@ -14,7 +14,7 @@ import re
 import sys
 from pathlib import Path
 
-from cbatui.cli import CLIError, count, finite_float, positive_float, unit_interval
+from cbatui.cli import CLIError, count, finite_float, frame_rate, positive_count, recorded_rate, unit_interval
 
 __all__ = ["add_arguments", "run", "build_app", "MODES", "HIGHWAY_INIT_DEMOS", "json_object"]
 
@@ -48,7 +48,7 @@ def add_arguments(parser):
                              "digits; with space taken, p pauses)")
     parser.add_argument("--mode", choices=MODES, default="cba",
                         help="demonstration selection (section 6.2): tg, ce_s, ce_m, cd or cba (default)")
-    parser.add_argument("--fps", type=positive_float, default=None,
+    parser.add_argument("--fps", type=frame_rate, default=None,
                         help="frames per second (default 5, 2 for cd); the f key switches between 5 and 2")
     parser.add_argument("--init-demos", type=count, default=None, metavar="N",
                         help="non-interactive start: you drive and each frame is a demonstration, N of them "
@@ -75,7 +75,7 @@ def add_arguments(parser):
     parser.add_argument("--init-from", metavar="RECORDING", default=None,
                         help="start from the demonstrations of a recording (any version's) instead of the "
                              "non-interactive start")
-    parser.add_argument("--eval-steps", type=count, default=1000, metavar="N",
+    parser.add_argument("--eval-steps", type=positive_count, default=1000, metavar="N",
                         help="timesteps of each evaluation segment run by the e key (default 1000); other envs: "
                              "the most steps per evaluation episode")
     parser.add_argument("--eval-segments", type=count, default=10, metavar="N",
@@ -136,6 +136,14 @@ def build_app(args, *, ticking=True):
     from cbatui.app import TeachApp
     from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
 
+    if args.resume is not None:
+        given = [flag for flag, value, default in (
+            ("--mode", args.mode, "cba"), ("--policy", args.policy, None), ("--seed", args.seed, 0),
+            ("--init-demos", args.init_demos, None), ("--threshold", args.threshold, None),
+            ("--autonomy", args.autonomy, 0.5)) if value != default]
+        if given:
+            raise CLIError(f"--resume continues the recording's own settings; {', '.join(given)} cannot be combined "
+                           f"with it")
     allow_mismatch = getattr(args, "allow_mismatch", False)
     if getattr(args, "init_from", None) is not None and args.resume is not None:
         raise CLIError("--init-from starts a new session; --resume continues one: give one of them")
@@ -153,9 +161,11 @@ def build_app(args, *, ticking=True):
         obs, info = wrapper.last_obs, wrapper.last_info
         wrapper.learner.auto_retrain = False  # the app retrains in its worker thread, never on the UI thread
         fps = args.fps if args.fps is not None else wrapper.record_header.get("fps")
-        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps < 1e6):
+        try:
+            recorded_rate(fps, args.resume)
+        except CLIError:
             wrapper.close()
-            raise CLIError(f"{args.resume}:1: fps must be a positive number, got {fps!r}")
+            raise
         header = wrapper.record_header
         recorded_keys = header.get("keys")
         try:
@@ -211,7 +221,12 @@ def build_app(args, *, ticking=True):
             wrapper.close()
             raise CLIError(f"{init_from}: its demonstrations do not fit this session: {e}") from None
     keys = session_keys(wrapper, wrapper.record_header["keys"])
-    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=ticking, evaluate=evaluate,
+    try:  # the first reset starts the recording: a path another session took a moment ago is a line now
+        obs, info = wrapper.reset(seed=args.seed)
+    except BaseException:
+        wrapper.close()
+        raise
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                    evaluate_steps=args.eval_steps, keys=keys, reference=reference,
                    reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch)
     return app, where

@@ -501,14 +501,14 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                     try:
                         self._write_frame(s, step, model_before, info2, reward, terminated, truncated)
                     finally:
-                        self._advance(obs2, info2, ended)
+                        self._advance_quietly(obs2, info2, ended)
                     raise
                 step = self.loop.after_action(step, s, answer)  # lines 21-26
         if self._writer is not None:
             try:
                 self._write_frame(s, step, model_before, info2, reward, terminated, truncated)
             except OSError:
-                self._advance(obs2, info2, ended)
+                self._advance_quietly(obs2, info2, ended)
                 raise
         info = dict(info2)
         info["cba"] = self._cba_info(step)
@@ -527,6 +527,14 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         except ValueError as e:
             self._broken = f"{e}; reset() the env"
             raise
+
+    def _advance_quietly(self, obs2, info2, ended=None):
+        """`_advance` on the way out of another error, which stays the one raised (a refused new
+        observation still marks the wrapper as needing a reset)."""
+        try:
+            self._advance(obs2, info2, ended)
+        except ValueError:
+            pass
 
     def _ask_now(self):
         """The teacher's answer for the current observation (what `cba.Algorithm2.step` asks)."""

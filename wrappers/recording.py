@@ -117,6 +117,26 @@ def jsonable(value):
     return value
 
 
+def _locked(path, mode):
+    """``open(path, mode)`` holding an exclusive lock on the file until it is closed (where the
+    platform has ``fcntl``): two sessions writing one recording would interleave their frames.
+
+    Raises:
+        RecordingError: another process (or writer) holds the lock.
+    """
+    f = open(path, mode, encoding="utf-8")
+    try:
+        import fcntl
+    except ImportError:  # no advisory locks here (Windows): as before
+        return f
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise RecordingError(f"{path} is being written by another session; close that one first") from None
+    return f
+
+
 class RecordingWriter:
     """Append records to a recording, one flushed line each, so a killed process loses at most one.
 
@@ -141,18 +161,22 @@ class RecordingWriter:
         self.frames_written = 0
         self.failed = None
         if append:
-            rec = read_recording(self.path)
-            self.header = rec.header
-            with open(self.path, "r+b") as f:
-                if rec.truncated:  # drop the cut-off line
-                    f.truncate(rec.end)
-                else:  # a complete last line without its newline gets one, so the next record is a line of its own
-                    f.seek(0, os.SEEK_END)
-                    if f.tell() > 0:
-                        f.seek(-1, os.SEEK_END)
-                        if f.read(1) != b"\n":
-                            f.write(b"\n")
-            self._file = open(self.path, "a", encoding="utf-8")
+            self._file = _locked(self.path, "a")  # another session appending to it would interleave frames
+            try:
+                rec = read_recording(self.path)
+                self.header = rec.header
+                with open(self.path, "r+b") as f:
+                    if rec.truncated:  # drop the cut-off line
+                        f.truncate(rec.end)
+                    else:  # a complete last line without its newline gets one, so the next record is a line of its own
+                        f.seek(0, os.SEEK_END)
+                        if f.tell() > 0:
+                            f.seek(-1, os.SEEK_END)
+                            if f.read(1) != b"\n":
+                                f.write(b"\n")
+            except BaseException:
+                self._file.close()
+                raise
         else:
             if self.path.exists() and self.path.stat().st_size > 0:
                 raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
@@ -163,7 +187,10 @@ class RecordingWriter:
                            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                            "versions": software_versions(), **(header or {})}
             self.header["type"], self.header["schema"] = "header", SCHEMA_VERSION
-            self._file = open(self.path, "a", encoding="utf-8")
+            self._file = _locked(self.path, "a")
+            if os.fstat(self._file.fileno()).st_size > 0:  # another session started it a moment ago
+                self._file.close()
+                raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
             self._line(self.header)
 
     def _line(self, record):

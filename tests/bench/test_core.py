@@ -39,7 +39,7 @@ def test_a_holdout_the_classifier_cannot_take_is_one_line():
         in done.stderr and "Traceback" not in done.stderr
 
 
-def test_both_ways_of_fitting_a_forest_get_a_row_and_leave_the_switch_as_it_was():
+def test_both_ways_of_fitting_a_forest_get_a_row_and_leave_the_switch_as_it_was(monkeypatch):
     from cba import classifiers
 
     done = _run("--classifiers", "random-forest", "--sizes", "300", "--queries", "20", "--repeats", "1",
@@ -48,8 +48,13 @@ def test_both_ways_of_fitting_a_forest_get_a_row_and_leave_the_switch_as_it_was(
     rows = json.loads(done.stdout)["rows"]
     assert [(r["classifier"], r["forest_fit"]) for r in rows] == [("random-forest", "fast"),
                                                                  ("random-forest", "scikit-learn")]
-    import bench.core as core  # in-process: the module switch is restored after the row
+    import bench.core as core  # in-process: which fit each row used, and the switch restored after it
 
+    calls = []
+    real = classifiers._fit_forest_fast
+    monkeypatch.setattr(classifiers, "_fit_forest_fast", lambda *a: calls.append(1) or real(*a))
     assert classifiers.FAST_FOREST_FIT is True
     core.bench_one("random-forest", 40, queries=5, repeats=1, forest_fit="scikit-learn")
-    assert classifiers.FAST_FOREST_FIT is True
+    assert classifiers.FAST_FOREST_FIT is True and calls == []
+    core.bench_one("random-forest", 40, queries=5, repeats=1, forest_fit="fast")
+    assert len(calls) >= 2  # the fit and at least one retrain (each with its probe)

@@ -12,7 +12,7 @@ from sklearn.linear_model import LogisticRegression, RidgeClassifier
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.utils.validation import check_is_fitted
 
-from cba import CLASSIFIER_NAMES, METHODS, CBALearner, CBAMixin, Decision
+from cba import CLASSIFIER_NAMES, METHODS, CBALearner, CBAMixin, Decision, SklearnConfidenceClassifier
 
 
 def two_blobs(n=40, seed=0, gap=6.0, spread=0.5):
@@ -813,8 +813,10 @@ def test_a_one_against_one_svm_is_refused_not_misread():
 
     rng = np.random.default_rng(0)
     X, y = rng.normal(size=(60, 2)), rng.integers(0, 3, 60)
-    learner = CBALearner(SVC(decision_function_shape="ovo"))
+    with pytest.raises(ValueError, match=r"a margin per pair of classes; .*decision_function_shape='ovr'"):
+        CBALearner(SVC(decision_function_shape="ovo"))  # refused before any demonstration
+    with pytest.raises(ValueError, match=r"a margin per pair of classes"):
+        CBALearner(SklearnConfidenceClassifier(SVC(decision_function_shape="ovo")))  # wrapped, too
     with pytest.raises(ValueError, match=r"a column per pair of classes \(decision_function_shape='ovo'\)"):
-        learner.fit(X, y)
-    assert learner.demonstrations == ()
+        SklearnConfidenceClassifier(SVC(decision_function_shape="ovo")).fit(X, y)  # the classifier alone: at fit
     CBALearner(SVC()).fit(X, y)  # one-against-rest: one column per class

@@ -337,3 +337,11 @@ def test_integers_too_large_for_a_float_name_the_field(tmp_path, edit, words):
     tamper(path, edit)
     with pytest.raises(ValueError, match=f"{path}: .*{words}"):
         CBALearner.load(path)
+
+
+def test_a_saved_one_against_one_svm_is_a_value_error_when_loaded():
+    rng = np.random.default_rng(0)
+    data = CBALearner("svm-rbf").fit(rng.normal(size=(30, 2)), rng.integers(0, 3, 30)).to_dict()
+    data["config"]["policy"] = {"class": "SVC", "params": {"decision_function_shape": "ovo"}}
+    with pytest.raises(ValueError, match="decision_function_shape='ovo'"):
+        CBALearner.load(data)

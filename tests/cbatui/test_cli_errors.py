@@ -272,3 +272,82 @@ def test_a_large_threshold_is_fine_for_an_svm_margin(tmp_path):
 def test_the_writer_keeps_a_full_device_from_starting():
     with pytest.raises(OSError, match="/dev/full"):
         RecordingWriter("/dev/full", {})
+
+
+# -- bad input found by a new user's tries (2026-12-18) ------------------------------------------
+
+@pytest.mark.parametrize("argv, message", [
+    (["teach", "--fps", "1e308"], "argument --fps: expected a number in (0, 1000], got '1e308'"),
+    (["teach", "--fps", "0"], "argument --fps: expected a number in (0, 1000], got '0'"),
+    (["teach", "--eval-steps", "0"], "argument --eval-steps: expected an integer >= 1, got '0'"),
+])
+def test_rates_and_counts_the_app_cannot_use_are_refused_by_the_parser(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_resume_refuses_settings_it_would_ignore(tmp_path, capsys):
+    path = cartpole(tmp_path / "c.jsonl")
+    before = path.read_bytes()
+    assert main(["teach", "--resume", str(path), "--mode", "cd", "--seed", "3"]) == 2
+    one_line_error(capsys, "--resume continues the recording's own settings; --mode, --seed cannot be combined")
+    assert path.read_bytes() == before
+
+
+def test_a_recording_written_by_one_session_is_refused_to_a_second(tmp_path):
+    from wrappers.recording import RecordingError
+    from wrappers.replay import resume
+
+    path = cartpole(tmp_path / "c.jsonl")
+    first = resume(path)
+    first.step()
+    with pytest.raises(RecordingError, match="is being written by another session; close that one first"):
+        resume(path)
+    first.step()
+    first.close()
+    assert check_recording(path).mismatches == 0
+    again = resume(path)  # once the first is closed
+    again.close()
+
+
+def test_experiment_json_replaces_results_but_never_another_file(tmp_path, capsys):
+    recording = cartpole(tmp_path / "r.jsonl")
+    before = recording.read_bytes()
+    argv = ["experiment", "--domain", "toy", "--method", "cd", "--seeds", "0", "--workers", "1", "--no-progress",
+            "--max-steps", "200", "--max-demos", "330"]
+    assert main([*argv, "--json", str(recording)]) == 2
+    one_line_error(capsys, f"--json: {recording} exists and is not the results of a cbatui experiment")
+    assert recording.read_bytes() == before
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine\n")
+    assert main([*argv, "--plots", str(notes)]) == 2
+    one_line_error(capsys, f"--plots: {notes} is a file; give a folder for the figures")
+    results = tmp_path / "results.json"
+    assert main([*argv, "--json", str(results)]) == 0
+    assert main([*argv, "--json", str(results)]) == 0  # its own results: replaced
+    assert json.loads(results.read_text())["runs"]
+
+
+def test_cbatui_leaves_sigterm_to_python_when_pygame_runs(tmp_path):
+    import os
+    import signal
+
+    script = tmp_path / "s.py"
+    script.write_text("import time\nfrom cbatui.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n"
+                      "    pass\nimport pygame\npygame.init()\npygame.display.set_mode((10, 10))\n"
+                      "print('ready', flush=True)\ntime.sleep(60)\n")
+    env = {k: v for k, v in os.environ.items() if k != "SDL_NO_SIGNAL_HANDLERS"}
+    env["SDL_VIDEODRIVER"] = "offscreen"
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
+                         text=True)
+    try:
+        for line in p.stdout:  # the help text, then ready
+            if line.strip() == "ready":
+                break
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(20) == -signal.SIGTERM  # SDL's own handler would swallow it
+    finally:
+        p.kill()

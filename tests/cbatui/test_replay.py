@@ -241,7 +241,20 @@ async def test_replay_keys_pause_step_and_speed(small):
         await pilot.press("q")
 
 
-def test_replay_speed_must_be_positive(small, capsys):
+@pytest.mark.parametrize("speed", ["0", "-1", "1e308", "inf"])
+def test_replay_speed_must_be_a_rate_the_timer_can_keep(small, capsys, speed):
     with pytest.raises(SystemExit):
-        main(["replay", "--speed", "0", str(small)])
-    assert "expected a positive number" in capsys.readouterr().err
+        main(["replay", "--speed", speed, str(small)])
+    assert "--speed: expected a number in (0, 1000]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fps", [-5, 0, "abc", 1e308, True])
+def test_a_recorded_frame_rate_the_player_cannot_keep_is_one_line(small, tmp_path, capsys, fps):
+    lines = small.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["fps"] = fps
+    bad = tmp_path / "bad fps.jsonl"
+    bad.write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    assert main(["replay", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"cbatui: error: {bad}:1: fps must be a number in (0, 1000], got {fps!r}"]

@@ -30,9 +30,9 @@ def test_defaults_follow_the_issue(tmp_path):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--fps", "0"], "expected a positive number"),
-    (["--fps", "-2"], "expected a positive number"),
-    (["--fps", "nan"], "expected a positive number"),
+    (["--fps", "0"], "expected a number in (0, 1000]"),
+    (["--fps", "-2"], "expected a number in (0, 1000]"),
+    (["--fps", "nan"], "expected a number in (0, 1000]"),
     (["--init-demos", "-1"], "expected an integer >= 0"),
     (["--mode", "dagger"], "invalid choice"),
     (["--autonomy", "1.5"], "expected a number in [0, 1]"),

@@ -589,16 +589,6 @@ def test_restoring_fewer_demonstrations_reopens_the_initial_phase():
 
 # -- bad input found by a new user's tries (2026-12-18) ------------------------------------------
 
-def test_a_saved_ovo_svm_is_a_value_error_when_loaded():
-    from cba import CBALearner
-
-    rng = np.random.default_rng(0)
-    data = CBALearner("svm-rbf").fit(rng.normal(size=(30, 2)), rng.integers(0, 3, 30)).to_dict()
-    data["config"]["policy"] = {"class": "SVC", "params": {"decision_function_shape": "ovo"}}
-    with pytest.raises(ValueError, match="decision_function_shape='ovo'"):
-        CBALearner.load(data)
-
-
 @pytest.mark.parametrize("make, error, message", [
     (lambda: ConfidenceBasedAutonomy("CartPole-v1"), TypeError,
      r"wraps a gymnasium.Env \(e.g. gym.make\('CartPole-v1'\) for an id\), got str"),
