@@ -739,8 +739,8 @@ def _fit_forest_fast(est, X, y):
     twice the tree's growth. Here scikit-learn fits the first tree, which sets every fitted
     attribute of the forest; the others are grown from the same seeds (drawn in the same order),
     on the same bootstrap samples and the same encoded labels, through the tree's public ``fit``.
-    `_fast_forest_works` checks once per process and class that the result is the same to the
-    bit as scikit-learn's; if it is not (another scikit-learn), forests are fitted as before.
+    `_fast_forest_works` checks once per process, class and settings that the result is the same
+    to the bit as scikit-learn's; if it is not (another scikit-learn), forests are fitted as before.
     """
     from sklearn import config_context
 
@@ -773,7 +773,7 @@ def _estimators_samples(forest, n):
     """The forest's ``estimators_samples_`` (fitted on ``n`` rows), drawn on one reused
     RandomState where `_fast_forest_works` has shown that to be the same."""
     fitted_plain = getattr(forest, "_n_samples_bootstrap", None) == n and getattr(forest, "_sample_weight", 0) is None
-    if FAST_FOREST_FIT and fitted_plain and _fast_forest_applies(forest) and _fast_forest_works(type(forest)):
+    if FAST_FOREST_FIT and fitted_plain and _fast_forest_applies(forest) and _fast_forest_works(forest):
         rs = np.random.RandomState(0)
         return [_bootstrap_counts(rs, int(t.random_state), n) for t in forest.estimators_]
     return forest.estimators_samples_
@@ -782,18 +782,20 @@ def _estimators_samples(forest, n):
 _FAST_FOREST_OK: dict = {}
 
 
-def _fast_forest_works(cls):
-    """Whether `_fit_forest_fast` gives scikit-learn's forest of class ``cls`` to the bit (checked
-    once per process on a small problem: every tree's nodes, the bootstrap samples, the votes)."""
-    ok = _FAST_FOREST_OK.get(cls)
+def _fast_forest_works(est):
+    """Whether `_fit_forest_fast` gives scikit-learn's forest for this forest's class and settings,
+    checked once per process for each (on a small problem: every tree's nodes, the bootstrap
+    samples, the votes)."""
+    key = (type(est), repr(sorted(est.get_params(deep=False).items())))
+    ok = _FAST_FOREST_OK.get(key)
     if ok is None:
         try:
             rng = np.random.default_rng(0)
             X = rng.normal(0, 1, (60, 3))
             y = rng.choice([2, 5, 7], 60)
-            est = cls(n_estimators=4, bootstrap=True, random_state=3, n_jobs=1)
-            ref = clone(est).fit(X, y)
-            fast, in_bag = _fit_forest_fast(est, X, y)
+            small = clone(est).set_params(n_estimators=4)
+            ref = clone(small).fit(X, y)
+            fast, in_bag = _fit_forest_fast(small, X, y)
             ok = len(fast.estimators_) == 4 and np.array_equal(fast.predict_proba(X), ref.predict_proba(X))
             for a, b, s, t in zip(ref.estimators_, fast.estimators_, ref.estimators_samples_, in_bag):
                 ta, tb = a.tree_, b.tree_
@@ -803,14 +805,14 @@ def _fast_forest_works(cls):
             ok = bool(ok) and all(np.array_equal(s, t) for s, t in zip(fast.estimators_samples_, in_bag))
         except Exception:  # any failure: scikit-learn's own fit
             ok = False
-        _FAST_FOREST_OK[cls] = ok
+        _FAST_FOREST_OK[key] = ok
     return ok
 
 
 def _fit_estimator(est, X, y):
     """``(fitted, in_bag)``: the estimator cloned and fitted (in_bag: the trees' bootstrap samples
     when they came from `_fit_forest_fast`, else None)."""
-    if FAST_FOREST_FIT and _fast_forest_applies(est) and _fast_forest_works(type(est)):
+    if FAST_FOREST_FIT and _fast_forest_applies(est) and _fast_forest_works(est):
         return _fit_forest_fast(est, X, y)
     return clone(est).fit(X, y), None
 

@@ -368,14 +368,12 @@ def test_fast_forest_fit_is_scikit_learns_to_the_bit(kind, params, n, labels):
 
 
 def test_the_confidence_classifier_fits_the_same_forest_either_way(monkeypatch):
-    from sklearn.ensemble import ExtraTreesClassifier
-
     from cba import classifiers
 
     X, y = blobs(THREE, n=80, spread=2.0, seed=4)
     fast = make_classifier("extra-trees", seed=0).fit(X, y)
-    assert classifiers._FAST_FOREST_OK[ExtraTreesClassifier] is True  # on this scikit-learn, the fast path ran
-    monkeypatch.setitem(classifiers._FAST_FOREST_OK, ExtraTreesClassifier, False)
+    assert classifiers._fast_forest_works(fast.estimator) is True  # on this scikit-learn, the fast path ran
+    monkeypatch.setattr(classifiers, "FAST_FOREST_FIT", False)
     slow = make_classifier("extra-trees", seed=0).fit(X, y)
     _same_forest(slow.estimator_, fast.estimator_)
     for s, t in zip(slow.oob_tables_, fast.oob_tables_):
@@ -417,7 +415,21 @@ def test_a_failing_fast_path_falls_back_to_scikit_learn(monkeypatch):
 
     monkeypatch.setattr(classifiers, "_FAST_FOREST_OK", {})
     monkeypatch.setattr(classifiers, "_fit_forest_fast", broken)
-    assert classifiers._fast_forest_works(RandomForestClassifier) is False
+    assert classifiers._fast_forest_works(RandomForestClassifier(50, random_state=0)) is False
     X, y = blobs(THREE, n=30, seed=2)
     clf = make_classifier("random-forest", seed=0).fit(X, y)  # scikit-learn's own fit
     assert len(clf.estimator_.estimators_) == 50 and (clf.predict(X) == y).mean() > 0.9
+
+
+def test_the_check_is_made_for_each_forest_setting(monkeypatch):
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from cba import classifiers
+
+    monkeypatch.setattr(classifiers, "_FAST_FOREST_OK", {})
+    a = ExtraTreesClassifier(50, bootstrap=True, random_state=0)
+    b = ExtraTreesClassifier(50, bootstrap=True, random_state=0, max_leaf_nodes=7, criterion="entropy")
+    assert classifiers._fast_forest_works(a) and classifiers._fast_forest_works(b)
+    assert len(classifiers._FAST_FOREST_OK) == 2
+    assert classifiers._fast_forest_works(ExtraTreesClassifier(50, bootstrap=True, random_state=0))  # a's again
+    assert len(classifiers._FAST_FOREST_OK) == 2
