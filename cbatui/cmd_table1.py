@@ -28,7 +28,9 @@ def add_arguments(parser):
                         help=f"data sets (default: all of {', '.join(_DATASETS)})")
     parser.add_argument("--train", type=int, default=500, metavar="N", help="training points per data set (500)")
     parser.add_argument("--test", type=int, default=1000, metavar="N", help="test points per data set (1000)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the data and the learners (0)")
+    from cbatui.cli import count
+
+    parser.add_argument("--seed", type=count, default=0, help="seed of the data and the learners (0)")
     parser.add_argument("--fixed", type=float, default=None, metavar="TAU",
                         help="the single fixed threshold for every classifier (default: 0.9 for the GMM and the "
                              "forests, 1.0 for the SVMs' margins)")

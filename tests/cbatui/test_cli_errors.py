@@ -351,3 +351,9 @@ def test_cbatui_leaves_sigterm_to_python_when_pygame_runs(tmp_path):
         assert p.wait(20) == -signal.SIGTERM  # SDL's own handler would swallow it
     finally:
         p.kill()
+
+
+def test_table1_names_a_negative_seed(capsys):
+    with pytest.raises(SystemExit):
+        main(["table1", "--seed", "-1"])
+    assert "argument --seed: expected an integer >= 0, got '-1'" in capsys.readouterr().err
