@@ -78,19 +78,20 @@ def add_arguments(parser):
     parser.add_argument("--eval-steps", type=positive_count, default=1000, metavar="N",
                         help="timesteps of each evaluation segment run by the e key (default 1000); other envs: "
                              "the most steps per evaluation episode")
-    parser.add_argument("--eval-segments", type=count, default=10, metavar="N",
+    parser.add_argument("--eval-segments", type=count, default=None, metavar="N",
                         help="the highway: how many fixed road segments the e key drives the policy and the "
                              "teacher (FeatureDriver) on, shown as mean and 95%% interval (default 10; about 1.5 s "
                              "per 10 segments of 1000 timesteps, in a worker)")
-    parser.add_argument("--eval-episodes", type=count, default=10, metavar="N",
+    parser.add_argument("--eval-episodes", type=count, default=None, metavar="N",
                         help="other envs than the highway: seeded episodes the e key runs the policy alone on "
                              "(default 10)")
 
 
-def _evaluator(env_id, env_kwargs, episodes, segments=10):
+def _evaluator(env_id, env_kwargs, episodes=None, segments=None):
     """What ``e`` runs: ``(evaluate, evaluate_batch)``, the highway's set of segments
     (`wrappers.highway.evaluate_segments`, also in step for the learned policy), or the policy alone
-    on seeded episodes (no batched form)."""
+    on seeded episodes (no batched form). ``segments`` is the highway's and ``episodes`` any other
+    env's (10 when None); giving the other one is an error, as it would not be used."""
     from wrappers import ENV_ID
 
     if env_id is None or env_id == ENV_ID:
@@ -98,11 +99,17 @@ def _evaluator(env_id, env_kwargs, episodes, segments=10):
 
         from wrappers.highway import evaluate_segments
 
+        if episodes is not None:
+            raise CLIError("--eval-episodes is for other envs; the highway is judged on --eval-segments")
+        segments = 10 if segments is None else segments
         if segments < 1:
             raise CLIError("--eval-segments must be at least 1")
         config = dict(env_kwargs or {}) or None  # the session's road settings (features, noise, ...)
         return (partial(evaluate_segments, segments=segments, config=config),
                 partial(evaluate_segments, segments=segments, config=config, batched=True))
+    if segments is not None:
+        raise CLIError(f"--eval-segments is for the highway; {env_id} is judged on --eval-episodes")
+    episodes = 10 if episodes is None else episodes
     if episodes < 1:
         raise CLIError("--eval-episodes must be at least 1")
     from functools import partial
@@ -129,8 +136,8 @@ def build_app(args, *, ticking=True):
     if args.resume is not None and args.record is not None:
         raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
     env_id, env_kwargs = getattr(args, "env", None), getattr(args, "env_kwargs", None)
-    keys_text, episodes = getattr(args, "keys", None), getattr(args, "eval_episodes", 10)
-    segments = getattr(args, "eval_segments", 10)
+    keys_text, episodes = getattr(args, "keys", None), getattr(args, "eval_episodes", None)
+    segments = getattr(args, "eval_segments", None)
     if args.resume is not None and (env_id is not None or env_kwargs is not None):
         raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
     from cbatui.app import TeachApp

@@ -357,3 +357,15 @@ def test_table1_names_a_negative_seed(capsys):
     with pytest.raises(SystemExit):
         main(["table1", "--seed", "-1"])
     assert "argument --seed: expected an integer >= 0, got '-1'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "CartPole-v1", "--eval-segments", "5"],
+     "--eval-segments is for the highway; CartPole-v1 is judged on --eval-episodes"),
+    (["--eval-episodes", "5"], "--eval-episodes is for other envs; the highway is judged on --eval-segments"),
+])
+def test_an_evaluation_setting_the_env_does_not_use_is_refused(tmp_path, capsys, argv, message):
+    path = tmp_path / "never.jsonl"
+    assert main(["teach", *argv, "--record", str(path)]) == 2
+    one_line_error(capsys, message)
+    assert not path.exists()
