@@ -194,9 +194,15 @@ class RoadApp(App):
     def _check_size(self, width, height) -> None:
         small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
         self._too_small = small
-        self.screen.set_class(small, "too-small")
-        if small:
-            self.query_one(TooSmall).show_size(width, height, MIN_SIZE)
+        for screen in self.screen_stack:  # the road's screen and a card over it say the same
+            screen.set_class(small, "too-small")
+            if small:
+                for note in screen.query(TooSmall):
+                    note.show_size(width, height, MIN_SIZE)
+
+    def check_size(self) -> None:
+        """`_check_size` for the terminal's current size (a screen just pushed calls it)."""
+        self._check_size(self.size.width, self.size.height)
 
 
 class TeachApp(RoadApp):

@@ -456,6 +456,12 @@ class StartScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="start-box"):
             yield Static(Text(self._text), id="start-text")
+        yield TooSmall(classes="too-small-note")  # instead of the card while the terminal is too small
+
+    def on_mount(self) -> None:
+        check = getattr(self.app, "check_size", None)  # the card may open on a terminal already too small
+        if check is not None:
+            check()
 
     def on_key(self, event) -> None:
         if event.key in self._keys:

@@ -360,3 +360,19 @@ async def test_quit_leaves_a_complete_recording_that_replays(tmp_path):
     assert rec.header["mode"] == "cba" and rec.header["made_by"] == "tests/cbatui/test_app.py"
     result = check_recording(path)
     assert (result.frames_checked, result.mismatches) == (frames, 0)
+
+
+async def test_the_start_card_on_a_too_small_terminal_asks_for_a_larger_one(tmp_path):
+    wrapper = make_session(mode="cba", seed=0, init_demos=5, record=tmp_path / "s.jsonl")
+    app = TeachApp(wrapper, seed=0, ticking=False, start_card=True)
+    async with app.run_test(size=(60, 20)) as pilot:
+        text = screen_text(app)
+        assert "60x20" in text and "needs at least 80x24" in text and "Press" not in text  # not a cut-off card
+        await pilot.resize_terminal(80, 24)
+        text = screen_text(app)
+        assert "needs at least" not in text and "Press ← ↑ → to start" in text
+        await pilot.resize_terminal(70, 24)
+        assert "70x24" in screen_text(app)
+        await pilot.resize_terminal(80, 24)
+        await pilot.press("up")  # the card still starts the road
+        assert not app.starting
