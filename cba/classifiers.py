@@ -595,8 +595,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             self._proba = hasattr(self.estimator_, "predict_proba")
             if not self._proba and len(self.classes_) > 2:
                 cols = np.shape(self.estimator_.decision_function(X[:1]))[-1]
-                ovo = any(k.endswith("decision_function_shape") and v == "ovo"
-                          for k, v in self.estimator_.get_params(deep=True).items())
+                ovo = _one_against_one(self.estimator_)
                 if ovo or cols != len(self.classes_):
                     what = "a column per pair of classes (decision_function_shape='ovo')" if ovo else \
                         f"{cols} columns for {len(self.classes_)} classes"
@@ -723,7 +722,7 @@ def _fast_forest_applies(est):
             and isinstance(est.random_state, numbers.Integral) and not isinstance(est.random_state, bool))
 
 
-def _bootstrap_counts(rs, seed, n):
+def _bootstrap_draw(rs, seed, n):
     """A tree's bootstrap draw as scikit-learn makes it (``RandomState(seed).randint(0, n, n)``),
     on a reused RandomState: building one costs more than the draw (0.25 ms on numpy 2.4)."""
     rs.seed(seed)
@@ -754,11 +753,11 @@ def _fit_forest_fast(est, X, y):
     y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
     params = first.get_params(deep=False)
     rs = np.random.RandomState(0)
-    in_bag = [_bootstrap_counts(rs, int(seeds[0]), n)]
+    in_bag = [_bootstrap_draw(rs, int(seeds[0]), n)]
     with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
         for seed in seeds[1:]:
             seed = int(seed)
-            inbag = _bootstrap_counts(rs, seed, n)
+            inbag = _bootstrap_draw(rs, seed, n)
             rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
             tree = type(first)(**{**params, "random_state": rs})
             tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
@@ -775,7 +774,7 @@ def _estimators_samples(forest, n):
     fitted_plain = getattr(forest, "_n_samples_bootstrap", None) == n and getattr(forest, "_sample_weight", 0) is None
     if FAST_FOREST_FIT and fitted_plain and _fast_forest_applies(forest) and _fast_forest_works(forest):
         rs = np.random.RandomState(0)
-        return [_bootstrap_counts(rs, int(t.random_state), n) for t in forest.estimators_]
+        return [_bootstrap_draw(rs, int(t.random_state), n) for t in forest.estimators_]
     return forest.estimators_samples_
 
 
@@ -815,6 +814,13 @@ def _fit_estimator(est, X, y):
     if FAST_FOREST_FIT and _fast_forest_applies(est) and _fast_forest_works(est):
         return _fit_forest_fast(est, X, y)
     return clone(est).fit(X, y), None
+
+
+def _one_against_one(estimator):
+    """Whether the estimator (or a part of it, e.g. a pipeline's SVC) has
+    ``decision_function_shape="ovo"``: a margin per pair of classes, not one per class."""
+    params = estimator.get_params(deep=True) if hasattr(estimator, "get_params") else {}
+    return any(k.endswith("decision_function_shape") and v == "ovo" for k, v in params.items())
 
 
 def _is_single_output_forest(estimator):

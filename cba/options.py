@@ -142,8 +142,7 @@ class CBAOptions:
         elif isinstance(policy, type):
             raise TypeError(f"policy must be a classifier name or an instance, got the class {policy.__name__} "
                             f"(write {policy.__name__}())")
-        elif hasattr(policy, "get_params") and any(
-                k.endswith("decision_function_shape") and v == "ovo" for k, v in policy.get_params(deep=True).items()):
+        elif _one_against_one(policy):
             raise ValueError(f"policy {type(policy).__name__}(decision_function_shape='ovo') gives a margin per pair of "
                              f"classes; the confidence needs one per class: decision_function_shape='ovr'")
         elif not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):
@@ -222,6 +221,12 @@ class CBAOptions:
 MAX_ACTIONS = 2**16
 
 
+def _one_against_one(policy):
+    from .classifiers import _one_against_one as check  # scikit-learn's parameters, on first use
+
+    return check(policy)
+
+
 def _actions(actions):
     if actions is None:
         return None
@@ -235,9 +240,10 @@ def _actions(actions):
     actions = list(actions)
     if not actions or len(actions) > MAX_ACTIONS or not all(_integer(a) for a in actions):
         raise ValueError(f"actions must be a non-empty list of integers, got {actions!r}")
-    if len(set(int(a) for a in actions)) != len(actions):
+    ints = [int(a) for a in actions]
+    if len(set(ints)) != len(ints):
         raise ValueError(f"actions must not repeat an action, got {actions!r}")
-    return tuple(sorted(int(a) for a in actions))
+    return tuple(sorted(ints))
 
 
 def _discrete(columns, n_features):

@@ -7,6 +7,8 @@ unclassified under the learned thresholds (see `experiments.section4` and docs/t
 
 from __future__ import annotations
 
+from cbatui.cli import count
+
 __all__ = ["add_arguments", "run"]
 
 #: The most points --train or --test takes (the SVMs are quadratic in the training set).
@@ -28,8 +30,6 @@ def add_arguments(parser):
                         help=f"data sets (default: all of {', '.join(_DATASETS)})")
     parser.add_argument("--train", type=int, default=500, metavar="N", help="training points per data set (500)")
     parser.add_argument("--test", type=int, default=1000, metavar="N", help="test points per data set (1000)")
-    from cbatui.cli import count
-
     parser.add_argument("--seed", type=count, default=0, help="seed of the data and the learners (0)")
     parser.add_argument("--fixed", type=float, default=None, metavar="TAU",
                         help="the single fixed threshold for every classifier (default: 0.9 for the GMM and the "

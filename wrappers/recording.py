@@ -67,6 +67,10 @@ class RecordingError(ValueError):
     """A file that is not a readable recording; the message names the file and the line."""
 
 
+def _already_exists(path):
+    return FileExistsError(f"{path} already exists; choose another path or resume it")
+
+
 def check_writable(path, what="recording"):
     """Make sure a new file can be written at ``path`` before a session starts, without leaving one.
 
@@ -88,7 +92,7 @@ def check_writable(path, what="recording"):
         raise ValueError(f"cannot write the {what} to {path}: it is a folder")
     existed = path.exists()
     if existed and path.is_file() and path.stat().st_size > 0:
-        raise FileExistsError(f"{path} already exists; choose another path or resume it")
+        raise _already_exists(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK, 0o644)
@@ -179,7 +183,7 @@ class RecordingWriter:
                 raise
         else:
             if self.path.exists() and self.path.stat().st_size > 0:
-                raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
+                raise _already_exists(self.path)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             from cba.saved import software_versions
 
@@ -190,7 +194,7 @@ class RecordingWriter:
             self._file = _locked(self.path, "a")
             if os.fstat(self._file.fileno()).st_size > 0:  # another session started it a moment ago
                 self._file.close()
-                raise FileExistsError(f"{self.path} already exists; choose another path or resume it")
+                raise _already_exists(self.path)
             self._line(self.header)
 
     def _line(self, record):
