@@ -93,6 +93,9 @@ def check_writable(path, what="recording"):
     existed = path.exists()
     if existed and path.is_file() and path.stat().st_size > 0:
         raise _already_exists(path)
+    blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise ValueError(f"cannot write the {what} to {path}: {blocking} is a file, not a folder")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK, 0o644)

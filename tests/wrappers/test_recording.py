@@ -223,7 +223,8 @@ def test_a_write_that_fails_mid_session_keeps_what_was_written(tmp_path):
 @pytest.mark.parametrize("target, message", [
     ("/dev/full", "No space left on device"),
     ("/proc/cba-test.jsonl", "cannot write the recording"),
-    ("file/inside.jsonl", "cannot write the recording"),
+    ("file/inside.jsonl", "file is a file, not a folder"),
+    ("file/deeper/inside.jsonl", "file is a file, not a folder"),
     (".", "it is a folder"),
 ])
 def test_check_writable(tmp_path, target, message):
