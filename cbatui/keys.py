@@ -115,7 +115,8 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys") -> KeyMap:
 
     Raises:
         ValueError: a pair that is not KEY=ACTION, an unknown key, one of the app's keys, a key given
-            twice, or an action the env does not have; the message starts with ``where``.
+            twice, an action the env does not have, or an action without a key; the message starts
+            with ``where``.
 
     Example:
         >>> parse_keys("left=0,space=1", 2, ("push left", "push right")).help_lines()
@@ -152,6 +153,10 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys") -> KeyMap:
         out.append(KeyBinding(key, action, _label(names[action]) if names else f"action {action}"))
     if not out:
         raise ValueError(f"{where}: give KEY=ACTION pairs separated by commas, e.g. left=0,right=1")
+    missing = sorted(set(range(n)) - {b.action for b in out})
+    if missing:  # the person could never show the agent that action
+        named = ", ".join(f"{a} ({names[a]})" if names else str(a) for a in missing)
+        raise ValueError(f"{where}: no key for action{'s' if len(missing) > 1 else ''} {named}; every action needs one")
     return KeyMap(out)
 
 

@@ -352,6 +352,8 @@ async def test_an_env_without_action_names_is_taught_with_digits(tmp_path):
     (["--env", CARTPOLE, "--keys", "left=2"], "--keys: action 2 is not an action of this env (it has 0..1)"),
     (["--env", CARTPOLE, "--keys", "left"], "--keys: 'left' is not KEY=ACTION"),
     (["--env", CARTPOLE, "--keys", "left=0,left=1"], "the key ← is given twice"),
+    (["--env", CARTPOLE, "--keys", "left=0"], "--keys: no key for action 1 (push right); every action needs one"),
+    (["--keys", "a=0"], "--keys: no key for actions 1 (left), 2 (right); every action needs one"),
 ])
 def test_what_the_app_cannot_teach_is_one_line(tmp_path, capsys, argv, words):
     assert main(["teach", *argv, "--record", str(tmp_path / "r.jsonl")]) == 2
