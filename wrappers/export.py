@@ -286,13 +286,19 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
 
     Raises:
         MinariMissing: minari is not installed.
-        ValueError: a bad ``dataset_id``, recordings of different envs, no steps at all, or an
-            existing dataset without ``overwrite``.
+        ValueError: a bad ``dataset_id``, a recording given twice, recordings of different envs,
+            no steps at all, or an existing dataset without ``overwrite``.
         RecordingError: a bad or hostile recording, or one that does not replay (#7's one-line errors).
     """
     paths = [Path(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
     if not paths:
         raise ValueError("export needs at least one recording")
+    seen = {}
+    for p in paths:  # the same file twice would hold its episodes twice
+        key = p.resolve() if p.exists() else p
+        if key in seen:
+            raise ValueError(f"{p} is given twice (also as {seen[key]}); a dataset holds each recording once")
+        seen[key] = p
     if not isinstance(dataset_id, str) or not DATASET_ID.match(dataset_id):
         raise ValueError(f"dataset id must look like NAMESPACE/NAME-vN (e.g. cba/highway-cba-v0), got {dataset_id!r}")
     try:

@@ -156,6 +156,9 @@ def test_export_errors(tmp_path, datasets):
     env.close()
     with pytest.raises(ValueError, match="one dataset holds one env"):
         export_minari([tmp_path / "a.jsonl", mc], "cba/y-v0", to=datasets)
+    with pytest.raises(ValueError, match="a.jsonl is given twice"):
+        export_minari([tmp_path / "a.jsonl", tmp_path / "." / "a.jsonl"], "cba/y-v0", to=datasets)
+    assert not (datasets / "cba" / "y-v0").exists()
     bad = tmp_path / "bad.jsonl"
     bad.write_text(read_recording(tmp_path / "a.jsonl").path.read_text().replace('"CartPole-v1"', '"evil:Env"', 1))
     with pytest.raises(RecordingError, match="names a module to import"):
