@@ -121,8 +121,11 @@ def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
 
         def one_hot(obs):
             v = np.zeros(n)
-            i = int(obs) - start
-            if not 0 <= i < n:
+            try:
+                i = int(obs) - start
+            except (TypeError, ValueError):
+                raise ValueError(f"{owner}: observation {obs!r} is not in {space}") from None
+            if not 0 <= i < n or i + start != obs:  # 1.7 is not state 1
                 raise ValueError(f"{owner}: observation {obs!r} is not in {space}")
             v[i] = 1.0
             return v

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import doctest
 import math
+import re
 import warnings
 
 import gymnasium as gym
@@ -336,6 +337,16 @@ def test_observations_are_flattened(space, obs_fn, flat):
     assert env.learner.cba_config["n_features"] == len(flat)
     env.step(1)
     assert list(env.learner.demonstrations[-1].state) == pytest.approx(flat)
+
+
+@pytest.mark.parametrize("obs", [1.7, "1", None, 4])
+def test_a_discrete_observation_that_is_not_a_state_is_refused(obs):
+    """1.7 was read as state 1; every such value is now a ValueError naming it and the space."""
+    from wrappers.autonomy import observation_flattener
+
+    with pytest.raises(ValueError, match=f"observation {re.escape(repr(obs))} is not in Discrete\\(4\\)"):
+        observation_flattener(spaces.Discrete(4))(obs)
+    assert observation_flattener(spaces.Discrete(4))(np.int64(3)).tolist() == [0.0, 0.0, 0.0, 1.0]
 
 
 @pytest.mark.parametrize("space,discrete", [(OBS_SPACES[0][0], None), (OBS_SPACES[1][0], None),
