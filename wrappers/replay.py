@@ -318,6 +318,9 @@ class Replay:
                                  f"the recording says {n + 1}")
 
     def _frame(self, index, rec, episode=0):
+        if rec.get("frame") != index:  # frames are numbered 0, 1, ... in the file: the first sign of a lost one
+            raise ValueError(f"the recording numbers this frame {rec.get('frame')!r}, the replay {index}: a frame "
+                             f"before it is missing or is no longer a frame record")
         w = self.wrapper
         obs_before = w.last_obs
         model = rec.get("model")

@@ -359,6 +359,20 @@ def test_floats_drift_within_a_tolerance_discrete_fields_match_exactly(recorded,
         assert result.mismatches >= 1 and result.first_mismatch == frame
 
 
+def test_a_frame_record_that_lost_its_type_is_named_at_the_next_frame(recorded, tmp_path):
+    """A frame retyped (here "frme") would be skipped as an event; the next frame's number stops
+    the replay there, naming the line, before anything else differs."""
+    lines = recorded[0].read_text().splitlines()
+    at = [i for i, line in enumerate(lines) if '"type":"frame"' in line][100]
+    lines[at] = lines[at].replace('"type":"frame"', '"type":"frme"', 1)
+    path = tmp_path / "retyped.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    result = check_recording(path)
+    assert result.frames_checked == 100 and result.first_mismatch == 100 and result.line == at + 2
+    assert f"retyped.jsonl:{at + 2}: frame 100: the recording numbers this frame 101, the replay 100: a frame " \
+           f"before it is missing or is no longer a frame record" in result.detail
+
+
 def test_check_line_reports_the_drift(recorded, tmp_path, capsys):
     from cbatui.cli import main
 
