@@ -8,7 +8,8 @@ The terminal app and `wrappers.RecordSession` write this format, `wrappers.Repla
   ``fps``, ``learner`` (the learner's configuration) and ``env`` (``{"id": ..., "kwargs": ...}``);
 - then one line per record, each a JSON object with a ``type``:
 
-  - ``"frame"``: one time step. Required keys: ``frame`` (int), ``state`` (list of floats, what
+  - ``"frame"``: one time step. Required keys: ``frame`` (int: 0, 1, 2, ... over the whole file,
+    which a replay checks), ``state`` (list of floats, what
     the learner saw), ``decision`` (a `cba.Decision` as a dict, or null when no decision was made
     this step, e.g. while a lane change runs), ``key`` (the teacher's action this step, or null),
     ``counted_as`` (what the key became: ``"initial"``, ``"requested"``, ``"corrective"``,
