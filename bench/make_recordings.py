@@ -3,7 +3,8 @@
 Each is a real `cbatui.app.TeachApp` session driven headlessly through Textual's Pilot: a
 simulated person (`cbatui.scripted.ScriptedKeys` following ``wrappers.highway.ScriptedDriver``)
 presses ← ↑ → as the app shows the road, and the frames are ticked by hand (so the script does
-not wait 1/fps per frame). Retrains run in the app's worker thread as in a live session; the
+not wait 1/fps per frame). Retrains run in the app's worker thread as in a live session, and
+each finishes before the next frame (ticked by hand, frames would otherwise outrun it); the
 recording pins down which model each decision used, so the replay is exact however the retrains
 fell. The header's ``made_by`` says all this, and ``code`` names the commit. A replay compares
 decisions exactly, so a change to cba's numerics (even in the last digit) means running this
@@ -39,7 +40,7 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
     made_by = (f"bench/make_recordings.py: cbatui TeachApp driven headlessly through Textual's Pilot by "
                f"cbatui.scripted.ScriptedKeys(wrappers.highway.ScriptedDriver(seed={seed}), method={mode!r}) "
                f"pressing arrow keys; {frames} frames ticked by hand; init_demos={init_demos}; "
-               f"retrains in the app's worker thread")
+               f"retrains in the app's worker thread, each finished before the next frame")
     if path.exists():
         path.unlink()
     wrapper = make_session(mode=mode, seed=seed, init_demos=init_demos, record=path, made_by=made_by,
@@ -47,7 +48,7 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
     app = TeachApp(wrapper, seed=seed, ticking=False)
     keys = ScriptedKeys(ScriptedDriver(seed=seed), method=mode)
     async with app.run_test(size=(80, 24)) as pilot:
-        await drive(app, pilot, keys, frames)
+        await drive(app, pilot, keys, frames, wait_retrains=True)
         await app.workers.wait_for_complete()
         counts = wrapper.learner.demonstration_counts()
         await pilot.press("q")

@@ -92,12 +92,15 @@ def _get(obj, name):
     return obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
 
 
-async def drive(app, pilot, keys: ScriptedKeys, frames: int) -> None:
+async def drive(app, pilot, keys: ScriptedKeys, frames: int, *, wait_retrains: bool = False) -> None:
     """Press ``keys``' answer and tick, ``frames`` times (the app must be built with ``ticking=False``).
 
     A key goes in as a key event (`App.simulate_key`, the binding runs as for a real key press)
     and ``pilot.pause(0)`` lets the app process it before the tick. ``pilot.press`` would also
     wait for the whole process to be idle, which a retrain in its worker thread delays by seconds.
+    Ticked by hand, frames come far faster than 1/fps, so hundreds can pass while one retrain
+    runs (with no model yet, the agent asks in every mode); ``wait_retrains=True`` lets each
+    retrain finish before the next tick, as a retrain shorter than a frame would in the app.
     """
     for _ in range(int(frames)):
         key = keys.key(app)
@@ -106,6 +109,8 @@ async def drive(app, pilot, keys: ScriptedKeys, frames: int) -> None:
             await pilot.pause(0)
         app.tick()
         await pilot.pause(0)
+        if wait_retrains:
+            await app.workers.wait_for_complete()
 
 
 # -- a simulated person who reads the screen -----------------------------------------------------
