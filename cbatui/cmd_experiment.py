@@ -166,8 +166,15 @@ def _check_output(path):
     from cbatui.cli import CLIError
 
     parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise CLIError(f"--json: directory {parent} does not exist")
+    if not os.path.isdir(parent):  # made when the results are written, as --plots' folder is
+        existing = parent
+        while not os.path.exists(existing):  # the nearest part of the path that exists
+            existing = os.path.dirname(existing)
+        if not os.path.isdir(existing):
+            raise CLIError(f"--json: cannot write the results to {path}: {existing} is a file, not a folder")
+        if not os.access(existing, os.W_OK):
+            raise CLIError(f"--json: cannot make the folder {parent}: {existing} is not writable")
+        return
     if os.path.isdir(path):
         raise CLIError(f"--json: {path} is a folder; give a file name")
     if os.path.isfile(path) and os.path.getsize(path) > 0:
@@ -270,6 +277,7 @@ def run(args) -> int:
     print(f"wall time {result['wall_time_s']:.0f} s on {result['machine']['cpus']} cores, "
           f"{result['workers']} worker processes")
     if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w") as f:
             json.dump(result, f)
         print(f"wrote {args.json}")

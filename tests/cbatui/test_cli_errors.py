@@ -231,11 +231,13 @@ def test_the_teach_command_reports_a_full_disk(tmp_path, monkeypatch, capsys):
 @pytest.mark.parametrize("target, words", [
     (".", "is a folder"),
     ("/dev/full", "No space left on device"),
-    ("missing/out.json", "does not exist"),
+    ("afile/out.json", "afile is a file, not a folder"),
+    ("afile/deeper/out.json", "afile is a file, not a folder"),
 ])
 def test_experiment_checks_json_before_the_run(tmp_path, capsys, monkeypatch, target, words):
     import experiments.section6
 
+    (tmp_path / "afile").write_text("x")
     ran = []
     monkeypatch.setattr(experiments.section6, "run_experiment", lambda *a, **k: ran.append(1))
     path = target if target.startswith("/") else str(tmp_path / target)

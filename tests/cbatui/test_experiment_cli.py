@@ -82,7 +82,7 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--holdout", "half"], "holdout must be a number in (0, 1) or 'out-of-bag', got 'half'"),
     (["--holdout", "out-of-bag"], "holdout='out-of-bag' needs a forest with out-of-bag confidence"),  # policy gmm
     (["--max-demos", "10"], "max_demos"),
-    (["--json", "/nonexistent-dir/r.json"], "does not exist"),
+    (["--json", "/dev/null/r.json"], "/dev/null is a file, not a folder"),
 ])
 def test_bad_options_are_one_line_errors(argv, message, capsys):
     rc = main(["experiment", "--domain", "toy", *TINY, *argv])
@@ -95,7 +95,7 @@ def test_bad_options_are_one_line_errors(argv, message, capsys):
 def test_distance_factor_reaches_the_runs(tmp_path):
     """`--distance-factor` sets CE's tau_dist factor for the methods that ask; 3 (the paper's) if not given."""
     for argv, factor in (([], 3.0), (["--distance-factor", "10"], 10.0)):
-        out = tmp_path / f"r{factor}.json"
+        out = tmp_path / "new" / f"r{factor}.json"  # --json makes its folder, as in the README's command
         assert main(["experiment", "--domain", "toy", "--method", "cba", "--workers", "1", "--json", str(out),
                      *TINY, *argv]) == 0
         result = json.loads(out.read_text())
