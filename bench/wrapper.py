@@ -1,6 +1,6 @@
 """Per-step overhead of `ConfidenceBasedAutonomy` over the bare CartPole-v1 step (a benchmark, not a test).
 
-For 300 and 3000 demonstrations (GMM policy, the paper's; the agent always acts on its own:
+For 300 and 3000 demonstrations (the default policy, `cba.DEFAULT_POLICY`; the agent always acts on its own:
 ``autonomy=1``) it measures, in the same run and on the same states:
 
 - ``bare``: ``env.step(a)`` of ``gym.make("CartPole-v1")``;
@@ -151,7 +151,10 @@ def main(argv=None):
         print(json.dumps({"python": sys.version.split()[0], "machine": platform.machine(), "target": TARGET,
                           "results": results, "target_met_cpu": ok}, indent=1))
         return 0
-    print(f"ConfidenceBasedAutonomy on CartPole-v1, GMM policy, autonomy=1; {args.steps} steps x {args.repeat} "
+    from cba import DEFAULT_POLICY
+
+    print(f"ConfidenceBasedAutonomy on CartPole-v1, the default policy ({DEFAULT_POLICY}), autonomy=1; "
+          f"{args.steps} steps x {args.repeat} "
           f"runs, median of per-step means, microseconds (wall / thread CPU)")
     print(f"{'demos':>6} {'bare':>13} {'decide':>13} {'decide>bare':>13} {'wrapper':>13} {'+record':>13} "
           f"{'wrapper/(decide+bare)':>22} {'/(decide>bare)':>14} {'+record/(d+b)':>14}")

@@ -31,7 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--export", metavar="DIR",
                         help="record each run of tg, ce_s, ce_m, cd and cba and write it as a Minari dataset in DIR "
                              "(cba/highway-<method>-s<seed>-v0, cba/highway-ahead-... with --features ahead; needs "
-                             "cba-teach[minari]; DAgger runs do not record)")
+                             "minari: pip install -e '.[minari]'; DAgger runs do not record)")
     parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
     parser.add_argument("--discrete-features", default="", metavar="COLS",
                         help="state columns the learner treats as discrete, e.g. 0 (the lane: with gmm, one mixture "
@@ -223,7 +223,7 @@ def _check_export(folder, domain):
     try:
         import minari  # noqa: F401
     except ImportError:
-        raise CLIError("--export needs minari: pip install 'cba-teach[minari]'") from None
+        raise CLIError("--export needs minari: pip install -e '.[minari]' in the cba-teach folder") from None
     recordings = os.path.join(folder, "recordings")
     if os.path.isdir(recordings) and os.listdir(recordings):
         raise CLIError(f"--export: {recordings} already holds recordings; choose another folder")

@@ -3,7 +3,7 @@
 The recordings (of one env) are re-run headlessly and written as a Minari dataset in HDF5 format in
 DIR (the folder Minari calls ``MINARI_DATASETS_PATH``): one episode per env episode, the env's
 observations, the executed actions, rewards, ends and per-step infos (who chose each action and
-why; see `wrappers.export` and docs/export.md). Needs ``pip install 'cba-teach[minari]'``.
+why; see `wrappers.export` and docs/export.md). Needs minari (``pip install -e '.[minari]'`` in the project's folder).
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """`cbatui replay FILE`: play a recorded session back; ``--check`` re-runs it headlessly and verifies it.
 
 ``--check`` prints one line, ``N frames checked, M mismatches`` (with the first mismatch's frame,
-line and reason, and ``, truncated at line K`` when the file was cut off mid-line), and exits 0
+line and reason, ``, floats within X of the recorded ones`` when a float differed within the
+replay's tolerance, and ``, truncated at line K`` when the file was cut off mid-line), and exits 0
 only when every decision matched; a file made with other versions of cba-teach, numpy,
 scikit-learn or Python says so on a line before it. A frame that cannot be replayed (a recorded
 key the env does not take) stops the replay and counts as a mismatch, in the player as in

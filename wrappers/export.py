@@ -6,7 +6,7 @@
   the observations are the env's own, with the executed actions, rewards, ends and per-step infos;
 - `export_minari`: one or more recordings of the same env as a Minari dataset (HDF5).
 
-Minari (``pip install 'cba-teach[minari]'``) is imported only by `export_minari`. Episodes are
+Minari (``pip install -e '.[minari]'`` in the project's folder) is imported only by `export_minari`. Episodes are
 built directly as ``minari.data_collector.EpisodeBuffer`` objects, which needs no jax.
 
 Per-step infos (arrays of length steps + 1, the first for the reset; see `INFO_FIELDS`):
@@ -65,7 +65,7 @@ DATASET_ID = re.compile(r"^([A-Za-z0-9_-]+/)?[A-Za-z0-9_-]+-v\d+$")
 
 
 class MinariMissing(ImportError):
-    """Minari is not installed: ``pip install 'cba-teach[minari]'``."""
+    """Minari is not installed: ``pip install -e '.[minari]'`` in the project's folder."""
 
 
 @dataclass(frozen=True)
@@ -305,7 +305,7 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
         import minari
         from minari.data_collector import EpisodeBuffer
     except ImportError:
-        raise MinariMissing("exporting to Minari needs minari: pip install 'cba-teach[minari]'") from None
+        raise MinariMissing("exporting to Minari needs minari: pip install -e '.[minari]' in the cba-teach folder") from None
     to = Path(to)
     target = to.joinpath(*dataset_id.split("/"))
     if target.exists():

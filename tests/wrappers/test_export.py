@@ -180,7 +180,7 @@ def test_minari_missing_is_one_clear_error(tmp_path, monkeypatch):
 
     session(tmp_path / "a.jsonl", "cd", seed=5, steps=10)
     monkeypatch.setattr(builtins, "__import__", no_minari)
-    with pytest.raises(MinariMissing, match=r"pip install 'cba-teach\[minari\]'"):
+    with pytest.raises(MinariMissing, match=r"pip install -e '\.\[minari\]' in the cba-teach folder"):
         export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=tmp_path)
 
 
