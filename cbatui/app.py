@@ -626,6 +626,8 @@ class TeachApp(RoadApp):
             return "initial"
         if self.frame == 0:
             return "starting"
+        if cba_field(self.last_cba, "source") == "demonstration":  # this frame ran the answer to a request
+            return "answered"
         return "teacher" if self.method_name == "tg" else "acting"
 
     def status_view(self) -> StatusView:

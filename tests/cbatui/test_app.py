@@ -96,6 +96,8 @@ async def test_request_freezes_the_road_and_a_key_answers_it(tmp_path):
         demo = app.wrapper.learner.demonstrations[-1]
         assert (demo.source, demo.action, list(demo.state)) == ("requested", RIGHT, obs_before.tolist())
         assert "agent asks for help" not in screen_text(app)
+        # the frame that ran the answer says so (its decision line is still the request's)
+        assert "the agent does what you showed it" in screen_text(app) and "on its own" not in screen_text(app)
         frames = read_recording(path).frames
         assert [f["counted_as"] for f in frames] == ["waiting"] * 4 + ["requested"]
 
