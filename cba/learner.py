@@ -69,12 +69,18 @@ class _Model:
     components: dict | None
 
 
+#: The relative resolution of the query distance (computed as |x|^2 - 2 x.s + |s|^2, whose rounding
+#: leaves about 1e-8 x |x|): tau_dist's floor with ``demonstrated_familiar``, times the largest norm.
+DISTANCE_RESOLUTION = 1e-6
+
+
 class CBAMixin:
     """Confidence-Based Autonomy as a mixin: call `_cba_setup` from your ``__init__``.
 
     The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
     ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
-    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``). The mixin gives any class the
+    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``, ``demonstrated_familiar``).
+    The mixin gives any class the
     learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`,
     `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
 
@@ -522,6 +528,8 @@ class CBAMixin:
         tree = KDTree(X)
         factor = cfg.distance_factor
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
+        if cfg.demonstrated_familiar and factor is not None:  # a demonstrated state (d = 0) is familiar
+            dist = max(dist, DISTANCE_RESOLUTION * max(1.0, float(np.sqrt((X * X).sum(axis=1).max()))))
         train_conf = clf.classify(X)[1]
         return _Model(clf, thresholds, single, _Nearest(X), dist, (float(train_conf.min()), float(train_conf.max())), n,
                       components)
@@ -540,7 +548,8 @@ class CBAMixin:
     def options_from_config(config, where="", field="config") -> dict:
         """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
         the policy decoded from the table of `cba.saved` (a file never names code; one that names
-        none gets ``"gmm"``, every learner's default until 2026-12-17), keys this version does not
+        none gets ``"gmm"``, every learner's default until 2026-12-17), ``demonstrated_familiar``
+        False when the file does not name it (it came on 2026-12-18), keys this version does not
         know dropped, and every value checked as the constructor checks it.
 
         Raises:
@@ -550,7 +559,7 @@ class CBAMixin:
 
         Example:
             >>> CBAMixin.options_from_config({"policy": "random-forest", "method": "cd", "future_option": 1})
-            {'policy': 'random-forest', 'method': 'cd'}
+            {'policy': 'random-forest', 'method': 'cd', 'demonstrated_familiar': False}
             >>> CBAMixin.options_from_config({"method": "cd"})["policy"]
             'gmm'
         """
@@ -559,6 +568,8 @@ class CBAMixin:
             raise ValueError(f"{prefix}{field}: the learner configuration must be an object, "
                              f"got {type(config).__name__}")
         out = {k: v for k, v in config.items() if k in OPTION_NAMES}
+        # a file written before the option existed decided without it
+        out.setdefault("demonstrated_familiar", False)
         # a file that names no policy was written when the mixture was every learner's default
         out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy") if "policy" in out else PAPER_POLICY
         try:

@@ -119,6 +119,14 @@ class CBAOptions:
     warm_start: bool = True
     """A GMM's component search at a retrain starts from the previous model's counts (True) or
     afresh from the size-based guess (False)."""
+    demonstrated_familiar: bool = True
+    """A demonstrated state is familiar: tau_dist is at least the resolution of the distance
+    computation (1e-6 x the largest demonstrated state's norm, at least 1e-6), so a state at
+    distance 0 from a demonstration passes the distance test. In a discrete task (one-hot states)
+    every demonstrated state soon has a twin, the mean nearest-neighbour distance is 0, and so is
+    the paper's tau_dist: without the floor the agent asks "nothing like this" about the very
+    states it was shown. False: the paper's tau_dist unchanged, as before 2026-12-18 (a saved
+    learner or recording that does not name this option gets False, so it replays as made)."""
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -163,6 +171,8 @@ class CBAOptions:
             raise ValueError(f"auto_retrain must be True or False, got {self.auto_retrain!r}")
         if not isinstance(self.warm_start, bool):
             raise ValueError(f"warm_start must be True or False, got {self.warm_start!r}")
+        if not isinstance(self.demonstrated_familiar, bool):
+            raise ValueError(f"demonstrated_familiar must be True or False, got {self.demonstrated_familiar!r}")
         if not (_real(self.autonomy) and 0.0 <= self.autonomy <= 1.0):
             raise ValueError(f"autonomy must be a number in [0, 1], got {self.autonomy!r}")
         if isinstance(self.holdout, str) and self.holdout == OUT_OF_BAG:

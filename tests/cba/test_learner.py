@@ -564,12 +564,54 @@ def test_a_single_demonstration_is_enough_to_act_nearby():
     assert d.action == 2 and d.autonomous
 
 
-def test_the_distance_test_with_one_state_asks_everywhere():
-    # tau_dist = 3 x mean NN distance = 0 with fewer than two states: every query is unfamiliar
+def test_the_distance_test_with_one_state_knows_only_that_state():
+    # the mean NN distance is 0 with fewer than two states, so tau_dist is its floor, the distance's
+    # resolution: the state itself is familiar, every other query unfamiliar
+    from cba.learner import DISTANCE_RESOLUTION
+
     learner = CBALearner(retrain_every=1)
     learner.decide([1.0, 1.0])
     learner.demonstrate([1.0, 1.0], 2)
-    assert learner.decide([1.0, 1.0]).asks
+    assert learner.thresholds["distance"] == pytest.approx(DISTANCE_RESOLUTION * math.sqrt(2.0))
+    assert learner.decide([1.0, 1.001]).asks and not learner.decide([1.0, 1.001]).familiar
+    assert learner.decide([1.0, 1.0]).familiar
+
+
+def test_a_demonstrated_state_is_familiar_when_every_state_has_a_twin():
+    """A discrete task (one-hot states) repeats its states: the mean nearest-neighbour distance, and
+    the paper's tau_dist with it, is 0, and ``d < tau_dist`` asked "nothing like this" about states
+    the teacher had shown over and over (found in the FrozenLake app). tau_dist's floor, the
+    distance's resolution, makes them familiar; ``demonstrated_familiar=False`` is the paper's rule."""
+    from cba.learner import DISTANCE_RESOLUTION
+
+    X = np.repeat(np.eye(4), 5, axis=0)
+    y = np.array([0, 1, 2, 3]).repeat(5)
+    learner = CBALearner(seed=0).fit(X, y)
+    assert learner.thresholds["distance"] == DISTANCE_RESOLUTION
+    for i in range(4):
+        d = learner.decide(X[5 * i])
+        assert d.familiar and d.autonomous and d.action == y[5 * i], d
+    assert not learner.decide([0.5, 0.5, 0.0, 0.0]).familiar
+    paper = CBALearner(seed=0, demonstrated_familiar=False).fit(X, y)
+    assert paper.thresholds["distance"] == 0.0 and not paper.decide(X[0]).familiar
+    # the floor scales with the states, and never lifts a tau_dist above it
+    big = CBALearner(seed=0).fit(1000.0 * X, y)
+    assert big.thresholds["distance"] == pytest.approx(1000.0 * DISTANCE_RESOLUTION)
+    X2, y2 = two_blobs()
+    assert CBALearner(seed=0).fit(X2, y2).thresholds["distance"] == \
+        CBALearner(seed=0, demonstrated_familiar=False).fit(X2, y2).thresholds["distance"]
+
+
+def test_a_file_without_demonstrated_familiar_decides_as_it_was_made():
+    from cba import CBAMixin
+
+    assert CBAMixin.options_from_config({"method": "cba"})["demonstrated_familiar"] is False
+    assert CBAMixin.options_from_config({"method": "cba", "demonstrated_familiar": True})["demonstrated_familiar"]
+    learner = CBALearner(seed=0).fit(np.repeat(np.eye(2), 3, axis=0), [0, 0, 0, 1, 1, 1])
+    again = CBALearner.load(learner.to_dict())
+    assert again.options.demonstrated_familiar and again.decide([1.0, 0.0]).familiar
+    with pytest.raises(ValueError, match="demonstrated_familiar must be True or False"):
+        CBALearner(demonstrated_familiar=1)
 
 
 # -- scikit-learn classifiers plugged in by instance -------------------------------------------------------
