@@ -72,6 +72,11 @@ def finite_float(text):
     return _number(text, float, math.isfinite, "a finite number")
 
 
+#: The built-in classifiers' names (`cba.CLASSIFIER_NAMES`), spelled out so that building the
+#: parser does not import numpy; a test keeps the two equal.
+POLICIES = ("gmm", "random-forest", "extra-trees", "svm-quadratic", "svm-rbf")
+
+
 def count(text):
     """argparse type: an integer >= 0."""
     return _number(text, int, lambda v: v >= 0, "an integer >= 0")

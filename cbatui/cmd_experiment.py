@@ -17,9 +17,9 @@ import shlex
 import sys
 import time
 
-__all__ = ["add_arguments", "run"]
+from cbatui.cli import POLICIES as _POLICIES  # the names, without importing cba
 
-_POLICIES = ("gmm", "random-forest", "extra-trees", "svm-quadratic", "svm-rbf")
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser):

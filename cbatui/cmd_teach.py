@@ -14,7 +14,7 @@ import re
 import sys
 from pathlib import Path
 
-from cbatui.cli import CLIError, count, finite_float, frame_rate, positive_count, recorded_rate, unit_interval
+from cbatui.cli import POLICIES, CLIError, count, finite_float, frame_rate, positive_count, recorded_rate, unit_interval
 
 __all__ = ["add_arguments", "run", "build_app", "MODES", "HIGHWAY_INIT_DEMOS", "json_object"]
 
@@ -57,7 +57,7 @@ def add_arguments(parser):
     parser.add_argument("--threshold", type=finite_float, default=None,
                         help="the single fixed confidence threshold of ce_s (default 0.9): in [0, 1] for gmm and "
                              "the forests (a probability), >= 0 for the SVMs (a margin)")
-    parser.add_argument("--policy", default=None,
+    parser.add_argument("--policy", default=None, choices=POLICIES,
                         help="the classifier: gmm, random-forest, extra-trees, svm-quadratic or svm-rbf (default: extra-trees, "
                              "the library's; gmm is the paper's)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
@@ -78,11 +78,11 @@ def add_arguments(parser):
     parser.add_argument("--eval-steps", type=positive_count, default=1000, metavar="N",
                         help="timesteps of each evaluation segment run by the e key (default 1000); other envs: "
                              "the most steps per evaluation episode")
-    parser.add_argument("--eval-segments", type=count, default=None, metavar="N",
+    parser.add_argument("--eval-segments", type=positive_count, default=None, metavar="N",
                         help="the highway: how many fixed road segments the e key drives the policy and the "
                              "teacher (FeatureDriver) on, shown as mean and 95%% interval (default 10; about 1.5 s "
                              "per 10 segments of 1000 timesteps, in a worker)")
-    parser.add_argument("--eval-episodes", type=count, default=None, metavar="N",
+    parser.add_argument("--eval-episodes", type=positive_count, default=None, metavar="N",
                         help="other envs than the highway: seeded episodes the e key runs the policy alone on "
                              "(default 10)")
 
@@ -110,8 +110,6 @@ def _evaluator(env_id, env_kwargs, episodes=None, segments=None):
     if segments is not None:
         raise CLIError(f"--eval-segments is for the highway; {env_id} is judged on --eval-episodes")
     episodes = 10 if episodes is None else episodes
-    if episodes < 1:
-        raise CLIError("--eval-episodes must be at least 1")
     from functools import partial
 
     from wrappers.envs import evaluate_episodes
