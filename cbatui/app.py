@@ -38,7 +38,7 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState
 
 from cbatui.keys import HIGHWAY_KEYS, default_keys
-from cbatui.widgets import (COUNTED_WORDS, EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel,
+from cbatui.widgets import (COUNTED_WORDS, UNDO_WORDS, EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel,
                             StatusView, TooSmall, knob_words)
 
 __all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "keys_help", "is_highway", "cba_field"]
@@ -96,12 +96,12 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
         words.append(f"First {initial} demonstrations: you {drive} alone and each decision is one "
                      f"(no key: {idle or ('keep the lane' if highway else 'the first action')}{lane}).")
     if m.asks:
-        words.append(f"When the agent asks, everything stops: your key ({hint}) answers, and runs.")
+        words.append(f"When the agent asks, everything stops: your key ({hint}) answers, and\u00a0runs.")
     if m.corrections:
         words.append(f"While it {drive}s on its own, a key corrects the choice it just made: press it "
                      "right after a wrong move (the move itself still runs).")
     elif m.teacher_initiated:
-        words.append(f"While it {drive}s, a key is a demonstration, and it runs.")
+        words.append(f"While it {drive}s, a key is a demonstration, and\u00a0it\u00a0runs.")
     else:
         words.append(f"While it {drive}s on its own, keys are ignored.")
     for w in words:
@@ -306,6 +306,8 @@ class TeachApp(RoadApp):
         self.last_cba = {}
         self.last_decision = None
         self.message = ""
+        self._held_until = -1  # the frame until which the last event's message stays
+        self.agent_choice = None  # the agent's own choice this frame, in words (the phase line shows it)
         self.tick_times: list[float] = []
         self.retrains = 0
         self.retrain_spans: list[tuple[float, float]] = []
@@ -395,18 +397,25 @@ class TeachApp(RoadApp):
             paras.append(f"First you {drive} alone for {left} demonstrations: each decision is one "
                          f"(no key: {idle})" + ("; a lane change takes 3 frames and counts once." if self.highway
                                                 else "."))
+        if self.frame:  # a resumed session
+            n = len(self.wrapper.learner.demonstrations)
+            paras.append(f"This session goes on where its recording stopped: frame {self.frame}, {n} "
+                         f"demonstration{'s' * (n != 1)} so far.")
+        then = "Then the agent" if left else "The agent"
         if m.asks:
-            paras.append(f"Then the agent {drive}s. When it is unsure, or meets something unlike what you "
+            paras.append(f"{then} {drive}s. When it is unsure, or meets something unlike what you "
                          f"showed it, everything stops and it asks: press {keys}.")
         if m.corrections:
             paras.append(f"When it does something wrong, press the right key at once: it corrects the "
                          f"choice the agent just made.")
         elif m.teacher_initiated:
-            paras.append(f"Then the agent {drive}s; press {keys} whenever you want to show it what to do.")
+            paras.append(f"{then} {drive}s; press {keys} whenever you want to show it what to do.")
         else:
             paras.append("While it acts on its own, keys are ignored.")
-        pause = "space" if self.keys.action_for("space") is None else "p"
-        paras.append(f"Keys: {keys} {drive} · u undo · {pause} pause · e evaluate · ? help · q quit")
+        pause = self.pause_key
+        items = (f"{keys} {drive}", "u undo", f"{pause} pause", "e evaluate", "? help", "q quit")
+        # no-break spaces inside each item: a line breaks between "? help" and "q quit", never in one
+        paras.append("Keys: " + " · ".join(item.replace(" ", "\u00a0") for item in items))
         where = self.recording_path()
         paras.append("Recording (line by line, so nothing is lost): "
                      + (str(where) if where is not None else "none"))
@@ -501,7 +510,7 @@ class TeachApp(RoadApp):
         ret, steps, person = self._episode
         self._episodes.append((ret, steps, person))
         how = "ended" if terminated else "reached its time limit"
-        self.message = f"episode {len(self._episodes)} {how} after {steps} steps: return {ret:.4g}; a new one begins"
+        self._say(f"episode {len(self._episodes)} {how} after {steps} steps: return {ret:.4g}; a new one begins")
         self._episode = [0.0, 0, 0]
 
     def episode_stats(self) -> EpisodeStats:
@@ -516,8 +525,11 @@ class TeachApp(RoadApp):
     def _absorb(self, key, reward=0.0) -> None:
         cba = self.last_cba
         source = cba_field(cba, "source")
+        self.agent_choice = None
+        if not self._held():
+            self.message = ""
         if source == "waiting":
-            if not self.message:  # a fresh event (an undo, a blocked move) stays until it fades
+            if not self._held():  # a fresh event (an undo, a blocked move) stays until it fades
                 self.message = ("the road waits for your answer" if self.highway
                                 else f"waiting for your answer ({self.keys.hint()})")
             return
@@ -535,15 +547,27 @@ class TeachApp(RoadApp):
             self._recent.append(1 if cba_field(decision, "autonomous") else 0)
         counted = cba_field(cba, "counted_as")
         if key is not None and counted:
-            self.message = f"key {self._key_name(key)} counted as {COUNTED_WORDS.get(counted, counted)}"
+            self._say(f"key {self._key_name(key)} counted as {COUNTED_WORDS.get(counted, counted)}")
         elif source == "agent" and cba_field(cba, "action") is not None:
-            a = cba_field(cba, "action")
-            self.message = f"agent chose {self.action_names[a] if 0 <= a < len(self.action_names) else a}"
+            self.agent_choice = self._key_name(cba_field(cba, "action"))
         if self.highway and self.info.get("blocked"):
+            self.agent_choice = None
             a = cba_field(cba, "action")
             who = "your" if source in _PERSON_SOURCES else "the agent's"
             side = "left of LS" if a == 1 else "right of RS"
-            self.message = f"BLOCKED: {who} {self._key_name(a)} leads off the road (no lane {side}); it kept the lane"
+            self._say(f"BLOCKED: {who} {self._key_name(a)} leads off the road (no lane {side}); it kept the lane")
+
+    #: How long an event's message (a key counted, an undo, the knob, a blocked move) stays, in
+    #: seconds of the session's frames, unless a newer event replaces it.
+    EVENT_SECONDS = 2.0
+
+    def _say(self, text: str) -> None:
+        """Show an event's message for `EVENT_SECONDS` (a newer event replaces it at once)."""
+        self.message = text
+        self._held_until = self.frame + max(1, round(self.EVENT_SECONDS * float(self.fps)))
+
+    def _held(self) -> bool:
+        return self.frame < self._held_until
 
     def _key_name(self, action) -> str:
         """How the panel names an action: its key's glyph and name (``← left``), or the name alone."""
@@ -552,7 +576,7 @@ class TeachApp(RoadApp):
         names = self.action_names
         name = names[action] if isinstance(action, int) and 0 <= action < len(names) else str(action)
         key = self.keys.key_for(action) if isinstance(action, int) else None
-        return f"{GLYPHS[key]} {name}" if key in GLYPHS else name
+        return f"{GLYPHS.get(key, key)} {name}" if key else name
 
     # -- retraining off the UI thread ---------------------------------------------------------
 
@@ -590,8 +614,7 @@ class TeachApp(RoadApp):
             if event.state == WorkerState.SUCCESS and worker.result is not None:
                 self.undos += 1
                 demo = worker.result
-                self.message = (f"took back {COUNTED_WORDS.get(demo.source, demo.source)}: "
-                                f"{self._key_name(demo.action)} (demonstrations {len(self.wrapper.learner.demonstrations)})")
+                self._say(f"took back {UNDO_WORDS.get(demo.source, demo.source)}: {self._key_name(demo.action)}")
             elif event.state == WorkerState.ERROR:
                 if isinstance(worker.error, OSError):
                     self._recording_failed(worker.error)
@@ -651,6 +674,7 @@ class TeachApp(RoadApp):
             collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.learner.autonomy),
             trained_on=int(self.wrapper.learner.trained_on), retraining=self._retraining, message=self.message,
             decision_current=cba_field(self.last_cba, "decision") is not None, keys=self.keys.hint(),
+            pause_key=self.pause_key, agent_choice=self.agent_choice,
             episodes=None if self.highway else self.episode_stats())
 
     def _show(self) -> None:
@@ -688,7 +712,7 @@ class TeachApp(RoadApp):
                 or self._session_closed:
             return
         if len(self.wrapper.learner.demonstrations) <= self._undo_floor:
-            self.message = "nothing to take back: no demonstration of yours since the start"
+            self._say("nothing to take back: undo takes back only what you gave since this session began")
             self._show()
             return
         self._undoing = self._undo_pending = True
@@ -720,7 +744,7 @@ class TeachApp(RoadApp):
     def action_autonomy(self, delta: float) -> None:
         """Move the autonomy knob by ``delta`` within [0, 1]."""
         self.wrapper.learner.autonomy = min(1.0, max(0.0, round(float(self.wrapper.learner.autonomy) + float(delta), 2)))
-        self.message = f"knob moved: the agent {knob_words(self.wrapper.learner.autonomy)}"
+        self._say(f"knob moved: the agent {knob_words(self.wrapper.learner.autonomy)}")
         self._show()
 
     def action_evaluate(self) -> None:
@@ -762,9 +786,14 @@ class TeachApp(RoadApp):
         self._key = None
         self.push_screen(HelpScreen(self.help_text()), self._modal_closed)
 
+    @property
+    def pause_key(self) -> str:
+        """The key that pauses: space, or p when space teaches an action."""
+        return "space" if self.keys.action_for("space") is None else "p"
+
     def help_text(self) -> str:
         """What ``?`` shows (`keys_help` for this session: its keys, method, initial phase and recording)."""
-        pause = "space" if self.keys.action_for("space") is None else "p"
+        pause = self.pause_key
         highway = self.highway and self.keys == HIGHWAY_KEYS
         return keys_help(self.keys, pause=pause, evaluate=_HIGHWAY_EVALUATE_LINE if self.highway else _EVALUATE_LINE,
                          method=self.method_name, initial=self.wrapper.initial_demos,

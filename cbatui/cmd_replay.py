@@ -34,13 +34,18 @@ def check_line(result, path) -> str:
         >>> check_line(R(frames_checked=3, mismatches=0, truncated=False, first_mismatch=None), "x")
         '3 frames checked, 0 mismatches'
     """
-    line = f"{result.frames_checked} frames checked, {result.mismatches} mismatches"
+    total = getattr(result, "frames_total", None)
+    stopped = getattr(result, "stopped", None)
+    of = f" of {total}" if stopped and total is not None and total != result.frames_checked else ""
+    line = f"{result.frames_checked}{of} frames checked, {result.mismatches} mismatches"
     if result.mismatches and result.first_mismatch is not None:
         where = f"frame {_frame_of(result.first_mismatch)}"
         if getattr(result, "line", None) is not None:
             where += f", line {result.line}"
         detail = getattr(result, "detail", None)
         line += f" (first at {where}" + (f": {' '.join(str(detail).split())}" if detail else "") + ")"
+    if stopped and stopped != getattr(result, "detail", None):  # it stopped after the first mismatch
+        line += f"; then {' '.join(str(stopped).split())}"
     drift = getattr(result, "max_drift", 0.0)
     if drift:
         line += f", floats within {drift:.1e} of the recorded ones"

@@ -198,6 +198,9 @@ class ReplayApp(RoadApp):
         if record.get("autonomy") is not None:
             self._autonomy = float(record["autonomy"])
         counted = record.get("counted_as")
+        for event in getattr(item, "events", ()) or ():  # an undo before this frame took one back
+            if event.get("type") == "withdraw" and self._counts.get(event.get("source"), 0) > 0:
+                self._counts[event["source"]] -= 1
         if counted in ("initial", "requested", "corrective", "teacher"):
             self._counts[counted] += 1
         info = record.get("info") if isinstance(record.get("info"), dict) else (item.info or {})
@@ -211,12 +214,12 @@ class ReplayApp(RoadApp):
             if d is not None and counted != "initial":
                 self._recent.append(1 if d.get("autonomous") else 0)
         if item.matches:
-            self._message = f"frame {record.get('frame')} matches"
+            self._message = "this frame matches"
         else:
             self.mismatches += 1
             if self.first_mismatch is None:
                 self.first_mismatch = record.get("frame", item.index)
-            self._message = f"frame {record.get('frame')}: MISMATCH ({item.reason or 'differs'})"
+            self._message = f"MISMATCH ({item.reason or 'differs'})"
         key = record.get("key")
         undos = sum(1 for e in item.events if e.get("type") == "withdraw") if hasattr(item, "events") else 0
         pressed = [f"{self._key_glyph(key)}{self._action_name(key)}"] if key is not None else []
@@ -305,7 +308,7 @@ class ReplayApp(RoadApp):
 
         return StatusView(
             method=self.method_name, fps=self.record_fps * self.speed, frame=self.frames, phase=phase,
-            counts=dict(self._counts), initial_target=0,
+            counts=self._demonstration_counts(), initial_target=0,
             autonomous_share=(sum(self._recent) / len(self._recent)) if self._recent else None,
             recent=len(self._recent), confidence=num("confidence"), confidence_threshold=num("confidence_threshold"),
             boundary=d.get("boundary"), distance=num("distance"), distance_threshold=num("distance_threshold"),
@@ -316,6 +319,14 @@ class ReplayApp(RoadApp):
             episodes=None if self.highway else self.episode_stats(),
             speed=self.speed, total=self.total, pressed=self.pressed,
             message=self._message if self.finished else f"{self.mismatches} mismatches · {self._message}")
+
+    def _demonstration_counts(self) -> dict:
+        """The replayed learner's training set by source, as the live app showed it (undos and a
+        saved learner's demonstrations included); counted off the frames for a replay without one."""
+        learner = getattr(getattr(self.replay, "wrapper", None), "learner", None)
+        if learner is not None and hasattr(learner, "demonstration_counts"):
+            return learner.demonstration_counts()
+        return dict(self._counts)
 
     def _show(self) -> None:
         if not self.is_running:

@@ -287,7 +287,7 @@ class SimulatedPerson:
             if true is not None:
                 road = (road[0], [float(road[0])] + [float(x) for x in list(true)[1:]], road[2])
         panel = status_lines(app.status_view())  # the panel's lines as shown
-        words, message = panel[1], panel[-1]
+        words = panel[1]
         seen, self._seen = self._seen, road
         if road is None or self._queue:
             return  # one thing at a time
@@ -300,9 +300,9 @@ class SimulatedPerson:
         elif words.startswith("agent asks for help"):
             late = self._delay() if self.rng.random() < self.model.missed else 0
             self._press(self.driver.rule_action(features), "answer", late)
-        elif message.startswith("agent chose") and self.method in ("cd", "cba") and seen is not None and seen[2]:
+        elif " · chose " in words and self.method in ("cd", "cba") and seen is not None and seen[2]:
             names = ("forward", "left", "right")
-            chose = names.index(message.split()[-1]) if message.split()[-1] in names else None
+            chose = names.index(words.split()[-1]) if words.split()[-1] in names else None
             before = {"true_features": seen[1], "lane_change_steps": 3}
             if chose is not None and chose not in self.driver.rule_actions(before) \
                     and self.rng.random() >= self.model.missed:

@@ -25,7 +25,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 __all__ = ["StatusView", "EpisodeStats", "status_lines", "evaluation_rows", "Road", "StatusPanel", "TooSmall",
-           "HelpScreen", "StartScreen", "EvaluationScreen", "knob_words", "ask_reason", "COUNTED_WORDS",
+           "HelpScreen", "StartScreen", "EvaluationScreen", "knob_words", "ask_reason", "COUNTED_WORDS", "UNDO_WORDS",
            "LANE_LABELS", "LANE_SHORT", "PHASES", "KEY_GLYPHS"]
 
 #: Names of the five lanes of the paper's highway, left to right (lane 0 is the left shoulder).
@@ -41,8 +41,9 @@ PHASES = {
     "initial": ("initial demonstrations: you {drive}, every frame is a demonstration", "bold black on cyan"),
     "asks": ("agent asks for help: press {keys} to show it what to do", "bold black on yellow"),
     "acting": ("the agent {drive}s on its own", "green"),
+    "answered": ("the agent does what you showed it", "green"),
     "teacher": ("the agent {drive}s; press {keys} to demonstrate", "green"),
-    "paused": ("paused (space resumes)", "bold white on blue"),
+    "paused": ("paused ({pause} resumes)", "bold white on blue"),
     "evaluating": ("evaluating the policy alone (the road waits)…", "bold white on magenta"),
     "starting": ("starting…", "dim"),
     "ready": ("ready: press {keys} to start", "bold white on blue"),
@@ -128,6 +129,10 @@ class StatusView:
     """False when this frame made no decision (a lane change runs): the numbers are the last decision's."""
     keys: str = "← ↑ →"
     """The teaching keys, as the prompts name them."""
+    pause_key: str = "space"
+    """The key that pauses and resumes (``p`` when space teaches an action)."""
+    agent_choice: str | None = None
+    """The action the agent chose on its own this frame, in words (``↑ forward``), or None."""
     episodes: EpisodeStats | None = None
     """Episodes and returns, shown instead of collisions and lanes (an env other than the highway)."""
     speed: float | None = None
@@ -199,6 +204,9 @@ def ask_reason(view: StatusView) -> str:
     return "the knob says always ask"
 
 
+#: What an undo took back (a demonstration's source), in words short enough for the panel's line.
+UNDO_WORDS = {"initial": "an initial demonstration", "requested": "an answer", "corrective": "a correction",
+              "teacher": "a demonstration"}
 #: What a key counted as (the recording's ``counted_as``), in words.
 COUNTED_WORDS = {"initial": "an initial demonstration", "requested": "your answer",
                  "corrective": "a correction of its last choice", "teacher": "a demonstration",
@@ -206,11 +214,26 @@ COUNTED_WORDS = {"initial": "an initial demonstration", "requested": "your answe
 
 
 def _test(value, threshold, above: bool) -> str:
-    """``0.42 ✗ (acts above 0.80)``: a number, whether it passes its test, and the test."""
+    """``0.42 ✗ (acts above 0.80)``: a number, whether it passes its test, and the test; with as
+    many digits as it takes for the two to read differently (``0.664 ✗ (acts above 0.665)``), and
+    a threshold below 0.01 in the ``1e-06`` form.
+
+    Example:
+        >>> _test(0.6641, 0.6648, True), _test(0.0, 1.4e-06, False)
+        ('0.664 ✗ (acts above 0.665)', '0.00 ✓ (acts below 1.4e-06)')
+    """
     if threshold is None or (isinstance(threshold, float) and math.isinf(threshold)):
         return _num(value)
     ok = value is not None and not math.isnan(value) and (value > threshold if above else value < threshold)
-    return f"{_num(value)} {'✓' if ok else '✗'} (acts {'above' if above else 'below'} {_num(threshold)})"
+    shown_value, shown_threshold = _num(value), _num(threshold)
+    if threshold is not None and 0 < abs(threshold) < 0.01:
+        shown_threshold = f"{threshold:.2g}"
+    else:
+        for digits in range(3, 7):  # 0.66 against 0.66 reads as a wrong mark
+            if shown_value != shown_threshold or value is None or math.isnan(value):
+                break
+            shown_value, shown_threshold = _num(value, f"{{:.{digits}f}}"), _num(threshold, f"{{:.{digits}f}}")
+    return f"{shown_value} {'✓' if ok else '✗'} (acts {'above' if above else 'below'} {shown_threshold})"
 
 
 def status_lines(view: StatusView) -> list[str]:
@@ -238,19 +261,24 @@ def status_lines(view: StatusView) -> list[str]:
     else:
         head = f"{view.method.upper()} · {_num(view.fps, '{:g}')} fps · frame {view.frame}{knob}{model}"
     drive = "drive" if view.episodes is None else "act"
-    words = PHASES.get(view.phase, (view.phase, ""))[0].format(keys=view.keys, drive=drive)
+    words = PHASES.get(view.phase, (view.phase, ""))[0].format(keys=view.keys, drive=drive, pause=view.pause_key)
     if view.phase == "initial" and view.initial_target:
         words = f"initial demonstrations {c.get('initial', 0)}/{view.initial_target}: you {drive} ({view.keys})"
         if view.episodes is None:
             words += "; a lane change counts once"
     elif view.phase == "asks":
         words = f"agent asks for help: {ask_reason(view)}. Press {view.keys} to show it what to do"
-        if len(words) > 80:
-            words = words[:words.index(" to show it")]
+        for cut in (" to show it", ". Press "):  # the footer shows the keys too
+            if len(words) > 80:
+                words = words[:words.index(cut)]
     elif view.phase == "replay-asks":
         words = f"the agent asked here ({ask_reason(view)}); frozen frames pass quickly"
+    elif view.phase == "acting" and view.agent_choice:
+        words += f" · chose {view.agent_choice}"
     if view.pressed is not None:
         words = f"pressed: {view.pressed:<12} · {words}"
+        if len(words) > 80 and "; frozen frames" in words:
+            words = words[:words.index("; frozen frames")]
     parts = [("initial", "initial")]
     if m is None or m.asks:
         parts.append(("requested", "answers"))
@@ -260,14 +288,14 @@ def status_lines(view: StatusView) -> list[str]:
         parts.append(("teacher", "shown"))
     total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
     demos = f"demonstrations {total}: " + " · ".join(f"{name} {c.get(k, 0)}" for k, name in parts)
-    if view.phase == "initial" or (asks and view.autonomous_share is None):
+    if view.phase == "initial" or view.autonomous_share is None:
         share = ""  # nothing decided yet: the start is all yours
     elif asks:
         share = "the agent acted —" if view.autonomous_share is None else (
             f"the agent acted alone {100 * view.autonomous_share:.0f}% of the last {view.recent} steps")
     else:
-        share = {"cd": f"the agent {drive}s; a key right after a wrong move corrects it",
-                 "tg": f"the agent {drive}s; press {view.keys} any time to show it"}.get(view.method, "")
+        share = {"cd": "a key right after a wrong move corrects it",
+                 "tg": f"press {view.keys} any time to show it"}.get(view.method, "")
     ep = view.episodes
     sep = " · " if share else ""
     if ep is None:
@@ -277,9 +305,13 @@ def status_lines(view: StatusView) -> list[str]:
     lines = [head, words, demos, stats]
     if view.show_confidence and asks:  # blank before any decision: the panel keeps its height
         last = "" if view.decision_current else "last decision: "
-        lines.append("" if view.phase == "initial" or not view.trained_on else
-                     f"{last}confidence {_test(view.confidence, view.confidence_threshold, True)} · "
-                     f"distance {_test(view.distance, view.distance_threshold, False)}")
+        tests = (f"confidence {_test(view.confidence, view.confidence_threshold, True)} · "
+                 f"distance {_test(view.distance, view.distance_threshold, False)}")
+        if len(last) + len(tests) > 80:
+            last = "last: " if last else ""
+        if len(last) + len(tests) > 80:
+            tests = tests.replace("(acts above ", "(above ").replace("(acts below ", "(below ")
+        lines.append("" if view.phase == "initial" or not view.trained_on else last + tests)
     if ep is not None:
         lines.append(_episodes_line(ep))
     elif view.lanes:
@@ -287,7 +319,7 @@ def status_lines(view: StatusView) -> list[str]:
     else:
         lines.append("lanes —")
     lines.append(view.message)
-    return [line[:80] for line in lines]
+    return [line if len(line) <= 80 else line[:79] + "…" for line in lines]
 
 
 def _ret(x) -> str:
@@ -491,7 +523,7 @@ def evaluation_rows(result: dict, *, trained_on: int = 0, steps: int = 0, sessio
     n = len(returns)
     rows = [f"Evaluation: the policy alone, trained on {trained_on} demonstrations",
             f"{n} episodes" + (f", seeds {seeds[0]}..{seeds[-1]}" if seeds else "")
-            + (f", at most {steps} steps each" if steps else ""), ""]
+            + (f", each until it ends (or {steps} steps)" if steps else ""), ""]
     spread = f"  (min {_ret(min(returns))}, max {_ret(max(returns))})" if returns else ""
     rows.append(f"  policy alone   mean return {_ret(result['mean_return'])}{spread}")
     s = session or EpisodeStats()

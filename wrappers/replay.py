@@ -35,7 +35,7 @@ Example:
     >>> env.close()
     >>> check_recording(path)
     ReplayResult(frames_checked=30, mismatches=0, truncated=False, first_mismatch=None, detail=None, line=None,
-                 max_drift=0.0, version_differences=())
+                 max_drift=0.0, version_differences=(), stopped=None, frames_total=30)
 """
 
 from __future__ import annotations
@@ -117,6 +117,11 @@ class ReplayResult:
     version_differences: tuple = field(default=())
     """How the versions the file was made with differ from this machine's (``"numpy 2.3.0 (here
     2.4.6)"``, ...); empty when they agree or the file has no ``versions``."""
+    stopped: str | None = None
+    """Why the replay stopped before the file's end (a frame that could not be replayed), or None;
+    the frames after it were not checked (``frames_total`` says how many the file holds)."""
+    frames_total: int | None = field(default=None, compare=False)
+    """How many frame records the file holds (not compared: it describes the file, not the check)."""
 
 
 class ReplayMismatch(ValueError):
@@ -570,15 +575,17 @@ def check_recording(path, **replay_options) -> ReplayResult:
     drift = 0.0
     it = iter(replay)
     frame_lines = [n for r, n in zip(replay.recording.records, replay.recording.lines) if r.get("type") == "frame"]
+    stopped = None
     while True:
         try:
             step = next(it)
         except StopIteration:
             break
         except Exception as e:  # noqa: BLE001 - reported as the check's result
+            stopped = f"replay stopped: {e}" if isinstance(e, RecordingError) else \
+                f"replay stopped: {type(e).__name__}: {e}"
             if first is None:
-                first, detail = checked, f"replay stopped: {e}" if isinstance(e, RecordingError) else \
-                    f"replay stopped: {type(e).__name__}: {e}"
+                first, detail = checked, stopped
                 line = frame_lines[checked] if checked < len(frame_lines) else None
             mismatches += 1
             break
@@ -591,7 +598,7 @@ def check_recording(path, **replay_options) -> ReplayResult:
                 first, detail, line = step.index, step.reason, frame_lines[step.index]
     replay.wrapper.close()
     return ReplayResult(checked, mismatches, replay.truncated, first, detail, line, drift,
-                        tuple(version_differences(replay.header.get("versions"))))
+                        tuple(version_differences(replay.header.get("versions"))), stopped, len(frame_lines))
 
 
 def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBasedAutonomy:

@@ -211,6 +211,8 @@ async def test_custom_keys_take_space_and_pause_moves_to_p(tmp_path):
         assert app.last_cba["action"] == 0
         await pilot.press("p")
         assert app.paused
+        await pilot.pause()
+        assert "paused (p resumes)" in app.screen_text() and "space resumes" not in app.screen_text()
         await pilot.press("question_mark")
         assert isinstance(app.screen, HelpScreen)
         help_text = app.screen_text()

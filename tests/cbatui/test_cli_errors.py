@@ -110,7 +110,8 @@ def test_check_prints_the_reason_and_the_line(bad_key, capsys):
     path, line = bad_key
     assert main(["replay", "--check", str(path)]) == 1
     out = capsys.readouterr().out.strip()
-    assert out.startswith(f"12 frames checked, 1 mismatches (first at frame 12, line {line}: replay stopped: "
+    total = sum(1 for raw in path.read_bytes().split(b"\n") if raw and json.loads(raw).get("type") == "frame")
+    assert out.startswith(f"12 of {total} frames checked, 1 mismatches (first at frame 12, line {line}: replay stopped: "
                           f"{path}:{line}: frame 12: ConfidenceBasedAutonomy: step() action 99 is not an action")
 
 

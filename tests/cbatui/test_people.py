@@ -275,7 +275,7 @@ async def test_undo_takes_back_a_wrong_answer_and_the_recording_replays(tmp_path
         after = app.wrapper.learner.demonstrations
         assert after == before[:-1] and app.undos == 1
         assert app.wrapper.learner.trained_on == len(after)  # the model no longer holds the wrong label
-        assert "took back your answer: ← left" in panel(app)[-1]
+        assert "took back an answer: ← left" in panel(app)[-1]
         for _ in range(30):  # teaching goes on
             app.tick()
             if app.waiting:
@@ -309,7 +309,7 @@ async def test_undo_of_a_correction_and_of_an_initial_demonstration(tmp_path):
         await undo(app, pilot)
         assert len(app.wrapper.learner.demonstrations) == n - 1
         assert app.wrapper.learner.demonstration_counts()["corrective"] == 0
-        assert "took back a correction of its last choice: → right" in panel(app)[-1]
+        assert "took back a correction: → right" in panel(app)[-1]
         app.tick()
     assert check_recording(path).mismatches == 0
 
@@ -548,6 +548,7 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
                 await app.workers.wait_for_complete()
             if answered >= 4:
                 break
+        live = app.wrapper.learner.demonstration_counts()
         await pilot.press("q")
     frames = read_recording(path).frames
     waiting = [f["frame"] for f in frames if f["counted_as"] == "waiting"]
@@ -575,6 +576,9 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
             frozen = nxt is not None and nxt["counted_as"] == "waiting"
             assert player.next_delay == (FROZEN_SECONDS if frozen else player.interval)
         assert seen_undo and seen_wait and player.mismatches == 0
+        # the counts are the session's, the undone answer taken back (they were counted off the frames)
+        counted = sum(1 for f in frames if f["counted_as"] == "requested")
+        assert player.status_view().counts == live and live["requested"] == counted - 1
         await pilot.press("plus")
         assert panel(player)[0].startswith("CBA replay · x2 ")
 
@@ -738,7 +742,63 @@ async def test_the_undo_message_stays_while_the_agent_waits_again(tmp_path):
         assert app.wrapper.learner.demonstrations == ()
         for _ in range(3):
             app.tick()
-        assert app.waiting and panel(app)[-1].startswith("took back your answer: ← left")
+        assert app.waiting and panel(app)[-1].startswith("took back an answer: ← left")
         for _ in range(12):  # it fades after 2 s of frames; then the waiting note returns
             app.tick()
         assert panel(app)[-1] == "the road waits for your answer"
+
+
+# -- the panel's last event stays readable; no line is cut off -----------------------------------------
+
+async def test_an_event_stays_two_seconds_and_the_agents_choice_is_on_the_phase_line(tmp_path):
+    """A correction's message used to give way to "agent chose ..." at the next frame (0.2 s at
+    5 fps); it now stays for 2 s of frames, and the agent's own choice is on the phase line."""
+    app, _ = make_app(tmp_path, "cd", init_demos=8)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await finish_initial_phase(app, pilot)
+        assert await tick_until(app, pilot, lambda: app.last_cba.get("source") == "agent" and
+                                app.info["action_complete"])
+        assert panel(app)[1].startswith("the agent drives on its own · chose ")
+        await pilot.press("right")
+        app.tick()
+        await pilot.pause()
+        assert app.last_cba["counted_as"] == "corrective"
+        message = panel(app)[-1]
+        assert message.startswith("key → right counted as a correction")
+        hold = round(2.0 * app.fps)
+        for _ in range(hold - 1):
+            app.tick()
+            await pilot.pause(0)
+            if app.retrain_due:
+                await app.workers.wait_for_complete()
+            assert panel(app)[-1] == message
+        for _ in range(2):
+            app.tick()
+            await pilot.pause(0)
+        assert panel(app)[-1] != message
+
+
+@pytest.mark.parametrize("view, must", [
+    (dict(method="cba", phase="asks", confidence=0.3, confidence_threshold=0.8, distance=9.0, distance_threshold=1.0,
+          trained_on=40, keys="← ↑ ↓ →"), "agent asks for help: unsure, and nothing like this in what you showed me"),
+    (dict(method="cba", phase="acting", confidence=0.94, confidence_threshold=0.60, distance=17.74,
+          distance_threshold=110.52, trained_on=40, decision_current=False),
+     "last: confidence 0.94 ✓ (acts above 0.60) · distance 17.74 ✓ (acts below 110.52)"),
+    (dict(method="cba", phase="acting", confidence=0.94, confidence_threshold=0.60, distance=1117.74,
+          distance_threshold=1110.52, trained_on=40, decision_current=False),
+     "last: confidence 0.94 ✓ (above 0.60) · distance 1117.74 ✗ (below 1110.52)"),
+    (dict(method="cd", phase="acting", collisions=1234, autonomous_share=0.5, recent=100),
+     "a key right after a wrong move corrects it · collisions 1234 timesteps"),
+    (dict(method="cba", phase="replay-asks", confidence=0.3, confidence_threshold=0.8, distance=0.5,
+          distance_threshold=1.0, trained_on=40, pressed="no key", speed=1.0, total=300),
+     "pressed: no key       · the agent asked here (unsure here)"),
+])
+def test_no_panel_line_is_cut_off_at_80_columns(view, must):
+    """Lines the QA pass found cut mid-word at 80 columns (the keys of a request, a threshold,
+    "timesteps", "quickly") now give up words, never the end of a number."""
+    from cbatui.widgets import StatusView, status_lines
+
+    lines = status_lines(StatusView(fps=5.0, frame=12, **view))
+    assert all(len(line) <= 80 for line in lines), lines
+    assert any(line.startswith(must) or line.endswith(must) or must in line for line in lines), lines
+    assert not any(line.endswith("…") for line in lines), lines

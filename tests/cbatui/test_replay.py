@@ -258,3 +258,20 @@ def test_a_recorded_frame_rate_the_player_cannot_keep_is_one_line(small, tmp_pat
     assert main(["replay", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"cbatui: error: {bad}:1: fps must be a number in (0, 1000], got {fps!r}"]
+
+
+def test_the_check_line_says_when_the_replay_stopped_short():
+    from types import SimpleNamespace
+
+    from cbatui.cmd_replay import check_line
+
+    base = dict(truncated=False, line=12, max_drift=0.0)
+    first = check_line(SimpleNamespace(frames_checked=54, mismatches=1, first_mismatch=54, detail="replay stopped: x",
+                                       stopped="replay stopped: x", frames_total=406, **base), "f")
+    assert first == "54 of 406 frames checked, 1 mismatches (first at frame 54, line 12: replay stopped: x)"
+    later = check_line(SimpleNamespace(frames_checked=54, mismatches=9, first_mismatch=3, detail="action 1 != 0",
+                                       stopped="replay stopped: y", frames_total=406, **base), "f")
+    assert later == "54 of 406 frames checked, 9 mismatches (first at frame 3, line 12: action 1 != 0); then replay stopped: y"
+    whole = check_line(SimpleNamespace(frames_checked=406, mismatches=0, first_mismatch=None, stopped=None,
+                                       frames_total=406, **base), "f")
+    assert whole == "406 frames checked, 0 mismatches"

@@ -371,6 +371,7 @@ def test_a_frame_record_that_lost_its_type_is_named_at_the_next_frame(recorded, 
     assert result.frames_checked == 100 and result.first_mismatch == 100 and result.line == at + 2
     assert f"retyped.jsonl:{at + 2}: frame 100: the recording numbers this frame 101, the replay 100: a frame " \
            f"before it is missing or is no longer a frame record" in result.detail
+    assert result.frames_total == 249 and result.stopped == result.detail  # it stopped short of the file's end
 
 
 def test_check_line_reports_the_drift(recorded, tmp_path, capsys):
