@@ -302,7 +302,7 @@ class TeachApp(RoadApp):
         self._episodes = [tuple(e) for e in history.get("episodes") or ()]  # (return, steps, person's steps)
         current = history.get("episode") or (0.0, 0, 0)
         self._episode = [float(current[0]), int(current[1]), int(current[2])]
-        self._recent = deque(maxlen=RECENT)
+        self._recent = deque((1 if x == 1 else 0 for x in history.get("recent") or ()), maxlen=RECENT)
         self.last_cba = {}
         self.last_decision = None
         self.message = ""

@@ -166,13 +166,19 @@ def history_from_recording(path) -> dict:
     Frames where the agent waited for help (no time step) count as frames but not as timesteps.
     ``episodes`` holds ``[return, steps, steps whose action the person chose]`` of each finished
     episode, ``episode`` the same for the one in progress (what the file shows, not trusted
-    further: a value that is not a number counts as 0).
+    further: a value that is not a number counts as 0). ``recent`` holds 1 (the agent acted) or 0
+    (it asked) for the last `cbatui.app.RECENT` decisions after the initial phase, as the panel's
+    "acted alone" share counts them.
     """
+    from collections import deque
+
+    from cbatui.app import RECENT
     from wrappers.recording import read_recording
 
     rec = read_recording(path)
     lanes, collisions, frames = {}, 0, 0
     episodes, episode = [], [0.0, 0, 0]
+    recent = deque(maxlen=RECENT)
     for r in rec.records:
         if r.get("type") == "reset":
             episode = [0.0, 0, 0]
@@ -182,6 +188,8 @@ def history_from_recording(path) -> dict:
         frames += 1
         if r.get("counted_as") == "waiting" or r.get("action") is None:
             continue
+        if isinstance(r.get("decision"), dict) and r.get("source") != "initial":
+            recent.append(1 if r["decision"].get("autonomous") is True else 0)
         info = r.get("info") if isinstance(r.get("info"), dict) else {}
         if isinstance(info.get("lane"), int) and not isinstance(info["lane"], bool):
             lanes[info["lane"]] = lanes.get(info["lane"], 0) + 1
@@ -195,4 +203,5 @@ def history_from_recording(path) -> dict:
         if r.get("terminated") is True or r.get("truncated") is True:
             episodes.append(episode)
             episode = [0.0, 0, 0]
-    return {"frames": frames, "lanes": lanes, "collisions": collisions, "episodes": episodes, "episode": episode}
+    return {"frames": frames, "lanes": lanes, "collisions": collisions, "episodes": episodes, "episode": episode,
+            "recent": list(recent)}

@@ -100,8 +100,9 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
         demos = app.wrapper.learner.demonstrations
         obs = app.obs.copy()
         lanes = dict(app._lanes)
+        recent = list(app._recent)
         await pilot.press("q")
-    assert len(read_recording(path).frames) == 40
+    assert len(read_recording(path).frames) == 40 and recent
 
     resumed, where = build_app(parse("--resume", str(path)), ticking=False)
     assert where == str(path)
@@ -111,6 +112,7 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
         assert (resumed.obs == obs).all()  # ... and the road where it stopped
         assert resumed.frame == 40 and resumed.method_name == "cba" and resumed.fps == 5.0
         assert dict(resumed._lanes) == lanes  # the panel's statistics carry on
+        assert list(resumed._recent) == recent  # "acted alone N% of the last M steps" too
         await drive(resumed, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 25)
         await resumed.workers.wait_for_complete()
         await pilot.press("q")
