@@ -56,13 +56,14 @@ async def make_one(mode: str, path: Path, *, frames: int, init_demos: int, seed:
 
 
 def _code_version() -> str:
-    """The git commit the recordings were made with (``+dirty`` when cba/ or wrappers/ had local changes)."""
+    """The git commit the recordings were made with (``+dirty`` when cba/, wrappers/, cbatui/ or bench/
+    had local changes: the app and the scripted person make the samples too)."""
     import subprocess
 
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
                               check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cba", "wrappers"], cwd=ROOT,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cba", "wrappers", "cbatui", "bench"], cwd=ROOT,
                                capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

@@ -125,7 +125,7 @@ class CBAOptions:
     distance 0 from a demonstration passes the distance test. In a discrete task (one-hot states)
     every demonstrated state soon has a twin, the mean nearest-neighbour distance is 0, and so is
     the paper's tau_dist: without the floor the agent asks "nothing like this" about the very
-    states it was shown. False: the paper's tau_dist unchanged, as before 2026-12-18 (a saved
+    states it was shown. With ``distance_factor=0`` only demonstrated states are then familiar. False: the paper's tau_dist unchanged, as before 2026-12-18 (a saved
     learner or recording that does not name this option gets False, so it replays as made)."""
 
     def __post_init__(self):

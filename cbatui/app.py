@@ -306,7 +306,7 @@ class TeachApp(RoadApp):
         self.last_cba = {}
         self.last_decision = None
         self.message = ""
-        self._held_until = -1  # the frame until which the last event's message stays
+        self._event = False  # the message is an event's (it stays until it fades), not the wait's
         self.agent_choice = None  # the agent's own choice this frame, in words (the phase line shows it)
         self.tick_times: list[float] = []
         self.retrains = 0
@@ -526,12 +526,11 @@ class TeachApp(RoadApp):
         cba = self.last_cba
         source = cba_field(cba, "source")
         self.agent_choice = None
-        if not self._held():
-            self.message = ""
         if source == "waiting":
             if not self._held():  # a fresh event (an undo, a blocked move) stays until it fades
                 self.message = ("the road waits for your answer" if self.highway
                                 else f"waiting for your answer ({self.keys.hint()})")
+                self._event = False
             return
         self._episode[0] += float(reward)
         self._episode[1] += 1
@@ -551,23 +550,21 @@ class TeachApp(RoadApp):
         elif source == "agent" and cba_field(cba, "action") is not None:
             self.agent_choice = self._key_name(cba_field(cba, "action"))
         if self.highway and self.info.get("blocked"):
-            self.agent_choice = None
             a = cba_field(cba, "action")
             who = "your" if source in _PERSON_SOURCES else "the agent's"
             side = "left of LS" if a == 1 else "right of RS"
             self._say(f"BLOCKED: {who} {self._key_name(a)} leads off the road (no lane {side}); it kept the lane")
 
-    #: How long an event's message (a key counted, an undo, the knob, a blocked move) stays, in
-    #: seconds of the session's frames, unless a newer event replaces it.
-    EVENT_SECONDS = 2.0
-
     def _say(self, text: str) -> None:
-        """Show an event's message for `EVENT_SECONDS` (a newer event replaces it at once)."""
+        """Show an event's message (a key counted, an undo, the knob, a blocked move, an episode's
+        end) until it fades after `MESSAGE_SECONDS`, unless a newer event replaces it. It takes the
+        agent's choice off the phase line for this frame, as it took the last line before."""
         self.message = text
-        self._held_until = self.frame + max(1, round(self.EVENT_SECONDS * float(self.fps)))
+        self._event = True
+        self.agent_choice = None
 
     def _held(self) -> bool:
-        return self.frame < self._held_until
+        return self._event and bool(self.message)
 
     def _key_name(self, action) -> str:
         """How the panel names an action: its key's glyph and name (``← left``), or the name alone."""

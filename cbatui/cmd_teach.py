@@ -177,6 +177,7 @@ def build_app(args, *, ticking=True):
             if keys_text is None and recorded_keys is not None and not isinstance(recorded_keys, str):
                 raise ValueError(f"{args.resume}:1: keys must be a string KEY=ACTION,..., got {recorded_keys!r}")
             keys = session_keys(wrapper, keys_text if keys_text is not None else recorded_keys,
+                                every_action=keys_text is not None,
                                 where="--keys" if keys_text is not None else f"{args.resume}:1: keys")
             env = header.get("env") or {}
             evaluate, evaluate_batch = _evaluator(env.get("id"), env.get("kwargs"), episodes, segments)

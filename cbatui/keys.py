@@ -110,8 +110,10 @@ def _label(name):
     return name[:1].upper() + name[1:]
 
 
-def parse_keys(text: str, n: int, names=None, *, where="--keys") -> KeyMap:
+def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=True) -> KeyMap:
     """A `KeyMap` from ``KEY=ACTION,...`` for ``n`` actions (ACTION: a number, or one of ``names``).
+    ``every_action``: refuse a map that leaves an action without a key (a person could never show
+    it); False for a recording's own map, which older versions did not check.
 
     Raises:
         ValueError: a pair that is not KEY=ACTION, an unknown key, one of the app's keys, a key given
@@ -153,7 +155,7 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys") -> KeyMap:
         out.append(KeyBinding(key, action, _label(names[action]) if names else f"action {action}"))
     if not out:
         raise ValueError(f"{where}: give KEY=ACTION pairs separated by commas, e.g. left=0,right=1")
-    missing = sorted(set(range(n)) - {b.action for b in out})
+    missing = sorted(set(range(n)) - {b.action for b in out}) if every_action else []
     if missing:  # the person could never show the agent that action
         named = ", ".join(f"{a} ({names[a]})" if names else str(a) for a in missing)
         raise ValueError(f"{where}: no key for action{'s' if len(missing) > 1 else ''} {named}; every action needs one")

@@ -132,7 +132,7 @@ class ReplayApp(RoadApp):
         names = action_meanings(env) or tuple(str(a) for a in range(int(env.action_space.n)))
         text = self.header.get("keys")
         try:
-            keys = session_keys(env, text if isinstance(text, str) else None)
+            keys = session_keys(env, text if isinstance(text, str) else None, every_action=False)
         except ValueError:  # shown, not needed: a bad map falls back to the derived one
             keys = session_keys(env)
         return names, keys

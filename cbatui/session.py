@@ -81,10 +81,11 @@ def make_env(env_id=None, env_kwargs=None):
     return env
 
 
-def session_keys(env, text=None, *, where="--keys"):
+def session_keys(env, text=None, *, where="--keys", every_action=True):
     """The `cbatui.keys.KeyMap` of a session on ``env``: ``text`` (``--keys``, or a recording's
     ``keys``) read against the env's actions, else the highway's ← ↑ → (`cbatui.keys.HIGHWAY_KEYS`),
-    else derived from the env's action names (or digits).
+    else derived from the env's action names (or digits). ``every_action``: see
+    `cbatui.keys.parse_keys` (False for a recording's own map).
 
     Example:
         >>> import gymnasium as gym
@@ -100,7 +101,7 @@ def session_keys(env, text=None, *, where="--keys"):
     default = HIGHWAY_KEYS if spec is not None and spec.id == ENV_ID else default_keys(names, n)
     if text is None:
         return default
-    keys = parse_keys(text, n, names, where=where)
+    keys = parse_keys(text, n, names, where=where, every_action=every_action)
     return default if keys.spec() == default.spec() else keys
 
 

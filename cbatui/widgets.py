@@ -226,7 +226,9 @@ def _test(value, threshold, above: bool) -> str:
         return _num(value)
     ok = value is not None and not math.isnan(value) and (value > threshold if above else value < threshold)
     shown_value, shown_threshold = _num(value), _num(threshold)
-    if threshold is not None and 0 < abs(threshold) < 0.01:
+    if threshold == 0:
+        shown_threshold = "0"
+    elif threshold is not None and 0 < abs(threshold) < 0.01:
         shown_threshold = f"{threshold:.2g}"
     else:
         for digits in range(3, 7):  # 0.66 against 0.66 reads as a wrong mark

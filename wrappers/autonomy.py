@@ -123,7 +123,7 @@ def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
             v = np.zeros(n)
             try:
                 i = int(obs) - start
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):  # None, "1", inf
                 raise ValueError(f"{owner}: observation {obs!r} is not in {space}") from None
             if not 0 <= i < n or i + start != obs:  # 1.7 is not state 1
                 raise ValueError(f"{owner}: observation {obs!r} is not in {space}")

@@ -610,6 +610,11 @@ def test_a_file_without_demonstrated_familiar_decides_as_it_was_made():
     learner = CBALearner(seed=0).fit(np.repeat(np.eye(2), 3, axis=0), [0, 0, 0, 1, 1, 1])
     again = CBALearner.load(learner.to_dict())
     assert again.options.demonstrated_familiar and again.decide([1.0, 0.0]).familiar
+    old = learner.to_dict()
+    del old["config"]["demonstrated_familiar"]  # as a file written before the option
+    before = CBALearner.load(old)
+    assert not before.options.demonstrated_familiar
+    assert before.thresholds["distance"] == 0.0 and before.decide([1.0, 0.0]).asks  # the paper's rule
     with pytest.raises(ValueError, match="demonstrated_familiar must be True or False"):
         CBALearner(demonstrated_familiar=1)
 

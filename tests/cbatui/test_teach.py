@@ -190,3 +190,25 @@ def test_kill_9_loses_at_most_the_frame_in_progress(tmp_path):
     result = check_recording(path)
     assert result.mismatches == 0 and result.frames_checked == len(rec.frames)
     assert [f["frame"] for f in rec.frames] == list(range(len(rec.frames)))
+
+
+async def test_resume_keeps_a_recorded_key_map_that_leaves_an_action_out(tmp_path):
+    """--keys must give every action a key since 2026-12-18; a recording made before with such a
+    map (here a=0 on the highway) still resumes on its own map."""
+    import json
+
+    path = tmp_path / "r.jsonl"
+    app, _ = build_app(parse("--mode", "cd", "--init-demos", "5", "--record", str(path)), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cd"), 8)
+        await app.workers.wait_for_complete()
+        await pilot.press("q")
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["keys"] = "a=0"
+    path.write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    assert resumed.keys.spec() == "a=0"
+    resumed.wrapper.close()
+    with pytest.raises(ValueError, match="no key for actions 1 \\(left\\), 2 \\(right\\)"):
+        build_app(parse("--resume", str(path), "--keys", "a=0"), ticking=False)

@@ -339,7 +339,7 @@ def test_observations_are_flattened(space, obs_fn, flat):
     assert list(env.learner.demonstrations[-1].state) == pytest.approx(flat)
 
 
-@pytest.mark.parametrize("obs", [1.7, "1", None, 4])
+@pytest.mark.parametrize("obs", [1.7, "1", None, 4, math.inf])
 def test_a_discrete_observation_that_is_not_a_state_is_refused(obs):
     """1.7 was read as state 1; every such value is now a ValueError naming it and the space."""
     from wrappers.autonomy import observation_flattener

@@ -156,8 +156,11 @@ def test_export_errors(tmp_path, datasets):
     env.close()
     with pytest.raises(ValueError, match="one dataset holds one env"):
         export_minari([tmp_path / "a.jsonl", mc], "cba/y-v0", to=datasets)
-    with pytest.raises(ValueError, match="a.jsonl is given twice"):
-        export_minari([tmp_path / "a.jsonl", tmp_path / "." / "a.jsonl"], "cba/y-v0", to=datasets)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "link.jsonl").symlink_to(tmp_path / "a.jsonl")
+    for twice in (tmp_path / "sub" / ".." / "a.jsonl", tmp_path / "link.jsonl"):  # the same file by another name
+        with pytest.raises(ValueError, match="is given twice"):
+            export_minari([tmp_path / "a.jsonl", twice], "cba/y-v0", to=datasets)
     assert not (datasets / "cba" / "y-v0").exists()
     bad = tmp_path / "bad.jsonl"
     bad.write_text(read_recording(tmp_path / "a.jsonl").path.read_text().replace('"CartPole-v1"', '"evil:Env"', 1))
