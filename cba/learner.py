@@ -94,6 +94,13 @@ class CBAMixin:
         (1, 'cd')
     """
 
+    def __getattr__(self, name):
+        # only reached when normal lookup fails: a subclass that never called _cba_setup
+        if name in ("_options", "_demos", "_model", "method", "_autonomy"):
+            raise AttributeError(f"{type(self).__name__} has no CBA state: call self._cba_setup(policy, **options) "
+                                 f"in its __init__ (cba.CBAMixin)")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def _cba_setup(self, policy=DEFAULT_POLICY, **options):
         """Set the learner up with `cba.CBAOptions` (``policy`` and ``**options``, or a `CBAOptions`
         as ``policy``), validated once."""
@@ -223,6 +230,8 @@ class CBAMixin:
     def _check_action(self, action) -> int:
         if isinstance(action, bool) or not isinstance(action, numbers.Integral):
             raise ValueError(f"action must be an integer, got {action!r}")
+        if not -2**63 <= int(action) < 2**63:  # the classifiers take 64-bit labels
+            raise ValueError(f"action must fit in a 64-bit integer, got {action!r}")
         known = self._options.actions
         if known is not None and int(action) not in known:
             raise ValueError(f"action {action!r} is not one of the known actions {list(known)}")

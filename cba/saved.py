@@ -23,6 +23,7 @@ import functools
 import json
 import math
 import platform
+import re
 from pathlib import Path
 
 from .options import CLASSIFIER_NAMES
@@ -83,11 +84,14 @@ def _is_json(value, depth=0) -> bool:
 
 
 def _plain(value):
-    """Tuples as lists and dict keys as strings (what JSON makes of them), other values as they are."""
+    """Tuples as lists, dict keys as strings (what JSON makes of them) and numpy scalars as Python
+    numbers (``n_neighbors=np.int64(3)``); other values as they are."""
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value]
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
+    if type(value).__module__ == "numpy" and getattr(value, "ndim", None) == 0:  # a numpy scalar
+        return value.item()
     return value
 
 
@@ -176,6 +180,10 @@ def _policy_from_json(spec, field):
         if params.get("start_components") is not None:
             params["start_components"] = {int(k): v for k, v in params["start_components"].items()}
         return cls(**params)
+    if isinstance(params.get("class_weight"), dict):  # JSON made the classes (integer actions) strings
+        params = dict(params)
+        params["class_weight"] = {int(k) if re.fullmatch(r"-?\d+", k) else k: v
+                                  for k, v in params["class_weight"].items()}
     est = cls(**params)
     try:
         est._validate_params()  # scikit-learn's own parameter constraints, without fitting

@@ -39,6 +39,7 @@ from gymnasium.spaces.utils import flatdim, flatten
 from cba import Algorithm2, CBALearner, CBAMixin
 from cba.algorithm2 import STEP_SOURCES
 from cba.records import MAX_ABS_STATE
+from cba.saved import policy_to_json
 from wrappers.recording import RecordingWriter, check_writable
 
 __all__ = ["ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "discrete_columns",
@@ -68,6 +69,9 @@ def _check_learner(learner, options, actions, n_features):
     if known is not None and not set(known) <= set(actions):
         raise ValueError(f"ConfidenceBasedAutonomy: the learner's actions {list(known)} are not all actions of the "
                          f"env ({actions})")
+    if known is not None and set(actions) - set(known):  # the teacher's answers would be refused mid-session
+        raise ValueError(f"ConfidenceBasedAutonomy: the env's actions {sorted(set(actions) - set(known))} are not "
+                         f"among the learner's actions {list(known)}; give the learner actions={actions}")
     taught = sorted({d.action for d in learner.demonstrations} - set(actions))
     if taught:
         raise ValueError(f"ConfidenceBasedAutonomy: the learner was taught actions {taught}, which are not actions of "
@@ -131,7 +135,30 @@ def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
             return v
 
         return one_hot
-    return lambda obs: np.asarray(flatten(space, obs), dtype=np.float64).reshape(-1)
+    def flat(obs):
+        _check_parts(space, obs, owner)
+        return np.asarray(flatten(space, obs), dtype=np.float64).reshape(-1)
+
+    return flat
+
+
+def _check_parts(space, obs, owner):
+    """A Tuple/Dict observation has the space's parts (gymnasium's flatten would zip them silently
+    or fail with "zip() argument 2 is longer")."""
+    if isinstance(space, spaces.Tuple):
+        if not isinstance(obs, (tuple, list)) or len(obs) != len(space.spaces):
+            n = len(obs) if isinstance(obs, (tuple, list)) else "no"
+            raise ValueError(f"{owner}: observation {obs!r} does not fit {space}: it has {n} parts, the space "
+                             f"{len(space.spaces)}")
+        for sub, part in zip(space.spaces, obs):
+            _check_parts(sub, part, owner)
+    elif isinstance(space, spaces.Dict):
+        if not isinstance(obs, dict) or set(obs) != set(space.spaces):
+            keys = sorted(obs) if isinstance(obs, dict) else "none"
+            raise ValueError(f"{owner}: observation {obs!r} does not fit {space}: its keys are {keys}, the space's "
+                             f"{sorted(space.spaces)}")
+        for key, sub in space.spaces.items():
+            _check_parts(sub, obs[key], owner)
 
 
 def discrete_columns(space) -> tuple[int, ...]:
@@ -340,6 +367,10 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         else:
             _check_learner(learner, learner_options, actions, n_features)
         if record is not None:
+            try:  # a recording's header names the policy: one a file cannot name is refused now, not at reset
+                policy_to_json(learner.options.policy)
+            except ValueError as e:
+                raise ValueError(f"ConfidenceBasedAutonomy: cannot record this session: {e}") from None
             path = Path(record)
             if path.is_file() and path.stat().st_size > 0:  # a folder: check_writable says so
                 raise FileExistsError(f"{path} already exists; choose another path or resume it "
@@ -618,6 +649,26 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._rec_force = False
         self._frame += 1
         self._writer.write(rec)
+
+    def act(self, obs) -> int:
+        """The learned policy alone on an observation of the env, never asking: the observation is
+        flattened as the learner sees it (a Discrete one one-hot, a Tuple/Dict's parts joined), then
+        ``learner.act``. For judging the taught policy after teaching.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> from wrappers.teachers import FrozenLakeExpert, ScriptedTeacher
+            >>> env = ConfidenceBasedAutonomy(gym.make("FrozenLake-v1", is_slippery=False),
+            ...                               ScriptedTeacher(FrozenLakeExpert()), seed=0)
+            >>> obs, _ = env.reset(seed=0)
+            >>> for _ in range(12):
+            ...     obs, _, done, _, _ = env.step()
+            ...     if done:
+            ...         obs, _ = env.reset(seed=0)
+            >>> env.act(0) == FrozenLakeExpert()(0)   # square 0, not the flat one-hot state
+            True
+        """
+        return self.learner.act(self._flat(obs))
 
     def withdraw(self):
         """Take the last demonstration back out of the training set (the teacher pressed a wrong

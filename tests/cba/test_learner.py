@@ -867,3 +867,33 @@ def test_a_one_against_one_svm_is_refused_not_misread():
     with pytest.raises(ValueError, match=r"a column per pair of classes \(decision_function_shape='ovo'\)"):
         SklearnConfidenceClassifier(SVC(decision_function_shape="ovo")).fit(X, y)  # the classifier alone: at fit
     CBALearner(SVC()).fit(X, y)  # one-against-rest: one column per class
+
+
+def test_a_mixin_without_setup_says_so():
+    class Agent(CBAMixin):
+        def __init__(self):
+            pass
+
+    with pytest.raises(AttributeError, match="call self._cba_setup"):
+        Agent().decide([0.0])
+    with pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        Agent().nope
+
+
+@pytest.mark.parametrize("action", [2**63, -2**63 - 1, 10**20])
+def test_an_action_beyond_64_bits_is_refused(action):
+    with pytest.raises(ValueError, match="action must fit in a 64-bit integer"):
+        CBALearner().fit([[0.0], [1.0]], [0, action])
+
+
+def test_class_weight_and_numpy_parameters_survive_a_save():
+    """JSON makes class_weight's integer classes strings, and numpy scalars were "not plain JSON"."""
+    from sklearn.neighbors import KNeighborsClassifier
+
+    X = np.array([[0.0], [1.0], [2.0], [5.0], [6.0], [7.0]])
+    y = [0, 0, 0, 1, 1, 1]
+    for policy in (LogisticRegression(class_weight={0: 1, 1: 3}), KNeighborsClassifier(n_neighbors=np.int64(3))):
+        learner = CBALearner(policy, seed=0).fit(X, y)
+        again = CBALearner.load(json.loads(json.dumps(learner.to_dict())))
+        assert [again.decide(x) for x in X] == [learner.decide(x) for x in X]
+    assert again.options.policy.get_params()["n_neighbors"] == 3

@@ -629,3 +629,47 @@ def test_an_observation_space_without_values_is_named():
     with pytest.raises(ValueError, match=r"the observation space Box\(\[\], \[\], \(0,\), float32\) holds no "
                                          r"values to learn from"):
         ConfidenceBasedAutonomy(Empty())
+
+
+# -- what a new user of the API met (2026-12-18) ---------------------------------------------------
+
+def test_act_takes_the_envs_own_observation():
+    """``env.learner.act(obs)`` failed on a Discrete observation (a scalar, not the one-hot state);
+    ``env.act(obs)`` flattens it as the learner sees it."""
+    from wrappers.teachers import FrozenLakeExpert, ScriptedTeacher
+
+    env = ConfidenceBasedAutonomy(gym.make("FrozenLake-v1", is_slippery=False), ScriptedTeacher(FrozenLakeExpert()),
+                                  seed=0)
+    env.reset(seed=0)
+    for _ in range(30):
+        _, _, term, trunc, _ = env.step()
+        if term or trunc:
+            env.reset(seed=0)
+    assert env.act(0) == env.learner.act(np.eye(16)[0])
+    with pytest.raises(ValueError, match="state must be a flat vector"):
+        env.learner.act(0)
+
+
+def test_a_tuple_observation_with_the_wrong_parts_is_named():
+    from wrappers.autonomy import observation_flattener
+
+    flat = observation_flattener(spaces.Tuple((spaces.Discrete(3), spaces.Box(0.0, 1.0, (2,)))))
+    with pytest.raises(ValueError, match="it has 1 parts, the space 2"):
+        flat((1,))
+    with pytest.raises(ValueError, match="its keys are \\['a'\\], the space's \\['a', 'b'\\]"):
+        observation_flattener(spaces.Dict({"a": spaces.Discrete(2), "b": spaces.Box(0.0, 1.0, (1,))}))({"a": 1})
+
+
+def test_a_learner_that_does_not_know_every_action_of_the_env_is_refused_up_front():
+    with pytest.raises(ValueError, match=r"the env's actions \[2\] are not among the learner's actions \[0, 1\]"):
+        ConfidenceBasedAutonomy(gym.make("Acrobot-v1"), learner=CBALearner(actions=[0, 1]))
+
+
+def test_recording_a_policy_a_file_cannot_name_is_refused_when_the_wrapper_is_made(tmp_path):
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    with pytest.raises(ValueError, match="cannot record this session: cannot save a policy of class "
+                                         "sklearn.ensemble.*HistGradientBoostingClassifier"):
+        ConfidenceBasedAutonomy(gym.make("CartPole-v1"), policy=HistGradientBoostingClassifier(),
+                                record=tmp_path / "r.jsonl")
+    assert not (tmp_path / "r.jsonl").exists()
