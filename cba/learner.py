@@ -535,12 +535,13 @@ class CBAMixin:
         from sklearn.neighbors import KDTree
 
         tree = KDTree(X)
+        nearest = _Nearest(X)
         factor = cfg.distance_factor
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
         if cfg.demonstrated_familiar and factor is not None:  # a demonstrated state (d = 0) is familiar
-            dist = max(dist, DISTANCE_RESOLUTION * max(1.0, float(np.sqrt((X * X).sum(axis=1).max()))))
+            dist = max(dist, DISTANCE_RESOLUTION * max(1.0, math.sqrt(float(nearest.sq.max()))))
         train_conf = clf.classify(X)[1]
-        return _Model(clf, thresholds, single, _Nearest(X), dist, (float(train_conf.min()), float(train_conf.max())), n,
+        return _Model(clf, thresholds, single, nearest, dist, (float(train_conf.min()), float(train_conf.max())), n,
                       components)
 
     # -- persistence ------------------------------------------------------------------------

@@ -124,10 +124,11 @@ class CBAOptions:
     computation (1e-6 x the largest demonstrated state's norm, at least 1e-6), so a state at
     distance 0 from a demonstration passes the distance test. In a discrete task (one-hot states)
     every demonstrated state can have a twin (the same few squares shown again and again), the
-    mean nearest-neighbour distance is then 0, and so is
-    the paper's tau_dist: without the floor the agent asks "nothing like this" about the very
-    states it was shown. With ``distance_factor=0`` only demonstrated states are then familiar. False: the paper's tau_dist unchanged, as before 2026-12-18 (a saved
-    learner or recording that does not name this option gets False, so it replays as made)."""
+    mean nearest-neighbour distance is then 0, and so is the paper's tau_dist: without the floor
+    the agent asks "nothing like this" about the very states it was shown. With
+    ``distance_factor=0`` only demonstrated states are familiar. False: the paper's tau_dist
+    unchanged, as before 2026-12-18 (a saved learner or recording that does not name this option
+    gets False, so it replays as made)."""
 
     def __post_init__(self):
         set_ = object.__setattr__

@@ -167,9 +167,7 @@ def _check_output(path):
 
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):  # made when the results are written, as --plots' folder is
-        existing = parent
-        while not os.path.exists(existing):  # the nearest part of the path that exists
-            existing = os.path.dirname(existing)
+        existing = _nearest_existing(parent)
         if not os.path.isdir(existing):
             raise CLIError(f"--json: cannot write the results to {path}: {existing} is a file, not a folder")
         if not os.access(existing, os.W_OK):
@@ -190,6 +188,14 @@ def _check_output(path):
         raise CLIError(f"--json: {e}") from None
 
 
+def _nearest_existing(path):
+    """The nearest part of ``path`` (absolute) that exists: where a folder for it would be made."""
+    existing = os.path.abspath(path)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    return existing
+
+
 def _is_results(path):
     """Whether ``path`` holds what ``--json`` writes (an object with the run's config and runs)."""
     import json
@@ -208,9 +214,7 @@ def _check_plots(folder):
 
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise CLIError(f"--plots: {folder} is a file; give a folder for the figures")
-    existing = os.path.abspath(folder)
-    while not os.path.exists(existing):  # the nearest part of the path that exists
-        existing = os.path.dirname(existing)
+    existing = _nearest_existing(folder)
     if not os.path.isdir(existing) or not os.access(existing, os.W_OK):
         raise CLIError(f"--plots: cannot write the figures into {folder}")
 
@@ -223,7 +227,9 @@ def _check_export(folder, domain):
     try:
         import minari  # noqa: F401
     except ImportError:
-        raise CLIError("--export needs minari: pip install -e '.[minari]' in the cba-teach folder") from None
+        from wrappers.export import MINARI_INSTALL
+
+        raise CLIError(f"--export needs minari: {MINARI_INSTALL}") from None
     recordings = os.path.join(folder, "recordings")
     if os.path.isdir(recordings) and os.listdir(recordings):
         raise CLIError(f"--export: {recordings} already holds recordings; choose another folder")

@@ -102,8 +102,6 @@ def _evaluator(env_id, env_kwargs, episodes=None, segments=None):
         if episodes is not None:
             raise CLIError("--eval-episodes is for other envs; the highway is judged on --eval-segments")
         segments = 10 if segments is None else segments
-        if segments < 1:
-            raise CLIError("--eval-segments must be at least 1")
         config = dict(env_kwargs or {}) or None  # the session's road settings (features, noise, ...)
         return (partial(evaluate_segments, segments=segments, config=config),
                 partial(evaluate_segments, segments=segments, config=config, batched=True))

@@ -90,7 +90,6 @@ class ReplayApp(RoadApp):
         self.mismatches = 0
         self.first_mismatch = None
         self.finished = False
-        self._counts = Counter()
         self._lanes = Counter()
         self._recent = deque(maxlen=100)
         self.collisions = 0
@@ -198,11 +197,6 @@ class ReplayApp(RoadApp):
         if record.get("autonomy") is not None:
             self._autonomy = float(record["autonomy"])
         counted = record.get("counted_as")
-        for event in getattr(item, "events", ()) or ():  # an undo before this frame took one back
-            if event.get("type") == "withdraw" and self._counts.get(event.get("source"), 0) > 0:
-                self._counts[event["source"]] -= 1
-        if counted in ("initial", "requested", "corrective", "teacher"):
-            self._counts[counted] += 1
         info = record.get("info") if isinstance(record.get("info"), dict) else (item.info or {})
         self._count_episode(item, counted)
         if counted != "waiting" and record.get("action") is not None:
@@ -308,7 +302,7 @@ class ReplayApp(RoadApp):
 
         return StatusView(
             method=self.method_name, fps=self.record_fps * self.speed, frame=self.frames, phase=phase,
-            counts=self._demonstration_counts(), initial_target=0,
+            counts=self.replay.wrapper.learner.demonstration_counts(), initial_target=0,
             autonomous_share=(sum(self._recent) / len(self._recent)) if self._recent else None,
             recent=len(self._recent), confidence=num("confidence"), confidence_threshold=num("confidence_threshold"),
             boundary=d.get("boundary"), distance=num("distance"), distance_threshold=num("distance_threshold"),
@@ -319,14 +313,6 @@ class ReplayApp(RoadApp):
             episodes=None if self.highway else self.episode_stats(),
             speed=self.speed, total=self.total, pressed=self.pressed,
             message=self._message if self.finished else f"{self.mismatches} mismatches · {self._message}")
-
-    def _demonstration_counts(self) -> dict:
-        """The replayed learner's training set by source, as the live app showed it (undos and a
-        saved learner's demonstrations included); counted off the frames for a replay without one."""
-        learner = getattr(getattr(self.replay, "wrapper", None), "learner", None)
-        if learner is not None and hasattr(learner, "demonstration_counts"):
-            return learner.demonstration_counts()
-        return dict(self._counts)
 
     def _show(self) -> None:
         if not self.is_running:

@@ -293,8 +293,7 @@ def status_lines(view: StatusView) -> list[str]:
     if view.phase == "initial" or view.autonomous_share is None:
         share = ""  # nothing decided yet: the start is all yours
     elif asks:
-        share = "the agent acted —" if view.autonomous_share is None else (
-            f"the agent acted alone {100 * view.autonomous_share:.0f}% of the last {view.recent} steps")
+        share = f"the agent acted alone {100 * view.autonomous_share:.0f}% of the last {view.recent} steps"
     else:
         share = {"cd": "a key right after a wrong move corrects it",
                  "tg": f"press {view.keys} any time to show it"}.get(view.method, "")

@@ -64,6 +64,10 @@ INFO_FIELDS = ("source", "confidence", "distance", "confidence_threshold", "dist
 DATASET_ID = re.compile(r"^([A-Za-z0-9_-]+/)?[A-Za-z0-9_-]+-v\d+$")
 
 
+#: How minari is installed (cba-teach is on no package index: its extra, from the project's folder).
+MINARI_INSTALL = "pip install -e '.[minari]' in the cba-teach folder"
+
+
 class MinariMissing(ImportError):
     """Minari is not installed: ``pip install -e '.[minari]'`` in the project's folder."""
 
@@ -305,7 +309,7 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
         import minari
         from minari.data_collector import EpisodeBuffer
     except ImportError:
-        raise MinariMissing("exporting to Minari needs minari: pip install -e '.[minari]' in the cba-teach folder") from None
+        raise MinariMissing(f"exporting to Minari needs minari: {MINARI_INSTALL}") from None
     to = Path(to)
     target = to.joinpath(*dataset_id.split("/"))
     if target.exists():
