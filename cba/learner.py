@@ -63,6 +63,7 @@ class _Model:
     thresholds: np.ndarray | None  # per boundary (multiple), or None
     single: float | None  # fixed threshold (single), or None
     nearest: "_Nearest"
+    cells: "_Cells | None"  # with familiar_cells and discrete_features: the nearest per cell
     distance_threshold: float
     confidence_bounds: tuple[float, float]
     trained_on: int
@@ -79,10 +80,10 @@ class CBAMixin:
 
     The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
     ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
-    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``, ``demonstrated_familiar``).
-    The mixin gives any class the
-    learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`,
-    `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
+    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``,
+    ``demonstrated_familiar``, ``familiar_cells``, ``retrain_on_repeat``). The mixin gives any class the learner's API:
+    `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`, `save`/`restore`;
+    a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
 
     Example:
         >>> class Agent(CBAMixin):
@@ -172,8 +173,16 @@ class CBAMixin:
 
     @property
     def retrain_due(self) -> bool:
-        """True when ``retrain_every`` demonstrations have arrived since the model was trained."""
-        return len(self._demos) - self.trained_on >= self._options.retrain_every
+        """True when ``retrain_every`` demonstrations have arrived since the model was trained, or
+        (``retrain_on_repeat``) two of them have the same state."""
+        trained_on = self.trained_on
+        new = len(self._demos) - trained_on
+        if new >= self._options.retrain_every:
+            return True
+        if not (self._options.retrain_on_repeat and new >= 2):
+            return False
+        pending = self._demos[trained_on:]
+        return len({d.state for d in pending}) < len(pending)
 
     @property
     def trained_on(self) -> int:
@@ -273,7 +282,7 @@ class CBAMixin:
             return Decision(None, math.nan, None, math.inf, math.inf, 0.0, False, 0)
         a, c, b = model.classifier.classify(s[None, :])
         a, c, b = int(a[0]), float(c[0]), int(b[0])
-        dist = model.nearest.distance(s)
+        dist = model.nearest.distance(s) if model.cells is None else model.cells.distance(s)
         if model.thresholds is not None:
             tc = float(model.thresholds[b])
         elif model.single is not None:
@@ -281,7 +290,8 @@ class CBAMixin:
         else:
             tc = -math.inf
         tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
-        if not (c == c and dist < math.inf):  # NaN confidence, or a distance that overflowed
+        if not (c == c and (dist < math.inf or (model.cells is not None and not model.cells.seen(s)))):
+            # NaN confidence, or a distance that overflowed (inf is the distance of an unseen cell)
             raise ValueError(f"the policy's confidence ({c}) or distance ({dist}) for this state is not a finite "
                              f"number; state values must lie within +-{MAX_ABS_STATE:g}")
         return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)
@@ -494,7 +504,10 @@ class CBAMixin:
         cfg = self._options
         from .classifiers import make_classifier  # scikit-learn, on first use
 
-        clf = make_classifier(cfg.policy, seed=0, start_components=start, discrete_features=cfg.discrete_features)
+        cells = cfg.discrete_features
+        if cells and cfg.n_features is not None and len(cells) >= cfg.n_features:
+            cells = None  # every column discrete: nothing for the cell mixture's Gaussians
+        clf = make_classifier(cfg.policy, seed=0, start_components=start, discrete_features=cells)
         if fixed and hasattr(clf, "search") and hasattr(clf, "start_components"):  # a GMM: the counts as given
             clf.search = False
         return clf
@@ -540,9 +553,10 @@ class CBAMixin:
         dist = math.inf if factor is None else factor * mean_nearest_neighbour_distance(X, tree)
         if cfg.demonstrated_familiar and factor is not None:  # a demonstrated state (d = 0) is familiar
             dist = max(dist, DISTANCE_RESOLUTION * max(1.0, math.sqrt(float(nearest.sq.max()))))
+        cells = _Cells(X, cfg.discrete_features) if cfg.familiar_cells and cfg.discrete_features else None
         train_conf = clf.classify(X)[1]
-        return _Model(clf, thresholds, single, nearest, dist, (float(train_conf.min()), float(train_conf.max())), n,
-                      components)
+        bounds = (float(train_conf.min()), float(train_conf.max()))
+        return _Model(clf, thresholds, single, nearest, cells, dist, bounds, n, components)
 
     # -- persistence ------------------------------------------------------------------------
 
@@ -558,9 +572,10 @@ class CBAMixin:
     def options_from_config(config, where="", field="config") -> dict:
         """Constructor options from a saved ``config`` (`to_dict`, a recording's ``learner`` header):
         the policy decoded from the table of `cba.saved` (a file never names code; one that names
-        none gets ``"gmm"``, every learner's default until 2026-12-17), ``demonstrated_familiar``
-        False when the file does not name it (it came on 2026-12-18), keys this version does not
-        know dropped, and every value checked as the constructor checks it.
+        none gets ``"gmm"``, every learner's default until 2026-12-17), ``demonstrated_familiar``,
+        ``familiar_cells`` and ``retrain_on_repeat`` False when the file does not name them (they
+        came on 2026-12-18 and 2026-12-21), keys this version does not know dropped, and every value checked as the
+        constructor checks it.
 
         Raises:
             ValueError: a value the constructor would refuse; the message starts with ``where``
@@ -569,7 +584,9 @@ class CBAMixin:
 
         Example:
             >>> CBAMixin.options_from_config({"policy": "random-forest", "method": "cd", "future_option": 1})
-            {'policy': 'random-forest', 'method': 'cd', 'demonstrated_familiar': False}
+            ... # doctest: +NORMALIZE_WHITESPACE
+            {'policy': 'random-forest', 'method': 'cd', 'demonstrated_familiar': False, 'familiar_cells': False,
+             'retrain_on_repeat': False}
             >>> CBAMixin.options_from_config({"method": "cd"})["policy"]
             'gmm'
         """
@@ -580,6 +597,8 @@ class CBAMixin:
         out = {k: v for k, v in config.items() if k in OPTION_NAMES}
         # a file written before the option existed decided without it
         out.setdefault("demonstrated_familiar", False)
+        out.setdefault("familiar_cells", False)
+        out.setdefault("retrain_on_repeat", False)
         # a file that names no policy was written when the mixture was every learner's default
         out["policy"] = policy_from_json(out["policy"], where, f"{field}.policy") if "policy" in out else PAPER_POLICY
         try:
@@ -639,6 +658,28 @@ class _Nearest:
     def distance(self, s) -> float:
         d2 = self.sq - 2.0 * (self.X @ s) + float(s @ s)
         return math.sqrt(max(float(d2.min()), 0.0))
+
+
+class _Cells:
+    """The nearest demonstration among those with the state's discrete values (``familiar_cells``):
+    one `_Nearest` per cell, inf for a cell no demonstration has."""
+
+    def __init__(self, X, columns):
+        self.columns = np.array(columns, dtype=np.intp)
+        keys = X[:, self.columns] + 0.0  # -0.0 and 0.0 are one value
+        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        inverse = np.asarray(inverse).reshape(-1)
+        self.table = {self.key_of(X[i]): _Nearest(X[inverse == k]) for k, i in enumerate(first)}
+
+    def key_of(self, s) -> bytes:
+        return np.ascontiguousarray(s[self.columns] + 0.0).tobytes()
+
+    def seen(self, s) -> bool:
+        return self.key_of(s) in self.table
+
+    def distance(self, s) -> float:
+        nearest = self.table.get(self.key_of(s))
+        return math.inf if nearest is None else nearest.distance(s)
 
 
 def _set_seed(clf, seed):

@@ -91,7 +91,8 @@ class CBAOptions:
     10 for ``"extra-trees"`` and ``"random-forest"``, 3 (the paper's) for every other policy
     (`DEFAULT_DISTANCE_FACTORS`); None for the methods without a distance test."""
     retrain_every: int = 10
-    """Retrain after this many new demonstrations (section 6.1 uses 10)."""
+    """Retrain after this many new demonstrations (section 6.1 uses 10), or sooner with
+    ``retrain_on_repeat``."""
     auto_retrain: bool = True
     """Retrain inside `demonstrate`/`correct` when due; False: the caller runs `retrain` (a thread)."""
     autonomy: float = 0.5
@@ -111,9 +112,10 @@ class CBAOptions:
     """The state's length; None: set by the first state."""
     discrete_features: object = None
     """Column indices of the state that are discrete (e.g. the highway's lane, column 0), or None.
-    With ``policy="gmm"`` they select a cell, and the policy is one mixture per (cell, action) on
-    the other columns (`cba.CellGaussianMixtureClassifier`); the other named classifiers take
-    them as ordinary columns."""
+    With ``policy="gmm"`` and some other columns they select a cell, and the policy is one mixture
+    per (cell, action) on the other columns (`cba.CellGaussianMixtureClassifier`); the other named
+    classifiers take them as ordinary columns. With ``familiar_cells`` the distance test uses the
+    cells too."""
     seed: int = 0
     """Makes every retrain deterministic (with the number of demonstrations)."""
     warm_start: bool = True
@@ -129,6 +131,24 @@ class CBAOptions:
     ``distance_factor=0`` only demonstrated states are familiar. False: the paper's tau_dist
     unchanged, as before 2026-12-18 (a saved learner or recording that does not name this option
     gets False, so it replays as made)."""
+    retrain_on_repeat: bool = True
+    """A state demonstrated twice since the last retrain makes the retrain due at once, whatever
+    ``retrain_every`` says: the agent asked again (or was corrected again) where the model in
+    force does not know the answer yet. In a discrete task the same square comes back long before
+    ten new demonstrations have arrived (on Taxi the agent asked six times at one square, and on
+    CliffWalking it walked into the wall ten times after its correction). The states of continuous
+    tasks do not repeat exactly, so nothing changes there; nor in the initial phase, which ends
+    with one retrain. False: after ``retrain_every`` only, as before 2026-12-21 (a saved learner
+    or recording that does not name this option gets False)."""
+    familiar_cells: bool = True
+    """With ``discrete_features``, the distance test measures the distance to the demonstrations
+    that share the state's discrete values (its cell), and a state whose cell no demonstration has
+    is unfamiliar (distance inf). In a discrete task (one-hot states, `wrappers` passes their
+    columns) every unseen square is sqrt(2) from every demonstration, so the paper's distance
+    cannot tell it from a seen one; with this option the agent asks on each square it has not been
+    shown. tau_dist is unchanged (the mean nearest-neighbour distance over all demonstrations).
+    No effect without ``discrete_features``. False: the paper's distance, as before 2026-12-21 (a
+    saved learner or recording that does not name this option gets False)."""
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -175,6 +195,10 @@ class CBAOptions:
             raise ValueError(f"warm_start must be True or False, got {self.warm_start!r}")
         if not isinstance(self.demonstrated_familiar, bool):
             raise ValueError(f"demonstrated_familiar must be True or False, got {self.demonstrated_familiar!r}")
+        if not isinstance(self.retrain_on_repeat, bool):
+            raise ValueError(f"retrain_on_repeat must be True or False, got {self.retrain_on_repeat!r}")
+        if not isinstance(self.familiar_cells, bool):
+            raise ValueError(f"familiar_cells must be True or False, got {self.familiar_cells!r}")
         if not (_real(self.autonomy) and 0.0 <= self.autonomy <= 1.0):
             raise ValueError(f"autonomy must be a number in [0, 1], got {self.autonomy!r}")
         if isinstance(self.holdout, str) and self.holdout == OUT_OF_BAG:

@@ -36,7 +36,8 @@ class Decision:
     boundary: int | None
     """The decision boundary db with the highest confidence for the query (e.g. a Gaussian component)."""
     distance: float
-    """Euclidean distance from the state to the nearest demonstrated state (inf with no data)."""
+    """Euclidean distance from the state to the nearest demonstrated state (inf with no data); with
+    ``familiar_cells``, to the nearest of those with the state's discrete values (inf if none)."""
     confidence_threshold: float
     """tau_conf of `boundary` as applied (after the autonomy knob); -inf when the test is off."""
     distance_threshold: float

@@ -162,18 +162,22 @@ def _check_parts(space, obs, owner):
 
 
 def discrete_columns(space) -> tuple[int, ...]:
-    """The columns of the flat observation that come from the ``Discrete`` parts of a
-    ``Tuple``/``Dict`` observation space (their one-hot columns), in `observation_flattener`'s
-    order; empty for any other space. The wrapper passes them to its learner as
-    ``discrete_features`` when some columns are not discrete.
+    """The columns of the flat observation that come from ``Discrete`` spaces (their one-hot
+    columns): all of a ``Discrete`` observation, those of the ``Discrete`` parts of a
+    ``Tuple``/``Dict``, in `observation_flattener`'s order; empty for a ``Box``. The wrapper passes
+    them to its learner as ``discrete_features``: a state of a cell (a combination of their values)
+    that no demonstration has is unfamiliar (`cba.CBAOptions.familiar_cells`), and with
+    ``policy="gmm"`` and some continuous columns they select the cell mixture.
 
     Example:
         >>> from gymnasium import spaces
         >>> discrete_columns(spaces.Tuple((spaces.Discrete(3), spaces.Box(0, 1, (2,)))))
         (0, 1, 2)
-        >>> discrete_columns(spaces.Box(0, 1, (4,)))
-        ()
+        >>> discrete_columns(spaces.Discrete(4)), discrete_columns(spaces.Box(0, 1, (4,)))
+        ((0, 1, 2, 3), ())
     """
+    if isinstance(space, spaces.Discrete):
+        return tuple(range(flatdim(space)))
     if not isinstance(space, (spaces.Tuple, spaces.Dict)):
         return ()
     out, offset = [], 0
@@ -361,7 +365,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             options.setdefault("actions", actions)
             options.setdefault("n_features", n_features)
             discrete = discrete_columns(env.observation_space)
-            if "discrete_features" not in options and discrete and len(discrete) < n_features:
+            if "discrete_features" not in options and discrete:
                 options["discrete_features"] = discrete
             learner = CBALearner(**options)
         else:

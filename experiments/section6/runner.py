@@ -73,8 +73,8 @@ def learner_options(method, config, threshold=None) -> dict:
     if method not in METHOD_NAMES:
         raise ValueError(f"unknown method {method!r}; expected one of {METHOD_NAMES}")
     opts = dict(retrain_every=config.retrain_every, actions=3)
-    if config.discrete_features:
-        opts["discrete_features"] = config.discrete_features
+    if config.discrete_features:  # the lane cells are the mixture's; the distance stays the paper's
+        opts.update(discrete_features=config.discrete_features, familiar_cells=False)
     if method == "ce_s":
         if threshold is None:
             raise ValueError("ce_s needs a fixed confidence threshold")

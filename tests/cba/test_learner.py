@@ -619,6 +619,80 @@ def test_a_file_without_demonstrated_familiar_decides_as_it_was_made():
         CBALearner(demonstrated_familiar=1)
 
 
+def test_a_state_of_a_cell_no_demonstration_has_is_unfamiliar():
+    """With ``discrete_features`` (``familiar_cells``, the default) the distance is to the
+    demonstrations with the state's discrete values: inf for a cell none has, even where the
+    paper's distance (over all columns) is small; within a cell the other columns count."""
+    X = np.eye(5)[[0, 1, 2, 3]]  # four one-hot squares, each once: tau_dist = 10 sqrt(2)
+    y = [0, 1, 0, 1]
+    paper = CBALearner(seed=0, discrete_features=range(5), familiar_cells=False).fit(X, y)
+    cells = CBALearner(seed=0, discrete_features=range(5)).fit(X, y)
+    unseen = np.eye(5)[4]
+    assert paper.decide(unseen).familiar and paper.decide(unseen).distance == pytest.approx(math.sqrt(2))
+    d = cells.decide(unseen)
+    assert d.distance == math.inf and not d.familiar and d.asks
+    assert all(cells.decide(x).familiar and cells.decide(x).distance == 0.0 for x in X)
+    assert cells.thresholds["distance"] == paper.thresholds["distance"]  # tau_dist is the paper's
+    # mixed: a lane column beside a continuous one; -0.0 is the cell of 0.0
+    rng = np.random.default_rng(0)
+    lane = rng.integers(0, 3, 300).astype(float)
+    Xm = np.c_[lane, rng.normal(size=300)]
+    ym = (Xm[:, 1] > 0).astype(int)
+    mixed = CBALearner(seed=0, discrete_features=[0]).fit(Xm, ym)
+    assert not mixed.decide([3.0, 0.0]).familiar and mixed.decide([3.0, 0.0]).distance == math.inf
+    near = Xm[lane == 1][0] + [0.0, 0.01]
+    assert mixed.decide(near).distance == pytest.approx(
+        np.abs(Xm[lane == 1][:, 1] - near[1]).min())  # the nearest of its own lane
+    assert mixed.decide([-0.0, 0.1]).distance == mixed.decide([0.0, 0.1]).distance < math.inf
+    # without discrete_features nothing changes; a file without the option keeps the paper's distance
+    assert CBALearner(seed=0).fit(X, y).decide(unseen).familiar
+    old = cells.to_dict()
+    del old["config"]["familiar_cells"]
+    before = CBALearner.load(old)
+    assert not before.options.familiar_cells and before.decide(unseen).familiar
+    assert CBALearner.load(cells.to_dict()).decide(unseen).distance == math.inf
+    with pytest.raises(ValueError, match="familiar_cells must be True or False"):
+        CBALearner(familiar_cells="yes")
+
+
+def test_a_state_shown_twice_since_the_last_retrain_retrains_at_once():
+    """``retrain_on_repeat`` (the default): the agent asked again where its model did not know the
+    answer yet (Taxi: six requests at one square while the answer waited for the tenth
+    demonstration); the second demonstration of a state makes the retrain due. Different states
+    wait for ``retrain_every``; a file without the option keeps the old rule."""
+    X = np.eye(5)[[0, 1, 2, 3] * 3]
+    y = [0, 1, 0, 1] * 3
+    new_square = np.eye(5)[4]
+    learner = CBALearner(seed=0).fit(X, y)
+    assert learner.trained_on == 12 and learner.act(new_square) != 2  # it knows no action 2 yet
+    learner.demonstrate(new_square, 2)  # a square it was never shown
+    assert not learner.retrain_due and learner.trained_on == 12
+    learner.demonstrate(np.eye(5)[1], 1)  # another square: still waiting
+    assert not learner.retrain_due and learner.trained_on == 12
+    learner.demonstrate(new_square, 2)  # asked there again: the answer reaches the model now
+    assert learner.trained_on == 15 and learner.act(new_square) == 2
+    old = CBALearner(seed=0, retrain_on_repeat=False).fit(X, y)
+    for _ in range(3):
+        old.demonstrate(new_square, 2)
+    assert old.trained_on == 12 and not old.retrain_due and old.act(new_square) != 2
+    config = learner.to_dict()["config"]
+    del config["retrain_on_repeat"]
+    assert CBAMixin.options_from_config(config)["retrain_on_repeat"] is False
+    with pytest.raises(ValueError, match="retrain_on_repeat must be True or False"):
+        CBALearner(retrain_on_repeat=None)
+
+
+def test_every_column_discrete_leaves_the_gmm_its_plain_mixture():
+    """The cell mixture needs a continuous column: with every column discrete the GMM is the
+    pooled one (it failed at the first retrain), and the cells still drive the distance test."""
+    from cba.classifiers import GaussianMixtureClassifier
+
+    X = np.repeat(np.eye(3), 10, axis=0)
+    learner = CBALearner("gmm", seed=0, discrete_features=[0, 1, 2]).fit(X, np.repeat([0, 1, 2], 10))
+    assert type(learner.model.classifier) is GaussianMixtureClassifier
+    assert [learner.act(x) for x in np.eye(3)] == [0, 1, 2]
+
+
 # -- scikit-learn classifiers plugged in by instance -------------------------------------------------------
 
 @pytest.mark.parametrize("estimator", [LogisticRegression(), KNeighborsClassifier(5), RidgeClassifier()],

@@ -349,11 +349,11 @@ def test_a_discrete_observation_that_is_not_a_state_is_refused(obs):
     assert observation_flattener(spaces.Discrete(4))(np.int64(3)).tolist() == [0.0, 0.0, 0.0, 1.0]
 
 
-@pytest.mark.parametrize("space,discrete", [(OBS_SPACES[0][0], None), (OBS_SPACES[1][0], None),
+@pytest.mark.parametrize("space,discrete", [(OBS_SPACES[0][0], None), (OBS_SPACES[1][0], (0, 1, 2, 3)),
                                             (OBS_SPACES[3][0], (2, 3, 4)), (OBS_SPACES[4][0], (1, 2))])
 def test_discrete_parts_of_a_tuple_or_dict_become_the_learners_discrete_features(space, discrete):
-    """A Discrete part's one-hot columns select the GMM's cell; a space that is all Discrete (or
-    all Box) has none, and an explicit option wins."""
+    """A Discrete space's or part's one-hot columns are the learner's discrete features (the cells
+    of the distance test and of the GMM); a Box has none, and an explicit option wins."""
     obs_fn = dict((id(sp), fn) for sp, fn, _ in OBS_SPACES)[id(space)]
     env = make("cba", env=FakeEnv(observation_space=space, obs_fn=obs_fn))
     assert env.learner.options.discrete_features == discrete
@@ -367,8 +367,10 @@ def test_discrete_parts_of_a_tuple_or_dict_become_the_learners_discrete_features
 def test_check_env_passes(space):
     space.seed(0)
     sample = space.sample()
+    # the checker steps from the same seeded reset twice and wants the same info; this env shows one
+    # state only, and a learner that retrains on a repeated state (the default) has learned between
     env = make("cba", ScriptedTeacher(lambda obs: 1),
-               env=FakeEnv(observation_space=space, obs_fn=lambda e: copy.deepcopy(sample)))
+               env=FakeEnv(observation_space=space, obs_fn=lambda e: copy.deepcopy(sample)), retrain_on_repeat=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(env)
@@ -673,3 +675,20 @@ def test_recording_a_policy_a_file_cannot_name_is_refused_when_the_wrapper_is_ma
         ConfidenceBasedAutonomy(gym.make("CartPole-v1"), policy=HistGradientBoostingClassifier(),
                                 record=tmp_path / "r.jsonl")
     assert not (tmp_path / "r.jsonl").exists()
+
+
+def test_a_discrete_task_asks_on_every_square_it_was_not_shown():
+    """One-hot squares are all sqrt(2) apart, so the paper's distance test calls an unseen square
+    familiar once tau_dist exceeds sqrt(2); with the wrapper's discrete features (familiar_cells)
+    each unseen square is unfamiliar, each shown one familiar."""
+    space = spaces.Discrete(6)
+    seen = [0, 1, 2]
+    for cells, unseen_familiar in ((True, False), (False, True)):
+        env = make("cba", env=FakeEnv(observation_space=space, obs_fn=lambda e: 0), familiar_cells=cells)
+        env.learner.fit(np.eye(6)[seen], [0, 1, 0])  # three squares, one each: tau_dist = 10 sqrt(2)
+        flat = wrappers.autonomy.observation_flattener(space)
+        decisions = {s: env.learner.decide(flat(s)) for s in range(6)}
+        assert all(decisions[s].familiar for s in seen)
+        assert all(decisions[s].familiar == unseen_familiar for s in range(3, 6))
+        if cells:
+            assert all(decisions[s].distance == math.inf for s in range(3, 6))

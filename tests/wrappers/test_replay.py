@@ -431,12 +431,13 @@ def test_a_session_whose_env_gave_a_nan_replays_and_resumes(tmp_path):
                     refused += 1
                     assert isinstance(e, ValueError) and "NaN" in str(e) and e.result[4]["cba"]["action"] in (0, 1)
                     break
+        demonstrations = env.learner.demonstrations
         env.close()
-        assert refused == 3
+        assert refused == 3 and 0 < len(demonstrations) <= 15
         result = check_recording(path)
         assert (result.frames_checked, result.mismatches, result.detail) == (15, 0, None)
         again = resume(path)
-        assert len(again.learner.demonstrations) == 15
+        assert again.learner.demonstrations == demonstrations
         again.reset(seed=9)
         again.step()
         again.close()
