@@ -638,7 +638,9 @@ def test_discrete_features_reach_every_methods_learner():
     config = ExperimentConfig(discrete_features=[0])
     assert config.discrete_features == (0,) and config.to_dict()["discrete_features"] == [0]
     for method in ("tg", "ce_m", "cd", "cba", "dagger"):
-        assert learner_options(method, config)["discrete_features"] == (0,)
+        opts = learner_options(method, config)
+        # the lane cells are the mixture's; the distance test stays the paper's (over all columns)
+        assert opts["discrete_features"] == (0,) and opts["familiar_cells"] is False
     assert "discrete_features" not in learner_options("cba", ExperimentConfig())
     for bad in ((4,), (0, 0), "0", (0, 1, 2, 3), (True,)):
         with pytest.raises(ValueError, match="discrete_features"):
