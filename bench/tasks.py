@@ -125,16 +125,17 @@ TASKS = {t.name: t for t in (
 EXTRA_TASKS = {t.name: t for t in (
     Task("highway-ahead", "cba/PaperHighway-v0", {"features": "ahead"}, budget=1000, eval_every=100,
          max_steps=15_000),
+    Task("taxi", "Taxi-v4", budget=1500, eval_every=20, max_steps=60_000),
 )}
 #: The names of the highway's tasks (their rows hold the final collisions and lane TV).
 HIGHWAY_TASKS = tuple(t.name for t in (*TASKS.values(), *EXTRA_TASKS.values()) if t.highway)
 
 
 def _experts():
-    from wrappers.teachers import FrozenLakeExpert, acrobot_expert, cartpole_expert, mountaincar_expert
+    from wrappers.teachers import FrozenLakeExpert, TaxiExpert, acrobot_expert, cartpole_expert, mountaincar_expert
 
     return {"cartpole": lambda: cartpole_expert, "mountaincar": lambda: mountaincar_expert,
-            "acrobot": lambda: acrobot_expert, "frozenlake": FrozenLakeExpert}
+            "acrobot": lambda: acrobot_expert, "frozenlake": FrozenLakeExpert, "taxi": TaxiExpert}
 
 
 def highway_domain(task=None):

@@ -2,7 +2,7 @@
 
 - `ConfidenceBasedAutonomy`: the wrapper (each `step` is one time step of Algorithm 2).
 - `ScriptedTeacher`, `ReplayTeacher`, `cartpole_expert`, `mountaincar_expert`, `acrobot_expert`,
-  `FrozenLakeExpert`, `HighwayLaneExpert`: teachers (`wrappers.teachers`).
+  `FrozenLakeExpert`, `TaxiExpert`, `HighwayLaneExpert`: teachers (`wrappers.teachers`).
 - `recording` (the JSON Lines format) and `replay` (`Replay`, `check_recording`, `resume`).
 - `envs`: what teaching any registered env by keyboard needs (action names, the terminal's render
   mode, seeded evaluation episodes); imported on use.
@@ -33,11 +33,12 @@ from wrappers import recording, replay  # noqa: E402
 from wrappers.autonomy import STEP_SOURCES, ConfidenceBasedAutonomy, ObservationRefused  # noqa: E402
 from wrappers.replay import Replay, ReplayResult, ReplayStep, check_recording, resume  # noqa: E402
 from wrappers.teachers import (FrozenLakeExpert, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher,  # noqa: E402
-                               Teacher, acrobot_expert, cartpole_expert, mountaincar_expert)
+                               TaxiExpert, Teacher, acrobot_expert, cartpole_expert, mountaincar_expert)
 
 __all__ = ["ENV_ID", "HIGHWAY_FEATURES", "ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "Teacher", "ScriptedTeacher", "ReplayTeacher",
            "HighwayLaneExpert", "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert",
-           "recording", "replay", "Replay", "ReplayStep", "ReplayResult", "check_recording", "resume", "highway"]
+           "TaxiExpert", "recording", "replay", "Replay", "ReplayStep", "ReplayResult", "check_recording", "resume",
+           "highway"]
 
 
 def __getattr__(name):

@@ -15,7 +15,7 @@ Inside:
 - `ScriptedTeacher`: turns an expert ``policy(obs) -> action`` into a teacher that answers
   requests and corrects the agent's autonomous actions where they differ from its own;
 - the experts `cartpole_expert`, `mountaincar_expert`, `acrobot_expert`, `FrozenLakeExpert`
-  (``is_slippery=False``) and `HighwayLaneExpert` (lateral actions of highway-env's
+  (``is_slippery=False``), `TaxiExpert` and `HighwayLaneExpert` (lateral actions of highway-env's
   ``highway-v0``/``highway-fast-v0`` with the Kinematics observation); each Gymnasium expert's
   docstring gives its mean return over the 20 seeded episodes ``bench/tasks.py`` judges with
   (seeds 10000-10019);
@@ -38,7 +38,8 @@ import numpy as np
 from wrappers.recording import read_recording
 
 __all__ = ["Teacher", "Driver", "is_mistake", "as_driver", "PolicyDriver", "ScriptedTeacher", "ReplayTeacher",
-           "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert", "HighwayLaneExpert"]
+           "cartpole_expert", "mountaincar_expert", "acrobot_expert", "FrozenLakeExpert", "TaxiExpert",
+           "HighwayLaneExpert"]
 
 
 @runtime_checkable
@@ -300,6 +301,68 @@ class FrozenLakeExpert:
         if not 0 <= s < len(self.policy):
             raise ValueError(f"FrozenLakeExpert: state {obs!r} is not a tile of the {len(self.desc)}x"
                              f"{len(self.desc[0])} map")
+        return self.policy[s]
+
+
+class TaxiExpert:
+    """Taxi-v4 (Gymnasium's Taxi, deterministic by default): a shortest way to pick the passenger up
+    and drop them at the destination.
+
+    Each state's number of steps to the successful drop-off is computed from the env's transition
+    table (``env.unwrapped.P``; Bellman-Ford over its 500 states); the action is the first of SOUTH
+    (0), NORTH (1), EAST (2), WEST (3), PICKUP (4), DROPOFF (5) that moves one step nearer (0 where
+    no step does: a terminal state). Mean return over the 20 seeded episodes (seeds 10000-10019):
+    8.5 (between 4 and 15 each: +20 for the drop-off, -1 per step).
+
+    Args:
+        P: the transition table ``{state: {action: [(p, next, reward, terminated)]}}`` of a
+            deterministic Taxi (one outcome per action); default: that of ``Taxi-v4``.
+
+    Example:
+        >>> expert = TaxiExpert()
+        >>> expert(328)     # taxi at (3, 1), passenger at Y (4, 0): walls on the way, so go north
+        1
+    """
+
+    ACTIONS = ("south", "north", "east", "west", "pickup", "dropoff")
+
+    def __init__(self, P=None):
+        if P is None:
+            import gymnasium as gym
+
+            env = gym.make("Taxi-v4")
+            P = env.unwrapped.P
+            env.close()
+        try:
+            n = len(P)
+            moves = [[P[s][a] for a in range(len(self.ACTIONS))] for s in range(n)]
+            if not all(len(outcomes) == 1 for row in moves for outcomes in row):
+                raise ValueError("TaxiExpert: P must be deterministic (one outcome per state and action)")
+            nxt = np.array([[int(o[0][1]) for o in row] for row in moves])
+            done = np.array([[bool(o[0][3]) for o in row] for row in moves])
+        except (TypeError, KeyError, IndexError) as e:
+            raise ValueError(f"TaxiExpert: P must be Taxi's transition table {{state: {{action: [(p, next, "
+                             f"reward, terminated)]}}}} with actions 0-5, got {type(P).__name__} ({e})") from None
+        dist = np.full(n, np.inf)
+        for _ in range(n):  # Bellman-Ford: each pass settles one more step
+            cost = np.where(done, 1.0, 1.0 + dist[nxt])
+            new = np.minimum(dist, cost.min(axis=1))
+            if np.array_equal(new, dist):
+                break
+            dist = new
+        cost = np.where(done, 1.0, 1.0 + dist[nxt])
+        self.policy = tuple(int(np.argmax(c == c.min())) if np.isfinite(c.min()) else 0 for c in cost)
+        """The action of each state (Taxi's encoded state, the env's observation)."""
+        self.steps = tuple(float(d) for d in dist)
+        """Steps to the drop-off from each state (inf where there is none)."""
+
+    def __call__(self, obs, info=None) -> int:
+        try:
+            s = int(obs)
+        except (TypeError, ValueError):
+            s = -1
+        if not 0 <= s < len(self.policy) or s != obs:
+            raise ValueError(f"TaxiExpert: {obs!r} is not one of Taxi's {len(self.policy)} states")
         return self.policy[s]
 
 

@@ -12,7 +12,7 @@ import wrappers.teachers
 from wrappers.recording import RecordingWriter
 from wrappers import (ConfidenceBasedAutonomy, HighwayLaneExpert, ReplayTeacher, ScriptedTeacher, Teacher,
                       cartpole_expert, mountaincar_expert)
-from wrappers.teachers import FrozenLakeExpert, acrobot_expert
+from wrappers.teachers import FrozenLakeExpert, TaxiExpert, acrobot_expert
 
 
 def run(env_id, policy, seed, **make):
@@ -71,6 +71,34 @@ def test_frozenlake_expert_avoids_holes_on_a_small_map():
     # H G        2 3: from 0 the only way is right, then down
     expert = FrozenLakeExpert(["SF", "HG"])
     assert (expert(0), expert(1)) == (2, 1)
+
+
+def test_taxi_expert_delivers_by_a_shortest_way():
+    """On the 20 evaluation seeds: every episode ends with the drop-off, its return is 20 - steps + 1
+    with steps the expert's own count from the start, and the mean is its docstring's 8.5."""
+    env = gym.make("Taxi-v4")
+    expert = TaxiExpert()
+    returns = []
+    for seed in range(10_000, 10_020):
+        obs, _ = env.reset(seed=seed)
+        steps, ret, done, terminated = expert.steps[obs], 0.0, False, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(expert(obs))
+            ret, done = ret + r, terminated or truncated
+        assert terminated and ret == 21 - steps
+        returns.append(ret)
+    assert np.mean(returns) == 8.5
+
+
+def test_taxi_expert_rejects_what_is_not_a_taxi_state_or_table():
+    expert = TaxiExpert()
+    for bad in (500, -1, 1.5, "x", None):
+        with pytest.raises(ValueError, match="not one of Taxi's 500 states"):
+            expert(bad)
+    with pytest.raises(ValueError, match="TaxiExpert: P must be"):
+        TaxiExpert({0: {0: [(1.0, 0, -1, False)]}})
+    with pytest.raises(ValueError, match="deterministic"):
+        TaxiExpert(gym.make("Taxi-v4", is_rainy=True).unwrapped.P)
 
 
 @pytest.mark.parametrize("obs,expected", [
