@@ -27,7 +27,9 @@ the total-variation distance of the lane preference to the teacher's), 100 - its
 the teacher. "Expert level" is a mean return of at least the expert's minus 5% of its magnitude
 (95% of it for a positive return; for MountainCar's and Acrobot's negative returns, 5% more steps).
 ``--tasks highway-ahead`` (`EXTRA_TASKS`, not part of ``all``) is the highway with its distance
-features ahead (``features="ahead"``, not the paper's), teacher and segments included.
+features ahead (``features="ahead"``, not the paper's), teacher and segments included; ``--tasks
+taxi`` (also extra: the trees on its 500 one-hot columns retrain slowly) is Taxi-v4 with
+`wrappers.teachers.TaxiExpert`.
 
 Run on 2 worker processes by default (one BLAS thread each). The table gives, per task and method
 over the seeds, how many runs reached expert level, the labels they needed (mean +- standard
@@ -121,7 +123,8 @@ TASKS = {t.name: t for t in (
     Task("highway", "cba/PaperHighway-v0", budget=1000, eval_every=100, max_steps=15_000),
 )}
 #: Tasks ``--tasks`` names but ``all`` leaves out: the highway with its distance features ahead
-#: (``features="ahead"``, `docs/highway.md`; not the paper's), with the highway's budgets.
+#: (``features="ahead"``, `docs/highway.md`; not the paper's), with the highway's budgets; Taxi
+#: (a 500-square discrete task; a run takes minutes, behavioural cloning's most).
 EXTRA_TASKS = {t.name: t for t in (
     Task("highway-ahead", "cba/PaperHighway-v0", {"features": "ahead"}, budget=1000, eval_every=100,
          max_steps=15_000),

@@ -194,3 +194,14 @@ def test_a_quick_run_of_the_highway_with_its_features_ahead():
     assert row["task"] == "highway-ahead" and set(row["final"]) == {"collision_percent", "collision_ci95",
                                                                       "lane_preference", "tv_distance"}
     assert result["summary"][0]["collision_percent"] == row["final"]["collision_percent"]
+
+
+def test_taxi_is_named_but_not_part_of_all_and_runs_quickly():
+    assert "taxi" not in tasks.TASKS and not tasks.EXTRA_TASKS["taxi"].highway
+    out = _run("--quick", "--json", "--tasks", "taxi", "--methods", "bc,cba", "--seeds", "0", "--workers", "1")
+    assert out.returncode == 0, out.stderr[-3000:]
+    result = json.loads(out.stdout)
+    assert [t["name"] for t in result["tasks"]] == ["taxi"]
+    rows = {r["method"]: r for r in result["rows"]}
+    assert set(rows) == {"bc", "cba"} and rows["bc"]["expert_return"] > 0  # the expert delivers (3 episodes)
+    assert all(0 < r["labels"] <= 30 for r in rows.values())  # --quick: a budget of 30 labels
