@@ -81,9 +81,9 @@ class CBAMixin:
     The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
     ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
     ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``,
-    ``demonstrated_familiar``, ``familiar_cells``, ``retrain_on_repeat``). The mixin gives any class the learner's API:
-    `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`, `retrain`, `save`/`restore`;
-    a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
+    ``demonstrated_familiar``, ``familiar_cells``, ``retrain_on_repeat``). The mixin gives any
+    class the learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`,
+    `retrain`, `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
 
     Example:
         >>> class Agent(CBAMixin):
@@ -574,8 +574,8 @@ class CBAMixin:
         the policy decoded from the table of `cba.saved` (a file never names code; one that names
         none gets ``"gmm"``, every learner's default until 2026-12-17), ``demonstrated_familiar``,
         ``familiar_cells`` and ``retrain_on_repeat`` False when the file does not name them (they
-        came on 2026-12-18 and 2026-12-21), keys this version does not know dropped, and every value checked as the
-        constructor checks it.
+        came on 2026-12-18 and 2026-12-21), keys this version does not know dropped, and every
+        value checked as the constructor checks it.
 
         Raises:
             ValueError: a value the constructor would refuse; the message starts with ``where``
