@@ -196,8 +196,13 @@ def method_options(method, options) -> dict:
 
 
 def baseline_options(options) -> dict:
-    """The options BC, DAgger and HG-DAgger take (the classifier and when it retrains); they never ask."""
-    return {k: v for k, v in options.items() if k in ("policy", "retrain_every")}
+    """The options BC, DAgger and HG-DAgger take (the classifier and when it retrains); they never ask.
+
+    Example:
+        >>> baseline_options({"policy": "gmm", "distance_factor": 3.0, "retrain_on_repeat": False})
+        {'policy': 'gmm', 'retrain_on_repeat': False}
+    """
+    return {k: v for k, v in options.items() if k in ("policy", "retrain_every", "retrain_on_repeat")}
 
 
 # -- evaluation ----------------------------------------------------------------------------------

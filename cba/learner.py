@@ -282,7 +282,6 @@ class CBAMixin:
             return Decision(None, math.nan, None, math.inf, math.inf, 0.0, False, 0)
         a, c, b = model.classifier.classify(s[None, :])
         a, c, b = int(a[0]), float(c[0]), int(b[0])
-        dist = model.nearest.distance(s) if model.cells is None else model.cells.distance(s)
         if model.thresholds is not None:
             tc = float(model.thresholds[b])
         elif model.single is not None:
@@ -290,7 +289,10 @@ class CBAMixin:
         else:
             tc = -math.inf
         tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
-        if not (c == c and (dist < math.inf or (model.cells is not None and not model.cells.seen(s)))):
+        # the cells' distance (inf for an unseen cell) only where the distance test is on
+        cells = model.cells if td < math.inf else None
+        dist = model.nearest.distance(s) if cells is None else cells.distance(s)
+        if not (c == c and (dist < math.inf or (cells is not None and not cells.seen(s)))):
             # NaN confidence, or a distance that overflowed (inf is the distance of an unseen cell)
             raise ValueError(f"the policy's confidence ({c}) or distance ({dist}) for this state is not a finite "
                              f"number; state values must lie within +-{MAX_ABS_STATE:g}")
@@ -666,13 +668,13 @@ class _Cells:
 
     def __init__(self, X, columns):
         self.columns = np.array(columns, dtype=np.intp)
-        keys = X[:, self.columns] + 0.0  # -0.0 and 0.0 are one value
-        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        inverse = np.asarray(inverse).reshape(-1)
-        self.table = {self.key_of(X[i]): _Nearest(X[inverse == k]) for k, i in enumerate(first)}
+        rows = {}
+        for i, x in enumerate(X):
+            rows.setdefault(self.key_of(x), []).append(i)
+        self.table = {key: _Nearest(X[idx]) for key, idx in rows.items()}
 
     def key_of(self, s) -> bytes:
-        return np.ascontiguousarray(s[self.columns] + 0.0).tobytes()
+        return np.ascontiguousarray(s[self.columns] + 0.0).tobytes()  # + 0.0: -0.0 is the cell of 0.0
 
     def seen(self, s) -> bool:
         return self.key_of(s) in self.table

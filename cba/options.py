@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import reprlib
 from dataclasses import dataclass
 
 from .methods import METHODS, get_method
@@ -288,9 +289,10 @@ def _discrete(columns, n_features):
     if isinstance(columns, (str, bytes, dict)) or not hasattr(columns, "__iter__"):
         raise ValueError(f"discrete_features must be a list of column indices or None, got {columns!r}")
     columns = list(columns)
-    if (not columns or len(columns) > 1000 or not all(_integer(j) and j >= 0 for j in columns)
+    if (not columns or not all(_integer(j) and j >= 0 for j in columns)
             or len(set(int(j) for j in columns)) != len(columns)):
-        raise ValueError(f"discrete_features must be a non-empty list of distinct column indices >= 0, got {columns!r}")
+        raise ValueError(f"discrete_features must be a non-empty list of distinct column indices >= 0, got "
+                         f"{reprlib.repr(columns)}")
     columns = tuple(sorted(int(j) for j in columns))
     if n_features is not None and _integer(n_features) and columns[-1] >= n_features:
         raise ValueError(f"discrete_features names column {columns[-1]}, but the state has {n_features} columns "

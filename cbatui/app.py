@@ -579,8 +579,8 @@ class TeachApp(RoadApp):
 
     @property
     def retrain_due(self) -> bool:
-        """The wrapper says a retrain is due (every ``retrain_every`` demonstrations, and when the
-        non-interactive start ends)."""
+        """The wrapper says a retrain is due (every ``retrain_every`` demonstrations, when a state
+        is shown a second time before that, and when the non-interactive start ends)."""
         return self.wrapper.retrain_due
 
     def _maybe_retrain(self) -> None:

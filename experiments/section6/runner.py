@@ -72,7 +72,8 @@ def learner_options(method, config, threshold=None) -> dict:
     """
     if method not in METHOD_NAMES:
         raise ValueError(f"unknown method {method!r}; expected one of {METHOD_NAMES}")
-    opts = dict(retrain_every=config.retrain_every, actions=3)
+    # the paper's cadence: a retrain every retrain_every demonstrations, whatever repeats
+    opts = dict(retrain_every=config.retrain_every, actions=3, retrain_on_repeat=False)
     if config.discrete_features:  # the lane cells are the mixture's; the distance stays the paper's
         opts.update(discrete_features=config.discrete_features, familiar_cells=False)
     if method == "ce_s":

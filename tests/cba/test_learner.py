@@ -633,6 +633,13 @@ def test_a_state_of_a_cell_no_demonstration_has_is_unfamiliar():
     assert d.distance == math.inf and not d.familiar and d.asks
     assert all(cells.decide(x).familiar and cells.decide(x).distance == 0.0 for x in X)
     assert cells.thresholds["distance"] == paper.thresholds["distance"]  # tau_dist is the paper's
+    # a distance test that is off stays off: cd and tg never ask, nor does the knob at 1
+    for off in (CBALearner(method="cd", discrete_features=range(5)), CBALearner(method="tg", discrete_features=range(5)),
+                CBALearner(discrete_features=range(5), autonomy=1.0), CBALearner(discrete_features=range(5),
+                                                                                 distance_factor=None)):
+        d = off.fit(X, y).decide(unseen)
+        assert d.familiar and d.distance == pytest.approx(math.sqrt(2)), (off, d)
+        assert d.autonomous or off.options.distance_factor is None  # (that one still has a confidence test)
     # mixed: a lane column beside a continuous one; -0.0 is the cell of 0.0
     rng = np.random.default_rng(0)
     lane = rng.integers(0, 3, 300).astype(float)

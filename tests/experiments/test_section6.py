@@ -642,6 +642,9 @@ def test_discrete_features_reach_every_methods_learner():
         # the lane cells are the mixture's; the distance test stays the paper's (over all columns)
         assert opts["discrete_features"] == (0,) and opts["familiar_cells"] is False
     assert "discrete_features" not in learner_options("cba", ExperimentConfig())
+    # the paper's cadence: every retrain_every demonstrations, not sooner on a repeated state
+    assert all(learner_options(m, ExperimentConfig(), 0.9)["retrain_on_repeat"] is False
+               for m in ("tg", "ce_s", "ce_m", "cd", "cba"))
     for bad in ((4,), (0, 0), "0", (0, 1, 2, 3), (True,)):
         with pytest.raises(ValueError, match="discrete_features"):
             ExperimentConfig(discrete_features=bad)
