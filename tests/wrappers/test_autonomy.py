@@ -692,3 +692,12 @@ def test_a_discrete_task_asks_on_every_square_it_was_not_shown():
         assert all(decisions[s].familiar == unseen_familiar for s in range(3, 6))
         if cells:
             assert all(decisions[s].distance == math.inf for s in range(3, 6))
+
+
+def test_a_large_discrete_observation_space_is_wrapped_with_its_cells():
+    """Discrete(1001) failed once the wrapper passed its one-hot columns (a 1000-column cap on
+    discrete_features, whose error listed all 1001 indices)."""
+    env = make("cba", env=FakeEnv(observation_space=spaces.Discrete(1001), obs_fn=lambda e: 3))
+    assert env.learner.options.discrete_features == tuple(range(1001))
+    with pytest.raises(ValueError, match=r"distinct column indices >= 0, got \[0, 0, 1, 2, 3, 4, \.\.\.\]"):
+        CBALearner(discrete_features=[0, 0, *range(1, 2000)])
