@@ -281,12 +281,12 @@ def status_lines(view: StatusView) -> list[str]:
         words = f"pressed: {view.pressed:<12} · {words}"
         if len(words) > 80 and "; frozen frames" in words:
             words = words[:words.index("; frozen frames")]
-    parts = [("initial", "initial")]
-    if m is None or m.asks:
+    parts = [("initial", "initial")]  # what the method uses, and any other source it has counts of
+    if m is None or m.asks or c.get("requested"):  # (cd asks before its first model)
         parts.append(("requested", "answers"))
-    if m is None or m.corrections:
+    if m is None or m.corrections or c.get("corrective"):
         parts.append(("corrective", "corrections"))
-    if m is None or m.teacher_initiated:
+    if m is None or m.teacher_initiated or c.get("teacher"):
         parts.append(("teacher", "shown"))
     total = sum(c.get(k, 0) for k in ("initial", "requested", "corrective", "teacher"))
     demos = f"demonstrations {total}: " + " · ".join(f"{name} {c.get(k, 0)}" for k, name in parts)

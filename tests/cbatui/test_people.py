@@ -802,3 +802,15 @@ def test_no_panel_line_is_cut_off_at_80_columns(view, must):
     assert all(len(line) <= 80 for line in lines), lines
     assert any(line.startswith(must) or line.endswith(must) or must in line for line in lines), lines
     assert not any(line.endswith("…") for line in lines), lines
+
+
+def test_the_panel_counts_every_demonstration_the_session_has():
+    """cd asks before its first model: those answers were in the total but on no count."""
+    from cbatui.widgets import StatusView, status_lines
+
+    counts = {"initial": 0, "requested": 10, "corrective": 4, "teacher": 0}
+    lines = status_lines(StatusView(method="cd", fps=5.0, frame=30, phase="acting", counts=counts, trained_on=12))
+    assert "demonstrations 14: initial 0 · answers 10 · corrections 4" in lines
+    counts = {"initial": 0, "requested": 0, "corrective": 4, "teacher": 0}
+    lines = status_lines(StatusView(method="cd", fps=5.0, frame=30, phase="acting", counts=counts, trained_on=12))
+    assert "demonstrations 4: initial 0 · corrections 4" in lines
