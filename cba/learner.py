@@ -289,11 +289,10 @@ class CBAMixin:
         else:
             tc = -math.inf
         tc, td = apply_autonomy(self._autonomy, tc, model.distance_threshold, model.confidence_bounds)
-        # the cells' distance (inf for an unseen cell) only where the distance test is on
-        cells = model.cells if td < math.inf else None
-        dist = model.nearest.distance(s) if cells is None else cells.distance(s)
-        if not (c == c and (dist < math.inf or (cells is not None and not cells.seen(s)))):
-            # NaN confidence, or a distance that overflowed (inf is the distance of an unseen cell)
+        # the nearest of the state's cell (none: an unseen cell, distance inf) where the distance test is on
+        nearest = model.nearest if model.cells is None or td == math.inf else model.cells.nearest(s)
+        dist = math.inf if nearest is None else nearest.distance(s)
+        if not (c == c and (dist < math.inf or nearest is None)):  # NaN confidence, or a distance that overflowed
             raise ValueError(f"the policy's confidence ({c}) or distance ({dist}) for this state is not a finite "
                              f"number; state values must lie within +-{MAX_ABS_STATE:g}")
         return Decision(a, c, b, dist, tc, td, bool(c > tc and dist < td), model.trained_on)
@@ -663,8 +662,8 @@ class _Nearest:
 
 
 class _Cells:
-    """The nearest demonstration among those with the state's discrete values (``familiar_cells``):
-    one `_Nearest` per cell, inf for a cell no demonstration has."""
+    """The demonstrations grouped by the state's discrete values (``familiar_cells``): one
+    `_Nearest` per cell."""
 
     def __init__(self, X, columns):
         self.columns = np.array(columns, dtype=np.intp)
@@ -676,12 +675,9 @@ class _Cells:
     def key_of(self, s) -> bytes:
         return np.ascontiguousarray(s[self.columns] + 0.0).tobytes()  # + 0.0: -0.0 is the cell of 0.0
 
-    def seen(self, s) -> bool:
-        return self.key_of(s) in self.table
-
-    def distance(self, s) -> float:
-        nearest = self.table.get(self.key_of(s))
-        return math.inf if nearest is None else nearest.distance(s)
+    def nearest(self, s) -> "_Nearest | None":
+        """The table of the state's cell; None for a cell no demonstration has."""
+        return self.table.get(self.key_of(s))
 
 
 def _set_seed(clf, seed):
