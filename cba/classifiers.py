@@ -9,7 +9,7 @@ Every classifier here is a scikit-learn estimator with the same small interface 
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
 `make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"extra-trees"``,
-``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+``"extra-trees-balanced"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
 ``decision_function`` (it is cloned, never mutated).
 """
 
@@ -546,10 +546,21 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     ``(n_oob(a) + p_leaf(a)) / (n_oob + 1)``, averaged over the trees. The action stays the
     forest's own (``predict`` and ``predict_proba`` are the forest's vote).
 
+    **Balanced** (``balanced=True``, the built-in ``"extra-trees-balanced"``): each tree's bootstrap
+    sample draws a demonstration with probability proportional to one over the number of
+    demonstrations of its action, so each action is about equally represented in every tree (a
+    balanced random forest, Chen, Liaw & Breiman 2004; the draws of scikit-learn 1.9's
+    ``class_weight="balanced"``, made here whatever the installed version). Where a rare action's
+    states mix with a common one's, the vote then no longer falls to the common action by its
+    numbers alone. The out-of-bag confidence is counted as above: the share of the chosen action
+    among the demonstrations a tree did not draw, each counted once. The trees' samples are in
+    ``in_bag_`` (the fitted forest's ``estimators_samples_`` would draw them uniformly).
+
     Args:
         estimator: a scikit-learn classifier with ``predict_proba`` or ``decision_function``.
         out_of_bag: the out-of-bag confidence above; needs a ``RandomForestClassifier`` or
             ``ExtraTreesClassifier`` with ``bootstrap=True``.
+        balanced: the balanced bootstrap samples above; needs such a forest, with ``class_weight=None``.
 
     Example:
         >>> from sklearn.svm import SVC
@@ -568,9 +579,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         (0.78, 0.69)
     """
 
-    def __init__(self, estimator, *, out_of_bag=False):
+    def __init__(self, estimator, *, out_of_bag=False, balanced=False):
         self.estimator = estimator
         self.out_of_bag = out_of_bag
+        self.balanced = balanced
 
     def fit(self, X, y):
         """Clone and fit the wrapped estimator (with one class seen, nothing is fitted); returns self."""
@@ -583,6 +595,13 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if self.out_of_bag and not _is_bootstrap_forest(est):
             raise ValueError(f"SklearnConfidenceClassifier: out_of_bag=True needs a RandomForestClassifier or "
                              f"ExtraTreesClassifier with bootstrap=True, got {est!r}")
+        if not isinstance(self.balanced, bool):
+            raise ValueError(f"SklearnConfidenceClassifier: balanced must be True or False, got {self.balanced!r}")
+        if self.balanced and not (_is_bootstrap_forest(est) and est.class_weight is None
+                                  and est.max_samples is None and est.warm_start is False):
+            raise ValueError(f"SklearnConfidenceClassifier: balanced=True needs a RandomForestClassifier or "
+                             f"ExtraTreesClassifier with bootstrap=True and class_weight, max_samples and warm_start "
+                             f"left at their defaults, got {est!r}")
         X, y = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
         self.classes_ = np.unique(y)
@@ -590,8 +609,11 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.estimator_ = None
         self.oob_tables_ = None
         self.fitted_digest_ = _digest(X, y) if self.out_of_bag else None  # for classify_out_of_bag
+        self.in_bag_ = None
         if len(self.classes_) > 1:
-            self.estimator_, in_bag = _fit_estimator(est, X, y)
+            self.estimator_, in_bag = _fit_forest_balanced(est, X, y) if self.balanced else _fit_estimator(est, X, y)
+            if self.balanced:
+                self.in_bag_ = in_bag  # the draws cannot be made again from the trees' seeds alone
             self._proba = hasattr(self.estimator_, "predict_proba")
             if not self._proba and len(self.classes_) > 2:
                 cols = np.shape(self.estimator_.decision_function(X[:1]))[-1]
@@ -644,7 +666,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         n = len(X)
         if self.estimator_ is None:  # one class seen: every demonstration is that class, surely
             return np.repeat(self.classes_, n), np.ones(n), np.zeros(n, dtype=int), np.ones(n, dtype=bool)
-        P, Q, m = _oob_held_out(self.estimator_, X, y)
+        P, Q, m = _oob_held_out(self.estimator_, X, y, getattr(self, "in_bag_", None))
         used = m > 0
         P, Q = P[used], Q[used] / m[used, None]
         idx = P.argmax(axis=1)
@@ -816,6 +838,53 @@ def _fit_estimator(est, X, y):
     return clone(est).fit(X, y), None
 
 
+def balanced_draw_probabilities(y):
+    """Each demonstration's probability of being drawn into a balanced bootstrap sample: one over
+    its action's count, normalised (scikit-learn's ``"balanced"`` class weights, ``n / (k n_a)``).
+
+    Example:
+        >>> balanced_draw_probabilities(np.array([0, 0, 0, 1])).round(3).tolist()
+        [0.167, 0.167, 0.167, 0.5]
+    """
+    _, inverse, counts = np.unique(y, return_inverse=True, return_counts=True)
+    w = (len(y) / (len(counts) * counts.astype(np.float64)))[inverse]
+    return w / np.sum(w)
+
+
+def _fit_forest_balanced(est, X, y):
+    """``(forest, in_bag)``: ``est`` (a bootstrap forest) fitted with balanced bootstrap samples.
+
+    Tree ``i`` is grown as scikit-learn grows it (the same seeds, drawn in the same order, the same
+    encoded labels, its sample given as counts), on ``RandomState(seed_i).choice(n, n, p=p)`` with
+    ``p`` from `balanced_draw_probabilities`, which is what scikit-learn 1.9 draws for
+    ``class_weight="balanced"``; doing it here keeps the forest the same on other versions.
+    """
+    from sklearn import config_context
+    from sklearn.utils import check_random_state
+
+    n = len(X)
+    forest = clone(est).set_params(n_estimators=1).fit(X, y)  # sets the forest's fitted attributes
+    seeds = check_random_state(est.random_state).randint(_MAX_INT, size=est.n_estimators)
+    p = balanced_draw_probabilities(y)
+    X32 = np.ascontiguousarray(X, dtype=np.float32)
+    y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
+    grow, params = type(forest.estimators_[0]), forest.estimators_[0].get_params(deep=False)
+    forest.estimators_, in_bag = [], []
+    with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
+        for seed in seeds:
+            seed = int(seed)
+            rs = np.random.RandomState(seed)
+            inbag = rs.choice(n, n, replace=True, p=p).astype(np.int32)
+            rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
+            tree = grow(**{**params, "random_state": rs})
+            tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
+            tree.random_state = seed
+            forest.estimators_.append(tree)
+            in_bag.append(inbag)
+    forest.n_estimators = est.n_estimators
+    return forest, in_bag
+
+
 def _one_against_one(estimator):
     """Whether the estimator (or a part of it, e.g. a pipeline's SVC) has
     ``decision_function_shape="ovo"``: a margin per pair of classes, not one per class."""
@@ -883,13 +952,13 @@ def _oob_tables(forest, X, y, in_bag=None):
             for _, _, _, share, counts, prior in _oob_leaves(forest, X, y, in_bag)]
 
 
-def _oob_held_out(forest, X, y):
+def _oob_held_out(forest, X, y, in_bag=None):
     """For each demonstration, the sums over the ``m[i]`` trees that did not see it of the two
     halves of `_oob_tables` at its leaf, the out-of-bag counts without the demonstration itself:
     ``(P, Q, m)``, what `_forest_oob_proba` gives a state that none of those trees was fitted on."""
     n, k = len(X), int(forest.n_classes_)
     P, Q, m = np.zeros((n, k)), np.zeros((n, k)), np.zeros(n, dtype=np.intp)
-    for oob, leaf, label, share, counts, prior in _oob_leaves(forest, X, y):
+    for oob, leaf, label, share, counts, prior in _oob_leaves(forest, X, y, in_bag):
         own = counts[leaf]
         own[np.arange(len(leaf)), label] -= 1.0  # the demonstration itself is not counted
         P[oob] += share[leaf]
@@ -1003,6 +1072,11 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
             return SklearnConfidenceClassifier(
                 ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
                 out_of_bag=True)
+        if policy == "extra-trees-balanced":
+            # the same trees, each grown on a sample with every action about equally represented
+            return SklearnConfidenceClassifier(
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
+                out_of_bag=True, balanced=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",
@@ -1016,7 +1090,8 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
         params.update(random_state=seed, start_components=start_components or params["start_components"])
         return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
-        return SklearnConfidenceClassifier(_seeded(policy.estimator, seed), out_of_bag=policy.out_of_bag)
+        return SklearnConfidenceClassifier(_seeded(policy.estimator, seed), out_of_bag=policy.out_of_bag,
+                                           balanced=policy.balanced)
     if isinstance(policy, (numbers.Number, bool, type)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
     if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):

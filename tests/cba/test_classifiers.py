@@ -433,3 +433,94 @@ def test_the_check_is_made_for_each_forest_setting(monkeypatch):
     assert len(classifiers._FAST_FOREST_OK) == 2
     assert classifiers._fast_forest_works(ExtraTreesClassifier(50, bootstrap=True, random_state=0))  # a's again
     assert len(classifiers._FAST_FOREST_OK) == 2
+
+
+# -- the balanced bootstrap ("extra-trees-balanced") -------------------------------------------------
+
+def _same_trees(a, b):
+    """The same trees node for node (a balanced forest's samples are in ``in_bag_``, not ``estimators_samples_``)."""
+    assert len(a.estimators_) == len(b.estimators_)
+    for s, t in zip(a.estimators_, b.estimators_):
+        assert s.random_state == t.random_state
+        for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples"):
+            np.testing.assert_array_equal(getattr(s.tree_, k), getattr(t.tree_, k))
+
+
+def _imbalanced(n=400, seed=0):
+    """A common action 0 and two rare ones, 1 and 2, whose states overlap the common one's."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(0.0, 1.0, (n, 2))
+    y = np.zeros(n, dtype=int)
+    y[X[:, 0] + rng.normal(0, 0.7, n) > 1.2] = 1
+    y[X[:, 1] + rng.normal(0, 0.7, n) > 1.6] = 2
+    return X, y
+
+
+def test_balanced_draw_probabilities_weigh_each_action_alike():
+    from cba.classifiers import balanced_draw_probabilities
+
+    y = np.array([3, 3, 3, 3, 3, 3, 7, 7, 9])
+    p = balanced_draw_probabilities(y)
+    assert p.sum() == pytest.approx(1.0)
+    for a in (3, 7, 9):
+        assert p[y == a].sum() == pytest.approx(1 / 3)
+
+
+@pytest.mark.parametrize("forest", ["ExtraTreesClassifier", "RandomForestClassifier"])
+def test_the_balanced_trees_are_scikit_learns_balanced_draws_where_it_makes_them(forest):
+    import inspect
+
+    import sklearn.ensemble
+    from sklearn.ensemble import _forest
+
+    if "sample_weight" not in inspect.signature(_forest._generate_sample_indices).parameters:
+        pytest.skip("this scikit-learn draws bootstrap samples uniformly even with class_weight; the balanced "
+                    "trees are then ours alone")
+    Est = getattr(sklearn.ensemble, forest)
+    X, y = _imbalanced()
+    ref = Est(30, max_features=None, bootstrap=True, class_weight="balanced", random_state=3, n_jobs=1).fit(X, y)
+    ours = make_classifier(SklearnConfidenceClassifier(Est(30, max_features=None, bootstrap=True), out_of_bag=True,
+                                                       balanced=True), seed=3).fit(X, y)
+    _same_trees(ref, ours.estimator_)
+    for s, t in zip(ref.estimators_samples_, ours.in_bag_):
+        np.testing.assert_array_equal(s, t)
+    np.testing.assert_array_equal(ref.predict_proba(X), ours.predict_proba(X))
+
+
+def test_balanced_trees_draw_each_action_about_alike_and_lean_to_the_rare_ones():
+    X, y = _imbalanced()
+    counts = np.bincount(y)
+    assert counts[0] > 4 * counts[1:].max()  # the toy is imbalanced
+    plain = make_classifier("extra-trees", seed=0).fit(X, y)
+    bal = make_classifier("extra-trees-balanced", seed=0).fit(X, y)
+    assert bal.balanced and not plain.balanced
+    drawn = np.array([np.bincount(y[inbag], minlength=3) for inbag in bal.in_bag_]) / len(y)
+    np.testing.assert_allclose(drawn.mean(axis=0), 1 / 3, atol=0.03)
+    Q = np.random.default_rng(5).normal(0.0, 1.0, (2000, 2))
+    share_rare = lambda clf: float(np.mean(clf.classify(Q)[0] != 0))
+    assert share_rare(bal) > share_rare(plain) + 0.02
+    # the confidence is still a share in [0, 1], and the held-out classification uses the same draws: a rare
+    # action's demonstrations are drawn into nearly every tree, so a few of them are out of bag for none
+    a, c, db, used = bal.classify_out_of_bag(X, y)
+    assert 0.9 < used.mean() < 1.0 and used[y == 0].all()
+    assert np.all((0 <= c) & (c <= 1)) and np.mean(a != y[used]) < 0.35
+
+
+def test_balanced_trees_are_deterministic_and_need_a_plain_bootstrap_forest():
+    from sklearn.ensemble import ExtraTreesClassifier
+    from sklearn.linear_model import LogisticRegression
+
+    X, y = _imbalanced(200)
+    a = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
+    b = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
+    _same_trees(a.estimator_, b.estimator_)
+    for s, t in zip(a.in_bag_, b.in_bag_):
+        np.testing.assert_array_equal(s, t)
+    for bad in (LogisticRegression(), ExtraTreesClassifier(5, bootstrap=False),
+                ExtraTreesClassifier(5, bootstrap=True, class_weight="balanced")):
+        with pytest.raises(ValueError, match="balanced=True needs a RandomForestClassifier or ExtraTreesClassifier"):
+            SklearnConfidenceClassifier(bad, balanced=True).fit(X, y)
+    with pytest.raises(ValueError, match="balanced must be True or False, got 'yes'"):
+        SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), balanced="yes").fit(X, y)
+    one = make_classifier("extra-trees-balanced").fit(X, np.zeros(len(X), dtype=int))  # one action: nothing to draw
+    assert one.in_bag_ is None and one.classify(X[:3])[0].tolist() == [0, 0, 0]

@@ -553,7 +553,8 @@ def test_a_learner_that_has_seen_one_action_class_still_works(policy):
     learner.correct(0)  # a second class arrives
     for _ in range(9):
         learner.demonstrate(rng.normal(5, 0.3, 2), 0)
-    assert learner.act([5.0, 5.0]) == 0 and learner.act([0.0, 0.0]) == 2
+    # away from the corrected state (0.1, 0.1), which is labelled 0 (the balanced trees follow it closely)
+    assert learner.act([5.0, 5.0]) == 0 and learner.act([-0.8, -0.8]) == 2
 
 
 def test_a_single_demonstration_is_enough_to_act_nearby():
