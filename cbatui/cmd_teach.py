@@ -58,8 +58,8 @@ def add_arguments(parser):
                         help="the single fixed confidence threshold of ce_s (default 0.9): in [0, 1] for gmm and "
                              "the forests (a probability), >= 0 for the SVMs (a margin)")
     parser.add_argument("--policy", default=None, choices=POLICIES,
-                        help="the classifier: gmm, random-forest, extra-trees, svm-quadratic or svm-rbf (default: extra-trees, "
-                             "the library's; gmm is the paper's)")
+                        help="the classifier (default: extra-trees, the library's; gmm is the paper's; "
+                             "extra-trees-balanced: the same trees, each drawing every action alike)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")

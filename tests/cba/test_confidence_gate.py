@@ -3,7 +3,7 @@
 `test_the_gate_holds_back_most_mistakes_and_acts_on_most_states` is the check of issue 11, item 3.
 
 The toy: two action classes, equally likely, ``N((0, 0), I)`` and ``N((1.7, 0), I)`` in 2-D, so
-the Bayes error is ``Phi(-0.85)`` = 19.8 %. For each built-in classifier (the five names of
+the Bayes error is ``Phi(-0.85)`` = 19.8 %. For each built-in classifier (the names of
 `cba.CLASSIFIER_NAMES`, and `CellGaussianMixtureClassifier`, whose states get a discrete cell
 column drawn independently of the class), a `CBALearner` with ``method="ce_m"`` (the paper's
 multiple thresholds by the mean rule, and the distance test) is fitted on 500 demonstrations,
@@ -23,7 +23,8 @@ with the mean rule and unlimited data acts on 46 % of its mistakes and on 73 % o
 here, so the bound is not loose.
 
 Measured (mistakes acted on / states acted on, pooled): gmm 48.9 / 71.7 %, random-forest 45.0 /
-68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), extra-trees 44.3 / 70.0 %, svm-quadratic 43.1 / 69.3 %,
+68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), extra-trees 44.3 / 70.0 %
+(extra-trees-balanced 45.1 / 70.8 %; the two classes are equally likely here), svm-quadratic 43.1 / 69.3 %,
 cell-gmm 49.5 / 69.3 %; svm-rbf fails with 51.3 / 74.1 % (`KNOWN_FAILURES`). With the
 thresholds set out of bag (``holdout="out-of-bag"``, no second forest): random-forest 47.5 /
 72.4 %, extra-trees 47.0 / 71.6 % (the same run gave 45.8 / 70.7 and 44.3 / 70.0 % with the
