@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     p.add_argument("--init-demos", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", default=None,
-                   help="the classifier (default: the app's, cba.DEFAULT_POLICY; gmm, random-forest, svm-quadratic, svm-rbf)")
+                   help="the classifier (default: the app's, cba.DEFAULT_POLICY; one of cba.CLASSIFIER_NAMES)")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10); 1 or 2 keeps a "
                         "retrain running most of the time")

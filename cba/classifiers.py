@@ -553,8 +553,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     ``class_weight="balanced"``, made here whatever the installed version). Where a rare action's
     states mix with a common one's, the vote then no longer falls to the common action by its
     numbers alone. The out-of-bag confidence is counted as above: the share of the chosen action
-    among the demonstrations a tree did not draw, each counted once. The trees' samples are in
-    ``in_bag_`` (the fitted forest's ``estimators_samples_`` would draw them uniformly).
+    among the demonstrations a tree did not draw, each counted once. A rare action's
+    demonstrations are drawn into nearly every tree (with 9 in 10 demonstrations of one action, a
+    rare one is out of bag for about 0.4 % of the trees), so the out-of-bag counts are mostly the
+    common action's, and a rare action the trees choose gets a lower confidence than its
+    posterior. The trees' samples are in ``in_bag_`` (the fitted forest's ``estimators_samples_``
+    would draw them uniformly).
 
     Args:
         estimator: a scikit-learn classifier with ``predict_proba`` or ``decision_function``.
@@ -598,10 +602,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if not isinstance(self.balanced, bool):
             raise ValueError(f"SklearnConfidenceClassifier: balanced must be True or False, got {self.balanced!r}")
         if self.balanced and not (_is_bootstrap_forest(est) and est.class_weight is None
-                                  and est.max_samples is None and est.warm_start is False):
+                                  and est.max_samples is None and est.warm_start is False and est.oob_score is False):
             raise ValueError(f"SklearnConfidenceClassifier: balanced=True needs a RandomForestClassifier or "
-                             f"ExtraTreesClassifier with bootstrap=True and class_weight, max_samples and warm_start "
-                             f"left at their defaults, got {est!r}")
+                             f"ExtraTreesClassifier with bootstrap=True and class_weight, max_samples, warm_start and "
+                             f"oob_score left at their defaults, got {est!r}")
         X, y = validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
         self.classes_ = np.unique(y)
@@ -634,7 +638,8 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         """``(actions, confidences, boundaries, used)`` for the demonstrations ``X, y`` the forest was
         fitted on, each classified by the trees that did not see it (``out_of_bag=True`` only).
 
-        A demonstration's action is the vote of those trees (about 37 % of them) and its confidence
+        A demonstration's action is the vote of those trees (about 37 % of them; with ``balanced=True``
+        far fewer for a rare action, and none for some) and its confidence
         their out-of-bag share, counted without the demonstration itself: a held-out evaluation
         with no second fit, which ``CBALearner(holdout="out-of-bag")`` uses to set its thresholds.
         ``used`` is the boolean mask of the demonstrations that are out of bag for at least one
@@ -857,14 +862,17 @@ def _fit_forest_balanced(est, X, y):
     Tree ``i`` is grown as scikit-learn grows it (the same seeds, drawn in the same order, the same
     encoded labels, its sample given as counts), on ``RandomState(seed_i).choice(n, n, p=p)`` with
     ``p`` from `balanced_draw_probabilities`, which is what scikit-learn 1.9 draws for
-    ``class_weight="balanced"``; doing it here keeps the forest the same on other versions.
+    ``class_weight="balanced"``; drawing them here keeps the samples the same on other versions (the
+    trees are grown by the installed scikit-learn's tree code). ``FAST_FOREST_FIT`` does not apply:
+    this is the only way these forests are fitted.
     """
     from sklearn import config_context
     from sklearn.utils import check_random_state
 
     n = len(X)
     forest = clone(est).set_params(n_estimators=1).fit(X, y)  # sets the forest's fitted attributes
-    seeds = check_random_state(est.random_state).randint(_MAX_INT, size=est.n_estimators)
+    # a clone's copy of a RandomState, as scikit-learn's own fit of a clone would use (the given one is not advanced)
+    seeds = check_random_state(clone(est).random_state).randint(_MAX_INT, size=est.n_estimators)
     p = balanced_draw_probabilities(y)
     X32 = np.ascontiguousarray(X, dtype=np.float32)
     y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
@@ -1040,8 +1048,9 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
     """Build a fresh confidence classifier from a name or an instance.
 
     Args:
-        policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
-            `GaussianMixtureClassifier`, or a scikit-learn classifier instance.
+        policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"extra-trees-balanced"``,
+            ``"svm-quadratic"``, ``"svm-rbf"``, a `GaussianMixtureClassifier`, or a scikit-learn
+            classifier instance.
         seed: random state for the named classifiers, and for every ``random_state`` an instance
             left at None (the instance is cloned, never changed).
         start_components: for ``"gmm"``, where the BIC search starts.

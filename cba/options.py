@@ -77,8 +77,8 @@ class CBAOptions:
     """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
 
     policy: object = DEFAULT_POLICY
-    """``"extra-trees"`` (the default), ``"random-forest"``, ``"gmm"`` (the paper's),
-    ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
+    """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"random-forest"``, ``"gmm"``
+    (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
     ``predict_proba``/``decision_function`` (cloned, never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and
@@ -89,7 +89,8 @@ class CBAOptions:
     confidence test)."""
     distance_factor: object = DEFAULT
     """tau_dist = factor x mean nearest-neighbour distance, or None (no distance test). By default
-    10 for ``"extra-trees"`` and ``"random-forest"``, 3 (the paper's) for every other policy
+    10 for the forests (``"extra-trees"``, ``"extra-trees-balanced"``, ``"random-forest"``), 3 (the
+    paper's) for every other policy
     (`DEFAULT_DISTANCE_FACTORS`); None for the methods without a distance test."""
     retrain_every: int = 10
     """Retrain after this many new demonstrations (section 6.1 uses 10), or sooner with
@@ -102,7 +103,7 @@ class CBAOptions:
     """Share of demonstrations held out to set the multiple thresholds (a second classifier is
     fitted on the rest), or `OUT_OF_BAG` (``"out-of-bag"``): every demonstration is classified
     by the trees of the forest that did not see it, and no second classifier is fitted (for
-    ``"random-forest"``, ``"extra-trees"`` or a `SklearnConfidenceClassifier` of a bootstrap
+    the built-in forests or a `SklearnConfidenceClassifier` of a bootstrap
     forest with ``out_of_bag=True``). The built-in forests have a fixed random state, so for
     them ``seed`` only draws the held-out share: out of bag, it changes nothing."""
     confidence_std: float = 1.0

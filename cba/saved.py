@@ -1,7 +1,7 @@
 """What a saved learner (or a recording's ``learner`` header) may name and hold, checked before use.
 
 A file never names code. It chooses a policy from `POLICY_CLASSES`, a table in this module: one
-of the built-in names (``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"svm-quadratic"``, ``"svm-rbf"``), or
+of the built-in names (`cba.CLASSIFIER_NAMES`: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ...), or
 ``{"class": NAME, "params": {...}}`` where NAME is a key of `POLICY_CLASSES` (a scikit-learn
 classifier or `GaussianMixtureClassifier`) and every parameter is one of that class's
 ``get_params()`` keys with a plain JSON value. Nothing read from a file is imported, looked up
@@ -128,8 +128,11 @@ def policy_to_json(policy):
 
     if isinstance(policy, SklearnConfidenceClassifier) and policy.out_of_bag is not False:
         raise ValueError("cannot save a SklearnConfidenceClassifier with out_of_bag=True: a file names only the "
-                         "estimator; use the policy name 'random-forest' or 'extra-trees' (a forest with the out-of-bag "
-                         "confidence)")
+                         "estimator; use the policy name 'random-forest', 'extra-trees' or 'extra-trees-balanced' (a "
+                         "forest with the out-of-bag confidence)")
+    if isinstance(policy, SklearnConfidenceClassifier) and getattr(policy, "balanced", False) is not False:
+        raise ValueError("cannot save a SklearnConfidenceClassifier with balanced=True: a file names only the "
+                         "estimator; use the policy name 'extra-trees-balanced'")
     est = policy.estimator if isinstance(policy, SklearnConfidenceClassifier) else policy
     name = type(est).__name__
     if policy_classes().get(name) is not type(est):

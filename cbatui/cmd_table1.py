@@ -13,7 +13,7 @@ __all__ = ["add_arguments", "run"]
 
 #: The most points --train or --test takes (the SVMs are quadratic in the training set).
 MAX_POINTS = 100_000
-#: The paper's four (its Table 1), then the library's default policy.
+#: The paper's four (its Table 1), then the library's default policy and its balanced variant.
 _PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 _CLASSIFIERS = (*_PAPER_CLASSIFIERS, "extra-trees", "extra-trees-balanced")
 _DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")

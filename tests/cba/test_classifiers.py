@@ -520,6 +520,15 @@ def test_balanced_trees_are_deterministic_and_need_a_plain_bootstrap_forest():
                 ExtraTreesClassifier(5, bootstrap=True, class_weight="balanced")):
         with pytest.raises(ValueError, match="balanced=True needs a RandomForestClassifier or ExtraTreesClassifier"):
             SklearnConfidenceClassifier(bad, balanced=True).fit(X, y)
+    with pytest.raises(ValueError, match="balanced=True needs .* oob_score left at their defaults"):
+        SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True, oob_score=True), balanced=True).fit(X, y)
+    # a RandomState given as the seed is not advanced: two fits give the same forest, as without balanced=True
+    rs = np.random.RandomState(7)
+    given = SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True, random_state=rs), balanced=True)
+    state = rs.get_state()[1].copy()
+    _same_trees(given.fit(X, y).estimator_, SklearnConfidenceClassifier(
+        ExtraTreesClassifier(5, bootstrap=True, random_state=rs), balanced=True).fit(X, y).estimator_)
+    np.testing.assert_array_equal(rs.get_state()[1], state)
     with pytest.raises(ValueError, match="balanced must be True or False, got 'yes'"):
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), balanced="yes").fit(X, y)
     one = make_classifier("extra-trees-balanced").fit(X, np.zeros(len(X), dtype=int))  # one action: nothing to draw

@@ -553,8 +553,9 @@ def test_a_learner_that_has_seen_one_action_class_still_works(policy):
     learner.correct(0)  # a second class arrives
     for _ in range(9):
         learner.demonstrate(rng.normal(5, 0.3, 2), 0)
-    # away from the corrected state (0.1, 0.1), which is labelled 0 (the balanced trees follow it closely)
-    assert learner.act([5.0, 5.0]) == 0 and learner.act([-0.8, -0.8]) == 2
+    # the balanced trees follow the lone corrected state (0.1, 0.1), labelled 0, closely: ask them further away
+    home = [-0.8, -0.8] if policy == "extra-trees-balanced" else [0.0, 0.0]
+    assert learner.act([5.0, 5.0]) == 0 and learner.act(home) == 2
 
 
 def test_a_single_demonstration_is_enough_to_act_nearby():
@@ -785,6 +786,22 @@ def test_save_refuses_policies_it_cannot_write_as_json(tmp_path):
     learner._options = learner.options.replace(policy=BaggingClassifier(LogisticRegression()))
     with pytest.raises(ValueError, match="cannot save a policy of class sklearn.ensemble._bagging.BaggingClassifier"):
         learner.save(tmp_path / "x.json")
+
+
+def test_save_refuses_a_balanced_instance_and_keeps_the_balanced_name(tmp_path):
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    X, y = overlapping(n=60, seed=2)
+    balanced = SklearnConfidenceClassifier(ExtraTreesClassifier(10, bootstrap=True), balanced=True)
+    with pytest.raises(ValueError, match="cannot save a SklearnConfidenceClassifier with balanced=True.*"
+                                         "'extra-trees-balanced'"):
+        CBALearner(balanced).fit(X, y).save(tmp_path / "x.json")  # saved plain, it would load unbalanced
+    learner = CBALearner("extra-trees-balanced").fit(X, y)
+    learner.save(tmp_path / "y.json")
+    again = CBALearner.load(tmp_path / "y.json")
+    assert again.options.policy == "extra-trees-balanced"
+    Q = np.random.default_rng(3).normal(0, 2, (30, 2))
+    assert [learner.decide(s).to_dict() for s in Q] == [again.decide(s).to_dict() for s in Q]
 
 
 # -- determinism ----------------------------------------------------------------------------------------
