@@ -768,31 +768,40 @@ def _fit_forest_fast(est, X, y):
     `_fast_forest_works` checks once per process, class and settings that the result is the same
     to the bit as scikit-learn's; if it is not (another scikit-learn), forests are fitted as before.
     """
-    from sklearn import config_context
-
-    n = len(X)
     forest = clone(est).set_params(n_estimators=1).fit(X, y)
     seeds = np.random.RandomState(est.random_state).randint(_MAX_INT, size=est.n_estimators)
     first = forest.estimators_[0]
     if int(first.random_state) != int(seeds[0]):
         raise RuntimeError("the forest's first tree was not grown from the expected seed")
+    in_bag = [_bootstrap_draw(np.random.RandomState(0), int(seeds[0]), len(X))]
+    in_bag += _grow_trees(forest, first, seeds[1:], X, y, _bootstrap_draw)
+    forest.n_estimators = est.n_estimators
+    return forest, in_bag
+
+
+def _grow_trees(forest, template, seeds, X, y, draw):
+    """Grow a tree like ``template`` for each seed, as scikit-learn grows a forest's trees (the
+    encoded labels, the sample ``draw(rs, seed, n)`` given as counts, then the tree's own stream
+    ``RandomState(seed)``), append them to ``forest.estimators_`` and return their samples."""
+    from sklearn import config_context
+
+    n = len(X)
     X32 = np.ascontiguousarray(X, dtype=np.float32)
     y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
-    params = first.get_params(deep=False)
-    rs = np.random.RandomState(0)
-    in_bag = [_bootstrap_draw(rs, int(seeds[0]), n)]
+    grow, params = type(template), template.get_params(deep=False)
+    rs = np.random.RandomState(0)  # reused: building a RandomState costs more than a draw
+    in_bag = []
     with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
-        for seed in seeds[1:]:
+        for seed in seeds:
             seed = int(seed)
-            inbag = _bootstrap_draw(rs, seed, n)
+            inbag = draw(rs, seed, n)
             rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
-            tree = type(first)(**{**params, "random_state": rs})
+            tree = grow(**{**params, "random_state": rs})
             tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
             tree.random_state = seed  # what scikit-learn leaves there (estimators_samples_ reads it)
             forest.estimators_.append(tree)
             in_bag.append(inbag)
-    forest.n_estimators = est.n_estimators
-    return forest, in_bag
+    return in_bag
 
 
 def _estimators_samples(forest, n):
@@ -866,29 +875,19 @@ def _fit_forest_balanced(est, X, y):
     trees are grown by the installed scikit-learn's tree code). ``FAST_FOREST_FIT`` does not apply:
     this is the only way these forests are fitted.
     """
-    from sklearn import config_context
     from sklearn.utils import check_random_state
 
-    n = len(X)
     forest = clone(est).set_params(n_estimators=1).fit(X, y)  # sets the forest's fitted attributes
     # a clone's copy of a RandomState, as scikit-learn's own fit of a clone would use (the given one is not advanced)
     seeds = check_random_state(clone(est).random_state).randint(_MAX_INT, size=est.n_estimators)
     p = balanced_draw_probabilities(y)
-    X32 = np.ascontiguousarray(X, dtype=np.float32)
-    y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
-    grow, params = type(forest.estimators_[0]), forest.estimators_[0].get_params(deep=False)
-    forest.estimators_, in_bag = [], []
-    with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
-        for seed in seeds:
-            seed = int(seed)
-            rs = np.random.RandomState(seed)
-            inbag = rs.choice(n, n, replace=True, p=p).astype(np.int32)
-            rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
-            tree = grow(**{**params, "random_state": rs})
-            tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
-            tree.random_state = seed
-            forest.estimators_.append(tree)
-            in_bag.append(inbag)
+
+    def draw(rs, seed, n):
+        rs.seed(seed)
+        return rs.choice(n, n, replace=True, p=p).astype(np.int32)
+
+    template, forest.estimators_ = forest.estimators_[0], []  # its first tree is grown again, balanced
+    in_bag = _grow_trees(forest, template, seeds, X, y, draw)
     forest.n_estimators = est.n_estimators
     return forest, in_bag
 

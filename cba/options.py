@@ -140,8 +140,9 @@ class CBAOptions:
     ten new demonstrations have arrived (on Taxi the agent asked six times at one square, and on
     CliffWalking it walked into the wall ten times after its correction). The states of continuous
     tasks rarely repeat exactly (MountainCar's can, at its wall: docs/tasks.md, section 5d), so
-    little changes there; nothing in the initial phase, which ends with one retrain. False: after ``retrain_every`` only, as before 2026-12-21 (a saved learner
-    or recording that does not name this option gets False)."""
+    little changes there; nothing in the initial phase, which ends with one retrain. False: after
+    ``retrain_every`` only, as before 2026-12-21 (a saved learner or recording that does not name
+    this option gets False)."""
     familiar_cells: bool = True
     """With ``discrete_features``, the distance test measures the distance to the demonstrations
     that share the state's discrete values (its cell), and a state whose cell no demonstration has
