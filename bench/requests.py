@@ -14,6 +14,9 @@ demonstration, counts
 - **repeats**: requests within 3 decisions of the previous request (the model retrains every 10
   demonstrations, so the next, nearly equal state is judged by the same model);
 - on the highway, the requests per lane;
+- **by the agent's own action** (the one it would have taken): the requests, how many were
+  redundant, and the median confidence and threshold of the boundary that claimed the state
+  (which action's boundary makes the agent ask, and how high its threshold sits);
 - **requests a minute of road** in minutes 3-20 and after minute 20 of each session (road time:
   the frames that moved, i.e. not those spent waiting for an answer, each 1/fps s at the frame
   rate then in force: the header's, changed by the app's ``fps`` events; ``--fps`` for a
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -121,6 +125,7 @@ def summarize(paths, fps=None) -> dict:
                         "low": not dec.confident, "unfamiliar": not dec.familiar,
                         "saturated": not dec.confident and SATURATED <= dec.confidence_threshold <= 1.0,  # inf: no model yet
                         "lane": (r.get("info") or {}).get("lane"), "withdrawn": False, "path": str(path),
+                        "action": dec.action, "confidence": dec.confidence, "threshold": dec.confidence_threshold,
                         "minute": start})
             if counted in ("initial", "requested", "corrective", "teacher"):
                 demos.append(request)
@@ -142,6 +147,13 @@ def summarize(paths, fps=None) -> dict:
     for lane in lanes:
         here = [q for q in kept if q["lane"] == lane]
         by_lane[str(lane)] = {"requests": len(here), "redundant_share": _share(sum(q["same"] for q in here), len(here))}
+    by_action = {}
+    for action in sorted({q["action"] for q in kept if q["action"] is not None}):
+        here = [q for q in kept if q["action"] == action]
+        by_action[str(action)] = {
+            "requests": len(here), "redundant_share": _share(sum(q["same"] for q in here), len(here)),
+            "median_confidence": _median([q["confidence"] for q in here]),
+            "median_threshold": _median([q["threshold"] for q in here])}
     return {
         "recordings": len(paths), "decisions": decisions, "requests": n,
         "withdrawn": len(requests) - n,
@@ -152,11 +164,20 @@ def summarize(paths, fps=None) -> dict:
         "saturated": sat, "saturated_share_of_low_confidence": _share(sat, lows),
         "redundant_share_saturated": _share(count(lambda q: q["saturated"] and q["same"]), sat),
         "repeats": repeats, "repeat_share": _share(repeats, n),
-        "by_lane": by_lane,
+        "by_lane": by_lane, "by_action": by_action,
         "requests_per_minute": {_window(lo, hi): None if not road[i] else
                                 count(lambda q: q["minute"] is not None and lo <= q["minute"] < hi) / road[i]
                                 for i, (lo, hi) in enumerate(MINUTE_WINDOWS)},
     }
+
+
+def _median(values):
+    """The median of the finite values (None if there is none: before the first model, inf)."""
+    finite = sorted(v for v in values if math.isfinite(v))
+    if not finite:
+        return None
+    mid = len(finite) // 2
+    return finite[mid] if len(finite) % 2 else (finite[mid - 1] + finite[mid]) / 2
 
 
 def _rate(x, where):
@@ -170,6 +191,10 @@ def _rate(x, where):
 
 def _window(lo, hi) -> str:
     return f"{lo:g}-{hi:g}" if hi != float("inf") else f"{lo:g}-"
+
+
+def _num(x):
+    return "—" if x is None else f"{x:.2f}"
 
 
 def _pct(x):
@@ -203,6 +228,11 @@ def main(argv=None) -> int:
     if r["by_lane"]:
         print("by lane: " + ", ".join(f"{k}: {v['requests']} ({_pct(v['redundant_share'])} redundant)"
                                       for k, v in r["by_lane"].items()))
+    if r["by_action"]:
+        print("by the agent's own action (median confidence against the threshold of its boundary):")
+        for k, v in r["by_action"].items():
+            print(f"  {k}: {v['requests']} requests, {_pct(v['redundant_share'])} redundant, confidence "
+                  f"{_num(v['median_confidence'])} against {_num(v['median_threshold'])}")
     rpm = r["requests_per_minute"]
     print("requests a minute of road: " + ", ".join(
         f"minutes {k}: {'—' if v is None else f'{v:.1f}'}" for k, v in rpm.items()))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -32,7 +33,8 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
     env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
                                   policy="gmm", seed=0)
     live = {"requests": 0, "redundant": 0, "low": 0, "unfamiliar": 0}
-    withdrawn = 0
+    by_action = {}  # the agent's own action -> [requests, redundant, thresholds]
+    withdrawn = asked = 0
     for episode in range(3):
         env.reset(seed=episode)
         while True:
@@ -40,7 +42,8 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
             cba = info["cba"]
             if cba["asked"] and cba["counted_as"] == "requested":
                 d = cba["decision"]
-                if live["requests"] % 7 == 3:  # now and then the teacher takes its answer back (undo)
+                asked += 1
+                if asked % 7 == 3:  # now and then the teacher takes its answer back (undo)
                     assert env.withdraw().source == "requested"
                     withdrawn += 1
                 else:
@@ -48,6 +51,11 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
                     live["redundant"] += d.action is not None and d.action == cba["action"]
                     live["low"] += not d.confident
                     live["unfamiliar"] += not d.familiar
+                    if d.action is not None:
+                        mine = by_action.setdefault(str(d.action), [0, 0, []])
+                        mine[0] += 1
+                        mine[1] += d.action == cba["action"]
+                        mine[2].append(d.confidence_threshold)
             if terminated or truncated:
                 break
     env.close()
@@ -58,6 +66,12 @@ def test_the_counts_are_those_of_the_live_session(tmp_path):
     assert r["low_confidence_only"] + r["both"] == live["low"]
     assert r["unfamiliar_only"] + r["both"] == live["unfamiliar"]
     assert 0 <= r["repeats"] < r["requests"]
+    assert set(r["by_action"]) == set(by_action) and len(by_action) >= 2
+    for action, (n, same, thresholds) in by_action.items():
+        got = r["by_action"][action]
+        assert got["requests"] == n and round(got["redundant_share"] * n) == same
+        finite = [t for t in thresholds if t != float("inf")]
+        assert got["median_threshold"] == (statistics.median(finite) if finite else None)
 
 
 def test_requests_a_minute_of_road_are_counted_by_the_frame_they_came_on(tmp_path):
