@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -173,11 +174,8 @@ def summarize(paths, fps=None) -> dict:
 
 def _median(values):
     """The median of the finite values (None if there is none: before the first model, inf)."""
-    finite = sorted(v for v in values if math.isfinite(v))
-    if not finite:
-        return None
-    mid = len(finite) // 2
-    return finite[mid] if len(finite) % 2 else (finite[mid - 1] + finite[mid]) / 2
+    finite = [v for v in values if math.isfinite(v)]
+    return statistics.median(finite) if finite else None
 
 
 def _rate(x, where):
