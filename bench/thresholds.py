@@ -35,9 +35,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-#: The default split (the learner's) and the split-free threshold of the out-of-bag forests.
-OUT_OF_BAG = "out-of-bag"  # cba.OUT_OF_BAG
-
 
 def _demonstrations(path):
     """The recording's learner options, its demonstrations ``(states, actions)`` in order, and the
@@ -66,7 +63,7 @@ def _fit(options, X, y, seed, holdout):
 
 def _holdouts(options):
     """The recording's own split, and the out-of-bag one where its policy has it."""
-    from cba.options import OUT_OF_BAG_POLICIES
+    from cba.options import OUT_OF_BAG, OUT_OF_BAG_POLICIES
 
     own = options.get("holdout", 0.25)
     policy = options.get("policy")
