@@ -41,6 +41,7 @@ Usage:
                           [--json] [--out FILE.json] [--plot FILE.png]
                           [--profile defaults|extra-trees|proposed|paper|forest] [--option KEY=VALUE ...]
                           [--policy SPEC] [--level 0.95]
+    python bench/tasks.py --tasks highway --reference 8     # the teacher's rule on the observation
 """
 
 from __future__ import annotations
@@ -290,6 +291,69 @@ def evaluate_expert(task, seed, level=LEVEL) -> dict:
         ev.close()
     out["target"] = target(out["return"], level)
     return out
+
+
+def highway_reference(task, draws=8, level=LEVEL) -> dict:
+    """How the teacher's own rule scores on the highway from what the agent sees.
+
+    The highway's teacher acts on the noise-free state (``info["true_features"]``), the learner on
+    the noisy observation. This drives the teacher's rule (`FeatureDriver.rule_action`) on the
+    observation over the task's segments, under the evaluation's noise (draw 0) and ``draws - 1``
+    further draws of it on the same traffic (`evaluate_segments`'s ``noise_seed``), and scores each
+    as a learner is scored: against the teacher's lane preference on the state. A policy that
+    imitated the rule perfectly would score like these rows; no teaching is involved.
+
+    Example:
+        >>> r = highway_reference(TASKS["highway"].quick(), draws=2)
+        >>> [row["draw"] for row in r["rows"]], r["passed"] <= 2
+        ([0, 1], True)
+    """
+    from experiments.section6.runner import tv_distance
+    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, evaluate_segments
+
+    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
+        raise ValueError(f"highway_reference: draws must be an integer >= 1, got {draws!r}")
+    if not task.highway:
+        raise ValueError(f"highway_reference: {task.name!r} is not a highway task")
+    domain = highway_domain(task)
+    driver = domain.make_driver(0)
+    if not isinstance(driver, FeatureDriver):
+        raise ValueError(f"highway_reference: the teacher {domain.driver!r} is no rule of the state")
+    config = dict(domain.env_kwargs)
+
+    def segments(policy, noise_seed=EVAL_NOISE_SEED):
+        return evaluate_segments(policy, segments=task.segments, steps=task.segment_steps, config=config,
+                                 batched=True, noise_seed=noise_seed)
+
+    teacher = segments(lambda obs, infos: [driver(o, i) for o, i in zip(obs, infos)])
+    expert = 100.0 - teacher["collision_percent"]
+    rows = []
+    for k in range(draws):
+        r = segments(lambda obs, infos: [driver.rule_action(o) for o in obs], EVAL_NOISE_SEED + 1000 * k)
+        tv = tv_distance(r["lane_preference"], teacher["lane_preference"])
+        score = 100.0 - r["collision_percent"] - 100.0 * tv
+        rows.append({"draw": k, "collision_percent": r["collision_percent"], "tv_distance": tv, "return": score,
+                     "lane_preference": r["lane_preference"], "reached": score >= target(expert, level)})
+    scores = [row["return"] for row in rows]
+    return {"task": task.name, "expert_return": expert, "target": target(expert, level),
+            "teacher_lane_preference": teacher["lane_preference"], "rows": rows,
+            "passed": sum(row["reached"] for row in rows), "return_mean": float(np.mean(scores)),
+            "return_sd": float(np.std(scores, ddof=1)) if draws > 1 else 0.0}
+
+
+def format_reference(ref) -> str:
+    """`highway_reference`'s result as a table."""
+    lines = [f"{ref['task']}: the teacher on the state scores {ref['expert_return']:.2f} (the level: "
+             f"{ref['target']:.2f}); its rule on the agent's observation:",
+             "| noise draw | collisions % | lane TV to the teacher | return | at the level |", "|---|---|---|---|---|"]
+    for row in ref["rows"]:
+        draw = f"{row['draw']} (the evaluation's)" if row["draw"] == 0 else str(row["draw"])
+        lines.append(f"| {draw} | "
+                     f"{row['collision_percent']:.2f} | {row['tv_distance']:.3f} | {row['return']:.2f} | "
+                     f"{'yes' if row['reached'] else 'no'} |")
+    lines.append(f"mean {ref['return_mean']:.2f} +- {ref['return_sd']:.2f}; at the level in {ref['passed']} of "
+                 f"{len(ref['rows'])} draws")
+    return "\n".join(lines)
 
 
 # -- one run ---------------------------------------------------------------------------------------
@@ -711,6 +775,9 @@ def main(argv=None) -> int:
                         help="a learner option (cba.CBAOptions), e.g. holdout=0.5 (repeatable; JSON values); "
                              "bc, dagger and hg-dagger take only policy and retrain_every, cd no distance_factor")
     parser.add_argument("--policy", help="the classifier: gmm, random-forest, ..., or gmm:max_components=1")
+    parser.add_argument("--reference", type=int, metavar="DRAWS",
+                        help="no runs: score the highway teacher's rule on the agent's observation over DRAWS "
+                             "draws of the noise (the highway tasks of --tasks)")
     parser.add_argument("--level", type=float, default=LEVEL,
                         help=f"the share of the expert's return to reach (default {LEVEL}; 1: all of it)")
     args = parser.parse_args(argv)
@@ -736,10 +803,17 @@ def main(argv=None) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if not 0.0 < args.level <= 1.0:
             raise ValueError(f"--level must be in (0, 1], got {args.level}")
+        if args.reference is not None and (args.reference < 1 or not any(t.highway for t in tasks)):
+            raise ValueError(f"--reference needs DRAWS >= 1 and a highway task, got {args.reference} draws and "
+                             f"tasks {', '.join(t.name for t in tasks)}")
     except (ValueError, TypeError) as e:
         parser.error(str(e))
     if args.quick:
         tasks = [t.quick() for t in tasks]
+    if args.reference is not None:
+        refs = [highway_reference(t, args.reference, args.level) for t in tasks if t.highway]
+        print(json.dumps(refs) if args.json else "\n\n".join(format_reference(r) for r in refs))
+        return 0
 
     def progress(row):
         if not args.json:

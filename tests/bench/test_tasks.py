@@ -196,6 +196,38 @@ def test_a_quick_run_of_the_highway_with_its_features_ahead():
     assert result["summary"][0]["collision_percent"] == row["final"]["collision_percent"]
 
 
+def test_the_highway_reference_is_the_teachers_rule_on_the_observation():
+    task = tasks.TASKS["highway"].quick()
+    ref = tasks.highway_reference(task, draws=3)
+    assert [r["draw"] for r in ref["rows"]] == [0, 1, 2] and ref["target"] == tasks.target(ref["expert_return"])
+    assert ref["passed"] == sum(r["return"] >= ref["target"] for r in ref["rows"])
+    for r in ref["rows"]:
+        assert r["return"] == pytest.approx(100 - r["collision_percent"] - 100 * r["tv_distance"])
+    # draw 0 is what the benchmark would score for a learner acting as the rule does on the observation
+    from wrappers.highway import FeatureDriver
+
+    rule = FeatureDriver(0)
+    ev = tasks.Evaluator(task)
+    ev.teacher_lanes = ref["teacher_lane_preference"]
+    assert ev.highway(lambda obs, infos: [rule.rule_action(o) for o in obs], batched=True)["return"] == \
+        pytest.approx(ref["rows"][0]["return"])
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="draws must be an integer >= 1"):
+            tasks.highway_reference(task, draws=bad)
+    with pytest.raises(ValueError, match="'cartpole' is not a highway task"):
+        tasks.highway_reference(tasks.TASKS["cartpole"], draws=1)
+
+
+def test_reference_on_the_command_line():
+    out = _run("--quick", "--tasks", "highway", "--reference", "2", timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "its rule on the agent's observation" in out.stdout and "| 0 (the evaluation's) |" in out.stdout
+    assert "draws" in out.stdout.splitlines()[-1]
+    bad = _run("--tasks", "cartpole", "--reference", "2", timeout=60)
+    assert bad.returncode == 2 and "--reference needs DRAWS >= 1 and a highway task" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
+
 def test_taxi_is_named_but_not_part_of_all_and_runs_quickly():
     assert "taxi" not in tasks.TASKS and not tasks.EXTRA_TASKS["taxi"].highway
     out = _run("--quick", "--json", "--tasks", "taxi", "--methods", "bc,cba", "--seeds", "0", "--workers", "1")

@@ -436,6 +436,29 @@ def test_segment_zero_is_the_papers_and_the_set_differs_from_it():
     assert r["collision_max"] == max(r["per_segment"])
 
 
+def test_another_noise_draw_moves_only_what_reads_the_observation():
+    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, evaluate, evaluate_segments
+
+    teacher = FeatureDriver(0)  # reads the noise-free state only
+    rule_on_obs = lambda obs, info: teacher.rule_action(obs)  # noqa: E731
+    assert evaluate_segments(teacher, segments=2, steps=300) == evaluate_segments(teacher, segments=2, steps=300,
+                                                                                  noise_seed=EVAL_NOISE_SEED + 500)
+    default = evaluate_segments(rule_on_obs, segments=2, steps=300)
+    assert default == evaluate_segments(rule_on_obs, segments=2, steps=300, noise_seed=EVAL_NOISE_SEED)
+    other = evaluate_segments(rule_on_obs, segments=2, steps=300, noise_seed=EVAL_NOISE_SEED + 500)
+    assert other["lane_preference"] != default["lane_preference"]
+    batched = evaluate_segments(lambda obs, infos: [teacher.rule_action(o) for o in obs], segments=2, steps=300,
+                                noise_seed=EVAL_NOISE_SEED + 500, batched=True)
+    assert batched == other
+    assert evaluate(rule_on_obs, 300, segment=1, noise_seed=EVAL_NOISE_SEED + 500)["lane_preference"] == \
+        evaluate_segments(rule_on_obs, segments=1, steps=300, noise_seed=EVAL_NOISE_SEED + 500)["lane_preference"]
+    for bad in (-1, 1.5, True, "61"):
+        with pytest.raises(ValueError, match="noise_seed must be an integer >= 0"):
+            evaluate_segments(teacher, segments=1, steps=10, noise_seed=bad)
+        with pytest.raises(ValueError, match="noise_seed must be an integer >= 0"):
+            evaluate(teacher, 10, noise_seed=bad)
+
+
 def test_segments_in_step_give_the_same_result_as_one_by_one():
     from cba import CBALearner
     from wrappers.highway import FeatureDriver, evaluate_segments

@@ -57,7 +57,7 @@ def make_eval_env(*, steps: int = EVAL_STEPS, render_mode: str | None = None, no
 
 
 def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS, *, config: dict | None = None,
-             segment: int = 0) -> dict:
+             segment: int = 0, noise_seed: int = EVAL_NOISE_SEED) -> dict:
     """Drive ``policy`` over the evaluation segment and return the paper's two metrics.
 
     Args:
@@ -67,6 +67,9 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
         config: env settings (e.g. the training env's ``noise_std``), as for `make_eval_env`.
         segment: 0 (the paper's fixed segment, noise seed `EVAL_NOISE_SEED`) or k >= 1 (segment k
             of the set, noise seed ``EVAL_NOISE_SEED + k``).
+        noise_seed: another draw of the observation noise on the same traffic (segment k is reset
+            with ``noise_seed + k``); the default is the evaluation's. For measuring how much a
+            policy's result is the noise's draw, never for judging a policy.
 
     Returns:
         ``{"lane_preference": [five fractions of the steps, lane 0 (left shoulder) first],
@@ -79,7 +82,9 @@ def evaluate(policy: Callable[[np.ndarray, dict], int], steps: int = EVAL_STEPS,
     steps = int(steps)
     if isinstance(segment, bool) or not isinstance(segment, int) or segment < 0:
         raise ValueError(f"evaluate: segment must be an integer >= 0, got {segment!r}")
-    return _drive(lambda observations, infos: [policy(observations[0], infos[0])], steps, config, [segment])[0]
+    _check_noise_seed("evaluate", noise_seed)
+    return _drive(lambda observations, infos: [policy(observations[0], infos[0])], steps, config, [segment],
+                  noise_seed)[0]
 
 
 #: How many fixed segments `evaluate_segments` drives (segments 1..10, apart from the paper's 0).
@@ -106,7 +111,7 @@ def mean_interval(values) -> tuple[float, float, float]:
 
 
 def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps: int = EVAL_STEPS,
-                      config: dict | None = None, batched: bool = False) -> dict:
+                      config: dict | None = None, batched: bool = False, noise_seed: int = EVAL_NOISE_SEED) -> dict:
     """Drive ``policy`` over a fixed set of evaluation segments (1..``segments``, each ``steps``
     long, its own traffic and noise; none is a training segment, nor the paper's segment 0).
 
@@ -121,6 +126,7 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
             ``lambda obs, infos: learner.act_batch(np.stack(obs))``). Either gives the same result
             for a deterministic policy.
         segments, steps, config: how many segments, their length, further env settings (`evaluate`).
+        noise_seed: another draw of the observation noise on the same segments (`evaluate`).
 
     Returns:
         ``{"collision_percent": mean, "collision_ci95": [low, high], "collision_max": worst
@@ -142,9 +148,10 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
         if not callable(policy):
             raise TypeError(f"evaluate_segments requires a callable policy(observations, infos) -> actions, "
                             f"got {type(policy).__name__}")
-        runs = _drive(policy, int(steps), config, range(1, segments + 1))
+        _check_noise_seed("evaluate_segments", noise_seed)
+        runs = _drive(policy, int(steps), config, range(1, segments + 1), noise_seed)
     else:
-        runs = [evaluate(policy, steps, config=config, segment=k) for k in range(1, segments + 1)]
+        runs = [evaluate(policy, steps, config=config, segment=k, noise_seed=noise_seed) for k in range(1, segments + 1)]
     per = [r["collision_percent"] for r in runs]
     mean, low, high = mean_interval(per)
     return {"collision_percent": mean, "collision_ci95": [max(0.0, float(low)), float(high)], "collision_max": max(per),
@@ -152,7 +159,12 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
             "segments": segments, "steps": int(steps)}
 
 
-def _drive(policy, steps, config, segments) -> list[dict]:
+def _check_noise_seed(name, noise_seed) -> None:
+    if isinstance(noise_seed, bool) or not isinstance(noise_seed, (int, np.integer)) or noise_seed < 0:
+        raise ValueError(f"{name}: noise_seed must be an integer >= 0, got {noise_seed!r}")
+
+
+def _drive(policy, steps, config, segments, noise_seed=EVAL_NOISE_SEED) -> list[dict]:
     """The segments in step, one ``policy(observations, infos) -> actions`` call a step for those
     whose action is complete (the others keep doing what they do); the two metrics of each."""
     segments = list(segments)
@@ -160,7 +172,7 @@ def _drive(policy, steps, config, segments) -> list[dict]:
     try:
         for k in segments:
             envs.append(make_eval_env(steps=steps, config=config, segment=k))
-        state = [env.reset(seed=EVAL_NOISE_SEED + k) for env, k in zip(envs, segments)]
+        state = [env.reset(seed=int(noise_seed) + k) for env, k in zip(envs, segments)]
         lanes = np.zeros((len(envs), N_LANES), dtype=np.int64)
         collisions = np.zeros(len(envs), dtype=np.int64)
         for _ in range(steps):
