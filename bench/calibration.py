@@ -1,0 +1,279 @@
+"""How often a CBA agent on the highway must ask: the exact posterior against the built-in classifiers.
+
+The highway's teacher (`wrappers.highway.FeatureDriver`) labels from the noise-free state; the
+agent sees the state with its observation noise (0.5 units on each distance). Near the rule's
+boundaries the label is therefore uncertain from the agent's view, and an agent there is right to
+ask. How many such states there are is a property of the task, not of the learner: this measures it.
+
+- **The posterior.** At every decision of the teacher's own driving over the 10 evaluation
+  segments, the probability of each action given the observation is estimated by drawing the
+  distances again around the observation (``samples`` draws, the env's noise, clipped as the env
+  clips) and applying the rule. An agent whose confidence were this posterior, with the paper's
+  thresholds (per chosen action, the mean confidence of the decisions it would get wrong), asks at
+  the decisions whose confidence is at or below that threshold.
+- **The classifiers.** A `cba.CBALearner` with the built-in classifier, fitted on ``n`` decisions of
+  the teacher's driving on training segments of 1000 steps (seeds 100, 101, ..., as many as ``n``
+  needs for twice the largest ``n``), ``n`` of them drawn with each seed, decides every state of
+  the same evaluation decisions: it asks where it is not confident or not familiar (its own tests).
+  That driving is 97% "forward": below about 1000 decisions it holds a dozen lane changes, and the
+  thresholds from so few held-out mistakes can be anything (a seed may ask about every state).
+- **Recorded sessions** (``--recordings``): the session's own learner (its recorded options, each
+  seed) refitted on all of the demonstrations the session ended with, on the same decisions: the
+  data an interactive learner really has.
+
+Which ``n`` decisions a classifier gets moves its thresholds, and its requests by a factor of
+several, so each size is fitted with several seeds (each its own draw of the training decisions
+and its own learner seed) and reported as the mean and the range. Both count the requests as a
+share of the decisions and a minute at 5 fps (about 286 decisions a minute on this road), how many
+were redundant (the agent's own action was the teacher's), and the mistakes the agent would make
+without asking (its own action, not the teacher's, taken alone; a share of the decisions), which a
+gate that asks less must not let through. The data here is the teacher's driving, not an agent's:
+an interactive learner's states differ, and so do a person's labels (`bench/perception.py`). It is
+a yardstick for the confidence, not a run of CBA.
+
+Usage::
+
+    python bench/calibration.py                               # the posterior; extra-trees at 250 ... 4000, seeds 0-4
+    python bench/calibration.py --policies extra-trees,random-forest --sizes 500,2000 --json
+    python bench/calibration.py --sizes 1000 --recordings SESSION.jsonl   # also a session's own learner
+
+Example:
+    >>> r = posterior_requests(segments=1, steps=60, samples=20)
+    >>> r["decisions"] > 0 and 0.0 <= r["request_share"] <= 1.0
+    True
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: Decisions a minute at 5 fps on the paper's road (a lane change takes 3 frames): measured as the
+#: teacher's decisions over the 10 segments (9531 in 10 000 frames) times 300 frames a minute.
+DECISIONS_PER_MINUTE = 286.0
+
+
+def _drive(env, driver, steps, seed):
+    """The teacher drives ``steps`` steps of ``env`` reset with ``seed``: its decisions as (obs, action)."""
+    import numpy as np
+
+    out, (obs, info) = [], env.reset(seed=seed)
+    for _ in range(int(steps)):
+        if info["action_complete"]:
+            a = driver(obs, info)
+            out.append((np.asarray(obs, dtype=float), int(a)))
+        else:
+            a = 0
+        obs, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    return out
+
+
+def evaluation_decisions(segments=10, steps=1000):
+    """The teacher's decisions on the evaluation segments 1..``segments``: (observation, action) pairs."""
+    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, make_eval_env
+
+    driver, out = FeatureDriver(0), []
+    for k in range(1, int(segments) + 1):
+        env = make_eval_env(steps=steps, segment=k)
+        out += _drive(env, driver, steps, EVAL_NOISE_SEED + k)
+        env.close()
+    return out
+
+
+def training_decisions(n, first_seed=100):
+    """At least ``n`` of the teacher's decisions on training segments (seeds ``first_seed``, ...; a
+    segment each until there are enough), in the order driven."""
+    import gymnasium as gym
+
+    import wrappers  # noqa: F401 - registers the highway
+    from wrappers.highway import FeatureDriver
+
+    driver, out, k = FeatureDriver(0), [], 0
+    while len(out) < n:
+        env = gym.make("cba/PaperHighway-v0")
+        out += _drive(env, driver, 1000, first_seed + k)
+        env.close()
+        k += 1
+    return out
+
+
+def _summary(asked, redundant, leaked, decisions) -> dict:
+    share = asked / max(decisions, 1)
+    return {"decisions": decisions, "requests": asked, "request_share": share,
+            "requests_per_minute": share * DECISIONS_PER_MINUTE,
+            "redundant_share": None if not asked else redundant / asked,
+            "unasked_mistake_share": leaked / max(decisions, 1)}
+
+
+def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=None) -> dict:
+    """The requests of an agent whose confidence is the posterior of the teacher's action (above)."""
+    import numpy as np
+
+    from wrappers.highway import FeatureDriver
+
+    rule, rng = FeatureDriver(0), np.random.default_rng(seed)
+    decisions = evaluation_decisions(segments, steps) if decisions is None else decisions
+    noise = 0.5  # the env's default noise_std [units]
+    P = np.zeros((len(decisions), 3))
+    for i, (obs, _) in enumerate(decisions):
+        draws = np.repeat(obs[None, :], samples, axis=0)
+        draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, noise, (samples, 3)), -25.0, 25.0)
+        P[i] = np.bincount([rule.rule_action(d) for d in draws], minlength=3) / samples
+    teacher = np.array([a for _, a in decisions])
+    chosen, confidence = P.argmax(axis=1), P.max(axis=1)
+    wrong = chosen != teacher
+    thresholds = [float(confidence[wrong & (chosen == a)].mean()) if np.any(wrong & (chosen == a)) else 0.0
+                  for a in range(3)]
+    asks = confidence <= np.array(thresholds)[chosen]
+    out = _summary(int(asks.sum()), int((asks & ~wrong).sum()), int((~asks & wrong).sum()), len(decisions))
+    out.update({"what": "posterior", "thresholds": thresholds, "error_share": float(wrong.mean()), "samples": samples})
+    return out
+
+
+def _asks(learner, decisions) -> dict:
+    """``learner.decide`` on every decision's state: its requests, redundant ones and unasked mistakes."""
+    asked = redundant = leaked = 0
+    for obs, action in decisions:
+        d = learner.decide(obs)
+        if not d.autonomous:
+            asked += 1
+            redundant += d.action == action
+        else:
+            leaked += d.action != action
+    return _summary(asked, redundant, leaked, len(decisions))
+
+
+def classifier_requests(policy, n, train, decisions, seed=0, **options) -> dict:
+    """The requests of a `cba.CBALearner` with ``policy`` (and ``seed``, and further `cba.CBAOptions`)
+    fitted on ``n`` of ``train`` drawn without replacement with ``seed``."""
+    import numpy as np
+
+    from cba import CBALearner
+
+    if n > len(train):
+        raise ValueError(f"classifier_requests: {n} training decisions asked for, {len(train)} driven")
+    pick = np.random.default_rng(seed).permutation(len(train))[:n]
+    X = np.array([train[i][0] for i in pick])
+    y = np.array([train[i][1] for i in pick])
+    learner = CBALearner(policy, method="cba", seed=seed, **options).fit(X, y)
+    out = _asks(learner, decisions)
+    out.update({"what": policy, "n": int(n), "seed": int(seed)})
+    return out
+
+
+def recorded_demonstrations(path):
+    """The learner options and the demonstrations ``(X, y)`` a recorded session ended with
+    (replayed, so the app's undos are applied)."""
+    import numpy as np
+
+    from wrappers.replay import Replay
+
+    replay = Replay(path)
+    for _ in replay:
+        pass
+    learner = replay.wrapper.learner
+    demos = learner.demonstrations
+    options = learner.options.to_dict()
+    replay.wrapper.close()
+    return options, np.array([d.state for d in demos], dtype=float), np.array([d.action for d in demos])
+
+
+def session_requests(path, decisions, seed=0) -> dict:
+    """The requests of the session's own learner (its options, another ``seed``) refitted on all of
+    the recorded session's demonstrations."""
+    from cba import CBALearner
+
+    options, X, y = recorded_demonstrations(path)
+    learner = CBALearner(**{**options, "seed": seed}).fit(X, y)
+    out = _asks(learner, decisions)
+    out.update({"what": f"{Path(path).name} ({options.get('policy')})", "n": int(len(X)), "seed": int(seed)})
+    return out
+
+
+def spread(rows) -> dict:
+    """Rows of one policy and size over several seeds: the mean share, its range, a minute, redundant."""
+    import numpy as np
+
+    shares = [r["request_share"] for r in rows]
+    asked = sum(r["requests"] for r in rows)
+    return {"what": rows[0]["what"], "n": rows[0]["n"], "seeds": [r["seed"] for r in rows],
+            "request_share": float(np.mean(shares)), "request_share_range": [min(shares), max(shares)],
+            "requests_per_minute": float(np.mean(shares)) * DECISIONS_PER_MINUTE,
+            "unasked_mistake_share": float(np.mean([r["unasked_mistake_share"] for r in rows])),
+            "redundant_share": None if not asked else sum(r["requests"] * r["redundant_share"] for r in rows
+                                                          if r["requests"]) / asked}
+
+
+def _row(r) -> str:
+    red = "–" if r["redundant_share"] is None else f"{100 * r['redundant_share']:.0f}%"
+    if r["what"] == "posterior":
+        return (f"| posterior | {100 * r['request_share']:.2f}% | {r['requests_per_minute']:.1f} | {red} "
+                f"| {100 * r['unasked_mistake_share']:.2f}% |")
+    lo, hi = r["request_share_range"]
+    return (f"| {r['what']}, {r['n']} demonstrations | {100 * r['request_share']:.2f}% ({100 * lo:.2f}–{100 * hi:.2f}%) "
+            f"| {r['requests_per_minute']:.1f} | {red} | {100 * r['unasked_mistake_share']:.2f}% |")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--policies", default="extra-trees", help="built-in classifiers, comma-separated (cba.CLASSIFIER_NAMES)")
+    p.add_argument("--sizes", default="250,500,1000,2000,4000", help="training decisions, comma-separated")
+    p.add_argument("--samples", type=int, default=200, help="draws of the noise per decision for the posterior")
+    p.add_argument("--seeds", default="0-4", help="the learners' seeds, each also drawing its training decisions")
+    p.add_argument("--recordings", nargs="*", default=[], metavar="RECORDING",
+                   help="also refit the learner of each recorded session on its demonstrations")
+    p.add_argument("--json", action="store_true", help="print the rows as one JSON list")
+    args = p.parse_args(argv)
+    from cba import CLASSIFIER_NAMES
+    from experiments.section6 import parse_seeds
+
+    try:
+        seeds = parse_seeds(args.seeds)
+        policies = [x.strip() for x in args.policies.split(",") if x.strip()]
+        for name in policies:
+            if name not in CLASSIFIER_NAMES:
+                raise ValueError(f"unknown classifier {name!r}; expected some of {', '.join(CLASSIFIER_NAMES)}")
+        sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
+        if not sizes or min(sizes) < 2 or not policies:
+            raise ValueError("--sizes needs numbers >= 2 and --policies at least one name")
+        for path in args.recordings:
+            if not Path(path).is_file():
+                raise ValueError(f"no recording at {path}")
+        if args.samples < 1:
+            raise ValueError(f"--samples must be >= 1, got {args.samples}")
+    except ValueError as e:
+        p.error(str(e))
+    start = time.perf_counter()
+    decisions = evaluation_decisions()
+    rows = [posterior_requests(samples=args.samples, decisions=decisions)]
+    train = training_decisions(2 * max(sizes))
+    for policy in policies:
+        for n in sizes:
+            rows.append(spread([classifier_requests(policy, n, train, decisions, seed=s) for s in seeds]))
+    for path in args.recordings:
+        rows.append(spread([session_requests(path, decisions, seed=s) for s in seeds]))
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"the teacher's {rows[0]['decisions']} decisions on the 10 evaluation segments; posterior from "
+          f"{args.samples} draws, its error {100 * rows[0]['error_share']:.2f}%, thresholds "
+          f"{', '.join(f'{t:.3f}' for t in rows[0]['thresholds'])}")
+    print(f"| confidence | requests (share of decisions; classifiers: mean over seeds {args.seeds}, range) "
+          f"| a minute at 5 fps | redundant | mistakes not asked about |\n|---|---|---|---|---|")
+    for r in rows:
+        print(_row(r))
+    print(f"{time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,80 @@
+"""bench/calibration.py: the requests of an agent whose confidence is the posterior, and of the classifiers.
+
+Checks the counting on states whose answer is known; the numbers are in docs/tui.md.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "bench" / "calibration.py"
+
+_spec = importlib.util.spec_from_file_location("bench_calibration", SCRIPT)
+calibration = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(calibration)
+
+FAR = np.array([0.0, 25.0, 25.0, 25.0])         # the left shoulder, every lane free: the rule goes right
+EDGE = np.array([2.0, 25.0, 13.94, 25.0])       # the centre, at the distance where the rule leaves it
+
+
+def test_the_posterior_asks_where_the_label_is_uncertain_and_only_there():
+    # at the edge the noise makes "forward" a little likelier than "left" (the rule's action on the
+    # observation itself, just below the distance). Labelled "forward", nothing is ever wrong: the
+    # thresholds are 0 and nothing is asked
+    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 0)], samples=400)
+    assert r["requests"] == 0 and r["thresholds"] == [0.0, 0.0, 0.0] and r["error_share"] == 0.0
+    # labelled "left", the edge is a mistake of the posterior, whose threshold is the edge's own
+    # confidence: the edge asks, the far state does not
+    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 1)], samples=400)
+    assert r["requests"] == 1 and r["redundant_share"] == 0.0 and r["unasked_mistake_share"] == 0.0
+    assert 0.5 <= r["thresholds"][0] < 0.75 and r["thresholds"][1] == r["thresholds"][2] == 0.0
+    assert r["requests_per_minute"] == pytest.approx(0.5 * calibration.DECISIONS_PER_MINUTE)
+
+
+def test_a_classifiers_requests_add_up_and_depend_on_its_seed_only_through_it():
+    decisions = calibration.evaluation_decisions(segments=1, steps=200)
+    train = calibration.training_decisions(300)
+    assert len(train) >= 300 and all(a in (0, 1, 2) for _, a in train)
+    rows = [calibration.classifier_requests("extra-trees", 150, train, decisions, seed=s) for s in (0, 1)]
+    for r in rows:
+        assert r["decisions"] == len(decisions) and 0 <= r["requests"] <= r["decisions"]
+        assert r["unasked_mistake_share"] <= 1 - r["request_share"] + 1e-12
+    assert calibration.classifier_requests("extra-trees", 150, train, decisions, seed=0) == rows[0]
+    s = calibration.spread(rows)
+    assert s["request_share"] == pytest.approx(np.mean([r["request_share"] for r in rows]))
+    assert s["request_share_range"] == [min(r["request_share"] for r in rows), max(r["request_share"] for r in rows)]
+    with pytest.raises(ValueError, match="400 training decisions asked for"):
+        calibration.classifier_requests("extra-trees", 400, train[:300], decisions)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--policies", "knn"], "unknown classifier 'knn'"),
+    (["--sizes", "1"], "--sizes needs numbers >= 2"),
+    (["--samples", "0"], "--samples must be >= 1"),
+    (["--seeds", "x"], "seeds must look like"),
+    (["--recordings", "nope.jsonl"], "no recording at nope.jsonl"),
+])
+def test_bad_arguments_are_one_line_errors(args, message):
+    out = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
+    from wrappers.recording import read_recording
+
+    path = ROOT / "recordings" / "sample-cba.jsonl"
+    options, X, y = calibration.recorded_demonstrations(path)
+    frames = [r for r in read_recording(path).records if r.get("type") == "frame"]
+    made = sum(r.get("counted_as") in ("initial", "requested", "corrective", "teacher") for r in frames)
+    assert len(X) == len(y) == made and options["policy"] == read_recording(path).header["learner"]["policy"]
+    decisions = calibration.evaluation_decisions(segments=1, steps=100)
+    r = calibration.session_requests(path, decisions, seed=1)
+    assert r["n"] == len(X) and r["what"] == "sample-cba.jsonl (extra-trees)" and r["decisions"] == len(decisions)
+    assert r == calibration.session_requests(path, decisions, seed=1)
