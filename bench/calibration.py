@@ -19,7 +19,10 @@ ask. How many such states there are is a property of the task, not of the learne
   thresholds from so few held-out mistakes can be anything (a seed may ask about every state).
 - **Recorded sessions** (``--recordings``): the session's own learner (its recorded options, each
   seed) refitted on all of the demonstrations the session ended with, on the same decisions: the
-  data an interactive learner really has.
+  data an interactive learner really has. Then the same states relabelled with the teacher's rule
+  applied to each observation (a diagnosis: how much of the requests the labels' disagreement
+  with what the agent senses makes), and the share of the session's labels that already were the
+  rule's action on the observation, by source.
 
 Which ``n`` decisions a classifier gets moves its thresholds, and its requests by a factor of
 several, so each size is fitted with several seeds (each its own draw of the training decisions
@@ -111,7 +114,8 @@ def _summary(asked, redundant, leaked, decisions) -> dict:
     return {"decisions": decisions, "requests": asked, "request_share": share,
             "requests_per_minute": share * DECISIONS_PER_MINUTE,
             "redundant_share": None if not asked else redundant / asked,
-            "unasked_mistake_share": leaked / max(decisions, 1)}
+            "unasked_mistake_share": leaked / max(decisions, 1),
+            "error_share": (asked - redundant + leaked) / max(decisions, 1)}
 
 
 def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=None) -> dict:
@@ -135,7 +139,7 @@ def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=N
                   for a in range(3)]
     asks = confidence <= np.array(thresholds)[chosen]
     out = _summary(int(asks.sum()), int((asks & ~wrong).sum()), int((~asks & wrong).sum()), len(decisions))
-    out.update({"what": "posterior", "thresholds": thresholds, "error_share": float(wrong.mean()), "samples": samples})
+    out.update({"what": "posterior", "thresholds": thresholds, "samples": samples})
     return out
 
 
@@ -171,8 +175,8 @@ def classifier_requests(policy, n, train, decisions, seed=0, **options) -> dict:
 
 
 def recorded_demonstrations(path):
-    """The learner options and the demonstrations ``(X, y)`` a recorded session ended with
-    (replayed, so the app's undos are applied)."""
+    """The learner options, the demonstrations ``(X, y)`` a recorded session ended with (replayed,
+    so the app's undos are applied) and each one's source ("initial", "requested", ...)."""
     import numpy as np
 
     from wrappers.replay import Replay
@@ -184,18 +188,31 @@ def recorded_demonstrations(path):
     demos = learner.demonstrations
     options = learner.options.to_dict()
     replay.wrapper.close()
-    return options, np.array([d.state for d in demos], dtype=float), np.array([d.action for d in demos])
+    return (options, np.array([d.state for d in demos], dtype=float), np.array([d.action for d in demos]),
+            [d.source for d in demos])
 
 
-def session_requests(path, decisions, seed=0) -> dict:
+def session_requests(path, decisions, seed=0, labels="session") -> dict:
     """The requests of the session's own learner (its options, another ``seed``) refitted on all of
-    the recorded session's demonstrations."""
-    from cba import CBALearner
+    the recorded session's demonstrations: with their own labels (``labels="session"``), or with the
+    teacher's rule applied to each demonstrated observation (``"rule"``, a diagnosis: answers that
+    are a function of what the agent senses). ``rule_agreement`` is the share of the session's
+    labels that are the rule's action on the observation, by source."""
+    import numpy as np
 
-    options, X, y = recorded_demonstrations(path)
-    learner = CBALearner(**{**options, "seed": seed}).fit(X, y)
+    from cba import CBALearner
+    from wrappers.highway import FeatureDriver
+
+    if labels not in ("session", "rule"):
+        raise ValueError(f"session_requests: labels must be 'session' or 'rule', got {labels!r}")
+    options, X, y, sources = recorded_demonstrations(path)
+    rule = np.array([FeatureDriver(0).rule_action(x) for x in X], dtype=int)
+    learner = CBALearner(**{**options, "seed": seed}).fit(X, y if labels == "session" else rule)
     out = _asks(learner, decisions)
-    out.update({"what": f"{Path(path).name} ({options.get('policy')})", "n": int(len(X)), "seed": int(seed)})
+    agree = {src: float(np.mean([rule[i] == y[i] for i in range(len(y)) if sources[i] == src]))
+             for src in sorted(set(sources))}
+    what = f"{Path(path).name} ({options.get('policy')}" + (", the rule's labels)" if labels == "rule" else ")")
+    out.update({"what": what, "n": int(len(X)), "seed": int(seed), "rule_agreement": agree})
     return out
 
 
@@ -205,10 +222,12 @@ def spread(rows) -> dict:
 
     shares = [r["request_share"] for r in rows]
     asked = sum(r["requests"] for r in rows)
-    return {"what": rows[0]["what"], "n": rows[0]["n"], "seeds": [r["seed"] for r in rows],
+    extra = {"rule_agreement": rows[0]["rule_agreement"]} if "rule_agreement" in rows[0] else {}
+    return {**extra, "what": rows[0]["what"], "n": rows[0]["n"], "seeds": [r["seed"] for r in rows],
             "request_share": float(np.mean(shares)), "request_share_range": [min(shares), max(shares)],
             "requests_per_minute": float(np.mean(shares)) * DECISIONS_PER_MINUTE,
             "unasked_mistake_share": float(np.mean([r["unasked_mistake_share"] for r in rows])),
+            "error_share": float(np.mean([r["error_share"] for r in rows])),
             "redundant_share": None if not asked else sum(r["requests"] * r["redundant_share"] for r in rows
                                                           if r["requests"]) / asked}
 
@@ -217,10 +236,11 @@ def _row(r) -> str:
     red = "–" if r["redundant_share"] is None else f"{100 * r['redundant_share']:.0f}%"
     if r["what"] == "posterior":
         return (f"| posterior | {100 * r['request_share']:.2f}% | {r['requests_per_minute']:.1f} | {red} "
-                f"| {100 * r['unasked_mistake_share']:.2f}% |")
+                f"| {100 * r['unasked_mistake_share']:.2f}% | {100 * r['error_share']:.2f}% |")
     lo, hi = r["request_share_range"]
     return (f"| {r['what']}, {r['n']} demonstrations | {100 * r['request_share']:.2f}% ({100 * lo:.2f}–{100 * hi:.2f}%) "
-            f"| {r['requests_per_minute']:.1f} | {red} | {100 * r['unasked_mistake_share']:.2f}% |")
+            f"| {r['requests_per_minute']:.1f} | {red} | {100 * r['unasked_mistake_share']:.2f}% "
+            f"| {100 * r['error_share']:.2f}% |")
 
 
 def main(argv=None) -> int:
@@ -260,7 +280,8 @@ def main(argv=None) -> int:
         for n in sizes:
             rows.append(spread([classifier_requests(policy, n, train, decisions, seed=s) for s in seeds]))
     for path in args.recordings:
-        rows.append(spread([session_requests(path, decisions, seed=s) for s in seeds]))
+        for labels in ("session", "rule"):
+            rows.append(spread([session_requests(path, decisions, seed=s, labels=labels) for s in seeds]))
     if args.json:
         print(json.dumps(rows))
         return 0
@@ -268,9 +289,13 @@ def main(argv=None) -> int:
           f"{args.samples} draws, its error {100 * rows[0]['error_share']:.2f}%, thresholds "
           f"{', '.join(f'{t:.3f}' for t in rows[0]['thresholds'])}")
     print(f"| confidence | requests (share of decisions; classifiers: mean over seeds {args.seeds}, range) "
-          f"| a minute at 5 fps | redundant | mistakes not asked about |\n|---|---|---|---|---|")
+          f"| a minute at 5 fps | redundant | mistakes not asked about | its own action wrong |\n|---|---|---|---|---|---|")
     for r in rows:
         print(_row(r))
+    for r in rows:
+        if "rule_agreement" in r and "rule's" not in r["what"]:
+            print(f"{r['what']}: labels that are the rule's action on the observation: "
+                  + ", ".join(f"{src} {100 * v:.0f}%" for src, v in r["rule_agreement"].items()))
     print(f"{time.perf_counter() - start:.0f} s")
     return 0
 

@@ -47,6 +47,15 @@ def test_a_classifiers_requests_add_up_and_depend_on_its_seed_only_through_it():
         assert r["decisions"] == len(decisions) and 0 <= r["requests"] <= r["decisions"]
         assert r["unasked_mistake_share"] <= 1 - r["request_share"] + 1e-12
     assert calibration.classifier_requests("extra-trees", 150, train, decisions, seed=0) == rows[0]
+    # its own mistakes, asked about or not, are those of the same learner's decisions counted here
+    from cba import CBALearner
+
+    pick = np.random.default_rng(0).permutation(len(train))[:150]
+    learner = CBALearner("extra-trees", method="cba", seed=0).fit(
+        np.array([train[i][0] for i in pick]), np.array([train[i][1] for i in pick]))
+    wrong = sum(learner.decide(obs).action != a for obs, a in decisions)
+    assert rows[0]["error_share"] == pytest.approx(wrong / len(decisions))
+    assert rows[0]["error_share"] >= rows[0]["unasked_mistake_share"]
     s = calibration.spread(rows)
     assert s["request_share"] == pytest.approx(np.mean([r["request_share"] for r in rows]))
     assert s["request_share_range"] == [min(r["request_share"] for r in rows), max(r["request_share"] for r in rows)]
@@ -67,14 +76,26 @@ def test_bad_arguments_are_one_line_errors(args, message):
 
 
 def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
+    from wrappers.highway import FeatureDriver
     from wrappers.recording import read_recording
 
     path = ROOT / "recordings" / "sample-cba.jsonl"
-    options, X, y = calibration.recorded_demonstrations(path)
+    options, X, y, sources = calibration.recorded_demonstrations(path)
     frames = [r for r in read_recording(path).records if r.get("type") == "frame"]
-    made = sum(r.get("counted_as") in ("initial", "requested", "corrective", "teacher") for r in frames)
-    assert len(X) == len(y) == made and options["policy"] == read_recording(path).header["learner"]["policy"]
+    made = [r["counted_as"] for r in frames if r.get("counted_as") in ("initial", "requested", "corrective", "teacher")]
+    assert len(X) == len(y) == len(made) and options["policy"] == read_recording(path).header["learner"]["policy"]
+    assert sorted(set(sources)) == sorted(set(made)) and sources.count("initial") == made.count("initial")
     decisions = calibration.evaluation_decisions(segments=1, steps=100)
     r = calibration.session_requests(path, decisions, seed=1)
     assert r["n"] == len(X) and r["what"] == "sample-cba.jsonl (extra-trees)" and r["decisions"] == len(decisions)
     assert r == calibration.session_requests(path, decisions, seed=1)
+    # the agreement with the rule, by source, counted here on the same demonstrations
+    rule = [FeatureDriver(0).rule_action(x) for x in X]
+    for src, share in r["rule_agreement"].items():
+        mine = [rule[i] == y[i] for i in range(len(y)) if sources[i] == src]
+        assert share == pytest.approx(sum(mine) / len(mine))
+    relabelled = calibration.session_requests(path, decisions, seed=1, labels="rule")
+    assert relabelled["what"] == "sample-cba.jsonl (extra-trees, the rule's labels)"
+    assert relabelled["rule_agreement"] == r["rule_agreement"]
+    with pytest.raises(ValueError, match="labels must be 'session' or 'rule'"):
+        calibration.session_requests(path, decisions, labels="teacher")
