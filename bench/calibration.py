@@ -1,4 +1,4 @@
-"""How often a CBA agent on the highway must ask: the exact posterior against the built-in classifiers.
+"""How often a CBA agent on the highway must ask: the posterior of the teacher's action against the built-in classifiers.
 
 The highway's teacher (`wrappers.highway.FeatureDriver`) labels from the noise-free state; the
 agent sees the state with its observation noise (0.5 units on each distance). Near the rule's
@@ -61,6 +61,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 #: Decisions a minute at 5 fps on the paper's road (a lane change takes 3 frames): measured as the
 #: teacher's decisions over the 10 segments (9531 in 10 000 frames) times 300 frames a minute.
 DECISIONS_PER_MINUTE = 286.0
+#: The most training decisions a size may ask for (twice as many are driven).
+MAX_SIZE = 20_000
 
 
 def _drive(env, driver, steps, seed):
@@ -122,15 +124,15 @@ def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=N
     """The requests of an agent whose confidence is the posterior of the teacher's action (above)."""
     import numpy as np
 
-    from wrappers.highway import FeatureDriver
+    from wrappers.highway import FEATURE_RANGE, FeatureDriver, PaperHighwayEnv
 
     rule, rng = FeatureDriver(0), np.random.default_rng(seed)
     decisions = evaluation_decisions(segments, steps) if decisions is None else decisions
-    noise = 0.5  # the env's default noise_std [units]
+    noise = PaperHighwayEnv.default_config()["noise_std"]  # [units], as the decisions were driven
     P = np.zeros((len(decisions), 3))
     for i, (obs, _) in enumerate(decisions):
         draws = np.repeat(obs[None, :], samples, axis=0)
-        draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, noise, (samples, 3)), -25.0, 25.0)
+        draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, noise, (samples, 3)), -FEATURE_RANGE, FEATURE_RANGE)
         P[i] = np.bincount([rule.rule_action(d) for d in draws], minlength=3) / samples
     teacher = np.array([a for _, a in decisions])
     chosen, confidence = P.argmax(axis=1), P.max(axis=1)
@@ -232,6 +234,19 @@ def spread(rows) -> dict:
                                                           if r["requests"]) / asked}
 
 
+def _check_recording(path) -> None:
+    """A readable recording of the highway with its default config (the decisions it is scored on)."""
+    from wrappers import ENV_ID
+    from wrappers.recording import read_recording
+
+    if not Path(path).is_file():
+        raise ValueError(f"no recording at {path}")
+    env = read_recording(path).header.get("env") or {}
+    if env.get("id") != ENV_ID or env.get("kwargs"):
+        raise ValueError(f"{path}: a recording of {env.get('id')!r} with {env.get('kwargs')!r}; these "
+                         f"decisions are {ENV_ID}'s with its default config")
+
+
 def _row(r) -> str:
     red = "–" if r["redundant_share"] is None else f"{100 * r['redundant_share']:.0f}%"
     if r["what"] == "posterior":
@@ -262,12 +277,14 @@ def main(argv=None) -> int:
         for name in policies:
             if name not in CLASSIFIER_NAMES:
                 raise ValueError(f"unknown classifier {name!r}; expected some of {', '.join(CLASSIFIER_NAMES)}")
-        sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
-        if not sizes or min(sizes) < 2 or not policies:
-            raise ValueError("--sizes needs numbers >= 2 and --policies at least one name")
+        try:
+            sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
+        except ValueError:
+            raise ValueError(f"--sizes must be whole numbers, comma-separated, got {args.sizes!r}") from None
+        if not sizes or min(sizes) < 2 or max(sizes) > MAX_SIZE or not policies:
+            raise ValueError(f"--sizes needs numbers from 2 to {MAX_SIZE} and --policies at least one name")
         for path in args.recordings:
-            if not Path(path).is_file():
-                raise ValueError(f"no recording at {path}")
+            _check_recording(path)
         if args.samples < 1:
             raise ValueError(f"--samples must be >= 1, got {args.samples}")
     except ValueError as e:

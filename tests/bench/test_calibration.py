@@ -21,24 +21,25 @@ calibration = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(calibration)
 
 FAR = np.array([0.0, 25.0, 25.0, 25.0])         # the left shoulder, every lane free: the rule goes right
-EDGE = np.array([2.0, 25.0, 13.94, 25.0])       # the centre, at the distance where the rule leaves it
+EDGE = np.array([2.0, 25.0, 13.54, 25.0])       # the centre, 0.4 units inside the distance where the rule leaves it
 
 
-def test_the_posterior_asks_where_the_label_is_uncertain_and_only_there():
-    # at the edge the noise makes "forward" a little likelier than "left" (the rule's action on the
-    # observation itself, just below the distance). Labelled "forward", nothing is ever wrong: the
-    # thresholds are 0 and nothing is asked
-    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 0)], samples=400)
+@pytest.mark.parametrize("seed", range(5))
+def test_the_posterior_asks_where_the_label_is_uncertain_and_only_there(seed):
+    # at the edge the rule goes left, and the noise (0.5 units) makes "forward" its answer about one
+    # draw in five. Labelled "left", nothing is ever wrong: the thresholds are 0 and nothing is asked
+    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 1)], samples=400, seed=seed)
     assert r["requests"] == 0 and r["thresholds"] == [0.0, 0.0, 0.0] and r["error_share"] == 0.0
-    # labelled "left", the edge is a mistake of the posterior, whose threshold is the edge's own
+    # labelled "forward", the edge is a mistake of the posterior, whose threshold is the edge's own
     # confidence: the edge asks, the far state does not
-    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 1)], samples=400)
+    r = calibration.posterior_requests(decisions=[(FAR, 2), (EDGE, 0)], samples=400, seed=seed)
     assert r["requests"] == 1 and r["redundant_share"] == 0.0 and r["unasked_mistake_share"] == 0.0
-    assert 0.5 <= r["thresholds"][0] < 0.75 and r["thresholds"][1] == r["thresholds"][2] == 0.0
+    assert 0.65 <= r["thresholds"][1] < 0.95 and r["thresholds"][0] == r["thresholds"][2] == 0.0
+    assert r["error_share"] == 0.5
     assert r["requests_per_minute"] == pytest.approx(0.5 * calibration.DECISIONS_PER_MINUTE)
 
 
-def test_a_classifiers_requests_add_up_and_depend_on_its_seed_only_through_it():
+def test_a_classifiers_requests_add_up_and_repeat_given_its_seed():
     decisions = calibration.evaluation_decisions(segments=1, steps=200)
     train = calibration.training_decisions(300)
     assert len(train) >= 300 and all(a in (0, 1, 2) for _, a in train)
@@ -65,10 +66,13 @@ def test_a_classifiers_requests_add_up_and_depend_on_its_seed_only_through_it():
 
 @pytest.mark.parametrize("args, message", [
     (["--policies", "knn"], "unknown classifier 'knn'"),
-    (["--sizes", "1"], "--sizes needs numbers >= 2"),
+    (["--sizes", "1"], "--sizes needs numbers from 2 to 20000"),
     (["--samples", "0"], "--samples must be >= 1"),
     (["--seeds", "x"], "seeds must look like"),
     (["--recordings", "nope.jsonl"], "no recording at nope.jsonl"),
+    (["--recordings", "pyproject.toml"], "pyproject.toml"),
+    (["--sizes", "abc"], "--sizes must be whole numbers"),
+    (["--sizes", "99999999"], "--sizes needs numbers from 2 to 20000"),
 ])
 def test_bad_arguments_are_one_line_errors(args, message):
     out = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT, timeout=60)
@@ -97,5 +101,11 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
     relabelled = calibration.session_requests(path, decisions, seed=1, labels="rule")
     assert relabelled["what"] == "sample-cba.jsonl (extra-trees, the rule's labels)"
     assert relabelled["rule_agreement"] == r["rule_agreement"]
+    # fitted on the rule's labels: the same learner fitted here on them decides as it counted
+    from cba import CBALearner
+
+    learner = CBALearner(**{**options, "seed": 1}).fit(X, np.array(rule))
+    asked = sum(not learner.decide(obs).autonomous for obs, _ in decisions)
+    assert relabelled["requests"] == asked
     with pytest.raises(ValueError, match="labels must be 'session' or 'rule'"):
         calibration.session_requests(path, decisions, labels="teacher")

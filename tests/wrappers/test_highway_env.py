@@ -453,9 +453,9 @@ def test_another_noise_draw_moves_only_what_reads_the_observation():
     assert evaluate(rule_on_obs, 300, segment=1, noise_seed=EVAL_NOISE_SEED + 500)["lane_preference"] == \
         evaluate_segments(rule_on_obs, segments=1, steps=300, noise_seed=EVAL_NOISE_SEED + 500)["lane_preference"]
     for bad in (-1, 1.5, True, "61"):
-        with pytest.raises(ValueError, match="noise_seed must be an integer >= 0"):
+        with pytest.raises(ValueError, match="^evaluate_segments: noise_seed must be an integer >= 0"):
             evaluate_segments(teacher, segments=1, steps=10, noise_seed=bad)
-        with pytest.raises(ValueError, match="noise_seed must be an integer >= 0"):
+        with pytest.raises(ValueError, match="^evaluate: noise_seed must be an integer >= 0"):
             evaluate(teacher, 10, noise_seed=bad)
 
 

@@ -142,13 +142,13 @@ def evaluate_segments(policy: Callable, *, segments: int = EVAL_SEGMENTS, steps:
     """
     if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
         raise ValueError(f"evaluate_segments: segments must be an integer >= 1, got {segments!r}")
+    _check_noise_seed("evaluate_segments", noise_seed)
     if batched:
         if isinstance(steps, bool) or int(steps) != steps or steps < 1:
             raise ValueError(f"evaluate_segments: steps must be an integer >= 1, got {steps!r}")
         if not callable(policy):
             raise TypeError(f"evaluate_segments requires a callable policy(observations, infos) -> actions, "
                             f"got {type(policy).__name__}")
-        _check_noise_seed("evaluate_segments", noise_seed)
         runs = _drive(policy, int(steps), config, range(1, segments + 1), noise_seed)
     else:
         runs = [evaluate(policy, steps, config=config, segment=k, noise_seed=noise_seed) for k in range(1, segments + 1)]
