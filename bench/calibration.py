@@ -199,11 +199,13 @@ def session_requests(path, decisions, seed=0, labels="session") -> dict:
     the recorded session's demonstrations: with their own labels (``labels="session"``), or with the
     teacher's rule applied to each demonstrated observation (``"rule"``, a diagnosis: answers that
     are a function of what the agent senses). ``rule_agreement`` is the share of the session's
-    labels that are the rule's action on the observation, by source."""
+    labels that are the rule's action on the observation, by source; ``out_of_view``, by source,
+    ``[others, of them with a sensed car further behind than the app's road shows, agreeing, of
+    them with such a car]`` (`wrappers.highway.VIEW_BEHIND_UNITS`: a car the person cannot see)."""
     import numpy as np
 
     from cba import CBALearner
-    from wrappers.highway import FeatureDriver
+    from wrappers.highway import FEATURE_RANGE, VIEW_BEHIND_UNITS, FeatureDriver
 
     if labels not in ("session", "rule"):
         raise ValueError(f"session_requests: labels must be 'session' or 'rule', got {labels!r}")
@@ -213,8 +215,13 @@ def session_requests(path, decisions, seed=0, labels="session") -> dict:
     out = _asks(learner, decisions)
     agree = {src: float(np.mean([rule[i] == y[i] for i in range(len(y)) if sources[i] == src]))
              for src in sorted(set(sources))}
+    hidden = ((X[:, 1:] < -VIEW_BEHIND_UNITS) & (X[:, 1:] > -FEATURE_RANGE)).any(axis=1)
+    unseen = {src: [int(sum(same == (rule[i] == y[i]) and (not behind or hidden[i])
+                            for i in range(len(y)) if sources[i] == src))
+                    for same in (False, True) for behind in (False, True)]
+              for src in sorted(set(sources))}
     what = f"{Path(path).name} ({options.get('policy')}" + (", the rule's labels)" if labels == "rule" else ")")
-    out.update({"what": what, "n": int(len(X)), "seed": int(seed), "rule_agreement": agree})
+    out.update({"what": what, "n": int(len(X)), "seed": int(seed), "rule_agreement": agree, "out_of_view": unseen})
     return out
 
 
@@ -224,7 +231,7 @@ def spread(rows) -> dict:
 
     shares = [r["request_share"] for r in rows]
     asked = sum(r["requests"] for r in rows)
-    extra = {"rule_agreement": rows[0]["rule_agreement"]} if "rule_agreement" in rows[0] else {}
+    extra = {k: rows[0][k] for k in ("rule_agreement", "out_of_view") if k in rows[0]}
     return {**extra, "what": rows[0]["what"], "n": rows[0]["n"], "seeds": [r["seed"] for r in rows],
             "request_share": float(np.mean(shares)), "request_share_range": [min(shares), max(shares)],
             "requests_per_minute": float(np.mean(shares)) * DECISIONS_PER_MINUTE,
@@ -312,7 +319,10 @@ def main(argv=None) -> int:
     for r in rows:
         if "rule_agreement" in r and "rule's" not in r["what"]:
             print(f"{r['what']}: labels that are the rule's action on the observation: "
-                  + ", ".join(f"{src} {100 * v:.0f}%" for src, v in r["rule_agreement"].items()))
+                  + ", ".join(f"{src} {100 * v:.0f}%" for src, v in r["rule_agreement"].items())
+                  + "; with a sensed car behind out of the view: "
+                  + ", ".join(f"{src} {k} of the {n} others ({m} of {a} agreeing)"
+                              for src, (n, k, a, m) in r["out_of_view"].items()))
     print(f"{time.perf_counter() - start:.0f} s")
     return 0
 

@@ -29,8 +29,10 @@ from pathlib import Path
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from wrappers.highway import VIEW_BEHIND_UNITS  # noqa: E402
+
 #: The view's last unit behind the agent (`wrappers.highway.render`: 6 units behind).
-VIEW_BEHIND = -6.0
+VIEW_BEHIND = -VIEW_BEHIND_UNITS
 
 
 def measure(features: str, *, segments: int = 3, steps: int = 1500, first_seed: int = 100) -> dict:

@@ -98,6 +98,10 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
     for src, share in r["rule_agreement"].items():
         mine = [rule[i] == y[i] for i in range(len(y)) if sources[i] == src]
         assert share == pytest.approx(sum(mine) / len(mine))
+        # the others, and those with a sensed car behind further than the road shows (6 units)
+        hidden = [any(-25.0 < d < -6.0 for d in X[i][1:]) for i in range(len(y)) if sources[i] == src]
+        assert r["out_of_view"][src] == [len(mine) - sum(mine), sum(h and not m for h, m in zip(hidden, mine)),
+                                         sum(mine), sum(h and m for h, m in zip(hidden, mine))]
     relabelled = calibration.session_requests(path, decisions, seed=1, labels="rule")
     assert relabelled["what"] == "sample-cba.jsonl (extra-trees, the rule's labels)"
     assert relabelled["rule_agreement"] == r["rule_agreement"]

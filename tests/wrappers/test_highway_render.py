@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from wrappers.highway import RoadView, render_road
+from wrappers.highway import DISTANCE_UNIT_M, VIEW_BEHIND_UNITS, RoadView, render_road
 
 GOLDEN_CENTRE = """\
   ==============================================================================
@@ -93,6 +93,15 @@ def test_fits_the_width_and_14_rows(width):
     assert len(lines) <= 14
     assert max(len(line) for line in lines) <= width
     assert all(line.isascii() and "\x1b" not in line for line in lines)
+
+
+def test_the_view_reaches_view_behind_units_behind_the_agent():
+    def lane_row(units_behind):  # a car of 2 units centred that far behind, in the lane above the agent
+        return render_road(RoadView(ego_lateral=2.0, cars=((1, -units_behind * DISTANCE_UNIT_M),)))[3][2:]
+
+    assert "[==]" in lane_row(VIEW_BEHIND_UNITS - 2.0)
+    assert "]" in lane_row(VIEW_BEHIND_UNITS - 0.5)        # its front still in view, cut by the edge
+    assert lane_row(VIEW_BEHIND_UNITS + 1.0).strip() == ""  # its front at the edge: nothing drawn
 
 
 def test_shoulders_look_different_from_traffic_lanes():

@@ -28,7 +28,7 @@ from wrappers.highway.env import FEATURES, PaperHighwayEnv
 from wrappers.highway.evaluation import (EVAL_NOISE_SEED, EVAL_SEGMENTS, EVAL_STEPS, evaluate, evaluate_segments,
                                          make_eval_env, mean_interval)
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
-from wrappers.highway.render import RoadView, render_road
+from wrappers.highway.render import VIEW_BEHIND_UNITS, RoadView, render_road
 
 __all__ = [
     "ACTION_NAMES",
@@ -43,6 +43,7 @@ __all__ = [
     "PaperHighwayEnv",
     "RoadView",
     "ScriptedDriver",
+    "VIEW_BEHIND_UNITS",
     "evaluate",
     "evaluate_segments",
     "EVAL_SEGMENTS",

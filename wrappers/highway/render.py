@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 from wrappers.highway.geometry import CAR_LENGTH_M, DISTANCE_UNIT_M, N_LANES, TRAFFIC_LANES
 
-__all__ = ["AGENT", "AGENT_IN_CONTACT", "CAR", "RoadView", "render_road"]
+__all__ = ["AGENT", "AGENT_IN_CONTACT", "CAR", "VIEW_BEHIND_UNITS", "RoadView", "render_road"]
 
 AGENT = "[@@>"
 """How the agent's car is drawn."""
@@ -45,6 +45,8 @@ CAR = "[==]"
 _METRES_PER_COLUMN = DISTANCE_UNIT_M / 2.0
 _CAR_COLUMNS = round(CAR_LENGTH_M / _METRES_PER_COLUMN)
 _BEHIND_COLUMNS = 12  # 6 units behind the agent's centre
+VIEW_BEHIND_UNITS = _BEHIND_COLUMNS * _METRES_PER_COLUMN / DISTANCE_UNIT_M
+"""How far behind the agent's centre the view reaches [distance units]: a car further back is out of view."""
 _TICK_COLUMNS = 10  # 5 units
 _LABEL_COLUMNS = 2
 _MIN_WIDTH = 40
