@@ -22,7 +22,8 @@ ask. How many such states there are is a property of the task, not of the learne
   data an interactive learner really has. Then the same states relabelled with the teacher's rule
   applied to each observation (a diagnosis: how much of the requests the labels' disagreement
   with what the agent senses makes), and the share of the session's labels that already were the
-  rule's action on the observation, by source.
+  rule's action on the observation, by source. And the posterior, with its thresholds from the
+  teacher's decisions, on the states where the session's agent decided (the agent's own road).
 
 Which ``n`` decisions a classifier gets moves its thresholds, and its requests by a factor of
 several, so each size is fitted with several seeds (each its own draw of the training decisions
@@ -120,20 +121,29 @@ def _summary(asked, redundant, leaked, decisions) -> dict:
             "error_share": (asked - redundant + leaked) / max(decisions, 1)}
 
 
-def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=None) -> dict:
-    """The requests of an agent whose confidence is the posterior of the teacher's action (above)."""
+def _posterior(states, samples, rng):
+    """Per state, the share of ``samples`` draws of the env's noise around it on which the teacher's
+    rule takes each action: the posterior of its action given the observation, under a flat prior."""
     import numpy as np
 
     from wrappers.highway import FEATURE_RANGE, FeatureDriver, PaperHighwayEnv
 
-    rule, rng = FeatureDriver(0), np.random.default_rng(seed)
-    decisions = evaluation_decisions(segments, steps) if decisions is None else decisions
+    rule = FeatureDriver(0)
     noise = PaperHighwayEnv.default_config()["noise_std"]  # [units], as the decisions were driven
-    P = np.zeros((len(decisions), 3))
-    for i, (obs, _) in enumerate(decisions):
-        draws = np.repeat(obs[None, :], samples, axis=0)
+    P = np.zeros((len(states), 3))
+    for i, obs in enumerate(states):
+        draws = np.repeat(np.asarray(obs, dtype=float)[None, :], samples, axis=0)
         draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, noise, (samples, 3)), -FEATURE_RANGE, FEATURE_RANGE)
         P[i] = np.bincount([rule.rule_action(d) for d in draws], minlength=3) / samples
+    return P
+
+
+def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=None) -> dict:
+    """The requests of an agent whose confidence is the posterior of the teacher's action (above)."""
+    import numpy as np
+
+    decisions = evaluation_decisions(segments, steps) if decisions is None else decisions
+    P = _posterior([obs for obs, _ in decisions], samples, np.random.default_rng(seed))
     teacher = np.array([a for _, a in decisions])
     chosen, confidence = P.argmax(axis=1), P.max(axis=1)
     wrong = chosen != teacher
@@ -143,6 +153,34 @@ def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=N
     out = _summary(int(asks.sum()), int((asks & ~wrong).sum()), int((~asks & wrong).sum()), len(decisions))
     out.update({"what": "posterior", "thresholds": thresholds, "samples": samples})
     return out
+
+
+def session_decision_states(path):
+    """The states at which a recorded session's agent decided (once each: a request's frozen frames
+    repeat its decision) and how many of those decisions were requests."""
+    from wrappers.recording import read_recording
+
+    states, requests = [], 0
+    for r in read_recording(path).records:
+        if r.get("type") == "frame" and r.get("decision") is not None and r.get("counted_as") != "waiting":
+            states.append(r["state"])
+            requests += not r["decision"]["autonomous"]
+    return states, requests
+
+
+def session_posterior_requests(path, thresholds, samples=200, seed=0) -> dict:
+    """How often the posterior, with ``thresholds`` (per action, set on the teacher's decisions by
+    `posterior_requests`), would ask at the states where a recorded session's agent decided, against
+    how often that agent asked."""
+    import numpy as np
+
+    states, asked = session_decision_states(path)
+    P = _posterior(states, samples, np.random.default_rng(seed))
+    chosen, confidence = P.argmax(axis=1), P.max(axis=1)
+    n = max(len(states), 1)
+    share = float(np.sum(confidence <= np.asarray(thresholds, dtype=float)[chosen])) / n
+    return {"what": Path(path).name, "decisions": len(states), "request_share": share,
+            "requests_per_minute": share * DECISIONS_PER_MINUTE, "session_request_share": asked / n}
 
 
 def _asks(learner, decisions) -> dict:
@@ -316,6 +354,11 @@ def main(argv=None) -> int:
           f"| a minute at 5 fps | redundant | mistakes not asked about | its own action wrong |\n|---|---|---|---|---|---|")
     for r in rows:
         print(_row(r))
+    for path in args.recordings:
+        q = session_posterior_requests(path, rows[0]["thresholds"], samples=args.samples)
+        print(f"{q['what']}: at the {q['decisions']} states where its agent decided, the posterior would ask at "
+              f"{100 * q['request_share']:.2f}% ({q['requests_per_minute']:.1f} a minute), the agent asked at "
+              f"{100 * q['session_request_share']:.2f}%")
     for r in rows:
         if "rule_agreement" in r and "rule's" not in r["what"]:
             print(f"{r['what']}: labels that are the rule's action on the observation: "

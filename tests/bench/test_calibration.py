@@ -113,3 +113,23 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
     assert relabelled["requests"] == asked
     with pytest.raises(ValueError, match="labels must be 'session' or 'rule'"):
         calibration.session_requests(path, decisions, labels="teacher")
+
+
+def test_the_posterior_on_a_sessions_own_states():
+    from wrappers.recording import read_recording
+
+    path = ROOT / "recordings" / "sample-cba.jsonl"
+    frames = [r for r in read_recording(path).records if r.get("type") == "frame"]
+    decided = [r for r in frames if r.get("decision") is not None]
+    states, asked = calibration.session_decision_states(path)
+    # a request's frozen frames ("waiting") repeat its decision: each decision is counted once
+    assert len(states) == len(decided) - sum(r.get("counted_as") == "waiting" for r in decided) > 0
+    assert asked == sum(not r["decision"]["autonomous"] for r in decided if r.get("counted_as") != "waiting") > 0
+    everywhere = calibration.session_posterior_requests(path, [1.0, 1.0, 1.0], samples=20)
+    nowhere = calibration.session_posterior_requests(path, [0.0, 0.0, 0.0], samples=20)
+    assert everywhere["request_share"] == 1.0 and nowhere["request_share"] == 0.0
+    assert everywhere["decisions"] == len(states) and everywhere["session_request_share"] == asked / len(states)
+    # only the thresholds of the actions the posterior chooses count: "forward" nearly everywhere
+    forward = calibration.session_posterior_requests(path, [1.0, 0.0, 0.0], samples=20)
+    assert 0.5 < forward["request_share"] < 1.0
+    assert forward["requests_per_minute"] == pytest.approx(forward["request_share"] * calibration.DECISIONS_PER_MINUTE)
