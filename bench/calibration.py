@@ -219,27 +219,24 @@ def recorded_demonstrations(path):
     so the app's undos are applied) and each one's source ("initial", "requested", ...)."""
     import numpy as np
 
-    from wrappers.replay import Replay
+    from wrappers.replay import replay_to_end
 
-    replay = Replay(path)
-    for _ in replay:
-        pass
-    learner = replay.wrapper.learner
+    learner = replay_to_end(path).wrapper.learner
     demos = learner.demonstrations
     options = learner.options.to_dict()
-    replay.wrapper.close()
     return (options, np.array([d.state for d in demos], dtype=float), np.array([d.action for d in demos]),
             [d.source for d in demos])
 
 
-def session_requests(path, decisions, seed=0, labels="session") -> dict:
+def session_requests(path, decisions, seed=0, labels="session", recorded=None) -> dict:
     """The requests of the session's own learner (its options, another ``seed``) refitted on all of
     the recorded session's demonstrations: with their own labels (``labels="session"``), or with the
     teacher's rule applied to each demonstrated observation (``"rule"``, a diagnosis: answers that
     are a function of what the agent senses). ``rule_agreement`` is the share of the session's
     labels that are the rule's action on the observation, by source; ``out_of_view``, by source,
     ``[others, of them with a sensed car further behind than the app's road shows, agreeing, of
-    them with such a car]`` (`wrappers.highway.VIEW_BEHIND_UNITS`: a car the person cannot see)."""
+    them with such a car]`` (`wrappers.highway.VIEW_BEHIND_UNITS`: a car the person cannot see).
+    ``recorded``: `recorded_demonstrations(path)` if already read (default: read it)."""
     import numpy as np
 
     from cba import CBALearner
@@ -247,7 +244,7 @@ def session_requests(path, decisions, seed=0, labels="session") -> dict:
 
     if labels not in ("session", "rule"):
         raise ValueError(f"session_requests: labels must be 'session' or 'rule', got {labels!r}")
-    options, X, y, sources = recorded_demonstrations(path)
+    options, X, y, sources = recorded_demonstrations(path) if recorded is None else recorded
     rule = np.array([FeatureDriver(0).rule_action(x) for x in X], dtype=int)
     learner = CBALearner(**{**options, "seed": seed}).fit(X, y if labels == "session" else rule)
     out = _asks(learner, decisions)
@@ -342,8 +339,10 @@ def main(argv=None) -> int:
         for n in sizes:
             rows.append(spread([classifier_requests(policy, n, train, decisions, seed=s) for s in seeds]))
     for path in args.recordings:
+        recorded = recorded_demonstrations(path)
         for labels in ("session", "rule"):
-            rows.append(spread([session_requests(path, decisions, seed=s, labels=labels) for s in seeds]))
+            rows.append(spread([session_requests(path, decisions, seed=s, labels=labels, recorded=recorded)
+                                for s in seeds]))
     if args.json:
         print(json.dumps(rows))
         return 0

@@ -39,16 +39,13 @@ import numpy as np  # noqa: E402
 def _demonstrations(path):
     """The recording's learner options, its demonstrations ``(states, actions)`` in order, and the
     states of its frames (what the session met)."""
-    from wrappers.replay import Replay
+    from wrappers.replay import replay_to_end
 
-    replay = Replay(path)
-    for _ in replay:
-        pass
+    replay = replay_to_end(path)
     learner = replay.wrapper.learner
     demos = learner.demonstrations
     states = np.array([r["state"] for r in replay.recording.records if r.get("type") == "frame"], dtype=float)
     options = learner.options.to_dict()
-    replay.wrapper.close()
     return options, np.array([d.state for d in demos], dtype=float), np.array([d.action for d in demos]), states
 
 

@@ -11,6 +11,7 @@ Inside:
 
 - `Replay`: iterate over a recording, one `ReplayStep` per frame;
 - `check_recording`: replay a whole file headlessly -> `ReplayResult`;
+- `replay_to_end`: replay a whole file unchecked -> the `Replay`, with the learner the session ended with;
 - `resume`: replay a file, then keep teaching and appending to it.
 
 It works for any env registered with Gymnasium (CartPole recorded from plain Python, or the
@@ -54,8 +55,8 @@ from cba.saved import check_model_info, version_differences
 
 from .autonomy import ConfidenceBasedAutonomy, ObservationRefused
 
-__all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "resume", "check_env_id",
-           "check_env_kwargs", "ENV_PACKAGES"]
+__all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "replay_to_end", "resume",
+           "check_env_id", "check_env_kwargs", "ENV_PACKAGES"]
 
 
 @dataclass(frozen=True)
@@ -599,6 +600,25 @@ def check_recording(path, **replay_options) -> ReplayResult:
     replay.wrapper.close()
     return ReplayResult(checked, mismatches, replay.truncated, first, detail, line, drift,
                         tuple(version_differences(replay.header.get("versions"))), stopped, len(frame_lines))
+
+
+def replay_to_end(path, **replay_options) -> Replay:
+    """Replay a whole recording without comparing its frames, then close its env: the `Replay`, whose
+    ``wrapper.learner`` is the learner the session ended with (its demonstrations, undos applied)
+    and whose ``recording`` is the file read.
+
+    Example:
+        >>> replay = replay_to_end("recordings/sample-cba.jsonl")
+        >>> len(replay.wrapper.learner.demonstrations) > 0, replay.frames_replayed
+        (True, 300)
+    """
+    replay = Replay(path, **replay_options)
+    try:
+        for _ in replay:
+            pass
+    finally:
+        replay.wrapper.close()
+    return replay
 
 
 def resume(path, *, teacher=None, strict=True, **replay_options) -> ConfidenceBasedAutonomy:
