@@ -41,7 +41,7 @@ Usage:
                           [--json] [--out FILE.json] [--plot FILE.png]
                           [--profile defaults|extra-trees|proposed|paper|forest] [--option KEY=VALUE ...]
                           [--policy SPEC] [--level 0.95]
-    python bench/tasks.py --tasks highway --reference 8     # the teacher's rule on the observation
+    python bench/tasks.py --tasks highway --reference 8     # the teacher's rule, and its posterior, on the observation
 """
 
 from __future__ import annotations
@@ -293,26 +293,39 @@ def evaluate_expert(task, seed, level=LEVEL) -> dict:
     return out
 
 
-def highway_reference(task, draws=8, level=LEVEL) -> dict:
-    """How the teacher's own rule scores on the highway from what the agent sees.
+#: Redraws of the noise per decision for the posterior's reference policy (`highway_reference`).
+REFERENCE_SAMPLES = 100
+
+
+def highway_reference(task, draws=8, level=LEVEL, samples=REFERENCE_SAMPLES) -> dict:
+    """How the teacher's own rule, and the best imitation of it from one frame, score on the highway
+    from what the agent sees.
 
     The highway's teacher acts on the noise-free state (``info["true_features"]``), the learner on
-    the noisy observation. This drives the teacher's rule (`FeatureDriver.rule_action`) on the
-    observation over the task's segments, under the evaluation's noise (draw 0) and ``draws - 1``
-    further draws of it on the same traffic (`evaluate_segments`'s ``noise_seed``), and scores each
-    as a learner is scored: against the teacher's lane preference on the state. A policy that
-    imitated the rule perfectly would score like these rows; no teaching is involved.
+    the noisy observation. This drives two policies of the observation over the task's segments,
+    under the evaluation's noise (draw 0) and ``draws - 1`` further draws of it on the same traffic
+    (`evaluate_segments`'s ``noise_seed``), and scores each as a learner is scored: against the
+    teacher's lane preference on the state. No teaching is involved.
+
+    - ``rows``: the teacher's rule applied to the observation (`FeatureDriver.rule_action`): how a
+      learner that copied the rule exactly would score.
+    - ``posterior``: the most likely action of the rule given the observation
+      (`FeatureDriver.posterior` with ``samples`` redraws of the env's noise, seeded by the draw):
+      the best a learner that sees one frame can do at imitating the teacher decision by decision,
+      which a learner with unlimited labels would approach. ``None`` with ``samples=0``.
 
     Example:
-        >>> r = highway_reference(TASKS["highway"].quick(), draws=2)
-        >>> [row["draw"] for row in r["rows"]], r["passed"] <= 2
-        ([0, 1], True)
+        >>> r = highway_reference(TASKS["highway"].quick(), draws=2, samples=5)
+        >>> [row["draw"] for row in r["rows"]], r["passed"] <= 2, len(r["posterior"]["rows"])
+        ([0, 1], True, 2)
     """
     from experiments.section6.runner import tv_distance
-    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, evaluate_segments
+    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, PaperHighwayEnv, evaluate_segments
 
     if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
         raise ValueError(f"highway_reference: draws must be an integer >= 1, got {draws!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise ValueError(f"highway_reference: samples must be an integer >= 0, got {samples!r}")
     if not task.highway:
         raise ValueError(f"highway_reference: {task.name!r} is not a highway task")
     domain = highway_domain(task)
@@ -320,6 +333,7 @@ def highway_reference(task, draws=8, level=LEVEL) -> dict:
     if not isinstance(driver, FeatureDriver):
         raise ValueError(f"highway_reference: the teacher {domain.driver!r} is no rule of the state")
     config = dict(domain.env_kwargs)
+    noise = config.get("noise_std", PaperHighwayEnv.default_config()["noise_std"])
 
     def segments(policy, noise_seed=EVAL_NOISE_SEED):
         return evaluate_segments(policy, segments=task.segments, steps=task.segment_steps, config=config,
@@ -327,32 +341,51 @@ def highway_reference(task, draws=8, level=LEVEL) -> dict:
 
     teacher = segments(lambda obs, infos: [driver(o, i) for o, i in zip(obs, infos)])
     expert = 100.0 - teacher["collision_percent"]
-    rows = []
-    for k in range(draws):
-        r = segments(lambda obs, infos: [driver.rule_action(o) for o in obs], EVAL_NOISE_SEED + 1000 * k)
+
+    def score(k, r):
         tv = tv_distance(r["lane_preference"], teacher["lane_preference"])
-        score = 100.0 - r["collision_percent"] - 100.0 * tv
-        rows.append({"draw": k, "collision_percent": r["collision_percent"], "tv_distance": tv, "return": score,
-                     "lane_preference": r["lane_preference"], "reached": score >= target(expert, level)})
-    scores = [row["return"] for row in rows]
+        value = 100.0 - r["collision_percent"] - 100.0 * tv
+        return {"draw": k, "collision_percent": r["collision_percent"], "tv_distance": tv, "return": value,
+                "lane_preference": r["lane_preference"], "reached": value >= target(expert, level)}
+
+    def summary(rows):
+        scores = [row["return"] for row in rows]
+        return {"rows": rows, "passed": sum(row["reached"] for row in rows), "return_mean": float(np.mean(scores)),
+                "return_sd": float(np.std(scores, ddof=1)) if len(rows) > 1 else 0.0}
+
+    def posterior_policy(rng):
+        return lambda obs, infos: [int(np.argmax(driver.posterior(o, noise, samples, rng, i.get("lane_change_steps", 3))))
+                                   for o, i in zip(obs, infos)]
+
+    seeds = [EVAL_NOISE_SEED + 1000 * k for k in range(draws)]
+    rule = summary([score(k, segments(lambda obs, infos: [driver.rule_action(o) for o in obs], s))
+                    for k, s in enumerate(seeds)])
+    best = None
+    if samples:
+        best = summary([score(k, segments(posterior_policy(np.random.default_rng([k, samples])), s))
+                        for k, s in enumerate(seeds)])
+        best["samples"] = samples
     return {"task": task.name, "expert_return": expert, "target": target(expert, level),
-            "teacher_lane_preference": teacher["lane_preference"], "rows": rows,
-            "passed": sum(row["reached"] for row in rows), "return_mean": float(np.mean(scores)),
-            "return_sd": float(np.std(scores, ddof=1)) if draws > 1 else 0.0}
+            "teacher_lane_preference": teacher["lane_preference"], **rule, "posterior": best}
 
 
 def format_reference(ref) -> str:
     """`highway_reference`'s result as a table."""
     lines = [f"{ref['task']}: the teacher on the state scores {ref['expert_return']:.2f} (the level: "
-             f"{ref['target']:.2f}); its rule on the agent's observation:",
-             "| noise draw | collisions % | lane TV to the teacher | return | at the level |", "|---|---|---|---|---|"]
-    for row in ref["rows"]:
-        draw = f"{row['draw']} (the evaluation's)" if row["draw"] == 0 else str(row["draw"])
-        lines.append(f"| {draw} | "
-                     f"{row['collision_percent']:.2f} | {row['tv_distance']:.3f} | {row['return']:.2f} | "
-                     f"{'yes' if row['reached'] else 'no'} |")
-    lines.append(f"mean {ref['return_mean']:.2f} +- {ref['return_sd']:.2f}; at the level in {ref['passed']} of "
-                 f"{len(ref['rows'])} draws")
+             f"{ref['target']:.2f}); from the agent's observation:",
+             "| policy | noise draw | collisions % | lane TV to the teacher | return | at the level |",
+             "|---|---|---|---|---|---|"]
+    parts = [("the rule on the observation", ref)]
+    if ref.get("posterior"):
+        parts.append((f"the rule's most likely action ({ref['posterior']['samples']} redraws)", ref["posterior"]))
+    for name, part in parts:
+        for row in part["rows"]:
+            draw = f"{row['draw']} (the evaluation's)" if row["draw"] == 0 else str(row["draw"])
+            lines.append(f"| {name} | {draw} | {row['collision_percent']:.2f} | {row['tv_distance']:.3f} | "
+                         f"{row['return']:.2f} | {'yes' if row['reached'] else 'no'} |")
+    for name, part in parts:
+        lines.append(f"{name}: mean {part['return_mean']:.2f} +- {part['return_sd']:.2f}; at the level in "
+                     f"{part['passed']} of {len(part['rows'])} draws")
     return "\n".join(lines)
 
 
@@ -776,8 +809,8 @@ def main(argv=None) -> int:
                              "bc, dagger and hg-dagger take only policy and retrain_every, cd no distance_factor")
     parser.add_argument("--policy", help="the classifier: gmm, random-forest, ..., or gmm:max_components=1")
     parser.add_argument("--reference", type=int, metavar="DRAWS",
-                        help="no runs: score the highway teacher's rule on the agent's observation over DRAWS "
-                             "draws of the noise (the highway tasks of --tasks)")
+                        help="no runs: score the highway teacher's rule, and its most likely action, on the "
+                             "agent's observation over DRAWS draws of the noise (the highway tasks of --tasks)")
     parser.add_argument("--level", type=float, default=LEVEL,
                         help=f"the share of the expert's return to reach (default {LEVEL}; 1: all of it)")
     args = parser.parse_args(argv)

@@ -214,14 +214,38 @@ def test_the_highway_reference_is_the_teachers_rule_on_the_observation():
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="draws must be an integer >= 1"):
             tasks.highway_reference(task, draws=bad)
+        with pytest.raises(ValueError, match="samples must be an integer >= 0"):
+            tasks.highway_reference(task, draws=1, samples=-1 if bad == 0 else bad)
     with pytest.raises(ValueError, match="'cartpole' is not a highway task"):
         tasks.highway_reference(tasks.TASKS["cartpole"], draws=1)
+
+
+def test_the_highway_reference_posterior_is_the_rules_most_likely_action():
+    from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, PaperHighwayEnv, evaluate_segments
+
+    task = tasks.TASKS["highway"].quick()
+    ref = tasks.highway_reference(task, draws=2, samples=20)
+    post = ref["posterior"]
+    assert post["samples"] == 20 and [r["draw"] for r in post["rows"]] == [0, 1]
+    assert post["passed"] == sum(r["reached"] for r in post["rows"])
+    assert tasks.highway_reference(task, draws=2, samples=20)["posterior"] == post  # seeded
+    assert tasks.highway_reference(task, draws=1, samples=0)["posterior"] is None
+    # draw 1 again, by hand: the posterior's argmax with the same generator, on the same noise
+    driver, noise = FeatureDriver(0), PaperHighwayEnv.default_config()["noise_std"]
+    rng = np.random.default_rng([1, 20])
+    r = evaluate_segments(lambda obs, infos: [int(np.argmax(driver.posterior(o, noise, 20, rng))) for o in obs],
+                          segments=task.segments, steps=task.segment_steps,
+                          config=dict(tasks.highway_domain(task).env_kwargs), batched=True,
+                          noise_seed=EVAL_NOISE_SEED + 1000)
+    assert r["collision_percent"] == pytest.approx(post["rows"][1]["collision_percent"])
+    assert r["lane_preference"] == pytest.approx(post["rows"][1]["lane_preference"])
 
 
 def test_reference_on_the_command_line():
     out = _run("--quick", "--tasks", "highway", "--reference", "2", timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "its rule on the agent's observation" in out.stdout and "| 0 (the evaluation's) |" in out.stdout
+    assert "| the rule on the observation | 0 (the evaluation's) |" in out.stdout
+    assert "| the rule's most likely action (100 redraws) | 1 |" in out.stdout
     assert "draws" in out.stdout.splitlines()[-1]
     bad = _run("--tasks", "cartpole", "--reference", "2", timeout=60)
     assert bad.returncode == 2 and "--reference needs DRAWS >= 1 and a highway task" in bad.stderr

@@ -275,6 +275,39 @@ def test_feature_driver_bad_features():
         FeatureDriver().rule_action([7.0, 1.0, 1.0, 1.0])
 
 
+def test_feature_driver_posterior_is_the_rule_under_redrawn_noise():
+    d = FeatureDriver()
+    edge = [2.0, 25.0, 13.94, 25.0]  # the centre's free distance at "clear": left or keep the lane
+    p = d.posterior(edge, 0.5, 400, np.random.default_rng(3))
+    assert p.shape == (3,) and p.sum() == pytest.approx(1.0) and p[0] > 0.2 and p[1] > 0.2 and p[2] == 0.0
+    assert np.array_equal(p, d.posterior(edge, 0.5, 400, np.random.default_rng(3)))  # seeded
+    # without noise, or far from every boundary, all the mass is on the rule's action
+    for f in (edge, [0.0, 25.0, 25.0, 25.0], [4.0, 3.0, 25.0, 25.0]):
+        assert d.posterior(f, 0.0, 10, np.random.default_rng(0)).tolist() == \
+            [1.0 * (a == d.rule_action(f)) for a in range(3)]
+    # more noise spreads it further: each share near a boundary moves towards the middle
+    wide = d.posterior([2.0, 25.0, 12.0, 25.0], 2.0, 400, np.random.default_rng(0))
+    narrow = d.posterior([2.0, 25.0, 12.0, 25.0], 0.25, 400, np.random.default_rng(0))
+    assert narrow[1] > wide[1] > 0.5
+
+
+@pytest.mark.parametrize(
+    "args, error, fragment",
+    [
+        (([2.0, 1.0, 1.0, 1.0], -0.5, 10), ValueError, "noise_std must be a finite number >= 0"),
+        (([2.0, 1.0, 1.0, 1.0], float("inf"), 10), ValueError, "noise_std"),
+        (([2.0, 1.0, 1.0, 1.0], 0.5, 0), ValueError, "samples must be an integer >= 1"),
+        (([2.0, 1.0, 1.0, 1.0], 0.5, 2.5), ValueError, "samples"),
+        (([2.0, 1.0], 0.5, 10), ValueError, "features must be"),
+    ],
+)
+def test_feature_driver_posterior_bad_arguments(args, error, fragment):
+    with pytest.raises(error, match=fragment):
+        FeatureDriver().posterior(*args, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+        FeatureDriver().posterior([2.0, 1.0, 1.0, 1.0], 0.5, 10, 0)
+
+
 def test_feature_driver_never_moves_towards_a_hidden_car():
     """A car behind in a lane hides the one ahead: the rule treats the lane as free only as far
     as the car behind is, and the judgement agrees that moving in would touch the hidden car."""

@@ -47,6 +47,7 @@ from wrappers.highway.geometry import (
     CAR_LENGTH_M,
     DISTANCE_UNIT_M,
     DT,
+    FEATURE_RANGE,
     FORWARD,
     LEFT,
     N_LANES,
@@ -440,6 +441,40 @@ class FeatureDriver:
         if lane == 4 and free(3) >= t["safe"] and free(2) >= t["safe"]:
             return LEFT
         return FORWARD
+
+    def posterior(self, observation, noise_std: float, samples: int, rng: np.random.Generator,
+                  lane_change_steps: int = 3) -> np.ndarray:
+        """How likely each action is to be the rule's, given an ``observation`` whose distances carry
+        the env's noise: the share of ``samples`` redraws of that noise around it (flat prior,
+        clipped to the feature range as the env clips) on which `rule_action` takes each action.
+
+        This is what an agent that sees only the observation can know of the teacher's choice; its
+        most likely action is the best single-frame imitation of the rule (``bench/tasks.py
+        --reference``, ``bench/calibration.py``).
+
+        Example:
+            >>> d, rng = FeatureDriver(), np.random.default_rng(0)
+            >>> d.posterior([2.0, 25.0, 25.0, 25.0], 0.5, 100, rng).tolist()     # nothing near a boundary
+            [1.0, 0.0, 0.0]
+            >>> p = d.posterior([2.0, 25.0, 13.94, 25.0], 0.5, 400, rng)       # the centre's "clear"
+            >>> bool(0.3 < p[1] < 0.7), round(float(p.sum()), 6)
+            (True, 1.0)
+        """
+        if not (isinstance(noise_std, (int, float)) and not isinstance(noise_std, bool) and np.isfinite(noise_std)
+                and noise_std >= 0):
+            raise ValueError(f"FeatureDriver.posterior: noise_std must be a finite number >= 0, got {noise_std!r}")
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+            raise ValueError(f"FeatureDriver.posterior: samples must be an integer >= 1, got {samples!r}")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"FeatureDriver.posterior: rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        f = np.asarray(observation, dtype=float).reshape(-1)
+        if f.shape != (4,):
+            raise ValueError(f"FeatureDriver: features must be (lane, d_l, d_c, d_r), got shape {f.shape}")
+        draws = np.repeat(f[None, :], int(samples), axis=0)
+        draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, float(noise_std), (int(samples), 3)),
+                               -FEATURE_RANGE, FEATURE_RANGE)
+        actions = [self.rule_action(d, lane_change_steps) for d in draws]
+        return np.bincount(actions, minlength=3) / float(samples)
 
     # ------------------------------------------------------------------ judgement
     def preferred_action(self, info: dict) -> int:
