@@ -40,6 +40,7 @@ Usage::
     python bench/calibration.py                               # the posterior; extra-trees at 250 ... 4000, seeds 0-4
     python bench/calibration.py --policies extra-trees,random-forest --sizes 500,2000 --json
     python bench/calibration.py --sizes 1000 --recordings SESSION.jsonl   # also a session's own learner
+    python bench/calibration.py --option 'holdout="out-of-bag"' ...      # another option for every learner
 
 Example:
     >>> r = posterior_requests(segments=1, steps=60, samples=20)
@@ -122,20 +123,15 @@ def _summary(asked, redundant, leaked, decisions) -> dict:
 
 
 def _posterior(states, samples, rng):
-    """Per state, the share of ``samples`` draws of the env's noise around it on which the teacher's
-    rule takes each action: the posterior of its action given the observation, under a flat prior."""
+    """Per state, the posterior of the teacher's action given the observation under a flat prior
+    (`wrappers.highway.FeatureDriver.posterior`, with the env's noise)."""
     import numpy as np
 
-    from wrappers.highway import FEATURE_RANGE, FeatureDriver, PaperHighwayEnv
+    from wrappers.highway import FeatureDriver, PaperHighwayEnv
 
     rule = FeatureDriver(0)
     noise = PaperHighwayEnv.default_config()["noise_std"]  # [units], as the decisions were driven
-    P = np.zeros((len(states), 3))
-    for i, obs in enumerate(states):
-        draws = np.repeat(np.asarray(obs, dtype=float)[None, :], samples, axis=0)
-        draws[:, 1:] = np.clip(draws[:, 1:] + rng.normal(0.0, noise, (samples, 3)), -FEATURE_RANGE, FEATURE_RANGE)
-        P[i] = np.bincount([rule.rule_action(d) for d in draws], minlength=3) / samples
-    return P
+    return np.array([rule.posterior(obs, noise, samples, rng) for obs in states]).reshape(-1, 3)
 
 
 def posterior_requests(segments=10, steps=1000, samples=200, seed=0, decisions=None) -> dict:
@@ -228,7 +224,7 @@ def recorded_demonstrations(path):
             [d.source for d in demos])
 
 
-def session_requests(path, decisions, seed=0, labels="session", recorded=None) -> dict:
+def session_requests(path, decisions, seed=0, labels="session", recorded=None, **overrides) -> dict:
     """The requests of the session's own learner (its options, another ``seed``) refitted on all of
     the recorded session's demonstrations: with their own labels (``labels="session"``), or with the
     teacher's rule applied to each demonstrated observation (``"rule"``, a diagnosis: answers that
@@ -236,7 +232,8 @@ def session_requests(path, decisions, seed=0, labels="session", recorded=None) -
     labels that are the rule's action on the observation, by source; ``out_of_view``, by source,
     ``[others, of them with a sensed car further behind than the app's road shows, agreeing, of
     them with such a car]`` (`wrappers.highway.VIEW_BEHIND_UNITS`: a car the person cannot see).
-    ``recorded``: `recorded_demonstrations(path)` if already read (default: read it)."""
+    ``recorded``: `recorded_demonstrations(path)` if already read (default: read it). ``overrides``:
+    `cba.CBAOptions` that replace the recorded ones (e.g. ``holdout="out-of-bag"``)."""
     import numpy as np
 
     from cba import CBALearner
@@ -246,7 +243,7 @@ def session_requests(path, decisions, seed=0, labels="session", recorded=None) -
         raise ValueError(f"session_requests: labels must be 'session' or 'rule', got {labels!r}")
     options, X, y, sources = recorded_demonstrations(path) if recorded is None else recorded
     rule = np.array([FeatureDriver(0).rule_action(x) for x in X], dtype=int)
-    learner = CBALearner(**{**options, "seed": seed}).fit(X, y if labels == "session" else rule)
+    learner = CBALearner(**{**options, **overrides, "seed": seed}).fit(X, y if labels == "session" else rule)
     out = _asks(learner, decisions)
     agree = {src: float(np.mean([rule[i] == y[i] for i in range(len(y)) if sources[i] == src]))
              for src in sorted(set(sources))}
@@ -308,9 +305,12 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", default="0-4", help="the learners' seeds, each also drawing its training decisions")
     p.add_argument("--recordings", nargs="*", default=[], metavar="RECORDING",
                    help="also refit the learner of each recorded session on its demonstrations")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                   help='a learner option (cba.CBAOptions) for every learner, e.g. holdout=\'"out-of-bag"\' '
+                        "(repeatable; JSON values)")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON list")
     args = p.parse_args(argv)
-    from cba import CLASSIFIER_NAMES
+    from cba import CLASSIFIER_NAMES, CBAOptions
     from experiments.section6 import parse_seeds
 
     try:
@@ -329,7 +329,21 @@ def main(argv=None) -> int:
             _check_recording(path)
         if args.samples < 1:
             raise ValueError(f"--samples must be >= 1, got {args.samples}")
-    except ValueError as e:
+        options = {}
+        for item in args.option:
+            key, _, value = item.partition("=")
+            if not key.strip() or not value.strip():
+                raise ValueError(f"--option needs KEY=VALUE, got {item!r}")
+            try:
+                options[key.strip()] = json.loads(value)
+            except json.JSONDecodeError:
+                raise ValueError(f"--option {key.strip()}: the value must be JSON (a string in double quotes), "
+                                 f"got {value!r}") from None
+        if "policy" in options or "seed" in options:
+            raise ValueError("--option cannot set policy or seed (use --policies and --seeds)")
+        for policy in policies:
+            CBAOptions(policy=policy, **options)  # the learner's own checks, before any run
+    except (ValueError, TypeError) as e:
         p.error(str(e))
     start = time.perf_counter()
     decisions = evaluation_decisions()
@@ -337,11 +351,11 @@ def main(argv=None) -> int:
     train = training_decisions(2 * max(sizes))
     for policy in policies:
         for n in sizes:
-            rows.append(spread([classifier_requests(policy, n, train, decisions, seed=s) for s in seeds]))
+            rows.append(spread([classifier_requests(policy, n, train, decisions, seed=s, **options) for s in seeds]))
     for path in args.recordings:
         recorded = recorded_demonstrations(path)
         for labels in ("session", "rule"):
-            rows.append(spread([session_requests(path, decisions, seed=s, labels=labels, recorded=recorded)
+            rows.append(spread([session_requests(path, decisions, seed=s, labels=labels, recorded=recorded, **options)
                                 for s in seeds]))
     if args.json:
         print(json.dumps(rows))

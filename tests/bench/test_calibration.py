@@ -73,6 +73,11 @@ def test_a_classifiers_requests_add_up_and_repeat_given_its_seed():
     (["--recordings", "pyproject.toml"], "pyproject.toml"),
     (["--sizes", "abc"], "--sizes must be whole numbers"),
     (["--sizes", "99999999"], "--sizes needs numbers from 2 to 20000"),
+    (["--option", "holdout"], "--option needs KEY=VALUE"),
+    (["--option", "holdout=out-of-bag"], "the value must be JSON"),
+    (["--option", "holdout=2"], "holdout must be a number in (0, 1)"),
+    (["--option", "colour=1"], "colour"),
+    (["--option", "policy=\"gmm\""], "--option cannot set policy or seed"),
 ])
 def test_bad_arguments_are_one_line_errors(args, message):
     out = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT, timeout=60)
@@ -113,6 +118,11 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
     assert relabelled["requests"] == asked
     with pytest.raises(ValueError, match="labels must be 'session' or 'rule'"):
         calibration.session_requests(path, decisions, labels="teacher")
+    # an option given replaces the recorded one
+    oob = calibration.session_requests(path, decisions, seed=1, holdout="out-of-bag")
+    learner = CBALearner(**{**options, "holdout": "out-of-bag", "seed": 1}).fit(X, y)
+    assert oob["requests"] == sum(not learner.decide(obs).autonomous for obs, _ in decisions)
+    assert oob["requests"] != r["requests"]  # on this sample the two thresholds differ (37 and 29 requests)
 
 
 def test_the_posterior_on_a_sessions_own_states():
