@@ -40,7 +40,7 @@ Usage:
     python bench/tasks.py [--tasks all] [--methods all] [--seeds 0-4] [--workers 2] [--quick]
                           [--json] [--out FILE.json] [--plot FILE.png]
                           [--profile defaults|extra-trees|proposed|paper|forest] [--option KEY=VALUE ...]
-                          [--policy SPEC] [--level 0.95]
+                          [--policy SPEC] [--level 0.95] [--noise-draws K]
     python bench/tasks.py --tasks highway --reference 8     # the teacher's rule, and its posterior, on the observation
 """
 
@@ -91,6 +91,9 @@ class Task:
     """Seeded evaluation episodes (the highway: ``segments`` segments of ``segment_steps`` steps)."""
     segments: int = 10
     segment_steps: int = 1000
+    noise_draws: int = 1
+    """The highway: draws of the observation noise a learned policy is judged over (its return the
+    mean of theirs; ``--noise-draws``). 1, the benchmark's rule, is the evaluation's own draw."""
 
     @property
     def highway(self) -> bool:
@@ -257,11 +260,25 @@ class Evaluator:
         r = highway_domain(t).evaluate_segments(policy, t.segment_steps, t.segments, batched=batched)
         out = {"collision_percent": r["collision_percent"], "collision_ci95": r["collision_ci95"],
                "lane_preference": r["lane_preference"]}
-        if teacher:
+        if teacher:  # the teacher reads the noise-free state: one draw is all of it
             out["return"] = 100.0 - r["collision_percent"]
-        else:
-            out["tv_distance"] = tv_distance(r["lane_preference"], self.teacher_lanes)
-            out["return"] = 100.0 - r["collision_percent"] - 100.0 * out["tv_distance"]
+            return out
+        out["tv_distance"] = tv_distance(r["lane_preference"], self.teacher_lanes)
+        out["return"] = 100.0 - r["collision_percent"] - 100.0 * out["tv_distance"]
+        if t.noise_draws > 1:  # the same traffic under further draws of the noise, as `highway_reference` draws them
+            from wrappers.highway import EVAL_NOISE_SEED, evaluate_segments
+
+            draws = [out]
+            for k in range(1, t.noise_draws):
+                q = evaluate_segments(policy, segments=t.segments, steps=t.segment_steps,
+                                      config=dict(highway_domain(t).env_kwargs), batched=batched,
+                                      noise_seed=EVAL_NOISE_SEED + 1000 * k)
+                tv = tv_distance(q["lane_preference"], self.teacher_lanes)
+                draws.append({"collision_percent": q["collision_percent"], "tv_distance": tv,
+                              "return": 100.0 - q["collision_percent"] - 100.0 * tv})
+            out = {**out, "draws": [{k: d[k] for k in ("collision_percent", "tv_distance", "return")} for d in draws]}
+            for k in ("collision_percent", "tv_distance", "return"):
+                out[k] = float(np.mean([d[k] for d in draws]))
         return out
 
     teacher_lanes = None
@@ -477,6 +494,9 @@ class _Run:
         if self.task.highway:
             row["final"] = {k: last.get(k) for k in ("collision_percent", "collision_ci95", "lane_preference",
                                                      "tv_distance")}
+            if self.task.noise_draws > 1:
+                row["final"]["draws"] = last.get("draws")
+                row["noise_draws"] = self.task.noise_draws
         return row
 
     def _judge(self):
@@ -811,6 +831,9 @@ def main(argv=None) -> int:
     parser.add_argument("--reference", type=int, metavar="DRAWS",
                         help="no runs: score the highway teacher's rule, and its most likely action, on the "
                              "agent's observation over DRAWS draws of the noise (the highway tasks of --tasks)")
+    parser.add_argument("--noise-draws", type=int, default=1, metavar="K",
+                        help="judge a highway policy on the mean of K draws of the observation noise on the same "
+                             "traffic (default 1: the evaluation's own draw, the benchmark's rule)")
     parser.add_argument("--level", type=float, default=LEVEL,
                         help=f"the share of the expert's return to reach (default {LEVEL}; 1: all of it)")
     args = parser.parse_args(argv)
@@ -836,6 +859,11 @@ def main(argv=None) -> int:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
         if not 0.0 < args.level <= 1.0:
             raise ValueError(f"--level must be in (0, 1], got {args.level}")
+        if args.noise_draws < 1:
+            raise ValueError(f"--noise-draws must be >= 1, got {args.noise_draws}")
+        if args.noise_draws > 1 and not any(t.highway for t in tasks):
+            raise ValueError(f"--noise-draws applies to the highway tasks only, got tasks "
+                             f"{', '.join(t.name for t in tasks)}")
         if args.reference is not None and (args.reference < 1 or not any(t.highway for t in tasks)):
             raise ValueError(f"--reference needs DRAWS >= 1 and a highway task, got {args.reference} draws and "
                              f"tasks {', '.join(t.name for t in tasks)}")
@@ -843,6 +871,7 @@ def main(argv=None) -> int:
         parser.error(str(e))
     if args.quick:
         tasks = [t.quick() for t in tasks]
+    tasks = [replace(t, noise_draws=args.noise_draws) if t.highway else t for t in tasks]
     if args.reference is not None:
         refs = [highway_reference(t, args.reference, args.level) for t in tasks if t.highway]
         print(json.dumps(refs) if args.json else "\n\n".join(format_reference(r) for r in refs))

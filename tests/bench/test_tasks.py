@@ -196,6 +196,34 @@ def test_a_quick_run_of_the_highway_with_its_features_ahead():
     assert result["summary"][0]["collision_percent"] == row["final"]["collision_percent"]
 
 
+def test_a_highway_policy_judged_over_several_noise_draws():
+    from dataclasses import replace
+
+    one = tasks.TASKS["highway"].quick()
+    two = replace(one, noise_draws=2)
+    expert = tasks.evaluate_expert(one, 0)
+    assert tasks.evaluate_expert(two, 0) == expert  # the teacher reads the state: no draws
+    a = tasks.run_one(one, "cba", 0, expert)
+    b = tasks.run_one(two, "cba", 0, expert)
+    assert not a["reached"] and not b["reached"] and a["labels"] == b["labels"]  # the same teaching
+    draws = b["final"]["draws"]
+    assert b["noise_draws"] == 2 and len(draws) == 2 and "draws" not in a["final"]
+    # draw 0 is the benchmark's own evaluation; the return is the mean of the draws'
+    assert draws[0]["collision_percent"] == pytest.approx(a["final"]["collision_percent"])
+    assert draws[0]["tv_distance"] == pytest.approx(a["final"]["tv_distance"])
+    assert b["return"] == pytest.approx(np.mean([d["return"] for d in draws]))
+    assert b["final"]["collision_percent"] == pytest.approx(np.mean([d["collision_percent"] for d in draws]))
+    for d in draws:
+        assert d["return"] == pytest.approx(100 - d["collision_percent"] - 100 * d["tv_distance"])
+
+
+def test_noise_draws_on_the_command_line_are_checked():
+    for args, message in ((("--noise-draws", "0"), "--noise-draws must be >= 1"),
+                          (("--tasks", "cartpole", "--noise-draws", "2"), "applies to the highway tasks only")):
+        out = _run(*args, timeout=60)
+        assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
+
+
 def test_the_highway_reference_is_the_teachers_rule_on_the_observation():
     task = tasks.TASKS["highway"].quick()
     ref = tasks.highway_reference(task, draws=3)
