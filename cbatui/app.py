@@ -741,6 +741,11 @@ class TeachApp(RoadApp):
     def action_autonomy(self, delta: float) -> None:
         """Move the autonomy knob by ``delta`` within [0, 1]."""
         self.wrapper.learner.autonomy = min(1.0, max(0.0, round(float(self.wrapper.learner.autonomy) + float(delta), 2)))
+        if not self._session_closed:  # the next frame records it too; this keeps a change made before quitting
+            try:
+                self.wrapper.record_event("autonomy", autonomy=float(self.wrapper.learner.autonomy))
+            except OSError as e:
+                self._recording_failed(e)
         self._say(f"knob moved: the agent {knob_words(self.wrapper.learner.autonomy)}")
         self._show()
 

@@ -58,7 +58,7 @@ def frame_rate(text):
 def recorded_rate(fps, where):
     """A recording header's ``fps`` (None: not recorded), checked: a one-line CLIError naming ``where``."""
     if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= MAX_RATE):
-        raise CLIError(f"{where}:1: fps must be a number in (0, {MAX_RATE:g}], got {fps!r}")
+        raise CLIError(f"{where}: fps must be a number in (0, {MAX_RATE:g}], got {fps!r}")
     return fps
 
 
@@ -93,14 +93,33 @@ def _one_line(error) -> str:
     return " ".join(str(error).split())
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block): what was wrong, and where the options are."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def unknown(self, extra):
+        """The error for arguments this (sub)command does not take, naming a close option if there is one."""
+        import difflib
+
+        options = [o for a in self._actions for o in a.option_strings]
+        near = [m for x in extra if x.startswith("--")
+                for m in difflib.get_close_matches(x.split("=")[0], options, n=1)]
+        hint = f"; did you mean {', '.join(near)}?" if near else ""
+        self.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cbatui", description="Confidence-Based Autonomy: teach an agent by keyboard; it asks when unsure.")
     sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(SUBCOMMANDS) + "}")
+    parser.commands = {}
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module)
         _load(module).add_arguments(p)
+        parser.commands[name] = p
     return parser
 
 
@@ -116,7 +135,9 @@ def main(argv=None) -> int:
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
         argv = ["teach", *argv]
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        (parser.commands.get(args.command) or parser).unknown(extra)
     if args.command is None:
         parser.print_help()
         return 0

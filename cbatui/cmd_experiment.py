@@ -97,13 +97,16 @@ def _config(args):
     if features != "nearest" and getattr(args, "domain", "highway") != "highway":
         raise CLIError("--features is the highway's setting; the toy road has no such option")
     env = {"features": features} if features != "nearest" else {}
-    return ExperimentConfig(policy=args.policy, env_kwargs=env, initial_demos=args.initial_demos, eval_every=args.eval_every,
-                            eval_steps=args.eval_steps, max_demos=args.max_demos, max_steps=args.max_steps,
-                            quiet_decisions=args.quiet_decisions, patience=args.patience,
-                            ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
-                            distance_factor=getattr(args, "distance_factor", 3.0),
-                            holdout=_holdout(getattr(args, "holdout", "0.25")),
-                            driver=getattr(args, "driver", None) or "feature")
+    try:
+        return ExperimentConfig(policy=args.policy, env_kwargs=env, initial_demos=args.initial_demos,
+                                eval_every=args.eval_every, eval_steps=args.eval_steps, max_demos=args.max_demos,
+                                max_steps=args.max_steps, quiet_decisions=args.quiet_decisions, patience=args.patience,
+                                ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
+                                distance_factor=getattr(args, "distance_factor", 3.0),
+                                holdout=_holdout(getattr(args, "holdout", "0.25")),
+                                driver=getattr(args, "driver", None) or "feature")
+    except (ValueError, TypeError) as e:  # the config's own check, said in the command line's words
+        raise CLIError(str(e).removeprefix("ExperimentConfig: ")) from None
 
 
 class _Progress:

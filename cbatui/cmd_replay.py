@@ -92,7 +92,7 @@ def run(args) -> int:
     from wrappers.recording import read_recording
 
     recording = read_recording(args.file)  # a bad file fails here, before anything heavy starts
-    recorded_rate(recording.header.get("fps"), args.file)
+    recorded_rate(recording.header.get("fps"), f"{args.file}:1")
     if args.check:
         from wrappers.replay import check_recording
 

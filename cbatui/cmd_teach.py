@@ -80,8 +80,8 @@ def add_arguments(parser):
                              "the most steps per evaluation episode")
     parser.add_argument("--eval-segments", type=positive_count, default=None, metavar="N",
                         help="the highway: how many fixed road segments the e key drives the policy and the "
-                             "teacher (FeatureDriver) on, shown as mean and 95%% interval (default 10; about 1.5 s "
-                             "per 10 segments of 1000 timesteps, in a worker)")
+                             "teacher (FeatureDriver) on, shown as mean and 95%% interval (default 10: about 4 s for "
+                             "the policy and 4 s for the teacher on a 2-core machine, in a worker)")
     parser.add_argument("--eval-episodes", type=positive_count, default=None, metavar="N",
                         help="other envs than the highway: seeded episodes the e key runs the policy alone on "
                              "(default 10)")
@@ -163,9 +163,19 @@ def build_app(args, *, ticking=True):
                            f"add --allow-mismatch to continue anyway") from None
         obs, info = wrapper.last_obs, wrapper.last_info
         wrapper.learner.auto_retrain = False  # the app retrains in its worker thread, never on the UI thread
-        fps = args.fps if args.fps is not None else wrapper.record_header.get("fps")
+        # where the session stood when it stopped: the last frame rate and knob, even if set after the last frame
+        fps = args.fps if args.fps is not None else (history["fps"] if history["fps"] is not None
+                                                     else wrapper.record_header.get("fps"))
         try:
-            recorded_rate(fps, args.resume)
+            if args.fps is None and history["fps"] is not None:
+                recorded_rate(history["fps"], f"{args.resume}: the last fps event")
+            else:
+                recorded_rate(fps, f"{args.resume}:1")
+            knob = history["autonomy"]
+            if knob is not None:
+                if isinstance(knob, bool) or not isinstance(knob, (int, float)) or not 0.0 <= knob <= 1.0:
+                    raise CLIError(f"{args.resume}: the last autonomy must be a number in [0, 1], got {knob!r}")
+                wrapper.learner.autonomy = float(knob)
         except CLIError:
             wrapper.close()
             raise
@@ -189,6 +199,9 @@ def build_app(args, *, ticking=True):
         return app, args.resume
     where = args.record or default_record_path(args.mode if env_id is None else
                                                f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
+    if args.record is not None and Path(where).is_file() and Path(where).stat().st_size > 0:
+        raise CLIError(f"{where} already exists; choose another --record path, or continue that session: "
+                       f"cbatui teach --resume {where}")
     init_from = getattr(args, "init_from", None)
     demos = None
     from wrappers import ENV_ID
@@ -243,5 +256,20 @@ def run(args) -> int:
     if app.write_error is not None:
         print(f"cbatui: error: {app.write_error}; stopped at frame {app.frame}", file=sys.stderr)
         return 1
-    print(f"cbatui: {app.frame} frames; recording in {where}")
+    if args.resume is None and app.frame == 0 and _holds_no_frame(where):  # quit on the start card
+        where.unlink()
+        print("cbatui: quit before the first frame; nothing recorded")
+        return 0
+    print(f"cbatui: {app.frame} frames; recording in {where}\nreplay it: cbatui replay {where}  "
+          f"(--check: replay it headless against the recording)")
     return 0
+
+
+def _holds_no_frame(path) -> bool:
+    """Whether the recording at ``path`` has no frame record (only its header and resets)."""
+    from wrappers.recording import RecordingError, read_recording
+
+    try:
+        return not any(r.get("type") == "frame" for r in read_recording(path).records)
+    except (OSError, RecordingError, ValueError):
+        return False

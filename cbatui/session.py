@@ -169,7 +169,9 @@ def history_from_recording(path) -> dict:
     episode, ``episode`` the same for the one in progress (what the file shows, not trusted
     further: a value that is not a number counts as 0). ``recent`` holds 1 (the agent acted) or 0
     (it asked) for the last `cbatui.app.RECENT` decisions after the initial phase, as the panel's
-    "acted alone" share counts them.
+    "acted alone" share counts them. ``fps`` is the frame rate of the last ``fps`` event (None
+    without one) and ``autonomy`` where the knob stood last, by the frames or by an ``autonomy``
+    event after them (None if the file never says): what a resume starts with, unchecked here.
     """
     from collections import deque
 
@@ -180,7 +182,13 @@ def history_from_recording(path) -> dict:
     lanes, collisions, frames = {}, 0, 0
     episodes, episode = [], [0.0, 0, 0]
     recent = deque(maxlen=RECENT)
+    fps = autonomy = None
     for r in rec.records:
+        if r.get("type") == "fps":
+            fps = r.get("fps")
+            continue
+        if r.get("type") == "autonomy" or (r.get("type") == "frame" and "autonomy" in r):
+            autonomy = r.get("autonomy")
         if r.get("type") == "reset":
             episode = [0.0, 0, 0]
             continue
@@ -205,4 +213,4 @@ def history_from_recording(path) -> dict:
             episodes.append(episode)
             episode = [0.0, 0, 0]
     return {"frames": frames, "lanes": lanes, "collisions": collisions, "episodes": episodes, "episode": episode,
-            "recent": list(recent)}
+            "recent": list(recent), "fps": fps, "autonomy": autonomy}

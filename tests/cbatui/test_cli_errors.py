@@ -372,3 +372,21 @@ def test_an_evaluation_setting_the_env_does_not_use_is_refused(tmp_path, capsys,
     assert main(["teach", *argv, "--record", str(path)]) == 2
     one_line_error(capsys, message)
     assert not path.exists()
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["teach", "--fps", "0"], "cbatui teach: error: argument --fps: expected a number in (0, 1000], got '0' "
+                              "(see cbatui teach --help)"),
+    (["teach", "--mdoe", "cba"], "cbatui teach: error: unrecognized arguments: --mdoe cba; did you mean --mode? "
+                                 "(see cbatui teach --help)"),
+    (["replay"], "cbatui replay: error: the following arguments are required: FILE (see cbatui replay --help)"),
+    (["experiment", "--seeds", "0", "--holdout", "2"],
+     "cbatui: error: holdout must be a number in (0, 1) or 'out-of-bag', got 2.0"),
+])
+def test_a_bad_option_is_one_line_without_the_usage_block(argv, line, capsys):
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    assert code == 2
+    assert capsys.readouterr().err.splitlines() == [line]

@@ -135,14 +135,48 @@ async def test_help_fits_80x24_unwrapped_and_says_what_keys_mean(tmp_path, mode)
         assert ("When the agent asks" in flat) == (mode != "tg" and mode != "cd")
 
 
-def test_quit_prints_the_recording_path_absolute(tmp_path, monkeypatch, capsys):
+def _one_frame(self, *a, **k):
+    self.wrapper.step(None)
+    self.frame = 1
+
+
+def test_quit_prints_the_recording_path_absolute_and_how_to_replay_it(tmp_path, monkeypatch, capsys):
+    from cbatui.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(TeachApp, "run", _one_frame)
+    assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
+    path = (tmp_path / "sub" / "rel.jsonl").resolve()
+    first, second = capsys.readouterr().out.strip().splitlines()
+    assert first == f"cbatui: 1 frames; recording in {path}"
+    assert second.startswith(f"replay it: cbatui replay {path}") and "--check" in second
+
+
+def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsys):
     from cbatui.cli import main
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: None)
-    assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
-    out = capsys.readouterr().out.strip()
-    assert out.endswith(f"recording in {(tmp_path / 'sub' / 'rel.jsonl').resolve()}")
+    assert main(["teach", "--record", "card.jsonl"]) == 0
+    assert capsys.readouterr().out.strip() == "cbatui: quit before the first frame; nothing recorded"
+    assert not (tmp_path / "card.jsonl").exists()
+    # the default path is free again for the next session (no "-2" for a session that never ran)
+    assert main(["teach"]) == 0 and not list((tmp_path / "recordings").glob("*.jsonl"))
+
+
+def test_an_existing_record_path_names_the_command_that_continues_it(tmp_path, monkeypatch, capsys):
+    from cbatui.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(TeachApp, "run", _one_frame)
+    assert main(["teach", "--record", "s.jsonl"]) == 0
+    before = (tmp_path / "s.jsonl").read_bytes()
+    capsys.readouterr()
+    assert main(["teach", "--record", "s.jsonl"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("cbatui: error: s.jsonl already exists; choose another --record path, or continue that session: "
+                   "cbatui teach --resume s.jsonl")
+    assert (tmp_path / "s.jsonl").read_bytes() == before  # nothing lost
 
 
 # -- 3. plain words in the panel ---------------------------------------------------------------------

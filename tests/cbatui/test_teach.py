@@ -122,6 +122,37 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
     assert (result.frames_checked, result.mismatches, result.truncated) == (65, 0, False)
 
 
+async def test_resume_starts_at_the_frame_rate_and_knob_the_session_ended_with(tmp_path, capsys):
+    path = tmp_path / "k.jsonl"
+    app, _ = build_app(parse("--mode", "cba", "--init-demos", "10", "--record", str(path)), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 20)
+        await app.workers.wait_for_complete()
+        await pilot.press("f", "space", "plus", "plus", "minus")  # 2 fps, paused, the knob to 0.55
+        assert app.fps == 2.0 and app.wrapper.learner.autonomy == 0.55
+        await pilot.press("q")
+    kinds = [r.get("type") for r in read_recording(path).records]
+    assert kinds[-4:] == ["fps", "autonomy", "autonomy", "autonomy"]  # all after the last frame
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    async with resumed.run_test(size=(80, 24)) as pilot:
+        assert resumed.fps == 2.0 and resumed.wrapper.learner.autonomy == 0.55
+        await drive(resumed, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 5)
+        await resumed.workers.wait_for_complete()
+        await pilot.press("q")
+    assert check_recording(path).mismatches == 0
+    # --fps still wins; a knob the file gets wrong is a line naming the file
+    again, _ = build_app(parse("--resume", str(path), "--fps", "5"), ticking=False)
+    assert again.fps == 5.0
+    again.wrapper.close()
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(path.read_text() + '{"type": "autonomy", "frame": 25, "autonomy": 7}\n')
+    assert main(["teach", "--resume", str(bad)]) == 2
+    assert f"{bad}: the last autonomy must be a number in [0, 1], got 7" in capsys.readouterr().err
+    bad.write_text(path.read_text() + '{"type": "fps", "frame": 25, "fps": "fast"}\n')
+    assert main(["teach", "--resume", str(bad)]) == 2
+    assert f"{bad}: the last fps event: fps must be a number" in capsys.readouterr().err
+
+
 async def test_resume_after_a_crash_mid_line(tmp_path):
     path = tmp_path / "crash.jsonl"
     app, _ = build_app(parse("--mode", "ce_m", "--init-demos", "10", "--record", str(path)), ticking=False)
