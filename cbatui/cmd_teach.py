@@ -260,8 +260,7 @@ def run(args) -> int:
         where.unlink()
         print("cbatui: quit before the first frame; nothing recorded")
         return 0
-    print(f"cbatui: {app.frame} frames; recording in {where}\nreplay it: cbatui replay {where}  "
-          f"(--check: replay it headless against the recording)")
+    print(f"cbatui: {app.frame} frames; recording in {where}\nreplay it: cbatui replay {where}")
     return 0
 
 

@@ -149,7 +149,7 @@ def test_quit_prints_the_recording_path_absolute_and_how_to_replay_it(tmp_path, 
     path = (tmp_path / "sub" / "rel.jsonl").resolve()
     first, second = capsys.readouterr().out.strip().splitlines()
     assert first == f"cbatui: 1 frames; recording in {path}"
-    assert second.startswith(f"replay it: cbatui replay {path}") and "--check" in second
+    assert second == f"replay it: cbatui replay {path}"
 
 
 def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsys):
