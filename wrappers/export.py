@@ -305,6 +305,9 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
         seen[key] = p
     if not isinstance(dataset_id, str) or not DATASET_ID.match(dataset_id):
         raise ValueError(f"dataset id must look like NAMESPACE/NAME-vN (e.g. cba/highway-cba-v0), got {dataset_id!r}")
+    for p in paths:  # a wrong path is said first, whether minari is installed or not
+        if not p.is_file():
+            raise FileNotFoundError(f"no recording at {p}" + (" (a folder)" if p.is_dir() else ""))
     try:
         import minari
         from minari.data_collector import EpisodeBuffer

@@ -28,7 +28,7 @@ def test_export_writes_a_dataset_that_minari_loads(tmp_path, capsys, monkeypatch
 
 @pytest.mark.parametrize("argv, words", [
     (["--dataset-id", "bad id"], "dataset id must look like NAMESPACE/NAME-vN"),
-    (["--dataset-id", "cba/x-v0", "/no/such.jsonl"], "No such file"),
+    (["--dataset-id", "cba/x-v0", "/no/such.jsonl"], "no recording at /no/such.jsonl"),
 ])
 def test_export_errors_are_one_line(tmp_path, capsys, argv, words):
     pytest.importorskip("minari")

@@ -185,6 +185,11 @@ def test_minari_missing_is_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_minari)
     with pytest.raises(MinariMissing, match=r"pip install -e '\.\[minari\]' in the cba-teach folder"):
         export_minari([tmp_path / "a.jsonl"], "cba/x-v0", to=tmp_path)
+    # a path that is no recording is said first: installing minari would not help with it
+    with pytest.raises(FileNotFoundError, match=f"no recording at {tmp_path / 'nope.jsonl'}$"):
+        export_minari([tmp_path / "a.jsonl", tmp_path / "nope.jsonl"], "cba/x-v0", to=tmp_path)
+    with pytest.raises(FileNotFoundError, match=r"\(a folder\)"):
+        export_minari([tmp_path], "cba/x-v0", to=tmp_path)
 
 
 def test_tg_keys_while_an_action_runs_label_their_own_row(tmp_path):
