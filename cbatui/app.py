@@ -293,6 +293,7 @@ class TeachApp(RoadApp):
         self._reference, self.reference_name = reference, str(reference_name)
         self._reference_result = None  # the reference's evaluation, once made
         self.set_reactive(TeachApp.fps, float(fps))
+        self._waited = 0  # frames the agent has waited for the current answer
         self._timer = None
         self._key = None
         history = history or {}
@@ -527,11 +528,15 @@ class TeachApp(RoadApp):
         source = cba_field(cba, "source")
         self.agent_choice = None
         if source == "waiting":
+            self._waited += 1
             if not self._held():  # a fresh event (an undo, a blocked move) stays until it fades
-                self.message = ("the road waits for your answer" if self.highway
-                                else f"waiting for your answer ({self.keys.hint()})")
+                # the frame count is the person's time and runs on; the wait says so
+                waited = f" · {self._waited / self.fps:.0f} s" if self._waited >= self.fps else ""
+                self.message = (f"the road waits for your answer{waited}" if self.highway
+                                else f"waiting for your answer ({self.keys.hint()}){waited}")
                 self._event = False
             return
+        self._waited = 0
         self._episode[0] += float(reward)
         self._episode[1] += 1
         if source in _PERSON_SOURCES:

@@ -777,9 +777,13 @@ async def test_the_undo_message_stays_while_the_agent_waits_again(tmp_path):
         for _ in range(3):
             app.tick()
         assert app.waiting and panel(app)[-1].startswith("took back an answer: ← left")
-        for _ in range(12):  # it fades after 2 s of frames; then the waiting note returns
+        for _ in range(12):  # it fades after 2 s of frames; then the waiting note returns, with the wait
             app.tick()
-        assert panel(app)[-1] == "the road waits for your answer"
+        assert panel(app)[-1] == "the road waits for your answer · 3 s"  # 16 frames at 5 fps
+        await pilot.press("up")  # answered: the next wait counts from 0 (16 frames on, 3 s again, not 6)
+        for _ in range(16):
+            app.tick()
+        assert app.waiting and panel(app)[-1] == "the road waits for your answer · 3 s"
 
 
 # -- the panel's last event stays readable; no line is cut off -----------------------------------------
