@@ -258,6 +258,11 @@ def run(args) -> int:
         return 1
     if args.resume is None and app.frame == 0 and _holds_no_frame(where):  # quit on the start card
         where.unlink()
+        if args.record is None:  # the default folder, if this session made it and nothing else is in it
+            try:
+                where.parent.rmdir()
+            except OSError:
+                pass
         print("cbatui: quit before the first frame; nothing recorded")
         return 0
     print(f"cbatui: {app.frame} frames; recording in {where}\nreplay it: cbatui replay {where}")

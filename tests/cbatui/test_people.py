@@ -161,7 +161,10 @@ def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsy
     assert capsys.readouterr().out.strip() == "cbatui: quit before the first frame; nothing recorded"
     assert not (tmp_path / "card.jsonl").exists()
     # the default path is free again for the next session (no "-2" for a session that never ran)
-    assert main(["teach"]) == 0 and not list((tmp_path / "recordings").glob("*.jsonl"))
+    assert main(["teach"]) == 0 and not (tmp_path / "recordings").exists()
+    (tmp_path / "recordings").mkdir()
+    (tmp_path / "recordings" / "mine.txt").write_text("a file of the person's")
+    assert main(["teach"]) == 0 and [p.name for p in (tmp_path / "recordings").iterdir()] == ["mine.txt"]
 
 
 def test_an_existing_record_path_names_the_command_that_continues_it(tmp_path, monkeypatch, capsys):
