@@ -42,6 +42,7 @@ Usage:
                           [--profile defaults|extra-trees|proposed|paper|forest] [--option KEY=VALUE ...]
                           [--policy SPEC] [--level 0.95] [--noise-draws K]
     python bench/tasks.py --tasks highway --reference 8     # the teacher's rule, and its posterior, on the observation
+    python bench/tasks.py --tasks highway --methods cba --noise-draws 4   # judged on the mean of 4 noise draws
 """
 
 from __future__ import annotations
