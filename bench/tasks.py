@@ -255,8 +255,6 @@ class Evaluator:
         return {"return": float(returns.mean()), "returns": returns.tolist()}
 
     def highway(self, policy, teacher=False, batched=False) -> dict:
-        from experiments.section6.runner import tv_distance
-
         t = self.task
         r = highway_domain(t).evaluate_segments(policy, t.segment_steps, t.segments, batched=batched)
         out = {"collision_percent": r["collision_percent"], "collision_ci95": r["collision_ci95"],
@@ -264,22 +262,16 @@ class Evaluator:
         if teacher:  # the teacher reads the noise-free state: one draw is all of it
             out["return"] = 100.0 - r["collision_percent"]
             return out
-        out["tv_distance"] = tv_distance(r["lane_preference"], self.teacher_lanes)
-        out["return"] = 100.0 - r["collision_percent"] - 100.0 * out["tv_distance"]
+        draws = [highway_score(r, self.teacher_lanes)]
         if t.noise_draws > 1:  # the same traffic under further draws of the noise, as `highway_reference` draws them
-            from wrappers.highway import EVAL_NOISE_SEED, evaluate_segments
+            from wrappers.highway import evaluate_segments
 
-            draws = [out]
-            for k in range(1, t.noise_draws):
-                q = evaluate_segments(policy, segments=t.segments, steps=t.segment_steps,
-                                      config=dict(highway_domain(t).env_kwargs), batched=batched,
-                                      noise_seed=EVAL_NOISE_SEED + 1000 * k)
-                tv = tv_distance(q["lane_preference"], self.teacher_lanes)
-                draws.append({"collision_percent": q["collision_percent"], "tv_distance": tv,
-                              "return": 100.0 - q["collision_percent"] - 100.0 * tv})
-            out = {**out, "draws": [{k: d[k] for k in ("collision_percent", "tv_distance", "return")} for d in draws]}
-            for k in ("collision_percent", "tv_distance", "return"):
-                out[k] = float(np.mean([d[k] for d in draws]))
+            config = dict(highway_domain(t).env_kwargs)
+            draws += [highway_score(evaluate_segments(policy, segments=t.segments, steps=t.segment_steps, config=config,
+                                                      batched=batched, noise_seed=noise_draw_seed(k)),
+                                    self.teacher_lanes) for k in range(1, t.noise_draws)]
+            out["draws"] = draws
+        out.update({k: float(np.mean([d[k] for d in draws])) for k in draws[0]})
         return out
 
     teacher_lanes = None
@@ -288,6 +280,23 @@ class Evaluator:
     def close(self):
         for env in self._envs or ():
             env.close()
+
+
+def highway_score(result, teacher_lanes) -> dict:
+    """A learned policy's highway `evaluate_segments` result scored: its collision %, the lane TV to
+    ``teacher_lanes`` and the return, 100 - collisions - 100 x TV."""
+    from experiments.section6.runner import tv_distance
+
+    tv = tv_distance(result["lane_preference"], teacher_lanes)
+    return {"collision_percent": result["collision_percent"], "tv_distance": tv,
+            "return": 100.0 - result["collision_percent"] - 100.0 * tv}
+
+
+def noise_draw_seed(k) -> int:
+    """The noise seed of the highway's draw ``k`` (0: the evaluation's own, `EVAL_NOISE_SEED`)."""
+    from wrappers.highway import EVAL_NOISE_SEED
+
+    return EVAL_NOISE_SEED + 1000 * int(k)
 
 
 def target(expert_return, level=LEVEL) -> float:
@@ -337,7 +346,6 @@ def highway_reference(task, draws=8, level=LEVEL, samples=REFERENCE_SAMPLES) -> 
         >>> [row["draw"] for row in r["rows"]], r["passed"] <= 2, len(r["posterior"]["rows"])
         ([0, 1], True, 2)
     """
-    from experiments.section6.runner import tv_distance
     from wrappers.highway import EVAL_NOISE_SEED, FeatureDriver, PaperHighwayEnv, evaluate_segments
 
     if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
@@ -361,10 +369,9 @@ def highway_reference(task, draws=8, level=LEVEL, samples=REFERENCE_SAMPLES) -> 
     expert = 100.0 - teacher["collision_percent"]
 
     def score(k, r):
-        tv = tv_distance(r["lane_preference"], teacher["lane_preference"])
-        value = 100.0 - r["collision_percent"] - 100.0 * tv
-        return {"draw": k, "collision_percent": r["collision_percent"], "tv_distance": tv, "return": value,
-                "lane_preference": r["lane_preference"], "reached": value >= target(expert, level)}
+        scored = highway_score(r, teacher["lane_preference"])
+        return {"draw": k, **scored, "lane_preference": r["lane_preference"],
+                "reached": scored["return"] >= target(expert, level)}
 
     def summary(rows):
         scores = [row["return"] for row in rows]
@@ -375,7 +382,7 @@ def highway_reference(task, draws=8, level=LEVEL, samples=REFERENCE_SAMPLES) -> 
         return lambda obs, infos: [int(np.argmax(driver.posterior(o, noise, samples, rng, i.get("lane_change_steps", 3))))
                                    for o, i in zip(obs, infos)]
 
-    seeds = [EVAL_NOISE_SEED + 1000 * k for k in range(draws)]
+    seeds = [noise_draw_seed(k) for k in range(draws)]
     rule = summary([score(k, segments(lambda obs, infos: [driver.rule_action(o) for o in obs], s))
                     for k, s in enumerate(seeds)])
     best = None

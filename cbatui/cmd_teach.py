@@ -163,14 +163,13 @@ def build_app(args, *, ticking=True):
                            f"add --allow-mismatch to continue anyway") from None
         obs, info = wrapper.last_obs, wrapper.last_info
         wrapper.learner.auto_retrain = False  # the app retrains in its worker thread, never on the UI thread
-        # where the session stood when it stopped: the last frame rate and knob, even if set after the last frame
-        fps = args.fps if args.fps is not None else (history["fps"] if history["fps"] is not None
-                                                     else wrapper.record_header.get("fps"))
-        try:
-            if args.fps is None and history["fps"] is not None:
-                recorded_rate(history["fps"], f"{args.resume}: the last fps event")
+        try:  # where the session stood when it stopped: the last frame rate and knob, also if set after the last frame
+            if args.fps is not None:
+                fps = args.fps
+            elif history["fps"] is not None:
+                fps = recorded_rate(history["fps"], f"{args.resume}: the last fps event")
             else:
-                recorded_rate(fps, f"{args.resume}:1")
+                fps = recorded_rate(wrapper.record_header.get("fps"), f"{args.resume}:1")
             knob = history["autonomy"]
             if knob is not None:
                 if isinstance(knob, bool) or not isinstance(knob, (int, float)) or not 0.0 <= knob <= 1.0:
