@@ -510,3 +510,22 @@ def test_mean_interval_and_bad_segments():
         evaluate(lambda o, i: 0, 10, segment=-1)
     with pytest.raises(ValueError, match="evaluation_segment"):
         gym.make("cba/PaperHighway-v0", evaluation_segment=-2).reset()
+
+
+def test_the_sensed_road_view_is_the_last_observation():
+    """``road_view(sensed=True)``: one car per traffic lane at the observation's distance (noise included)."""
+    from wrappers.highway import sensed_view
+
+    env = gym.make("cba/PaperHighway-v0")
+    obs, info = env.reset(seed=3)
+    seen = 0
+    for step in range(200):
+        view = env.unwrapped.road_view(sensed=True)
+        assert view == sensed_view(obs, ego_lateral=info["lateral"], collision=info["collision"],
+                                   ego_x=env.unwrapped.road_view().ego_x)
+        assert [lane for lane, _ in view.cars] == [k for k, d in zip((1, 2, 3), obs[1:]) if d < 25.0]
+        seen += len(view.cars)
+        obs, _, terminated, truncated, info = env.step(step % 3 if info["action_complete"] else 0)
+        if terminated or truncated:
+            obs, info = env.reset()
+    assert seen > 200

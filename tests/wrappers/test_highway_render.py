@@ -134,3 +134,46 @@ def test_bad_arguments():
         render_road({"ego_lateral": 2.0})
     with pytest.raises(ValueError, match="width"):
         render_road(RoadView(ego_lateral=2.0), width=30)
+
+
+# -- the sensed view: what the agent senses, one car a traffic lane ------------------------------
+
+def test_the_sensed_view_draws_each_lane_s_observed_car_and_nothing_where_it_reads_25():
+    from wrappers.highway import sensed_view
+
+    view = sensed_view([2.0, 4.0, 25.0, -3.0], ego_lateral=2.0, ego_x=7.0)
+    assert view.cars == ((1, 4.0 * DISTANCE_UNIT_M), (3, -3.0 * DISTANCE_UNIT_M)) and view.mark_behind
+    lines = render_road(view)
+    assert lines[3].strip().endswith("[==]") and lines[5].count("[") == 1  # the centre lane: the agent only
+    assert "<" not in "".join(lines)  # both cars are in view: no marker
+    # the road's own markings and the agent are as on the road view of the same place
+    plain = render_road(RoadView(ego_lateral=2.0, ego_x=7.0, cars=view.cars))
+    assert lines[:11] == plain[:11]
+
+
+@pytest.mark.parametrize("units, mark", [(-9.5, "<9.5"), (-9.3, "<9.5"), (-12.0, "<12"), (-25.0, "<25")])
+def test_a_sensed_car_wholly_behind_the_view_is_marked_with_its_distance(units, mark):
+    from wrappers.highway import sensed_view
+
+    row = render_road(sensed_view([2.0, units, 25.0, 25.0], ego_lateral=2.0))[3]
+    assert row[2:].startswith(mark) and "[" not in row and "]" not in row
+
+
+def test_a_sensed_car_partly_in_view_is_drawn_not_marked():
+    from wrappers.highway import sensed_view
+
+    row = render_road(sensed_view([2.0, -VIEW_BEHIND_UNITS + 0.5, 25.0, 25.0], ego_lateral=2.0))[3]
+    assert "<" not in row and "]" in row
+    # the road view never marks a car behind, however far
+    assert "<" not in "".join(render_road(RoadView(ego_lateral=2.0, cars=((1, -20 * DISTANCE_UNIT_M),))))
+
+
+def test_the_sensed_view_refuses_what_is_not_an_observation():
+    from wrappers.highway import sensed_view
+
+    with pytest.raises(ValueError, match=r"observation must be \(lane, d_l, d_c, d_r\)"):
+        sensed_view([2.0, 1.0], ego_lateral=2.0)
+    with pytest.raises(ValueError, match=r"observation must be \(lane, d_l, d_c, d_r\), finite"):
+        sensed_view([2.0, float("nan"), 1.0, 1.0], ego_lateral=2.0)
+    with pytest.raises(ValueError, match="ego_lateral"):
+        sensed_view([2.0, 1.0, 1.0, 1.0], ego_lateral=7.0)

@@ -28,7 +28,7 @@ from wrappers.highway.env import FEATURES, PaperHighwayEnv
 from wrappers.highway.evaluation import (EVAL_NOISE_SEED, EVAL_SEGMENTS, EVAL_STEPS, evaluate, evaluate_segments,
                                          make_eval_env, mean_interval)
 from wrappers.highway.geometry import ACTION_NAMES, DECISIONS_PER_SECOND, DISTANCE_UNIT_M, FEATURE_RANGE
-from wrappers.highway.render import VIEW_BEHIND_UNITS, RoadView, render_road
+from wrappers.highway.render import VIEW_BEHIND_UNITS, RoadView, render_road, sensed_view
 
 __all__ = [
     "ACTION_NAMES",
@@ -50,6 +50,7 @@ __all__ = [
     "mean_interval",
     "make_eval_env",
     "render_road",
+    "sensed_view",
 ]
 
 

@@ -69,7 +69,7 @@ from wrappers.highway.geometry import (
     in_contact,
     lane_change_offsets,
 )
-from wrappers.highway.render import RoadView, render_road
+from wrappers.highway.render import RoadView, render_road, sensed_view
 from wrappers.highway.traffic import TrafficStream
 
 __all__ = ["EVAL_TRAFFIC_ENTROPY", "FEATURES", "PaperHighwayEnv", "TrafficCar"]
@@ -533,6 +533,7 @@ class PaperHighwayEnv(HighwayEnv):
         noise = self._noise_rng.standard_normal(3) * self._cfg["noise_std"]
         obs = true.copy()
         obs[1:] = np.clip(true[1:] + noise, -FEATURE_RANGE, FEATURE_RANGE)
+        self._last_obs = obs.copy()
         collision = bool(np.any(in_contact(dx, self._lateral, lanes)))
         self.vehicle.crashed = collision  # display only: highway-env draws it red
         order = np.lexsort((dx, lanes))
@@ -602,17 +603,24 @@ class PaperHighwayEnv(HighwayEnv):
         self.road.vehicles = [self.vehicle, *self._car_vehicles]
         return self._observe()
 
-    def road_view(self) -> RoadView:
-        """A frozen snapshot of the road for :func:`~wrappers.highway.render.render_road`.
+    def road_view(self, sensed: bool = False) -> RoadView:
+        """A frozen snapshot of the road for :func:`~wrappers.highway.render.render_road`; with
+        ``sensed=True`` the road as the agent senses it, from the last observation
+        (:func:`~wrappers.highway.render.sensed_view`: one car per traffic lane, noise included).
 
         Example:
             >>> env = PaperHighwayEnv()
             >>> _ = env.reset(seed=0)
             >>> env.road_view().ego_lane
             2
+            >>> len(env.road_view(sensed=True).cars) <= 3
+            True
         """
         if self.road is None:
             raise RuntimeError("PaperHighwayEnv: call reset() before road_view()")
+        if sensed:
+            return sensed_view(self._last_obs, ego_lateral=self._lateral, collision=bool(self.vehicle.crashed),
+                               ego_x=self._ego_x())
         dx = self._car_dx()
         return RoadView(
             ego_lateral=self._lateral,

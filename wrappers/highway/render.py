@@ -15,6 +15,11 @@ characters (80 by default), so it fits an 80x24 terminal with room for a status 
   under the road marks every 5 units (1 unit = 2.5 m, the observation's distance unit);
 - dots and dashes scroll with the agent's position on the road, so motion shows.
 
+:func:`sensed_view` is the road as the agent senses it: in each traffic lane only the car of its
+observation, at the observed distance (noise included), and nothing where it reads +25. A sensed
+car behind the view (at most one column of it in view) is drawn as ``<`` and its distance behind
+at the row's left edge (``<9.5``: 9.5 units behind), to half a unit as the drawn cars are.
+
 No colour codes: golden-text tests compare the lines exactly.
 
 Example:
@@ -31,9 +36,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from wrappers.highway.geometry import CAR_LENGTH_M, DISTANCE_UNIT_M, N_LANES, TRAFFIC_LANES
+from wrappers.highway.geometry import CAR_LENGTH_M, DISTANCE_UNIT_M, FEATURE_RANGE, N_LANES, TRAFFIC_LANES
 
-__all__ = ["AGENT", "AGENT_IN_CONTACT", "CAR", "VIEW_BEHIND_UNITS", "RoadView", "render_road"]
+__all__ = ["AGENT", "AGENT_IN_CONTACT", "CAR", "VIEW_BEHIND_UNITS", "RoadView", "render_road", "sensed_view"]
 
 AGENT = "[@@>"
 """How the agent's car is drawn."""
@@ -70,6 +75,9 @@ class RoadView:
     """Whether the agent touches another car in this timestep."""
     ego_x: float = 0.0
     """The agent's position along the road [m]; only scrolls the lane markings."""
+    mark_behind: bool = False
+    """Draw a car behind the view (at most one column in view) as ``<N``, N units behind, at its row's
+    left edge (`sensed_view`)."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.ego_lateral) <= N_LANES - 1:
@@ -84,11 +92,34 @@ class RoadView:
         object.__setattr__(self, "ego_lateral", float(self.ego_lateral))
         object.__setattr__(self, "collision", bool(self.collision))
         object.__setattr__(self, "ego_x", float(self.ego_x))
+        object.__setattr__(self, "mark_behind", bool(self.mark_behind))
 
     @property
     def ego_lane(self) -> int:
         """The lane whose centre is nearest to the agent."""
         return int(math.floor(self.ego_lateral + 0.5))
+
+
+def sensed_view(observation, *, ego_lateral: float, collision: bool = False, ego_x: float = 0.0) -> RoadView:
+    """The road as the agent senses it, from its observation ``(lane, d_l, d_c, d_r)`` [units]: one
+    car per traffic lane at the observed distance (none where it reads +25, the env's "no car in
+    the window"), cars wholly behind the view marked at the left edge (``mark_behind``).
+    ``ego_lateral``, ``collision`` and ``ego_x`` are the road's, as in `RoadView`.
+
+    Example:
+        >>> view = sensed_view([2.0, -9.5, 25.0, 6.0], ego_lateral=2.0)
+        >>> view.cars
+        ((1, -23.75), (3, 15.0))
+        >>> lines = render_road(view)
+        >>> print(lines[3][:8]); print(lines[7][:30])
+        1 <9.5
+        3                       [==]
+    """
+    obs = [float(x) for x in list(observation)]
+    if len(obs) != 1 + len(TRAFFIC_LANES) or not all(math.isfinite(x) for x in obs):
+        raise ValueError(f"sensed_view: observation must be (lane, d_l, d_c, d_r), finite, got {observation!r}")
+    cars = tuple((lane, d * DISTANCE_UNIT_M) for lane, d in zip(TRAFFIC_LANES, obs[1:]) if d < FEATURE_RANGE)
+    return RoadView(ego_lateral=ego_lateral, cars=cars, collision=collision, ego_x=ego_x, mark_behind=True)
 
 
 def _agent_row(lateral: float) -> int:
@@ -165,6 +196,12 @@ def render_road(view: RoadView, *, width: int = 80) -> list[str]:
                 runs.append([start, stop])
         for start, stop in runs:
             _put(rows[1 + 2 * lane], start, "[" + "=" * (stop - start - 2) + "]")
+        if view.mark_behind:
+            hidden = [dx for car_lane, dx in view.cars if car_lane == lane
+                      and origin + round((dx - CAR_LENGTH_M / 2) / _METRES_PER_COLUMN) + _CAR_COLUMNS <= 1]
+            if hidden:
+                units = round(2 * -max(hidden) / DISTANCE_UNIT_M) / 2
+                _put(rows[1 + 2 * lane], 0, f"<{units:g}")
     agent = AGENT_IN_CONTACT if view.collision else AGENT
     _put(rows[_agent_row(view.ego_lateral)], origin - _CAR_COLUMNS // 2, agent)
 
