@@ -29,6 +29,7 @@ Usage::
     python bench/teaching.py --mode cd --fps 2
     python bench/teaching.py --autonomy 0.7       # the knob turned up: the agent asks less
     python bench/teaching.py --features ahead     # the distances to the cars ahead, not the paper's
+    python bench/teaching.py --view road          # the person reads the road, every car as it is
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ async def _run(args) -> dict:
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments, config=env_kwargs)
-    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True)
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True, view=args.view)
     model = PersonModel() if args.person == "typical" else PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0)
     person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode,
                              sees=args.sees, features=args.features)
@@ -144,7 +145,7 @@ async def _run(args) -> dict:
     minutes = frames / per_minute
     after3 = [f for f, _ in asks if f > 3 * per_minute]
     return {
-        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees,
+        "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees, "view": args.view,
         "features": args.features,
         "learner": learner_options,
         "init_demos": args.init_demos,
@@ -174,6 +175,7 @@ def _confidence(text):
 
 
 def main(argv=None) -> int:
+    from cbatui.app import DEFAULT_VIEW, VIEWS
     from cbatui.cli import unit_interval
     from wrappers import HIGHWAY_FEATURES
 
@@ -202,9 +204,13 @@ def main(argv=None) -> int:
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")
-    p.add_argument("--sees", choices=("screen", "state"), default="screen",
-                   help="a diagnosis: the person's distances from the noise-free state instead of the screen "
-                        "(default screen, what a person sees)")
+    p.add_argument("--sees", choices=("screen", "state", "observation"), default="screen",
+                   help="a diagnosis: the person's distances from the noise-free state, or from the agent's "
+                        "observation, instead of the screen (default screen, what a person sees)")
+    p.add_argument("--view", choices=VIEWS, default=DEFAULT_VIEW,
+                   help=f"the app's view of the highway, which the person reads: sensed (what the agent senses: its "
+                        f"nearest car in each lane, noise included) or road (every car as it is); default "
+                        f"{DEFAULT_VIEW}, the app's")
     p.add_argument("--wait-retrains", action="store_true",
                    help="hold the road while a retrain runs (deterministic given the seed; the app does not wait)")
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")

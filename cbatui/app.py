@@ -4,7 +4,8 @@ registered Gymnasium env with a Discrete action space (``cbatui teach --env ID``
 `TeachApp` holds no algorithm. Every frame tick it hands the key pressed since the last tick (or
 nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the env;
 the app shows ``env.render()`` (the road, another env's ``ansi`` text, or its ``rgb_array`` frame
-in half blocks) and a status panel built from ``info["cba"]`` and the wrapper's counts. When the
+in half blocks; on the highway ``v`` shows the road as the agent senses it instead,
+``road_view(sensed=True)``) and a status panel built from ``info["cba"]`` and the wrapper's counts. When the
 wrapper says a retrain is due, `TeachApp` runs ``wrapper.learner.retrain()`` in a thread worker,
 so the view never waits for it. Which key teaches which action is a `cbatui.keys.KeyMap` (the
 highway: ← ↑ →); the highway's panel shows lanes and collisions, another env's its episodes and
@@ -41,13 +42,21 @@ from cbatui.keys import HIGHWAY_KEYS, default_keys
 from cbatui.widgets import (COUNTED_WORDS, UNDO_WORDS, EpisodeStats, EvaluationScreen, HelpScreen, Road, StartScreen, StatusPanel,
                             StatusView, TooSmall, knob_words)
 
-__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "keys_help", "is_highway", "cba_field"]
+__all__ = ["TeachApp", "RoadApp", "MIN_SIZE", "KEYS_HELP", "HELP_ROWS", "VIEWS", "DEFAULT_VIEW", "keys_help", "is_highway",
+           "cba_field"]
 
 #: The smallest terminal the app draws in (columns, rows).
 MIN_SIZE = (80, 24)
 #: Which of the app's keys the footer keeps when not all fit (the first first).
-FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("u",), ("e",), ("f",), ("plus", "minus"))
+FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("u",), ("e",), ("v",), ("f",), ("plus", "minus"))
 _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
+#: The highway's views (`TeachApp.view`), and what the panel says when ``v`` switches to one.
+VIEWS = ("road", "sensed")
+#: The view the highway opens in: what the agent senses. Taught from it, the simulated person of
+#: ``bench/teaching.py`` met 28% fewer requests with lanes nearer the teacher's (docs/tui.md).
+DEFAULT_VIEW = "sensed"
+VIEW_WORDS = {"road": "view: the road, every car as it is",
+              "sensed": "view: what the agent senses, its nearest car in each lane"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
 #: How long the panel's last line keeps an event (road seconds).
@@ -89,6 +98,7 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
              ("q", "quit (nothing is lost)", "?", "this help (escape closes it)"))
     lines = ["Keys", *(_HIGHWAY_KEY_LINES if highway else keys.help_lines()),
              "  u      undo: take back your last demonstration or correction",
+             *(["  v      view: the road, or what the agent senses (one car a lane, noisy)"] if highway else []),
              *(f"  {a:<6} {x:<28} {b:<6} {y}" for a, x, b, y in pairs), ""]
     words = []
     if initial:
@@ -253,6 +263,7 @@ class TeachApp(RoadApp):
         Binding("equals_sign", "autonomy(0.05)", "Auto+", show=False),
         Binding("minus", "autonomy(-0.05)", "Auto-"),
         Binding("e", "evaluate", "Eval"),
+        Binding("v", "toggle_view", "View"),
         Binding("u", "undo", "Undo"),
         Binding("backspace", "undo", "Undo", show=False),
         Binding("q", "quit_session", "Quit"),
@@ -264,7 +275,7 @@ class TeachApp(RoadApp):
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
                  evaluate_steps=1000, history=None, keys=None, start_card=None, reference=None,
-                 reference_name="teacher", evaluate_batch=None):
+                 reference_name="teacher", evaluate_batch=None, view=None):
         super().__init__()
         from wrappers.envs import action_meanings, env_note
         method = wrapper.method
@@ -282,6 +293,13 @@ class TeachApp(RoadApp):
         """The `cbatui.keys.KeyMap`: which key teaches which action."""
         self.caption = None if self.highway else env_note(wrapper)
         """The line under the view: what the task is (`wrappers.envs.env_note`), or None."""
+        view = DEFAULT_VIEW if view is None else view
+        if view not in VIEWS:
+            raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+        self.view = view if self.highway else "road"
+        """The highway's view: ``"sensed"`` (what the agent senses, `wrappers.highway.sensed_view`; the
+        default, `DEFAULT_VIEW`) or ``"road"`` (every car as it is); ``v`` switches. Other envs show
+        their own view."""
         self._bind_keys()
         self._seed = seed
         self.obs, self.info = obs, (info or {})
@@ -332,7 +350,7 @@ class TeachApp(RoadApp):
         of the app's as fit in `MIN_SIZE`'s width, by `FOOTER_PRIORITY` (``?`` lists them all)."""
         taught = {b.key for b in self.keys}
         width = sum(len(b.glyph) + len(b.label) + 2 for b in self.keys)
-        app = [b for b in self.APP_BINDINGS if b.key not in taught]
+        app = [b for b in self.APP_BINDINGS if b.key not in taught and (self.highway or b.key != "v")]
         shown = {b.key for b in app if b.show or (b.key == "p" and "space" in taught)}
         fits = set()
         for group in FOOTER_PRIORITY:
@@ -349,6 +367,11 @@ class TeachApp(RoadApp):
     def on_mount(self) -> None:
         if self.obs is None:
             self.obs, self.info = self.wrapper.reset(seed=self._seed)
+        if self.view != "road":  # the recording says what the person saw from the start
+            try:
+                self.wrapper.record_event("view", view=self.view)
+            except OSError as e:
+                self._recording_failed(e)
         self._set_view_class()
         self._check_size(self.size.width, self.size.height)
         self._show()
@@ -414,7 +437,8 @@ class TeachApp(RoadApp):
         else:
             paras.append("While it acts on its own, keys are ignored.")
         pause = self.pause_key
-        items = (f"{keys} {drive}", "u undo", f"{pause} pause", "e evaluate", "? help", "q quit")
+        items = (f"{keys} {drive}", "u undo", f"{pause} pause", "e evaluate",
+                 *(["v what the agent senses"] if self.highway else []), "? help", "q quit")
         # no-break spaces inside each item: a line breaks between "? help" and "q quit", never in one
         paras.append("Keys: " + " · ".join(item.replace(" ", "\u00a0") for item in items))
         where = self.recording_path()
@@ -686,9 +710,13 @@ class TeachApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:  # not composed yet (a reactive fired during start-up)
             return
-        rendered = self.wrapper.render()
+        sensed = self.highway and self.view == "sensed"
+        if sensed:
+            from wrappers.highway import render_road
+        rendered = "\n".join(render_road(self.wrapper.unwrapped.road_view(sensed=True))) if sensed else \
+            self.wrapper.render()
         if self.highway and isinstance(rendered, str):
-            road.show_road(rendered)
+            road.show_road(rendered, sensed=sensed)
         else:
             road.show(rendered, self.caption)
         status.view = self.status_view()
@@ -735,6 +763,18 @@ class TeachApp(RoadApp):
     def action_toggle_fps(self) -> None:
         """Switch between 5 and 2 frames per second."""
         self.fps = 2.0 if self.fps == 5.0 else 5.0
+
+    def action_toggle_view(self) -> None:
+        """Switch the highway's view between the road and what the agent senses."""
+        if not self.highway or self._session_closed:
+            return
+        self.view = "sensed" if self.view == "road" else "road"
+        try:
+            self.wrapper.record_event("view", view=self.view)
+        except OSError as e:
+            self._recording_failed(e)
+        self._say(VIEW_WORDS[self.view])
+        self._show()
 
     def action_pause(self) -> None:
         """Pause or resume the road."""

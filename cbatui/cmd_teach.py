@@ -62,6 +62,9 @@ def add_arguments(parser):
                              "extra-trees-balanced: the same trees, each drawing every action alike)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
+    parser.add_argument("--view", choices=("sensed", "road"), default=None,
+                        help="the highway's view: sensed (what the agent senses: its nearest car in each lane, "
+                             "noise included; the default) or road (every car as it is); the v key switches")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
                         help="where to write the recording (default recordings/<date>-<mode>.jsonl, with --env "
@@ -136,7 +139,7 @@ def build_app(args, *, ticking=True):
     segments = getattr(args, "eval_segments", None)
     if args.resume is not None and (env_id is not None or env_kwargs is not None):
         raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
-    from cbatui.app import TeachApp
+    from cbatui.app import VIEWS, TeachApp
     from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
 
     if args.resume is not None:
@@ -170,6 +173,9 @@ def build_app(args, *, ticking=True):
                 fps = recorded_rate(history["fps"], f"{args.resume}: the last fps event")
             else:
                 fps = recorded_rate(wrapper.record_header.get("fps"), f"{args.resume}:1")
+            view = getattr(args, "view", None) or history["view"] or "road"  # no event: the road it was made on
+            if view not in VIEWS:
+                raise CLIError(f"{args.resume}: the last view must be one of {', '.join(VIEWS)}, got {view!r}")
             knob = history["autonomy"]
             if knob is not None:
                 if isinstance(knob, bool) or not isinstance(knob, (int, float)) or not 0.0 <= knob <= 1.0:
@@ -194,7 +200,7 @@ def build_app(args, *, ticking=True):
             raise
         app = TeachApp(wrapper, fps=fps, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                        evaluate_steps=args.eval_steps, history=history, keys=keys, reference=reference,
-                       reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch)
+                       reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch, view=view)
         return app, args.resume
     where = args.record or default_record_path(args.mode if env_id is None else
                                                f"{re.sub(r'[^A-Za-z0-9_.-]+', '-', env_id)}-{args.mode}")
@@ -244,7 +250,8 @@ def build_app(args, *, ticking=True):
         raise
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, obs=obs, info=info, ticking=ticking, evaluate=evaluate,
                    evaluate_steps=args.eval_steps, keys=keys, reference=reference,
-                   reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch)
+                   reference_name="teacher (FeatureDriver)", evaluate_batch=evaluate_batch,
+                   view=getattr(args, "view", None))
     return app, where
 
 

@@ -26,7 +26,7 @@ __all__ = ["KeyBinding", "KeyMap", "APP_KEYS", "NAMED_KEYS", "GLYPHS", "HIGHWAY_
 #: Keys the app itself uses (key -> what it does); none of them can teach an action.
 APP_KEYS = {"f": "frame rate", "p": "pause", "e": "evaluate", "q": "quit", "question_mark": "help",
             "plus": "autonomy knob", "equals_sign": "autonomy knob", "minus": "autonomy knob", "escape": "close",
-            "u": "undo", "backspace": "undo"}
+            "u": "undo", "backspace": "undo", "v": "view"}
 #: Named keys a map may use besides single lower-case letters and digits.
 NAMED_KEYS = ("left", "right", "up", "down", "space", "enter", "tab")
 #: How a key is shown in the footer, the panel and the help.

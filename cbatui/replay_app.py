@@ -24,7 +24,7 @@ from collections import Counter, deque
 from textual.binding import Binding
 from textual.reactive import reactive
 
-from cbatui.app import RoadApp, is_highway
+from cbatui.app import VIEWS, RoadApp, is_highway
 from cbatui.widgets import COUNTED_WORDS, EpisodeStats, HelpScreen, Road, StatusPanel, StatusView
 
 __all__ = ["ReplayApp", "REPLAY_KEYS_HELP", "SPEEDS", "FROZEN_SECONDS"]
@@ -39,6 +39,7 @@ Replay keys
   space     pause / play
   n  →      one frame forward (while paused)
   + / -     faster / slower (x0.25 .. x16 the recorded frame rate)
+  v         the highway's view: the road, or what the agent sensed
   q         quit
   ?         this help (escape closes it)
 
@@ -67,6 +68,7 @@ class ReplayApp(RoadApp):
         Binding("n,right", "step", "Step"),
         Binding("plus,equals_sign", "speed(1)", "Faster"),
         Binding("minus", "speed(-1)", "Slower"),
+        Binding("v", "toggle_view", "View"),
         Binding("q", "quit", "Quit"),
         Binding("question_mark", "help", "Keys"),
     ]
@@ -100,6 +102,9 @@ class ReplayApp(RoadApp):
         self._message = ""
         self._too_small = False
         self._modal = False
+        self.view = "road"
+        """The highway's view: ``"road"`` or ``"sensed"`` (what the agent sensed). It follows the
+        recording's ``view`` events (what the person saw); ``v`` switches until the next one."""
         self.error = None
         """Why the replay stopped early (a frame that cannot be replayed), else None."""
         env = getattr(replay, "env", None)
@@ -108,6 +113,9 @@ class ReplayApp(RoadApp):
         self._keys = self._keymap.hint()
         recording = getattr(replay, "recording", None)
         self._frame_records = list(recording.frames) if recording is not None else []
+        # the view the person saw, by the recording's view events (a value not a view is not followed)
+        self._view_events = [(r.get("frame"), r.get("view")) for r in (recording.records if recording is not None else [])
+                             if r.get("type") == "view" and r.get("view") in VIEWS and isinstance(r.get("frame"), int)]
         self.total = len(self._frame_records)
         """How many frames the recording holds."""
         self.pressed = None
@@ -190,6 +198,9 @@ class ReplayApp(RoadApp):
         self._last = item
         self.frames += 1
         record = item.record or {}
+        number = record.get("frame", item.index)
+        while self._view_events and isinstance(number, int) and self._view_events[0][0] <= number:
+            self.view = self._view_events.pop(0)[1] if self.highway else "road"
         if record.get("decision") is not None:
             self._last_decision = record["decision"]
         if record.get("model") is not None:
@@ -277,6 +288,11 @@ class ReplayApp(RoadApp):
             path = getattr(getattr(self.replay, "recording", None), "path", "")
             return (f"\n  replay of {path}\n  method {self.method_name}, recorded at {self.record_fps:g} fps, "
                     f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed")
+        env = getattr(self.replay, "env", None)
+        if self.highway and self.view == "sensed" and env is not None:
+            from wrappers.highway import render_road
+
+            return "\n".join(render_road(env.unwrapped.road_view(sensed=True)))
         render = getattr(self.replay, "render", None)
         if callable(render):
             out = render()
@@ -323,7 +339,7 @@ class ReplayApp(RoadApp):
             return
         rendered = self._road_text()
         if self.highway and self._last is not None and isinstance(rendered, str):
-            road.show_road(rendered)
+            road.show_road(rendered, sensed=self.view == "sensed")
         else:
             road.show(rendered, self._caption)
         status.view = self.status_view()
@@ -335,6 +351,12 @@ class ReplayApp(RoadApp):
 
     def action_pause(self) -> None:
         self.paused = not self.paused
+
+    def action_toggle_view(self) -> None:
+        """Switch the highway's view between the road and what the agent sensed (`cbatui.app.VIEWS`)."""
+        if self.highway:
+            self.view = "sensed" if self.view == "road" else "road"
+            self._show()
 
     def action_step(self) -> None:
         """One frame forward (pauses the playback first)."""

@@ -11,7 +11,9 @@ recordings stay as they are. The styles are the `Road` widget's component classe
 
 - a car cut by the left edge shows ``«`` where it is cut (``«=]``), one cut by the right edge ``»``
   (``[=»``): never a stray bracket;
-- the last line is the legend in the road's own styles.
+- the last line is the legend in the road's own styles (`LEGEND`; the sensed view's, `SENSED_LEGEND`);
+- the sensed view (`wrappers.highway.sensed_view`) marks a car behind the view as ``<9.5`` (9.5 units
+  behind), styled as a car.
 
 Example:
     >>> from wrappers.highway import RoadView, render_road
@@ -30,7 +32,7 @@ import re
 from rich.style import Style
 from rich.text import Text
 
-__all__ = ["LANE_ROW_LABELS", "ROAD_STYLES", "LEGEND", "road_text"]
+__all__ = ["LANE_ROW_LABELS", "ROAD_STYLES", "LEGEND", "SENSED_LEGEND", "road_text"]
 
 #: The lane rows' labels on the road, by lane (the panel and the evaluation use the same names).
 LANE_ROW_LABELS = ("LS", "L ", "C ", "R ", "RS")
@@ -41,8 +43,11 @@ ROAD_STYLES = ("road--agent", "road--contact", "road--car", "road--shoulder", "r
 LEGEND = (("[@@>", "road--agent"), (" agent  ", "road--ruler"), ("[==]", "road--car"), (" car  ", "road--ruler"),
           ("[**>", "road--contact"), (" contact  ", "road--ruler"), (". .", "road--shoulder"),
           (" shoulder  ", "road--ruler"), ("«=]", "road--car"), (" cut by the edge", "road--ruler"))
+#: The legend of the sensed view: what the agent senses, one car per traffic lane.
+SENSED_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"), (" the agent's nearest car per lane, noisy  ", "road--ruler"),
+                 ("<9.5", "road--car"), (" 9.5 behind", "road--ruler"))
 
-_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]")
+_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|<\d+(?:\.5)?")
 _ROW_STYLE = {0: "road--edge", 10: "road--edge", 1: "road--shoulder", 9: "road--shoulder", 2: "road--line",
               8: "road--line", 4: "road--divider", 6: "road--divider"}
 _LABEL = 2  # the lane label's columns
@@ -60,10 +65,11 @@ def _clip_edges(road: str, width: int) -> str:
     return "".join(chars)
 
 
-def road_text(text: str, styles=None) -> Text:
+def road_text(text: str, styles=None, legend=LEGEND) -> Text:
     """The road's ASCII text as a `rich.text.Text`: lanes relabelled `LANE_ROW_LABELS`, cut cars
-    marked, and each kind of thing styled by ``styles`` (`ROAD_STYLES` name -> a `rich.style.Style`
-    or style string; None: unstyled, for tests of the text)."""
+    marked, each kind of thing styled by ``styles`` (`ROAD_STYLES` name -> a `rich.style.Style`
+    or style string; None: unstyled, for tests of the text), and ``legend`` ((text, style) pieces)
+    as the last line."""
     styles = dict(styles or {})
 
     def style(name):
@@ -78,7 +84,7 @@ def road_text(text: str, styles=None) -> Text:
             out.append("\n")
         if r == len(lines) - 1 and len(lines) >= 13:  # the renderer's legend: ours, in the road's styles
             out.append(" " * _LABEL)
-            for piece, name in LEGEND:
+            for piece, name in legend:
                 out.append(piece, style(name))
             continue
         label, road = line[:_LABEL], line[_LABEL:]

@@ -117,6 +117,7 @@ async def drive(app, pilot, keys: ScriptedKeys, frames: int, *, wait_retrains: b
 
 _AGENT_GLYPHS = ("[@@>", "[**>")
 _ORIGIN_COL = 14          # the agent's centre column on a line of the road (2 label columns + 12)
+_LABEL_COLS = 2           # the lane label's columns
 _UNITS_PER_COL = 0.5      # one column is 1.25 m, half a distance unit
 _RANGE = 25.0             # the state's distances are clipped to +-25 units
 
@@ -125,8 +126,8 @@ def read_road(text: str, features: str = "nearest"):
     """What a person reads off the road as the app shows it (`cbatui.road.road_text`'s plain text):
     ``(lane, features, on_lane)``, the agent's lane 0..4, the signed distance [units] to the nearest
     car by absolute distance in each traffic lane (none in sight: 25; the view shows 6 units
-    behind to 33 ahead, to half a unit), and whether the agent sits on a lane (not mid-change:
-    a decision is due). None when no agent is drawn.
+    behind to 33 ahead, to half a unit; the sensed view's ``<9.5`` is a car 9.5 units behind), and
+    whether the agent sits on a lane (not mid-change: a decision is due). None when no agent is drawn.
 
     ``features`` is the env's config key of that name: with ``"ahead"`` a car wholly behind the
     agent (centre 2 units or more behind) is not counted, as the env does not count it. The road
@@ -142,6 +143,10 @@ def read_road(text: str, features: str = "nearest"):
         (2, [2.0, -2.0, 5.0, 25.0], True)
         >>> read_road(road_text("\\n".join(render_road(view))).plain, features="ahead")[1]
         [2.0, 25.0, 5.0, 25.0]
+        >>> from wrappers.highway import sensed_view                # the agent's view: one car a lane
+        >>> sensed = sensed_view([2.0, -9.5, 25.0, 6.0], ego_lateral=2.0)
+        >>> read_road(road_text("\\n".join(render_road(sensed))).plain)[1]
+        [2.0, -9.5, 25.0, 6.0]
     """
     import re
 
@@ -172,6 +177,9 @@ def read_road(text: str, features: str = "nearest"):
             if piece[-1] == "]":
                 centres.append(b - 2)
         ds = [(c - col) * _UNITS_PER_COL for c in centres]
+        marked = re.match(r"<(\d+(?:\.5)?)", line[_LABEL_COLS:])  # the sensed view: a car behind the view
+        if marked:
+            ds.append(-float(marked.group(1)))
         if traffic == lane and on_lane and "[**>" in lines[row] and not any(abs(x) <= 2.5 for x in ds):
             ds.append(0.0)  # touching a car the agent's glyph hides
         if ahead_only:
@@ -214,6 +222,8 @@ class SimulatedPerson:
     ``sees="state"`` is a diagnosis, not a person: the distances come from the env's noise-free
     state (``app.info["true_features"]``, what the experiment's scripted teacher reads) instead of
     the screen; the lane, whether a decision is due and the panel are still read off the screen.
+    ``sees="observation"`` is the same diagnosis with the agent's noisy observation (``app.obs``, to
+    half a unit as the road is drawn): what the sensed view shows, with no view to read.
     ``features`` is the env's config key of that name: which car of a lane the person counts
     (`read_road`), as the env does; None (the default) takes the app's env's own.
     """
@@ -228,8 +238,8 @@ class SimulatedPerson:
         self.rng = np.random.default_rng(seed)
         self.frame_ms = 1000.0 / float(fps)
         self.method = method
-        if sees not in ("screen", "state"):
-            raise ValueError(f"SimulatedPerson: sees must be 'screen' or 'state', got {sees!r}")
+        if sees not in ("screen", "state", "observation"):
+            raise ValueError(f"SimulatedPerson: sees must be 'screen', 'state' or 'observation', got {sees!r}")
         self.sees = sees
         if features is not None and features not in HIGHWAY_FEATURES:
             raise ValueError(f"SimulatedPerson: features must be 'nearest' or 'ahead', got {features!r}")
@@ -286,6 +296,9 @@ class SimulatedPerson:
             true = (getattr(app, "info", None) or {}).get("true_features")
             if true is not None:
                 road = (road[0], [float(road[0])] + [float(x) for x in list(true)[1:]], road[2])
+        if road is not None and self.sees == "observation" and getattr(app, "obs", None) is not None:
+            sensed = [round(2.0 * float(x)) / 2.0 for x in list(app.obs)[1:4]]  # to half a unit, as drawn
+            road = (road[0], [float(road[0])] + sensed, road[2])
         panel = status_lines(app.status_view())  # the panel's lines as shown
         words = panel[1]
         seen, self._seen = self._seen, road

@@ -171,7 +171,8 @@ def history_from_recording(path) -> dict:
     (it asked) for the last `cbatui.app.RECENT` decisions after the initial phase, as the panel's
     "acted alone" share counts them. ``fps`` is the frame rate of the last ``fps`` event (None
     without one) and ``autonomy`` where the knob stood last, by the frames or by an ``autonomy``
-    event after them (None if the file never says): what a resume starts with, unchecked here.
+    event after them (None if the file never says), and ``view`` the highway's view of the last
+    ``view`` event (None without one): what a resume starts with, unchecked here.
     """
     from collections import deque
 
@@ -182,10 +183,13 @@ def history_from_recording(path) -> dict:
     lanes, collisions, frames = {}, 0, 0
     episodes, episode = [], [0.0, 0, 0]
     recent = deque(maxlen=RECENT)
-    fps = autonomy = None
+    fps = autonomy = view = None
     for r in rec.records:
         if r.get("type") == "fps":
             fps = r.get("fps")
+            continue
+        if r.get("type") == "view":
+            view = r.get("view")
             continue
         if r.get("type") == "autonomy" or (r.get("type") == "frame" and "autonomy" in r):
             autonomy = r.get("autonomy")
@@ -213,4 +217,4 @@ def history_from_recording(path) -> dict:
             episodes.append(episode)
             episode = [0.0, 0, 0]
     return {"frames": frames, "lanes": lanes, "collisions": collisions, "episodes": episodes, "episode": episode,
-            "recent": list(recent), "fps": fps, "autonomy": autonomy}
+            "recent": list(recent), "fps": fps, "autonomy": autonomy, "view": view}

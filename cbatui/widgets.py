@@ -379,11 +379,13 @@ class Road(Static):
             out.append("\n" + self.caption, style="dim")
         self.update(out)
 
-    def show_road(self, text: str) -> None:
-        """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles."""
-        from cbatui.road import ROAD_STYLES, road_text
+    def show_road(self, text: str, sensed: bool = False) -> None:
+        """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles; ``sensed``:
+        it is the sensed view (`wrappers.highway.sensed_view`), with that view's legend."""
+        from cbatui.road import LEGEND, ROAD_STYLES, SENSED_LEGEND, road_text
 
-        self.show(road_text(text, {name: self.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}))
+        styles = {name: self.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}
+        self.show(road_text(text, styles, legend=SENSED_LEGEND if sensed else LEGEND))
 
     def show(self, rendered, caption=None) -> None:
         """Show ``env.render()``'s result: a string (or None: nothing), an (h, w, 3) array, or a

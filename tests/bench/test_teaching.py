@@ -96,3 +96,15 @@ def test_features_ahead_reach_the_session_the_person_and_both_evaluations(monkey
     assert n["features"] == "nearest"
     # the teacher beside the policy drives the same segments with the other features: not the same lanes
     assert r["teacher_segments"]["lane_preference"] != n["teacher_segments"]["lane_preference"]
+
+
+def test_the_view_reaches_the_app_the_person_reads_and_the_recording_says_it():
+    from wrappers.recording import read_recording
+
+    _, s = _run("--wait-retrains", "--policy", "extra-trees")
+    _, r = _run("--wait-retrains", "--policy", "extra-trees", "--view", "road")
+    assert (s["view"], r["view"]) == ("sensed", "road")  # the app's default, then the road
+    assert [e["view"] for e in read_recording(s["record"]).records if e.get("type") == "view"] == ["sensed"]
+    assert [e for e in read_recording(r["record"]).records if e.get("type") == "view"] == []
+    # the person reads another screen, so it teaches other demonstrations
+    assert s["counts"] != r["counts"] or s["requests"] != r["requests"] or s["person"] != r["person"]

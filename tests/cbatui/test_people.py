@@ -20,11 +20,11 @@ FORWARD, LEFT, RIGHT = 0, 1, 2
 BOX_WIDTH = 74  # the modal boxes' text width at 80 columns
 
 
-def make_app(tmp_path, mode="cba", *, init_demos=0, start_card=False, name=None, **options):
+def make_app(tmp_path, mode="cba", *, init_demos=0, start_card=False, name=None, view=None, **options):
     path = tmp_path / (name or f"{mode}.jsonl")
     wrapper = make_session(mode=mode, seed=0, init_demos=init_demos, record=path, made_by="tests/cbatui/test_people.py",
                            **options)
-    return TeachApp(wrapper, seed=0, ticking=False, start_card=start_card), path
+    return TeachApp(wrapper, seed=0, ticking=False, start_card=start_card, view=view), path
 
 
 def fits_unwrapped(widget, text):
@@ -133,6 +133,7 @@ async def test_help_fits_80x24_unwrapped_and_says_what_keys_mean(tmp_path, mode)
                    "tg": "a key is a demonstration", "ce_s": "keys are ignored"}[mode]
         assert meaning in flat
         assert ("When the agent asks" in flat) == (mode != "tg" and mode != "cd")
+        assert "v      view: the road, or what the agent senses" in text
 
 
 def _one_frame(self, *a, **k):
@@ -700,7 +701,8 @@ async def test_the_simulated_person_teaches_through_the_screen(tmp_path):
     from cbatui.scripted import PersonModel, SimulatedPerson
     from wrappers.highway import FeatureDriver
 
-    app, path = make_app(tmp_path, "cba", init_demos=40, start_card=True)
+    # the road view: the person reads every car (the sensed view's reading has a test of its own)
+    app, path = make_app(tmp_path, "cba", init_demos=40, start_card=True, view="road")
     person = SimulatedPerson(FeatureDriver(), model=PersonModel(wrong_key=0.2), seed=1, method="cba")
     async with app.run_test(size=MIN_SIZE) as pilot:
         await pilot.pause()
@@ -736,18 +738,20 @@ async def test_the_simulated_person_teaches_through_the_screen(tmp_path):
     assert check_recording(path).mismatches == 0
 
 
-async def test_a_person_who_sees_the_state_answers_by_the_noise_free_distances(tmp_path):
-    """`SimulatedPerson(sees="state")`, bench/teaching.py's diagnosis: each answer is the rule's
-    action on the env's noise-free state at the ask (a perfect person: the key at the next frame)."""
+@pytest.mark.parametrize("sees", ["state", "observation"])
+async def test_a_person_who_sees_the_state_or_the_observation_answers_by_its_distances(tmp_path, sees):
+    """`SimulatedPerson(sees="state" | "observation")`, bench/teaching.py's diagnoses: each answer is
+    the rule's action on the env's noise-free state, or on the agent's observation to half a unit, at
+    the ask (a perfect person: the key at the next frame), whatever the view shows."""
     from cbatui.scripted import PersonModel, SimulatedPerson
     from wrappers.highway import FeatureDriver
 
-    with pytest.raises(ValueError, match="sees must be 'screen' or 'state', got 'eyes'"):
+    with pytest.raises(ValueError, match="sees must be 'screen', 'state' or 'observation', got 'eyes'"):
         SimulatedPerson(FeatureDriver(), sees="eyes")
     app, _ = make_app(tmp_path, "ce_m", init_demos=0)
     driver = FeatureDriver()
     person = SimulatedPerson(driver, model=PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0),
-                             sees="state", method="ce_m")
+                             sees=sees, method="ce_m")
     asks, was_waiting = [], False
     async with app.run_test(size=MIN_SIZE) as pilot:
         for _ in range(150):
@@ -760,8 +764,10 @@ async def test_a_person_who_sees_the_state_answers_by_the_noise_free_distances(t
             if app.retrain_due:
                 app._maybe_retrain()
                 await app.workers.wait_for_complete()
-            if app.waiting and not was_waiting:  # a new ask: what the rule says on the true state
-                asks.append(driver.rule_action(app.info["true_features"]))
+            if app.waiting and not was_waiting:  # a new ask: what the rule says on what the person sees
+                seen = app.info["true_features"] if sees == "state" else \
+                    [app.obs[0], *(round(2.0 * float(x)) / 2.0 for x in app.obs[1:])]
+                asks.append(driver.rule_action(seen))
             was_waiting = app.waiting
             person.observe(app)
     got = [d.action for d in app.wrapper.learner.demonstrations if d.source == "requested"]
@@ -855,3 +861,87 @@ def test_the_panel_counts_every_demonstration_the_session_has():
     counts = {"initial": 0, "requested": 0, "corrective": 4, "teacher": 0}
     lines = status_lines(StatusView(method="cd", fps=5.0, frame=30, phase="acting", counts=counts, trained_on=12))
     assert "demonstrations 4: initial 0 · corrections 4" in lines
+
+
+# -- the sensed view (key v) ------------------------------------------------------------------------
+
+def _lane_rows(text):
+    return [line for line in text.splitlines()[:11] if line[:2] in ("L ", "C ", "R ")]
+
+
+async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_recording_says_so(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=300)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(30):
+            app.tick()
+            await pilot.pause(0)
+        assert app.view == "sensed" and "View" in app.screen_text()
+        text = app.screen_text()
+        assert "sensed: [==] the agent's nearest car per lane, noisy" in text
+        rows = _lane_rows(text)
+        assert len(rows) == 3 and all(row.count("[") + row.count("<") + row.count("«") <= 1 for row in rows)
+        for _ in range(5):  # it follows the road frame by frame: one car for each lane that senses one
+            app.tick()
+            await pilot.pause(0)
+            lane = int(app.obs[0])  # a car under the agent's own glyph is not counted
+            sensed = [d for k, d in enumerate(app.obs[1:], start=1) if d < 25.0 and not (k == lane and abs(d) < 2.5)]
+            assert sum(row.count("[==]") + row.count("<") + row.count("«") for row in
+                       _lane_rows(app.screen_text())) == len(sensed)
+        await pilot.press("v")
+        assert app.view == "road" and "[@@> agent  [==] car" in app.screen_text()
+        assert "view: the road, every car as it is" in app.screen_text()
+        await pilot.press("v")
+        assert app.view == "sensed" and "view: what the agent senses" in app.screen_text()
+    views = [r["view"] for r in read_recording(path).records if r.get("type") == "view"]
+    assert views == ["sensed", "road", "sensed"]  # the first: what the person saw from the start
+    assert check_recording(path).mismatches == 0  # replays skip the events
+
+
+async def test_a_session_can_open_on_the_road_and_other_envs_have_no_v(tmp_path):
+    from cbatui.session import make_session as make
+
+    wrapper = make_session(mode="cba", seed=0, init_demos=300, record=tmp_path / "s.jsonl",
+                           made_by="tests/cbatui/test_people.py")
+    with pytest.raises(ValueError, match="view must be one of road, sensed, got 'both'"):
+        TeachApp(wrapper, seed=0, ticking=False, view="both")
+    app = TeachApp(wrapper, seed=0, ticking=False, start_card=False, view="road")
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert "[@@> agent  [==] car" in app.screen_text()
+    assert [r for r in read_recording(tmp_path / "s.jsonl").records if r.get("type") == "view"] == []
+    cartpole = make(env_id="CartPole-v1", init_demos=0)
+    other = TeachApp(cartpole, seed=0, ticking=False, start_card=False)
+    assert other.view == "road"  # another env shows its own view
+    async with other.run_test(size=MIN_SIZE) as pilot:
+        await pilot.press("v")
+        assert other.view == "road" and " View" not in other.screen_text()
+
+
+def test_the_person_reads_the_sensed_view_as_the_observation_to_half_a_unit():
+    import gymnasium as gym
+
+    import wrappers  # noqa: F401 - registers the highway
+    from cbatui.road import SENSED_LEGEND, road_text
+    from cbatui.scripted import read_road
+    from wrappers.highway import FeatureDriver, render_road
+
+    env = gym.make("cba/PaperHighway-v0")
+    obs, info = env.reset(seed=5)
+    driver, checked, behind = FeatureDriver(), 0, 0
+    for _ in range(600):
+        text = road_text("\n".join(render_road(env.unwrapped.road_view(sensed=True))), legend=SENSED_LEGEND).plain
+        lane, features, on_lane = read_road(text)
+        if info["action_complete"]:
+            assert lane == int(obs[0])
+            for k in (1, 2, 3):
+                d = float(obs[k])
+                if d < 25.0:  # what the agent senses, to the view's half unit (none sensed: 25)
+                    assert abs(features[k] - d) <= 0.25 + 1e-6, (k, obs, features)
+                    behind += d < -6.0
+                else:
+                    assert features[k] == 25.0
+                checked += 1
+        obs, _, terminated, truncated, info = env.step(driver(obs, info) if info["action_complete"] else 0)
+        if terminated or truncated:
+            obs, info = env.reset()
+    assert checked > 900 and behind > 20  # cars behind the view were read off their markers

@@ -241,6 +241,30 @@ async def test_replay_keys_pause_step_and_speed(small):
         await pilot.press("q")
 
 
+async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small):
+    assert [r["view"] for r in read_recording(small).records if r.get("type") == "view"] == ["sensed"]
+    app = ReplayApp(Replay(small, render_mode="ansi"), speed=1.0, ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        for _ in range(3):
+            await pilot.press("n")
+        assert app.view == "sensed"  # the session opened in the sensed view, so does its replay
+        text = screen_text(app)
+        assert "sensed: [==] the agent's nearest car per lane, noisy" in text
+        state = app._last.record["state"]  # what the recorded agent sensed on the frame shown
+        rows = [line for line in text.splitlines()[:11] if line[:2] in ("L ", "C ", "R ")]
+        lane = int(state[0])
+        assert sum(row.count("[==]") + row.count("<") + row.count("«") for row in rows) == \
+            sum(d < 25.0 and not (k == lane and abs(d) < 2.5) for k, d in enumerate(state[1:], start=1))
+        await pilot.press("v")
+        assert app.view == "road" and "[@@> agent  [==] car" in screen_text(app)
+        await pilot.press("n")
+        assert app.view == "road" and app.mismatches == 0  # until the recording's next view event
+    sample = ReplayApp(Replay(SAMPLES[0], render_mode="ansi"), speed=1.0, ticking=False)
+    async with sample.run_test(size=(80, 24)) as pilot:  # recorded before the sensed view: the road
+        await pilot.press("n", "n")
+        assert sample.view == "road" and "[@@> agent  [==] car" in screen_text(sample)
+
+
 @pytest.mark.parametrize("speed", ["0", "-1", "1e308", "inf"])
 def test_replay_speed_must_be_a_rate_the_timer_can_keep(small, capsys, speed):
     with pytest.raises(SystemExit):

@@ -153,6 +153,31 @@ async def test_resume_starts_at_the_frame_rate_and_knob_the_session_ended_with(t
     assert f"{bad}: the last fps event: fps must be a number" in capsys.readouterr().err
 
 
+async def test_view_option_and_a_resume_starts_in_the_view_the_session_ended_in(tmp_path, capsys):
+    path = tmp_path / "v.jsonl"
+    app, _ = build_app(parse("--init-demos", "10", "--view", "sensed", "--record", str(path)), ticking=False)
+    assert app.view == "sensed"
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 5)
+        await pilot.press("v", "v", "v")  # road, sensed, road
+        assert app.view == "road"
+        await pilot.press("q")
+    assert history_from_recording(path)["view"] == "road"
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    assert resumed.view == "road"
+    resumed.wrapper.close()
+    again, _ = build_app(parse("--resume", str(path), "--view", "sensed"), ticking=False)  # the option wins
+    assert again.view == "sensed"
+    again.wrapper.close()
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(path.read_text() + '{"type": "view", "frame": 5, "view": "x-ray"}\n')
+    assert main(["teach", "--resume", str(bad)]) == 2
+    assert f"{bad}: the last view must be one of road, sensed, got 'x-ray'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["teach", "--view", "both"])
+    assert "invalid choice: 'both'" in capsys.readouterr().err
+
+
 async def test_resume_after_a_crash_mid_line(tmp_path):
     path = tmp_path / "crash.jsonl"
     app, _ = build_app(parse("--mode", "ce_m", "--init-demos", "10", "--record", str(path)), ticking=False)

@@ -4,7 +4,7 @@
 entry-point string: this package is imported when the env is made.
 
 - :class:`PaperHighwayEnv` (``env``): the five-lane road; ``default_config()`` documents the keys.
-- :class:`RoadView`, :func:`render_road` (``render``): the plain-ASCII top-down view.
+- :class:`RoadView`, :func:`render_road` (``render``): the plain-ASCII top-down view; :func:`sensed_view` the road as the agent senses it.
 - :class:`ScriptedDriver` (``driver``): the simulated teacher, with judgement helpers;
   :class:`FeatureDriver`: one whose action is a function of the noise-free state.
 - :func:`evaluate`, :func:`make_eval_env` (``evaluation``): the paper's evaluation segment.
