@@ -50,13 +50,11 @@ MIN_SIZE = (80, 24)
 #: Which of the app's keys the footer keeps when not all fit (the first first).
 FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("u",), ("e",), ("v",), ("f",), ("plus", "minus"))
 _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
-#: The highway's views (`TeachApp.view`), and what the panel says when ``v`` switches to one.
+#: The highway's views (`TeachApp.view`): the whole road, or what the agent senses.
 VIEWS = ("road", "sensed")
 #: The view the highway opens in: what the agent senses. Taught from it, the simulated person of
-#: ``bench/teaching.py`` met 28% fewer requests with lanes nearer the teacher's (docs/tui.md).
+#: ``bench/teaching.py`` met a third fewer requests, for policies as good (docs/tui.md, 8 seeds).
 DEFAULT_VIEW = "sensed"
-VIEW_WORDS = {"road": "view: the road, every car as it is",
-              "sensed": "view: what the agent senses, its nearest car in each lane"}
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
 #: How long the panel's last line keeps an event (road seconds).
@@ -72,11 +70,12 @@ HELP_ROWS = 20
 
 
 def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", initial=0, idle=None,
-              record=None, highway=False) -> str:
+              record=None, highway=False, view_key=None) -> str:
     """The help screen's text: the keys (a `cbatui.keys.KeyMap`), then what a key means in the
     session's ``method`` (the ``initial`` phase of that many demonstrations, asks, corrections),
     undo, and where the recording goes; every line fits the help box at 80 columns (74
-    characters) and the whole fits 80x24 (`HELP_ROWS`).
+    characters) and the whole fits 80x24 (`HELP_ROWS`). ``view_key``: list ``v`` (the highway's
+    view; None: with the highway's keys).
 
     Example:
         >>> from cbatui.keys import HIGHWAY_KEYS, default_keys
@@ -98,7 +97,8 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
              ("q", "quit (nothing is lost)", "?", "this help (escape closes it)"))
     lines = ["Keys", *(_HIGHWAY_KEY_LINES if highway else keys.help_lines()),
              "  u      undo: take back your last demonstration or correction",
-             *(["  v      view: the road, or what the agent senses (one car a lane, noisy)"] if highway else []),
+             *(["  v      view: what the agent senses (one car a lane, noisy) or the road"]
+               if (highway if view_key is None else view_key) else []),
              *(f"  {a:<6} {x:<28} {b:<6} {y}" for a, x, b, y in pairs), ""]
     words = []
     if initial:
@@ -415,6 +415,9 @@ class TeachApp(RoadApp):
         if self.highway:
             paras.append("You drive on a five-lane road: LS left shoulder, L C R the traffic lanes, "
                          "RS right shoulder. The agent learns to drive from you.")
+            if self.view == "sensed":
+                paras.append("The road shows what the agent senses: its nearest car in each lane, "
+                             "with its sensors' noise (v: the whole road).")
         elif self.caption:
             paras.append(f"{self.caption}. The agent learns from you.")
         if left:
@@ -438,7 +441,8 @@ class TeachApp(RoadApp):
             paras.append("While it acts on its own, keys are ignored.")
         pause = self.pause_key
         items = (f"{keys} {drive}", "u undo", f"{pause} pause", "e evaluate",
-                 *(["v what the agent senses"] if self.highway else []), "? help", "q quit")
+                 *([f"v {'whole road' if self.view == 'sensed' else 'what the agent senses'}"]
+                   if self.highway else []), "? help", "q quit")
         # no-break spaces inside each item: a line breaks between "? help" and "q quit", never in one
         paras.append("Keys: " + " · ".join(item.replace(" ", "\u00a0") for item in items))
         where = self.recording_path()
@@ -765,15 +769,15 @@ class TeachApp(RoadApp):
         self.fps = 2.0 if self.fps == 5.0 else 5.0
 
     def action_toggle_view(self) -> None:
-        """Switch the highway's view between the road and what the agent senses."""
-        if not self.highway or self._session_closed:
+        """Switch the highway's view between what the agent senses and the whole road (the legend
+        under the road says which is shown; the panel's messages stay)."""
+        if not self.highway or self._session_closed or self._too_small:
             return
         self.view = "sensed" if self.view == "road" else "road"
         try:
             self.wrapper.record_event("view", view=self.view)
         except OSError as e:
             self._recording_failed(e)
-        self._say(VIEW_WORDS[self.view])
         self._show()
 
     def action_pause(self) -> None:
@@ -845,7 +849,7 @@ class TeachApp(RoadApp):
         return keys_help(self.keys, pause=pause, evaluate=_HIGHWAY_EVALUATE_LINE if self.highway else _EVALUATE_LINE,
                          method=self.method_name, initial=self.wrapper.initial_demos,
                          idle=None if self.highway else self.action_names[self.wrapper.idle_action],
-                         record=self.recording_path(), highway=highway)
+                         record=self.recording_path(), highway=highway, view_key=self.highway)
 
     def _modal_closed(self, _result=None) -> None:
         self._modal = False

@@ -173,7 +173,9 @@ def build_app(args, *, ticking=True):
                 fps = recorded_rate(history["fps"], f"{args.resume}: the last fps event")
             else:
                 fps = recorded_rate(wrapper.record_header.get("fps"), f"{args.resume}:1")
-            view = getattr(args, "view", None) or history["view"] or "road"  # no event: the road it was made on
+            view = getattr(args, "view", None)
+            if view is None:
+                view = history["view"] if history["view"] is not None else "road"  # no event: the road it had
             if view not in VIEWS:
                 raise CLIError(f"{args.resume}: the last view must be one of {', '.join(VIEWS)}, got {view!r}")
             knob = history["autonomy"]

@@ -39,7 +39,8 @@ Replay keys
   space     pause / play
   n  →      one frame forward (while paused)
   + / -     faster / slower (x0.25 .. x16 the recorded frame rate)
-  v         the highway's view: the road, or what the agent sensed
+  v         the highway's view: what the agent sensed, or the road (it
+            follows the recording's view, what the person saw)
   q         quit
   ?         this help (escape closes it)
 
@@ -199,7 +200,8 @@ class ReplayApp(RoadApp):
         self.frames += 1
         record = item.record or {}
         number = record.get("frame", item.index)
-        while self._view_events and isinstance(number, int) and self._view_events[0][0] <= number:
+        # an event at frame N was made while frame N - 1 was on the screen
+        while self._view_events and isinstance(number, int) and self._view_events[0][0] <= number + 1:
             self.view = self._view_events.pop(0)[1] if self.highway else "road"
         if record.get("decision") is not None:
             self._last_decision = record["decision"]
@@ -287,7 +289,8 @@ class ReplayApp(RoadApp):
         if self._last is None:  # nothing replayed yet: the env has not been reset
             path = getattr(getattr(self.replay, "recording", None), "path", "")
             return (f"\n  replay of {path}\n  method {self.method_name}, recorded at {self.record_fps:g} fps, "
-                    f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed")
+                    f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed"
+                    + (", v view" if self.highway else ""))
         env = getattr(self.replay, "env", None)
         if self.highway and self.view == "sensed" and env is not None:
             from wrappers.highway import render_road

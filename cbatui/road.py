@@ -44,10 +44,11 @@ LEGEND = (("[@@>", "road--agent"), (" agent  ", "road--ruler"), ("[==]", "road--
           ("[**>", "road--contact"), (" contact  ", "road--ruler"), (". .", "road--shoulder"),
           (" shoulder  ", "road--ruler"), ("«=]", "road--car"), (" cut by the edge", "road--ruler"))
 #: The legend of the sensed view: what the agent senses, one car per traffic lane.
-SENSED_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"), (" the agent's nearest car per lane, noisy  ", "road--ruler"),
-                 ("<9.5", "road--car"), (" 9.5 behind", "road--ruler"))
+SENSED_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"), (" nearest car per lane, noisy  ", "road--ruler"),
+                 ("<9.5", "road--car"), (" 9.5 units behind  ", "road--ruler"), ("[**>", "road--contact"),
+                 (" contact", "road--ruler"))
 
-_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|<\d+(?:\.5)?")
+_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|\[=+(?=\[@@>)|(?<=\[@@>)=*\]|<\d+(?:\.5)?")
 _ROW_STYLE = {0: "road--edge", 10: "road--edge", 1: "road--shoulder", 9: "road--shoulder", 2: "road--line",
               8: "road--line", 4: "road--divider", 6: "road--divider"}
 _LABEL = 2  # the lane label's columns

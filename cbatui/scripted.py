@@ -126,11 +126,13 @@ def read_road(text: str, features: str = "nearest"):
     """What a person reads off the road as the app shows it (`cbatui.road.road_text`'s plain text):
     ``(lane, features, on_lane)``, the agent's lane 0..4, the signed distance [units] to the nearest
     car by absolute distance in each traffic lane (none in sight: 25; the view shows 6 units
-    behind to 33 ahead, to half a unit; the sensed view's ``<9.5`` is a car 9.5 units behind), and
-    whether the agent sits on a lane (not mid-change: a decision is due). None when no agent is drawn.
+    behind to 33 ahead, to half a unit; the sensed view's ``<9.5`` is a car 9.5 units behind, and a
+    sensed car it draws over the agent is read from what shows of it), and whether the agent sits on
+    a lane (not mid-change: a decision is due). None when no agent is drawn.
 
     ``features`` is the env's config key of that name: with ``"ahead"`` a car wholly behind the
-    agent (centre 2 units or more behind) is not counted, as the env does not count it. The road
+    agent (centre 2 units or more behind) is not counted, as the env does not count it (on the road
+    view; the sensed view already shows the env's choice). The road
     is drawn to half a unit, so a car just inside that line (``-2 < d <= -1.75``: alongside by less
     than 0.6 m, which the env counts) is drawn exactly 2 units behind, where it reads as behind.
 
@@ -166,10 +168,17 @@ def read_road(text: str, features: str = "nearest"):
     on_lane = row % 2 == 1  # lane rows are 1, 3, .., 9; mid-change the agent is on a divider
     lane = (row - 1) // 2 if on_lane else row // 2
     read = [float(lane)]
+    sensed = any(line.strip().startswith("sensed:") for line in lines[11:])  # the sensed view's legend
     for traffic in (1, 2, 3):
         line = lines[1 + 2 * traffic] if 1 + 2 * traffic < len(lines) else ""
+        pieces = r"[\[«][=]*[\]»]|[«»]"
+        if traffic == lane and on_lane and "[@@>" in line:
+            # the sensed view may draw a car over the agent with no contact ([==[@@> or [@@>=]):
+            # what shows of it around the glyph is read as the cars cut by the view's edges are
+            line = line[:col - 2] + "    " + line[col + 2:]
+            pieces = r"[\[«]=*[\]»]?|=+[\]»]|[\]»]"
         centres = []
-        for m in re.finditer(r"[\[«][=]*[\]»]|[«»]", line):
+        for m in re.finditer(pieces, line):
             a, b = m.start(), m.end()
             piece = m.group()
             if piece[0] == "[":
@@ -182,7 +191,7 @@ def read_road(text: str, features: str = "nearest"):
             ds.append(-float(marked.group(1)))
         if traffic == lane and on_lane and "[**>" in lines[row] and not any(abs(x) <= 2.5 for x in ds):
             ds.append(0.0)  # touching a car the agent's glyph hides
-        if ahead_only:
+        if ahead_only and not sensed:  # the sensed view shows the env's own choice, noise included
             ds = [x for x in ds if x > -2.0]  # a car length: wholly behind
         d = min(ds, key=abs) if ds else _RANGE
         read.append(float(max(-_RANGE, min(_RANGE, d))))

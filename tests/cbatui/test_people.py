@@ -133,7 +133,7 @@ async def test_help_fits_80x24_unwrapped_and_says_what_keys_mean(tmp_path, mode)
                    "tg": "a key is a demonstration", "ce_s": "keys are ignored"}[mode]
         assert meaning in flat
         assert ("When the agent asks" in flat) == (mode != "tg" and mode != "cd")
-        assert "v      view: the road, or what the agent senses" in text
+        assert "v      view: what the agent senses (one car a lane, noisy) or the road" in text
 
 
 def _one_frame(self, *a, **k):
@@ -877,7 +877,7 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
             await pilot.pause(0)
         assert app.view == "sensed" and "View" in app.screen_text()
         text = app.screen_text()
-        assert "sensed: [==] the agent's nearest car per lane, noisy" in text
+        assert "sensed: [==] nearest car per lane, noisy" in text
         rows = _lane_rows(text)
         assert len(rows) == 3 and all(row.count("[") + row.count("<") + row.count("«") <= 1 for row in rows)
         for _ in range(5):  # it follows the road frame by frame: one car for each lane that senses one
@@ -889,12 +889,26 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
                        _lane_rows(app.screen_text())) == len(sensed)
         await pilot.press("v")
         assert app.view == "road" and "[@@> agent  [==] car" in app.screen_text()
-        assert "view: the road, every car as it is" in app.screen_text()
+        for _ in range(3):
+            app.tick()
+            await pilot.pause(0)
         await pilot.press("v")
-        assert app.view == "sensed" and "view: what the agent senses" in app.screen_text()
-    views = [r["view"] for r in read_recording(path).records if r.get("type") == "view"]
-    assert views == ["sensed", "road", "sensed"]  # the first: what the person saw from the start
+        assert app.view == "sensed" and "sensed: [==]" in app.screen_text()
+    events = [(r["frame"], r["view"]) for r in read_recording(path).records if r.get("type") == "view"]
+    assert [v for _, v in events] == ["sensed", "road", "sensed"]  # the first: what the person saw from the start
     assert check_recording(path).mismatches == 0  # replays skip the events
+    # the player shows each switch where the person made it: with the frame before the event's on screen
+    from cbatui.replay_app import ReplayApp
+    from wrappers.replay import Replay
+
+    player = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
+    async with player.run_test(size=MIN_SIZE) as pilot:
+        seen = {}
+        while player.step():
+            seen[player._last.record["frame"]] = player.view
+            await pilot.pause(0)
+    for frame, view in events[1:]:
+        assert seen[frame - 1] == view and seen[frame - 2] != view
 
 
 async def test_a_session_can_open_on_the_road_and_other_envs_have_no_v(tmp_path):
@@ -945,3 +959,52 @@ def test_the_person_reads_the_sensed_view_as_the_observation_to_half_a_unit():
         if terminated or truncated:
             obs, info = env.reset()
     assert checked > 900 and behind > 20  # cars behind the view were read off their markers
+
+
+@pytest.mark.parametrize("d", [1.0, -1.0, 1.5, -1.5, 0.5])
+def test_the_person_reads_a_sensed_car_drawn_over_the_agent_from_what_shows_of_it(d):
+    """The sensed view may draw the agent's own lane's car over the agent with no contact (noise):
+    what shows of it around the glyph is read, as a car cut by an edge is."""
+    from cbatui.road import SENSED_LEGEND, road_text
+    from cbatui.scripted import read_road
+    from wrappers.highway import render_road, sensed_view
+
+    text = road_text("\n".join(render_road(sensed_view([2.0, 25.0, d, 25.0], ego_lateral=2.0))),
+                     legend=SENSED_LEGEND).plain
+    assert "[@@>" in text and abs(read_road(text)[1][2] - d) <= 0.5
+
+
+def test_with_the_features_ahead_the_sensed_view_is_read_as_it_is_drawn():
+    """The env already chose the car of each lane; noise may draw it just behind the agent."""
+    from cbatui.road import SENSED_LEGEND, road_text
+    from cbatui.scripted import read_road
+    from wrappers.highway import RoadView, render_road, sensed_view
+
+    text = road_text("\n".join(render_road(sensed_view([2.0, -2.3, 25.0, 25.0], ego_lateral=2.0))),
+                     legend=SENSED_LEGEND).plain
+    assert read_road(text, features="ahead")[1][1] == pytest.approx(-2.5)
+    road = road_text("\n".join(render_road(RoadView(ego_lateral=2.0, cars=((1, -2.3 * 2.5),))))).plain
+    assert read_road(road, features="ahead")[1][1] == 25.0  # on the road a car that far behind is left out
+
+
+async def test_v_keeps_the_panel_s_message_waits_on_a_too_small_terminal_and_is_in_every_highway_help(tmp_path):
+    from cbatui.keys import parse_keys
+
+    app, path = make_app(tmp_path, "cba", init_demos=300)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        app.tick()
+        await pilot.pause(0)
+        await pilot.press("plus")  # an event's message on the panel's last line
+        said = app.message
+        await pilot.press("v")
+        assert app.view == "road" and app.message == said
+        await pilot.resize_terminal(60, 20)
+        await pilot.pause()
+        await pilot.press("v")
+        assert app.view == "road"  # nothing shows the switch on a too-small terminal, so none is made
+    assert [r["view"] for r in read_recording(path).records if r.get("type") == "view"] == ["sensed", "road"]
+    keys = parse_keys("a=1,w=0,d=2", 3, ("forward", "left", "right"))
+    wrapper = make_session(mode="cba", seed=0, init_demos=300, record=None)
+    other_keys = TeachApp(wrapper, seed=0, ticking=False, keys=keys)
+    assert "  v      view: what the agent senses" in other_keys.help_text()  # the highway with other keys
+    wrapper.close()

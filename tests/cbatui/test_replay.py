@@ -249,7 +249,7 @@ async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small)
             await pilot.press("n")
         assert app.view == "sensed"  # the session opened in the sensed view, so does its replay
         text = screen_text(app)
-        assert "sensed: [==] the agent's nearest car per lane, noisy" in text
+        assert "sensed: [==] nearest car per lane, noisy" in text
         state = app._last.record["state"]  # what the recorded agent sensed on the frame shown
         rows = [line for line in text.splitlines()[:11] if line[:2] in ("L ", "C ", "R ")]
         lane = int(state[0])

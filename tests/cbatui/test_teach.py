@@ -173,6 +173,15 @@ async def test_view_option_and_a_resume_starts_in_the_view_the_session_ended_in(
     bad.write_text(path.read_text() + '{"type": "view", "frame": 5, "view": "x-ray"}\n')
     assert main(["teach", "--resume", str(bad)]) == 2
     assert f"{bad}: the last view must be one of road, sensed, got 'x-ray'" in capsys.readouterr().err
+    for value, shown in (('""', "''"), ("0", "0"), ("null", None)):
+        bad.write_text(path.read_text() + '{"type": "view", "frame": 5, "view": %s}\n' % value)
+        if shown is None:  # a view event without a view: no view was recorded, so the road
+            resumed, _ = build_app(parse("--resume", str(bad)), ticking=False)
+            assert resumed.view == "road"
+            resumed.wrapper.close()
+            continue
+        assert main(["teach", "--resume", str(bad)]) == 2
+        assert f"{bad}: the last view must be one of road, sensed, got {shown}" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["teach", "--view", "both"])
     assert "invalid choice: 'both'" in capsys.readouterr().err
