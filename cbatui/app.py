@@ -720,7 +720,7 @@ class TeachApp(RoadApp):
         rendered = "\n".join(render_road(self.wrapper.unwrapped.road_view(sensed=True))) if sensed else \
             self.wrapper.render()
         if self.highway and isinstance(rendered, str):
-            road.show_road(rendered, sensed=sensed)
+            road.show_road(rendered, sensed=sensed, features=self.wrapper.unwrapped.config["features"])
         else:
             road.show(rendered, self.caption)
         status.view = self.status_view()

@@ -342,7 +342,9 @@ class ReplayApp(RoadApp):
             return
         rendered = self._road_text()
         if self.highway and self._last is not None and isinstance(rendered, str):
-            road.show_road(rendered, sensed=self.view == "sensed")
+            env = getattr(self.replay, "env", None)
+            features = env.unwrapped.config.get("features", "nearest") if env is not None else "nearest"
+            road.show_road(rendered, sensed=self.view == "sensed", features=features)
         else:
             road.show(rendered, self._caption)
         status.view = self.status_view()

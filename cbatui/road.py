@@ -11,7 +11,8 @@ recordings stay as they are. The styles are the `Road` widget's component classe
 
 - a car cut by the left edge shows ``«`` where it is cut (``«=]``), one cut by the right edge ``»``
   (``[=»``): never a stray bracket;
-- the last line is the legend in the road's own styles (`LEGEND`; the sensed view's, `SENSED_LEGEND`);
+- the last line is the legend in the road's own styles (`LEGEND`; the sensed view's, `SENSED_LEGEND`, or
+  `SENSED_AHEAD_LEGEND` with the features ahead);
 - the sensed view (`wrappers.highway.sensed_view`) marks a car behind the view as ``<9.5`` (9.5 units
   behind), styled as a car.
 
@@ -32,7 +33,7 @@ import re
 from rich.style import Style
 from rich.text import Text
 
-__all__ = ["LANE_ROW_LABELS", "ROAD_STYLES", "LEGEND", "SENSED_LEGEND", "road_text"]
+__all__ = ["LANE_ROW_LABELS", "ROAD_STYLES", "LEGEND", "SENSED_LEGEND", "SENSED_AHEAD_LEGEND", "road_text"]
 
 #: The lane rows' labels on the road, by lane (the panel and the evaluation use the same names).
 LANE_ROW_LABELS = ("LS", "L ", "C ", "R ", "RS")
@@ -47,6 +48,10 @@ LEGEND = (("[@@>", "road--agent"), (" agent  ", "road--ruler"), ("[==]", "road--
 SENSED_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"), (" nearest car per lane, noisy  ", "road--ruler"),
                  ("<9.5", "road--car"), (" 9.5 units behind  ", "road--ruler"), ("[**>", "road--contact"),
                  (" contact", "road--ruler"))
+#: The sensed view's legend with ``features="ahead"``: the nearest car not wholly behind, so no ``<N``.
+SENSED_AHEAD_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"),
+                       (" nearest car ahead per lane, noisy  ", "road--ruler"), ("[**>", "road--contact"),
+                       (" contact", "road--ruler"))
 
 _THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|\[=+(?=\[@@>)|(?<=\[@@>)=*\]|<\d+(?:\.5)?")
 _ROW_STYLE = {0: "road--edge", 10: "road--edge", 1: "road--shoulder", 9: "road--shoulder", 2: "road--line",

@@ -379,13 +379,15 @@ class Road(Static):
             out.append("\n" + self.caption, style="dim")
         self.update(out)
 
-    def show_road(self, text: str, sensed: bool = False) -> None:
+    def show_road(self, text: str, sensed: bool = False, features: str = "nearest") -> None:
         """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles; ``sensed``:
-        it is the sensed view (`wrappers.highway.sensed_view`), with that view's legend."""
-        from cbatui.road import LEGEND, ROAD_STYLES, SENSED_LEGEND, road_text
+        it is the sensed view (`wrappers.highway.sensed_view`), with that view's legend for the
+        env's ``features`` ("ahead": no car behind is sensed)."""
+        from cbatui.road import LEGEND, ROAD_STYLES, SENSED_AHEAD_LEGEND, SENSED_LEGEND, road_text
 
         styles = {name: self.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}
-        self.show(road_text(text, styles, legend=SENSED_LEGEND if sensed else LEGEND))
+        legend = (SENSED_AHEAD_LEGEND if features == "ahead" else SENSED_LEGEND) if sensed else LEGEND
+        self.show(road_text(text, styles, legend=legend))
 
     def show(self, rendered, caption=None) -> None:
         """Show ``env.render()``'s result: a string (or None: nothing), an (h, w, 3) array, or a

@@ -911,6 +911,29 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
         assert seen[frame - 1] == view and seen[frame - 2] != view
 
 
+async def test_with_the_features_ahead_the_sensed_view_s_legend_says_ahead_and_so_does_its_replay(tmp_path):
+    """The features ahead sense no car behind the agent, so the legend says "nearest car ahead" and
+    has no ``<9.5`` marker; the road view's legend is the same for both."""
+    from cbatui.replay_app import ReplayApp
+    from wrappers.replay import Replay
+
+    app, path = make_app(tmp_path, "cba", init_demos=300, env_kwargs={"features": "ahead"})
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(10):
+            app.tick()
+            await pilot.pause(0)
+        text = app.screen_text()
+        assert "sensed: [==] nearest car ahead per lane, noisy  [**> contact" in text and "<9.5" not in text
+        await pilot.press("v")
+        assert "[@@> agent  [==] car" in app.screen_text()
+        await pilot.press("q")
+    replay = ReplayApp(Replay(path, render_mode="ansi"), speed=1.0, ticking=False)
+    async with replay.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(3):
+            await pilot.press("n")
+        assert replay.view == "sensed" and "nearest car ahead per lane" in replay.screen_text()
+
+
 async def test_a_session_can_open_on_the_road_and_other_envs_have_no_v(tmp_path):
     from cbatui.session import make_session as make
 
