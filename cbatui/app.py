@@ -4,8 +4,8 @@ registered Gymnasium env with a Discrete action space (``cbatui teach --env ID``
 `TeachApp` holds no algorithm. Every frame tick it hands the key pressed since the last tick (or
 nothing) to `wrappers.ConfidenceBasedAutonomy.step`, which decides, records and steps the env;
 the app shows ``env.render()`` (the road, another env's ``ansi`` text, or its ``rgb_array`` frame
-in half blocks; on the highway ``v`` shows the road as the agent senses it instead,
-``road_view(sensed=True)``) and a status panel built from ``info["cba"]`` and the wrapper's counts. When the
+in half blocks; the highway opens on the road as the agent senses it, ``road_view(sensed=True)``,
+and ``v`` switches to the whole road and back) and a status panel built from ``info["cba"]`` and the wrapper's counts. When the
 wrapper says a retrain is due, `TeachApp` runs ``wrapper.learner.retrain()`` in a thread worker,
 so the view never waits for it. Which key teaches which action is a `cbatui.keys.KeyMap` (the
 highway: ← ↑ →); the highway's panel shows lanes and collisions, another env's its episodes and
@@ -244,7 +244,9 @@ class TeachApp(RoadApp):
             evaluation, the most steps per episode.
         history: statistics of the frames before this run (a resumed session): ``frames``,
             ``lanes`` (lane -> count), ``collisions``, ``episodes`` (``[return, steps, person's
-            steps]`` per finished episode), ``episode`` (the same for the one in progress).
+            steps]`` per finished episode), ``episode`` (the same for the one in progress),
+            ``view`` (the highway's last recorded view; a new ``view`` event is written at the
+            start when ``view`` differs from it).
 
     Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba` (``info["cba"]`` of
     the last frame), `last_decision` (the latest `cba.Decision`; a lane change makes none), `waiting`,
@@ -318,6 +320,7 @@ class TeachApp(RoadApp):
         self.frame = int(history.get("frames", 0))
         self._lanes = Counter({int(k): int(v) for k, v in (history.get("lanes") or {}).items()})
         self.collisions = int(history.get("collisions", 0))
+        self._recorded_view = (history.get("view") or "road") if self.highway else "road"  # the file's last view
         self._episodes = [tuple(e) for e in history.get("episodes") or ()]  # (return, steps, person's steps)
         current = history.get("episode") or (0.0, 0, 0)
         self._episode = [float(current[0]), int(current[1]), int(current[2])]
@@ -367,7 +370,7 @@ class TeachApp(RoadApp):
     def on_mount(self) -> None:
         if self.obs is None:
             self.obs, self.info = self.wrapper.reset(seed=self._seed)
-        if self.view != "road":  # the recording says what the person saw from the start
+        if self.view != self._recorded_view:  # the recording says what the person sees from here on
             try:
                 self.wrapper.record_event("view", view=self.view)
             except OSError as e:
@@ -416,7 +419,8 @@ class TeachApp(RoadApp):
             paras.append("You drive on a five-lane road: LS left shoulder, L C R the traffic lanes, "
                          "RS right shoulder. The agent learns to drive from you.")
             if self.view == "sensed":
-                paras.append("The road shows what the agent senses: its nearest car in each lane, "
+                ahead = " ahead" if self.wrapper.unwrapped.config["features"] == "ahead" else ""
+                paras.append(f"The road shows what the agent senses: its nearest car{ahead} in each lane, "
                              "with its sensors' noise (v: the whole road).")
         elif self.caption:
             paras.append(f"{self.caption}. The agent learns from you.")

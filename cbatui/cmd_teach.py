@@ -64,7 +64,8 @@ def add_arguments(parser):
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,
                         help="the highway's view: sensed (what the agent senses: its nearest car in each lane, "
-                             "noise included; the default) or road (every car as it is); the v key switches")
+                             "ahead of it with --env-kwargs '{\"features\": \"ahead\"}', noise included; the default) "
+                             "or road (every car as it is); the v key switches")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
                         help="where to write the recording (default recordings/<date>-<mode>.jsonl, with --env "
@@ -141,6 +142,10 @@ def build_app(args, *, ticking=True):
         raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
     from cbatui.app import VIEWS, TeachApp
     from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
+    from wrappers import ENV_ID
+
+    if getattr(args, "view", None) is not None and env_id not in (None, ENV_ID):
+        raise CLIError(f"--view is the highway's; {env_id} shows its own view")
 
     if args.resume is not None:
         given = [flag for flag, value, default in (
@@ -174,6 +179,10 @@ def build_app(args, *, ticking=True):
             else:
                 fps = recorded_rate(wrapper.record_header.get("fps"), f"{args.resume}:1")
             view = getattr(args, "view", None)
+            recorded_env = (wrapper.record_header.get("env") or {}).get("id")
+            if view is not None and recorded_env not in (None, ENV_ID):
+                raise CLIError(f"--view is the highway's; {args.resume} is a session of {recorded_env}, "
+                               f"which shows its own view")
             if view is None:
                 view = history["view"] if history["view"] is not None else "road"  # no event: the road it had
             if view not in VIEWS:
@@ -211,8 +220,6 @@ def build_app(args, *, ticking=True):
                        f"cbatui teach --resume {where}")
     init_from = getattr(args, "init_from", None)
     demos = None
-    from wrappers import ENV_ID
-
     if init_from is not None:
         from wrappers.export import recording_demonstrations
         from wrappers.recording import read_recording

@@ -5,7 +5,8 @@
   a name with a direction in it (left, right, up, down, forward, north, south, east, west) gets
   that arrow key, every other action its digit; without names, the digits ``0..n-1``.
 
-The app's own keys (`APP_KEYS`) cannot teach; ``space`` can, and pause is then on ``p``.
+The app's own keys (`APP_KEYS`, and on the highway `HIGHWAY_APP_KEYS`) cannot teach; ``space``
+can, and pause is then on ``p``.
 Textual-free: the app turns a map into bindings.
 
 Example:
@@ -21,12 +22,15 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["KeyBinding", "KeyMap", "APP_KEYS", "NAMED_KEYS", "GLYPHS", "HIGHWAY_KEYS", "parse_keys", "default_keys"]
+__all__ = ["KeyBinding", "KeyMap", "APP_KEYS", "HIGHWAY_APP_KEYS", "NAMED_KEYS", "GLYPHS", "HIGHWAY_KEYS", "parse_keys", "default_keys"]
 
 #: Keys the app itself uses (key -> what it does); none of them can teach an action.
 APP_KEYS = {"f": "frame rate", "p": "pause", "e": "evaluate", "q": "quit", "question_mark": "help",
             "plus": "autonomy knob", "equals_sign": "autonomy knob", "minus": "autonomy knob", "escape": "close",
-            "u": "undo", "backspace": "undo", "v": "view"}
+            "u": "undo", "backspace": "undo"}
+#: Keys the app uses on the highway only: there they cannot teach; another env's map may use them
+#: (a recording made before ``v`` switched the highway's view may have it).
+HIGHWAY_APP_KEYS = {"v": "view"}
 #: Named keys a map may use besides single lower-case letters and digits.
 NAMED_KEYS = ("left", "right", "up", "down", "space", "enter", "tab")
 #: How a key is shown in the footer, the panel and the help.
@@ -88,7 +92,7 @@ class KeyMap(tuple):
 HIGHWAY_KEYS = KeyMap([KeyBinding("left", 1, "Left"), KeyBinding("up", 0, "Keep"), KeyBinding("right", 2, "Right")])
 
 
-def _key_name(text, where):
+def _key_name(text, where, reserved=APP_KEYS):
     k = _ALIASES.get(text, text.strip().lower() if len(text.strip()) > 1 else text.strip())
     if k == "?":
         k = "question_mark"
@@ -98,8 +102,8 @@ def _key_name(text, where):
         k = "minus"
     elif k == "=":
         k = "equals_sign"
-    if k in APP_KEYS:
-        raise ValueError(f"{where}: {GLYPHS.get(k, text.strip())} is the app's key ({APP_KEYS[k]}); choose another")
+    if k in reserved:
+        raise ValueError(f"{where}: {GLYPHS.get(k, text.strip())} is the app's key ({reserved[k]}); choose another")
     if k in NAMED_KEYS or re.fullmatch(r"[a-z0-9]", k):
         return k
     raise ValueError(f"{where}: unknown key {text.strip()!r}; use a lower-case letter, a digit, or one of "
@@ -110,10 +114,11 @@ def _label(name):
     return name[:1].upper() + name[1:]
 
 
-def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=True) -> KeyMap:
+def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=True, highway=False) -> KeyMap:
     """A `KeyMap` from ``KEY=ACTION,...`` for ``n`` actions (ACTION: a number, or one of ``names``).
     ``every_action``: refuse a map that leaves an action without a key (a person could never show
-    it); False for a recording's own map, which older versions did not check.
+    it); False for a recording's own map, which older versions did not check. ``highway``: the map
+    is the highway's, where `HIGHWAY_APP_KEYS` are the app's too.
 
     Raises:
         ValueError: a pair that is not KEY=ACTION, an unknown key, one of the app's keys, a key given
@@ -138,7 +143,7 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=Tr
         if part.count("=") != 1:
             raise ValueError(f"{where}: {part.strip()!r} is not KEY=ACTION (e.g. left=0)")
         k, a = part.split("=")
-        key = _key_name(k, where)
+        key = _key_name(k, where, {**APP_KEYS, **HIGHWAY_APP_KEYS} if highway else APP_KEYS)
         if key in seen:
             raise ValueError(f"{where}: the key {GLYPHS.get(key, key)} is given twice")
         seen.add(key)

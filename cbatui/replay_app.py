@@ -34,13 +34,17 @@ SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 #: How long a frozen frame (the agent waited for the person's answer) is shown: they pass quickly.
 FROZEN_SECONDS = 0.02
 
+_VIEW_HELP = """\
+  v         the highway's view: what the agent sensed, or the road (it
+            follows the recording's view, what the person saw)
+"""
+#: The player's help on the highway (another env's has no ``v``).
 REPLAY_KEYS_HELP = """\
 Replay keys
   space     pause / play
   n  →      one frame forward (while paused)
   + / -     faster / slower (x0.25 .. x16 the recorded frame rate)
-  v         the highway's view: what the agent sensed, or the road (it
-            follows the recording's view, what the person saw)
+""" + _VIEW_HELP + """\
   q         quit
   ?         this help (escape closes it)
 
@@ -357,6 +361,10 @@ class ReplayApp(RoadApp):
     def action_pause(self) -> None:
         self.paused = not self.paused
 
+    def check_action(self, action: str, parameters) -> bool | None:
+        """``v`` is the highway's only: another env's player neither shows nor takes it."""
+        return self.highway or action != "toggle_view"
+
     def action_toggle_view(self) -> None:
         """Switch the highway's view between the road and what the agent sensed (`cbatui.app.VIEWS`)."""
         if self.highway:
@@ -380,7 +388,8 @@ class ReplayApp(RoadApp):
         if self._modal:
             return
         self._modal = True
-        self.push_screen(HelpScreen(REPLAY_KEYS_HELP), self._help_closed)
+        text = REPLAY_KEYS_HELP if self.highway else REPLAY_KEYS_HELP.replace(_VIEW_HELP, "")
+        self.push_screen(HelpScreen(text), self._help_closed)
 
     def _help_closed(self, _=None) -> None:
         self._modal = False

@@ -53,7 +53,7 @@ SENSED_AHEAD_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"),
                        (" nearest car ahead per lane, noisy  ", "road--ruler"), ("[**>", "road--contact"),
                        (" contact", "road--ruler"))
 
-_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|\[=+(?=\[@@>)|(?<=\[@@>)=*\]|<\d+(?:\.5)?")
+_THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|\[=+(?=\[@@>|\[\*\*>)|(?<=\[@@>|\[\*\*>)=*\]|<\d+(?:\.5)?")
 _ROW_STYLE = {0: "road--edge", 10: "road--edge", 1: "road--shoulder", 9: "road--shoulder", 2: "road--line",
               8: "road--line", 4: "road--divider", 6: "road--divider"}
 _LABEL = 2  # the lane label's columns

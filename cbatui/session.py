@@ -98,10 +98,11 @@ def session_keys(env, text=None, *, where="--keys", every_action=True):
 
     names, n = action_meanings(env), int(env.action_space.n)
     spec = env.unwrapped.spec
-    default = HIGHWAY_KEYS if spec is not None and spec.id == ENV_ID else default_keys(names, n)
+    highway = spec is not None and spec.id == ENV_ID
+    default = HIGHWAY_KEYS if highway else default_keys(names, n)
     if text is None:
         return default
-    keys = parse_keys(text, n, names, where=where, every_action=every_action)
+    keys = parse_keys(text, n, names, where=where, every_action=every_action, highway=highway)
     return default if keys.spec() == default.spec() else keys
 
 

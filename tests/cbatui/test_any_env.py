@@ -223,6 +223,35 @@ async def test_custom_keys_take_space_and_pause_moves_to_p(tmp_path):
     assert read_recording(path).header["keys"] == "a=0,d=1,space=1"
 
 
+async def test_v_teaches_on_another_env_and_is_the_view_only_on_the_highway(tmp_path, capsys):
+    """``v`` switches the highway's view, so it cannot teach there; elsewhere it is free: a
+    recording whose map uses it (made before v was the view) resumes, and its player neither shows
+    nor takes ``v``."""
+    app, path = teach(tmp_path, CARTPOLE, "--keys", "v=0,b=1")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert "v Push left" in app.screen_text() and "View" not in app.screen_text()
+        app.tick()
+        await answer(app, pilot, "v")
+        assert app.last_cba["action"] == 0 and app.view == "road"
+        await pilot.press("q")
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    assert resumed.keys.spec() == "v=0,b=1"
+    resumed.wrapper.close()
+    assert main(["teach", "--resume", str(path), "--view", "road"]) == 2
+    assert f"--view is the highway's; {path} is a session of CartPole-v1" in capsys.readouterr().err
+    player = ReplayApp(Replay(path, render_mode="auto"), ticking=False)
+    async with player.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert "View" not in player.screen_text()
+        await pilot.press("v")
+        assert player.view == "road"
+        await pilot.press("question_mark")
+        assert "v  " not in player.screen_text() and "pause / play" in player.screen_text()
+    assert main(["teach", "--keys", "left=1,up=0,right=2,v=0", "--record", str(tmp_path / "h.jsonl")]) == 2
+    assert "--keys: v is the app's key (view); choose another" in capsys.readouterr().err
+
+
 # -- FrozenLake: the env's ansi text -----------------------------------------------------------------
 
 async def test_frozenlake_ansi_view_holes_goal_resume_and_replay(tmp_path, capsys):
@@ -356,6 +385,7 @@ async def test_an_env_without_action_names_is_taught_with_digits(tmp_path):
     (["--env", CARTPOLE, "--keys", "left=0,left=1"], "the key ← is given twice"),
     (["--env", CARTPOLE, "--keys", "left=0"], "--keys: no key for action 1 (push right); every action needs one"),
     (["--keys", "a=0"], "--keys: no key for actions 1 (left), 2 (right); every action needs one"),
+    (["--env", CARTPOLE, "--view", "sensed"], "--view is the highway's; CartPole-v1 shows its own view"),
 ])
 def test_what_the_app_cannot_teach_is_one_line(tmp_path, capsys, argv, words):
     assert main(["teach", *argv, "--record", str(tmp_path / "r.jsonl")]) == 2

@@ -8,6 +8,8 @@ hold.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from cbatui.app import HELP_ROWS, MIN_SIZE, TeachApp
@@ -878,15 +880,20 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
         assert app.view == "sensed" and "View" in app.screen_text()
         text = app.screen_text()
         assert "sensed: [==] nearest car per lane, noisy" in text
-        rows = _lane_rows(text)
-        assert len(rows) == 3 and all(row.count("[") + row.count("<") + row.count("«") <= 1 for row in rows)
-        for _ in range(5):  # it follows the road frame by frame: one car for each lane that senses one
+        from cbatui.scripted import read_road
+
+        for _ in range(6):  # it follows the road frame by frame: each lane's sensed car, and only it
+            rows = _lane_rows(app.screen_text())
+            assert len(rows) == 3 and all(len(re.findall(r"\[=+\]|<\d|«", row)) <= 1 for row in rows)
+            lane, features, on_lane = read_road(app.screen_text())
+            assert lane == int(app.obs[0]) or not on_lane
+            for k in (1, 2, 3):  # to the view's half unit; none sensed: 25
+                if k == lane and "[**>" in "\n".join(app.screen_text().splitlines()[:11]):
+                    assert abs(features[k]) <= 2.5  # in contact: the car is read as at the agent
+                    continue
+                assert abs(features[k] - min(float(app.obs[k]), 25.0)) <= 0.25 + 1e-6, (k, app.obs, features)
             app.tick()
             await pilot.pause(0)
-            lane = int(app.obs[0])  # a car under the agent's own glyph is not counted
-            sensed = [d for k, d in enumerate(app.obs[1:], start=1) if d < 25.0 and not (k == lane and abs(d) < 2.5)]
-            assert sum(row.count("[==]") + row.count("<") + row.count("«") for row in
-                       _lane_rows(app.screen_text())) == len(sensed)
         await pilot.press("v")
         assert app.view == "road" and "[@@> agent  [==] car" in app.screen_text()
         for _ in range(3):
@@ -918,6 +925,7 @@ async def test_with_the_features_ahead_the_sensed_view_s_legend_says_ahead_and_s
     from wrappers.replay import Replay
 
     app, path = make_app(tmp_path, "cba", init_demos=300, env_kwargs={"features": "ahead"})
+    assert "its nearest car ahead in each lane" in " ".join(app.start_text().split())
     async with app.run_test(size=MIN_SIZE) as pilot:
         for _ in range(10):
             app.tick()
@@ -995,6 +1003,25 @@ def test_the_person_reads_a_sensed_car_drawn_over_the_agent_from_what_shows_of_i
     text = road_text("\n".join(render_road(sensed_view([2.0, 25.0, d, 25.0], ego_lateral=2.0))),
                      legend=SENSED_LEGEND).plain
     assert "[@@>" in text and abs(read_road(text)[1][2] - d) <= 0.5
+
+
+@pytest.mark.parametrize("collision", [False, True])
+@pytest.mark.parametrize("d", [1.0, -1.0])
+def test_a_car_drawn_over_the_agent_is_styled_as_a_car_also_in_contact(d, collision):
+    from cbatui.road import SENSED_LEGEND, road_text
+    from wrappers.highway import render_road, sensed_view
+
+    text = road_text("\n".join(render_road(sensed_view([2.0, 25.0, d, 25.0], ego_lateral=2.0, collision=collision))),
+                     {"road--car": "red", "road--agent": "blue", "road--contact": "magenta"}, legend=SENSED_LEGEND)
+    row = text.plain.splitlines()[5]
+    glyph = "[**>" if collision else "[@@>"
+    i = row.index(glyph)
+    piece = row[i + 4:].rstrip() if d > 0 else row[:i].split()[-1]  # what shows of the car
+    assert piece.strip("=") in ("]", "[") and len(piece) >= 2
+    offset = sum(len(line) + 1 for line in text.plain.splitlines()[:5])
+    j = offset + (i + 4 if d > 0 else i - len(piece))
+    styled = {str(span.style) for span in text.spans if span.start <= j < span.end}
+    assert "red" in styled and "blue" not in styled and "magenta" not in styled
 
 
 def test_with_the_features_ahead_the_sensed_view_is_read_as_it_is_drawn():

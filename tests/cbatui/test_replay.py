@@ -13,6 +13,7 @@ import pytest
 
 from wrappers.recording import read_recording
 from cbatui.cli import main
+from cbatui.scripted import read_road
 from cbatui.replay_app import SPEEDS, ReplayApp
 from wrappers.replay import FLOAT_TOLERANCE, Replay, check_recording
 
@@ -250,11 +251,14 @@ async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small)
         assert app.view == "sensed"  # the session opened in the sensed view, so does its replay
         text = screen_text(app)
         assert "sensed: [==] nearest car per lane, noisy" in text
-        state = app._last.record["state"]  # what the recorded agent sensed on the frame shown
-        rows = [line for line in text.splitlines()[:11] if line[:2] in ("L ", "C ", "R ")]
-        lane = int(state[0])
-        assert sum(row.count("[==]") + row.count("<") + row.count("«") for row in rows) == \
-            sum(d < 25.0 and not (k == lane and abs(d) < 2.5) for k, d in enumerate(state[1:], start=1))
+        obs = app.replay.wrapper.last_obs  # what the replayed agent senses after the frame shown
+        lane, features, on_lane = read_road(text)
+        assert lane == int(obs[0]) or not on_lane
+        for k in (1, 2, 3):  # each lane's car at the sensed distance, to the view's half unit (none: 25)
+            if k == lane and "[**>" in "\n".join(text.splitlines()[:11]):  # contact: read as at the agent
+                assert abs(features[k]) <= 2.5
+                continue
+            assert abs(features[k] - min(float(obs[k]), 25.0)) <= 0.25 + 1e-6, (k, obs, features)
         await pilot.press("v")
         assert app.view == "road" and "[@@> agent  [==] car" in screen_text(app)
         await pilot.press("n")

@@ -187,6 +187,31 @@ async def test_view_option_and_a_resume_starts_in_the_view_the_session_ended_in(
     assert "invalid choice: 'both'" in capsys.readouterr().err
 
 
+async def test_a_resume_in_another_view_records_it_and_one_in_the_same_view_records_nothing(tmp_path):
+    """``--resume --view road`` on a session that ended in the sensed view writes a ``view`` event at
+    the start, so the file (and its next resume, and the player) says the person saw the road."""
+    from wrappers.recording import read_recording
+
+    def views(p):
+        return [r["view"] for r in read_recording(p).records if r.get("type") == "view"]
+
+    path = tmp_path / "s.jsonl"
+    app, _ = build_app(parse("--init-demos", "10", "--record", str(path)), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 3)
+        await pilot.press("q")
+    assert views(path) == ["sensed"]
+    for argv, expected in ((("--resume", str(path)), ["sensed"]),  # the same view: nothing new
+                           (("--resume", str(path), "--view", "road"), ["sensed", "road"]),
+                           (("--resume", str(path)), ["sensed", "road"])):
+        resumed, _ = build_app(parse(*argv), ticking=False)
+        async with resumed.run_test(size=(80, 24)) as pilot:
+            await drive(resumed, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 2)
+            await pilot.press("q")
+        assert views(path) == expected and resumed.view == expected[-1]
+    assert history_from_recording(path)["view"] == "road"
+
+
 async def test_resume_after_a_crash_mid_line(tmp_path):
     path = tmp_path / "crash.jsonl"
     app, _ = build_app(parse("--mode", "ce_m", "--init-demos", "10", "--record", str(path)), ticking=False)
