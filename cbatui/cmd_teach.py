@@ -42,6 +42,11 @@ def add_arguments(parser):
                              "FrozenLake-v1, Taxi-v4 (default: the paper's highway, cba/PaperHighway-v0)")
     parser.add_argument("--env-kwargs", metavar="JSON", type=json_object, default=None,
                         help="keyword arguments of the env as a JSON object, e.g. '{\"is_slippery\": false}'")
+    # `wrappers.HIGHWAY_FEATURES`, spelled out: the command line is built before anything is imported
+    parser.add_argument("--features", default=None, choices=("nearest", "ahead"),
+                        help="the highway's distance features: nearest (the paper's: the car nearest by absolute "
+                             "distance, ahead or behind; default) or ahead (the nearest not wholly behind the "
+                             "agent; the same as --env-kwargs '{\"features\": \"ahead\"}')")
     parser.add_argument("--keys", metavar="MAP", default=None,
                         help="which key teaches which action, e.g. left=0,right=1 or a=0,d=1,space=2 (an action "
                              "by number or name; default: arrows for actions named left/right/up/down, else "
@@ -64,7 +69,7 @@ def add_arguments(parser):
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,
                         help="the highway's view: sensed (what the agent senses: its nearest car in each lane, "
-                             "ahead of it with --env-kwargs '{\"features\": \"ahead\"}', noise included; the default) "
+                             "ahead of it with --features ahead, noise included; the default) "
                              "or road (every car as it is); the v key switches")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
@@ -138,14 +143,23 @@ def build_app(args, *, ticking=True):
     env_id, env_kwargs = getattr(args, "env", None), getattr(args, "env_kwargs", None)
     keys_text, episodes = getattr(args, "keys", None), getattr(args, "eval_episodes", None)
     segments = getattr(args, "eval_segments", None)
-    if args.resume is not None and (env_id is not None or env_kwargs is not None):
-        raise CLIError("--resume continues the recording's own env; --env and --env-kwargs cannot be combined with it")
+    features = getattr(args, "features", None)
+    if args.resume is not None and (env_id is not None or env_kwargs is not None or features is not None):
+        raise CLIError("--resume continues the recording's own env; --env, --env-kwargs and --features cannot be "
+                       "combined with it")
     from cbatui.app import VIEWS, TeachApp
     from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
     from wrappers import ENV_ID
 
     if getattr(args, "view", None) is not None and env_id not in (None, ENV_ID):
         raise CLIError(f"--view is the highway's; {env_id} shows its own view")
+    if features is not None:
+        if env_id not in (None, ENV_ID):
+            raise CLIError(f"--features is the highway's setting; {env_id} has no such option")
+        if env_kwargs is not None and "features" in env_kwargs:
+            raise CLIError("--features and --env-kwargs both set the features; give one of them")
+        if features != "nearest":  # the default adds nothing, so the header is the same as without it
+            env_kwargs = {**(env_kwargs or {}), "features": features}
 
     if args.resume is not None:
         given = [flag for flag, value, default in (

@@ -386,6 +386,8 @@ async def test_an_env_without_action_names_is_taught_with_digits(tmp_path):
     (["--env", CARTPOLE, "--keys", "left=0"], "--keys: no key for action 1 (push right); every action needs one"),
     (["--keys", "a=0"], "--keys: no key for actions 1 (left), 2 (right); every action needs one"),
     (["--env", CARTPOLE, "--view", "sensed"], "--view is the highway's; CartPole-v1 shows its own view"),
+    (["--env", CARTPOLE, "--features", "ahead"], "--features is the highway's setting; CartPole-v1 has no such option"),
+    (["--features", "ahead", "--env-kwargs", '{"features": "ahead"}'], "--features and --env-kwargs both set the features"),
 ])
 def test_what_the_app_cannot_teach_is_one_line(tmp_path, capsys, argv, words):
     assert main(["teach", *argv, "--record", str(tmp_path / "r.jsonl")]) == 2
@@ -404,7 +406,9 @@ def test_env_kwargs_must_be_a_json_object(capsys, text):
 
 def test_resume_takes_the_env_from_the_recording(tmp_path, capsys):
     assert main(["teach", "--resume", str(tmp_path / "x.jsonl"), "--env", CARTPOLE]) == 2
-    assert "--env and --env-kwargs cannot be combined with it" in capsys.readouterr().err
+    assert "--env, --env-kwargs and --features cannot be combined with it" in capsys.readouterr().err
+    assert main(["teach", "--resume", str(tmp_path / "x.jsonl"), "--features", "ahead"]) == 2
+    assert "--features cannot be combined with it" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name", ["cbatui.keys", "cbatui.halfblock", "wrappers.envs"])

@@ -918,6 +918,23 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
         assert seen[frame - 1] == view and seen[frame - 2] != view
 
 
+def test_features_ahead_is_the_env_s_config_key_and_nearest_adds_nothing(tmp_path):
+    """``cbatui teach --features ahead`` is ``--env-kwargs '{"features": "ahead"}'``: the env, the
+    recording's header (so ``--init-from`` and resume compare alike) and the evaluation's road."""
+    from cbatui.cli import build_parser
+    from cbatui.cmd_teach import build_app
+
+    for argv, kwargs in ((["--features", "ahead"], {"features": "ahead"}),
+                         (["--env-kwargs", '{"features": "ahead"}'], {"features": "ahead"}),
+                         (["--features", "nearest"], {}), ([], {})):
+        path = tmp_path / f"{'-'.join(argv) or 'none'}.jsonl".replace('"', "").replace(" ", "")
+        app, _ = build_app(build_parser().parse_args(["teach", "--record", str(path), *argv]), ticking=False)
+        assert app.wrapper.env.unwrapped.config["features"] == kwargs.get("features", "nearest")
+        assert (app.wrapper.record_header["env"].get("kwargs") or {}) == kwargs
+        assert app._evaluate.keywords["config"] == (kwargs or None)
+        app.wrapper.close()
+
+
 async def test_with_the_features_ahead_the_sensed_view_s_legend_says_ahead_and_so_does_its_replay(tmp_path):
     """The features ahead sense no car behind the agent, so the legend says "nearest car ahead" and
     has no ``<9.5`` marker; the road view's legend is the same for both."""
