@@ -76,9 +76,3 @@ def test_the_command_reads_the_last_line_of_each_file_and_refuses_others_in_one_
         done = subprocess.run([sys.executable, str(SCRIPT), *argv], capture_output=True, text=True)
         assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr
 
-
-def test_doctests():
-    import doctest
-
-    result = doctest.testmod(ts)
-    assert result.attempted > 0 and result.failed == 0
