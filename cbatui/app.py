@@ -718,15 +718,14 @@ class TeachApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:  # not composed yet (a reactive fired during start-up)
             return
-        sensed = self.highway and self.view == "sensed"
-        if sensed:
-            from wrappers.highway import render_road
-        rendered = "\n".join(render_road(self.wrapper.unwrapped.road_view(sensed=True))) if sensed else \
-            self.wrapper.render()
-        if self.highway and isinstance(rendered, str):
-            road.show_road(rendered, sensed=sensed, features=self.wrapper.unwrapped.config["features"])
+        if self.highway and self.view == "sensed":
+            road.show_sensed(self.wrapper)
         else:
-            road.show(rendered, self.caption)
+            rendered = self.wrapper.render()
+            if self.highway and isinstance(rendered, str):
+                road.show_road(rendered)
+            else:
+                road.show(rendered, self.caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

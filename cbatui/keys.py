@@ -136,6 +136,7 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=Tr
     if not isinstance(text, str) or not text.strip():
         raise ValueError(f"{where}: give KEY=ACTION pairs separated by commas, e.g. left=0,right=1")
     names = tuple(names) if names else None
+    reserved = {**APP_KEYS, **HIGHWAY_APP_KEYS} if highway else APP_KEYS
     out, seen = [], set()
     for part in text.split(","):
         if part.strip() == "" and "," in text:
@@ -143,7 +144,7 @@ def parse_keys(text: str, n: int, names=None, *, where="--keys", every_action=Tr
         if part.count("=") != 1:
             raise ValueError(f"{where}: {part.strip()!r} is not KEY=ACTION (e.g. left=0)")
         k, a = part.split("=")
-        key = _key_name(k, where, {**APP_KEYS, **HIGHWAY_APP_KEYS} if highway else APP_KEYS)
+        key = _key_name(k, where, reserved)
         if key in seen:
             raise ValueError(f"{where}: the key {GLYPHS.get(key, key)} is given twice")
         seen.add(key)

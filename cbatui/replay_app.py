@@ -118,8 +118,9 @@ class ReplayApp(RoadApp):
         self._keys = self._keymap.hint()
         recording = getattr(replay, "recording", None)
         self._frame_records = list(recording.frames) if recording is not None else []
-        # the view the person saw, by the recording's view events (a value not a view is not followed)
-        self._view_events = [(r.get("frame"), r.get("view")) for r in (recording.records if recording is not None else [])
+        # the highway's view the person saw, by the recording's view events (a value not a view is not followed)
+        records = recording.records if recording is not None and self.highway else []
+        self._view_events = [(r.get("frame"), r.get("view")) for r in records
                              if r.get("type") == "view" and r.get("view") in VIEWS and isinstance(r.get("frame"), int)]
         self.total = len(self._frame_records)
         """How many frames the recording holds."""
@@ -206,7 +207,7 @@ class ReplayApp(RoadApp):
         number = record.get("frame", item.index)
         # an event at frame N was made while frame N - 1 was on the screen
         while self._view_events and isinstance(number, int) and self._view_events[0][0] <= number + 1:
-            self.view = self._view_events.pop(0)[1] if self.highway else "road"
+            self.view = self._view_events.pop(0)[1]
         if record.get("decision") is not None:
             self._last_decision = record["decision"]
         if record.get("model") is not None:
@@ -295,11 +296,6 @@ class ReplayApp(RoadApp):
             return (f"\n  replay of {path}\n  method {self.method_name}, recorded at {self.record_fps:g} fps, "
                     f"made by:\n  {str(self.header.get('made_by', '?'))[:76]}\n\n  space pauses, n steps, + / - speed"
                     + (", v view" if self.highway else ""))
-        env = getattr(self.replay, "env", None)
-        if self.highway and self.view == "sensed" and env is not None:
-            from wrappers.highway import render_road
-
-            return "\n".join(render_road(env.unwrapped.road_view(sensed=True)))
         render = getattr(self.replay, "render", None)
         if callable(render):
             out = render()
@@ -344,13 +340,15 @@ class ReplayApp(RoadApp):
             road, status = self.query_one(Road), self.query_one(StatusPanel)
         except Exception:
             return
-        rendered = self._road_text()
-        if self.highway and self._last is not None and isinstance(rendered, str):
-            env = getattr(self.replay, "env", None)
-            features = env.unwrapped.config.get("features", "nearest") if env is not None else "nearest"
-            road.show_road(rendered, sensed=self.view == "sensed", features=features)
+        env = getattr(self.replay, "env", None)
+        if self.highway and self._last is not None and self.view == "sensed" and env is not None:
+            road.show_sensed(env)
         else:
-            road.show(rendered, self._caption)
+            rendered = self._road_text()
+            if self.highway and self._last is not None and isinstance(rendered, str):
+                road.show_road(rendered)
+            else:
+                road.show(rendered, self._caption)
         status.view = self.status_view()
 
     # -- actions ---------------------------------------------------------------------------

@@ -379,15 +379,24 @@ class Road(Static):
             out.append("\n" + self.caption, style="dim")
         self.update(out)
 
-    def show_road(self, text: str, sensed: bool = False, features: str = "nearest") -> None:
-        """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles; ``sensed``:
-        it is the sensed view (`wrappers.highway.sensed_view`), with that view's legend for the
-        env's ``features`` ("ahead": no car behind is sensed)."""
-        from cbatui.road import LEGEND, ROAD_STYLES, SENSED_AHEAD_LEGEND, SENSED_LEGEND, road_text
+    def show_road(self, text: str, legend=None) -> None:
+        """Show the highway's ASCII road (`cbatui.road.road_text`) in the road's styles, with
+        ``legend`` under it (default `cbatui.road.LEGEND`, the whole road's)."""
+        from cbatui.road import LEGEND, ROAD_STYLES, road_text
 
         styles = {name: self.get_component_rich_style(name, partial=True) for name in ROAD_STYLES}
-        legend = (SENSED_AHEAD_LEGEND if features == "ahead" else SENSED_LEGEND) if sensed else LEGEND
-        self.show(road_text(text, styles, legend=legend))
+        self.show(road_text(text, styles, legend=LEGEND if legend is None else legend))
+
+    def show_sensed(self, env) -> None:
+        """Show the highway ``env``'s road as its agent senses it (``road_view(sensed=True)``,
+        `wrappers.highway.sensed_view`), with that view's legend for the env's ``features``
+        ("ahead": no car behind is sensed)."""
+        from cbatui.road import SENSED_AHEAD_LEGEND, SENSED_LEGEND
+        from wrappers.highway import render_road
+
+        env = env.unwrapped
+        legend = SENSED_AHEAD_LEGEND if env.config.get("features") == "ahead" else SENSED_LEGEND
+        self.show_road("\n".join(render_road(env.road_view(sensed=True))), legend=legend)
 
     def show(self, rendered, caption=None) -> None:
         """Show ``env.render()``'s result: a string (or None: nothing), an (h, w, 3) array, or a
