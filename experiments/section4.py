@@ -195,26 +195,53 @@ def _fmt_thresholds(t):
     return f"{t:.3g} (fixed)"
 
 
+#: The rows' group headings in `format_rows`, by ``thresholds_mode``.
+_MODE_HEADINGS = {"single": "single fixed threshold (CE_S)", "multiple": "multiple thresholds (CE_M)"}
+
+
 def format_rows(rows) -> str:
-    """The rows as plain-text tables, one per data set, with the paper's Table 1 for comparison."""
+    """The rows as plain-text tables, one per data set, with the paper's Table 1 for comparison.
+
+    Every line fits 80 columns: the rows are grouped by threshold mode, the shares are percentages
+    of the test points (without a % sign), and the distance threshold, the same for every classifier
+    of a data set, is on the data set's second line.
+
+    Example:
+        >>> rows = run(["gmm"], ["fig3a-separable"], n_train=100, n_test=40)
+        >>> print(format_rows(rows))  # doctest: +NORMALIZE_WHITESPACE
+        fig3a-separable: Figure 3(a): fully separable classes
+          train 100, test 40, seed 0, distance test on (tau_dist 0.713)
+                           correct  wrong unclass.  conf   dist  by class   thresholds
+          single fixed threshold (CE_S)
+            gmm              100.0    0.0      0.0   0.0    0.0  0.0/0.0    0.9 (fixed)
+          multiple thresholds (CE_M)
+            gmm              100.0    0.0      0.0   0.0    0.0  0.0/0.0    (0, 0)
+        <BLANKLINE>
+          % of the test points. unclass.: the agent asks, for low confidence (conf),
+          an unfamiliar state (dist) or both; by class: unclass. in class 0 / class 1
+    """
     lines = []
     for dataset in dict.fromkeys(r["dataset"] for r in rows):
         sub = [r for r in rows if r["dataset"] == dataset]
         r0 = sub[0]
-        test = "distance test on" if r0["distance_test"] else "confidence test alone"
-        lines.append(f"{dataset}: {DATASETS[dataset]}  (train {r0['n_train']}, test {r0['n_test']}, "
-                     f"seed {r0['seed']}, {test})")
-        lines.append(f"  {'classifier':<14} {'thresholds':<9} {'correct':>8} {'misclas.':>9} {'unclass.':>9}"
-                     f"   {'low conf':>8} {'unfamiliar':>10}   {'unclass. by class':<18} thresholds (distance)")
-        for r in sub:
-            by_class = "/".join(f"{v:.1f}" for v in r["unclassified_by_class"].values())
-            lines.append(f"  {r['classifier']:<14} {r['thresholds_mode']:<9} {r['correct']:>7.1f}% "
-                         f"{r['misclassified']:>8.1f}% {r['unclassified']:>8.1f}%   {r['low_confidence']:>7.1f}% "
-                         f"{r['unfamiliar']:>9.1f}%   {by_class:<18} {_fmt_thresholds(r['thresholds'])} "
-                         + ("" if r["distance_threshold"] is None else f"({r['distance_threshold']:.3g})"))
-            if dataset == "table1" and r["classifier"] in PAPER_TABLE1:
-                (c, m, u), t = PAPER_TABLE1[r["classifier"]]
-                lines.append(f"  {'  paper':<14} {'':<9} {c:>7.1f}% {m:>8.1f}% {u:>8.1f}%   {'':>8} {'':>10}   "
-                             f"{'':<18} {t}")
+        dist = r0["distance_threshold"]
+        test = "confidence test alone" if not r0["distance_test"] else \
+            "distance test on" + ("" if dist is None else f" (tau_dist {dist:.3g})")
+        lines.append(f"{dataset}: {DATASETS[dataset]}")
+        lines.append(f"  train {r0['n_train']}, test {r0['n_test']}, seed {r0['seed']}, {test}")
+        lines.append(f"  {'':<15}{'correct':>7} {'wrong':>5} {'unclass.':>8} {'conf':>5} {'dist':>5}  "
+                     f"{'by class':<10} thresholds")
+        for mode in dict.fromkeys(r["thresholds_mode"] for r in sub):
+            lines.append(f"  {_MODE_HEADINGS.get(mode, mode)}")
+            for r in (r for r in sub if r["thresholds_mode"] == mode):
+                by_class = "/".join(f"{v:.1f}" for v in r["unclassified_by_class"].values())
+                lines.append(f"    {r['classifier']:<13}{r['correct']:>7.1f} {r['misclassified']:>5.1f} "
+                             f"{r['unclassified']:>8.1f} {r['low_confidence']:>5.1f} {r['unfamiliar']:>5.1f}  "
+                             f"{by_class:<10} {_fmt_thresholds(r['thresholds'])}")
+                if dataset == "table1" and r["classifier"] in PAPER_TABLE1:
+                    (c, m, u), t = PAPER_TABLE1[r["classifier"]]
+                    lines.append(f"      {'paper':<11}{c:>7.1f} {m:>5.1f} {u:>8.1f} {'':>5} {'':>5}  {'':<10} {t}")
         lines.append("")
+    lines.append("  % of the test points. unclass.: the agent asks, for low confidence (conf),")
+    lines.append("  an unfamiliar state (dist) or both; by class: unclass. in class 0 / class 1")
     return "\n".join(line.rstrip() for line in lines).rstrip() + "\n"

@@ -109,3 +109,17 @@ def test_run_and_format():
     text = format_rows(rows)
     assert "table1: two classes with an overlapping region" in text and "paper" in text
     assert "0.7 (fixed)" in text and "confidence test alone" in text
+
+
+def test_the_tables_fit_80_columns():
+    # the widest cells the four classifiers give: a 13-letter name, 100.0 %, two thresholds of 3
+    # digits, the paper's thresholds of the quadratic SVM, a two-class split of 100.0/100.0
+    row = {"dataset": "fig3b-overlapping", "classifier": "svm-quadratic", "thresholds_mode": "multiple",
+           "correct": 100.0, "misclassified": 100.0, "unclassified": 100.0, "thresholds": [-0.123, 0.999],
+           "low_confidence": 100.0, "unfamiliar": 100.0, "unclassified_by_class": {"0": 100.0, "1": 100.0},
+           "distance_threshold": 12345.678, "distance_test": True, "n_train": 100000, "n_test": 100000, "seed": 12345}
+    rows = [row, {**row, "thresholds_mode": "single", "thresholds": 0.999},
+            {**row, "dataset": "table1"}, {**row, "dataset": "table1", "distance_test": False, "distance_threshold": None}]
+    text = format_rows(rows)
+    assert "(335.33, -68.77)" in text and "tau_dist 1.23e+04" in text
+    assert max(len(line) for line in text.splitlines()) <= 80, text
