@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shlex
 import sys
 from pathlib import Path
 
@@ -294,7 +295,10 @@ def run(args) -> int:
                 pass
         print("cbatui: quit before the first frame; nothing recorded")
         return 0
-    print(f"cbatui: {app.frame} frames; recording in {where}\nreplay it: cbatui replay {where}")
+    arg = shlex.quote(str(where))
+    print(f"cbatui: {app.frame} frame{'s' * (app.frame != 1)}; recording in {where}\n"
+          f"replay it: cbatui replay {arg}  (--check: re-run it headless)\n"
+          f"go on teaching: cbatui teach --resume {arg}")
     return 0
 
 
