@@ -390,13 +390,15 @@ class TeachApp(RoadApp):
 
     def begin(self, action=None) -> None:
         """Close the start card and start the road; ``action`` (the key that started it) becomes
-        the first frame's input. Nothing happens when the card is not shown or help is open over it."""
-        if not self.starting or self._modal:
+        the first frame's input in the initial phase, where it is the first demonstration (past it,
+        the key only starts the road: it would correct the agent's first choice, unseen). Nothing happens when the card is not shown, help is open over it or
+        the terminal is too small (the card is hidden then)."""
+        if not self.starting or self._modal or self._too_small:
             return
         self.starting = False
         if isinstance(self.screen, StartScreen):
             self.pop_screen()
-        self._key = action
+        self._key = action if self.initial_phase else None
         self._show()
 
     def recording_path(self):
@@ -809,7 +811,10 @@ class TeachApp(RoadApp):
         if self._evaluating or self._too_small or self.starting:
             return
         if self.wrapper.learner.trained_on == 0:
-            self.notify("no policy to evaluate yet: give some demonstrations first")
+            given, need = self.wrapper.learner.demonstration_counts()["initial"], self.wrapper.initial_demos
+            self.notify(f"no policy to evaluate yet: the first model comes when the {need} initial demonstrations "
+                        f"are in ({given}/{need})" if given < need else
+                        "no policy to evaluate yet: give some demonstrations first")
             return
         self._evaluating = True
         self._key = None

@@ -301,8 +301,12 @@ async def test_evaluate_key_shows_the_result(tmp_path):
     wrapper = make_session(mode="cba", seed=0, init_demos=10, record=path)
     app = TeachApp(wrapper, seed=0, ticking=False, evaluate=evaluate, evaluate_steps=40)
     async with app.run_test(size=MIN_SIZE) as pilot:
-        await pilot.press("e")  # no policy yet: a notice, no evaluation
+        app.tick()
+        await pilot.press("e")  # no policy yet: a notice that says why, no evaluation
+        await pilot.pause()
         assert not app._evaluating and not isinstance(app.screen, EvaluationScreen)
+        assert [n.message for n in app._notifications] == [
+            "no policy to evaluate yet: the first model comes when the 10 initial demonstrations are in (1/10)"]
         await finish_initial_phase(app, pilot)
         await pilot.press("e")
         await app.workers.wait_for_complete()
@@ -370,6 +374,8 @@ async def test_the_start_card_on_a_too_small_terminal_asks_for_a_larger_one(tmp_
     async with app.run_test(size=(60, 20)) as pilot:
         text = screen_text(app)
         assert "60x20" in text and "needs at least 80x24" in text and "Press" not in text  # not a cut-off card
+        await pilot.press("up", "enter")  # the card is hidden: its keys do not start the road
+        assert app.starting and app.frame == 0
         await pilot.resize_terminal(80, 24)
         text = screen_text(app)
         assert "needs at least" not in text and "Press ← ↑ → to start" in text

@@ -62,6 +62,27 @@ async def test_the_app_opens_paused_on_the_start_card_and_the_first_key_starts(t
     assert check_recording(path).mismatches == 0
 
 
+async def test_past_the_initial_phase_the_starting_key_only_starts_the_road(tmp_path):
+    # as with --init-from or --resume: the agent decides from the first frame, and the person has
+    # not seen that frame's road behind the card, so its key must not correct (or answer) anything
+    import numpy as np
+
+    app, path = make_app(tmp_path, "cba", init_demos=3, start_card=True)
+    rng = np.random.default_rng(0)
+    states = np.c_[rng.integers(0, 5, 40), rng.uniform(-25, 25, (40, 3))]
+    app.wrapper.learner.fit(states, np.zeros(40, dtype=int))  # the three "initial" ones are in
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert not app.initial_phase and app.starting
+        await pilot.press("left")
+        assert not app.starting
+        app.tick()
+        counts = app.wrapper.learner.demonstration_counts()
+        assert app.frame == 1 and counts["corrective"] == 0 and counts["requested"] == 0
+        assert app.wrapper.learner.demonstrations[-1].source == "initial"  # nothing new from the key
+    assert check_recording(path).mismatches == 0
+
+
 async def test_enter_starts_without_a_key_and_help_over_the_card_holds_it(tmp_path):
     app, path = make_app(tmp_path, "ce_m", init_demos=5, start_card=True)
     async with app.run_test(size=MIN_SIZE) as pilot:
@@ -150,9 +171,22 @@ def test_quit_prints_the_recording_path_absolute_and_how_to_replay_it(tmp_path, 
     monkeypatch.setattr(TeachApp, "run", _one_frame)
     assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
     path = (tmp_path / "sub" / "rel.jsonl").resolve()
-    first, second = capsys.readouterr().out.strip().splitlines()
-    assert first == f"cbatui: 1 frames; recording in {path}"
-    assert second == f"replay it: cbatui replay {path}"
+    first, second, third = capsys.readouterr().out.strip().splitlines()
+    assert first == f"cbatui: 1 frame; recording in {path}"
+    assert second == f"replay it: cbatui replay {path}  (--check: re-run it headless)"
+    assert third == f"go on teaching: cbatui teach --resume {path}"
+
+
+def test_the_quit_line_quotes_a_path_a_shell_would_split(tmp_path, monkeypatch, capsys):
+    import shlex
+
+    from cbatui.cli import main
+
+    monkeypatch.setattr(TeachApp, "run", _one_frame)
+    path = tmp_path / "my run.jsonl"
+    assert main(["teach", "--record", str(path)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert shlex.split(lines[2]) == ["go", "on", "teaching:", "cbatui", "teach", "--resume", str(path.resolve())]
 
 
 def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsys):
