@@ -707,7 +707,7 @@ class TeachApp(RoadApp):
             confidence=pick("confidence"), confidence_threshold=pick("confidence_threshold"),
             boundary=cba_field(decision, "boundary"), distance=pick("distance"),
             distance_threshold=pick("distance_threshold"), show_confidence=self.method_name != "tg",
-            collisions=self.collisions, lanes=lanes, autonomy=float(self.wrapper.learner.autonomy),
+            collisions=self.collisions, steps=total, lanes=lanes, autonomy=float(self.wrapper.learner.autonomy),
             trained_on=int(self.wrapper.learner.trained_on), retraining=self._retraining, message=self.message,
             decision_current=cba_field(self.last_cba, "decision") is not None, keys=self.keys.hint(),
             pause_key=self.pause_key, agent_choice=self.agent_choice,
@@ -751,7 +751,7 @@ class TeachApp(RoadApp):
                 or self._session_closed:
             return
         if len(self.wrapper.learner.demonstrations) <= self._undo_floor:
-            self._say("nothing to take back: undo takes back only what you gave since this session began")
+            self._say("nothing to take back: undo reaches only what you gave since this session began")
             self._show()
             return
         self._undoing = self._undo_pending = True
@@ -867,6 +867,10 @@ class TeachApp(RoadApp):
         """Quit; the recording is complete up to the last frame."""
         self.close_session()
         self.exit(self.frame)
+
+    def action_help_quit(self) -> None:
+        """ctrl+c quits as ``q`` does (Textual's own ctrl+c only says that ctrl+q quits)."""
+        self.action_quit_session()
 
     def close_session(self) -> None:
         """Close the wrapper (and its recording). Safe to call twice."""

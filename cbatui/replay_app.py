@@ -325,7 +325,7 @@ class ReplayApp(RoadApp):
             autonomous_share=(sum(self._recent) / len(self._recent)) if self._recent else None,
             recent=len(self._recent), confidence=num("confidence"), confidence_threshold=num("confidence_threshold"),
             boundary=d.get("boundary"), distance=num("distance"), distance_threshold=num("distance_threshold"),
-            show_confidence=self.method_name != "tg", collisions=self.collisions,
+            show_confidence=self.method_name != "tg", collisions=self.collisions, steps=total,
             lanes=tuple(self._lanes.get(i, 0) / total for i in range(5)) if total else None,
             autonomy=self._autonomy, trained_on=self._trained_on,
             decision_current=record.get("decision") is not None, keys=self._keys,
@@ -388,6 +388,10 @@ class ReplayApp(RoadApp):
         self._modal = True
         text = REPLAY_KEYS_HELP if self.highway else REPLAY_KEYS_HELP.replace(_VIEW_HELP, "")
         self.push_screen(HelpScreen(text), self._help_closed)
+
+    async def action_help_quit(self) -> None:
+        """ctrl+c quits as ``q`` does (Textual's own ctrl+c only says that ctrl+q quits)."""
+        await self.action_quit()
 
     def _help_closed(self, _=None) -> None:
         self._modal = False

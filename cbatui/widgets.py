@@ -115,6 +115,8 @@ class StatusView:
     """False in tg: no confidence feedback."""
     collisions: int = 0
     """Timesteps spent in collision."""
+    steps: int = 0
+    """Timesteps the road has run (the share of them in collision is shown beside the count)."""
     lanes: tuple | None = None
     """Lane preference so far: one fraction per lane."""
     autonomy: float | None = None
@@ -300,7 +302,10 @@ def status_lines(view: StatusView) -> list[str]:
     ep = view.episodes
     sep = " · " if share else ""
     if ep is None:
-        stats = f"{share}{sep}collisions {view.collisions} timesteps"
+        pct = f" ({100 * view.collisions / view.steps:.1f}%)" if view.steps else ""  # as the evaluation counts
+        stats = f"{share}{sep}collisions {view.collisions} timesteps{pct}"
+        if len(stats) > 80:
+            stats = f"{share}{sep}collisions {view.collisions}{pct}"
     else:
         stats = f"{share}{sep}episode {ep.number}: return {_ret(ep.current_return)} so far"
     lines = [head, words, demos, stats]

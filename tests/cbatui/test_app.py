@@ -72,6 +72,9 @@ async def test_initial_phase_every_frame_is_a_demonstration(tmp_path):
         assert app.wrapper.learner.demonstrations[-1].action == FORWARD
         await finish_initial_phase(app, pilot)
         assert app.wrapper.learner.demonstration_counts()["initial"] == 6
+        steps = sum(app._lanes.values())
+        share = 100 * app.collisions / steps  # the panel gives the share of the road's steps, as `e` does
+        assert steps >= 6 and f"collisions {app.collisions} timesteps ({share:.1f}%)" in screen_text(app)
 
 
 async def test_request_freezes_the_road_and_a_key_answers_it(tmp_path):
@@ -384,3 +387,13 @@ async def test_the_start_card_on_a_too_small_terminal_asks_for_a_larger_one(tmp_
         await pilot.resize_terminal(80, 24)
         await pilot.press("up")  # the card still starts the road
         assert not app.starting
+
+
+async def test_ctrl_c_quits_as_q_does(tmp_path):
+    app, path = make_app(tmp_path, "cba", init_demos=5)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        app.tick()
+        await pilot.press("ctrl+c")
+        await pilot.pause()
+    assert app.return_code == 0 and app.return_value == 1 and app._session_closed
+    assert check_recording(path).mismatches == 0

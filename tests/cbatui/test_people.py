@@ -337,7 +337,7 @@ async def test_undo_takes_back_a_wrong_answer_and_the_recording_replays(tmp_path
     app, path = make_app(tmp_path, "cba", init_demos=20, retrain_every=1)
     async with app.run_test(size=MIN_SIZE) as pilot:
         await undo(app, pilot)
-        assert "nothing to take back" in panel(app)[-1]
+        assert panel(app)[-1] == "nothing to take back: undo reaches only what you gave since this session began"
         await finish_initial_phase(app, pilot)
         assert await tick_until(app, pilot, lambda: app.waiting)
         await pilot.press("left")  # a wrong answer
@@ -872,6 +872,10 @@ async def test_an_event_stays_two_seconds_and_the_agents_choice_is_on_the_phase_
      "last: confidence 0.94 ✓ (above 0.60) · distance 1117.74 ✗ (below 1110.52)"),
     (dict(method="cd", phase="acting", collisions=1234, autonomous_share=0.5, recent=100),
      "a key right after a wrong move corrects it · collisions 1234 timesteps"),
+    (dict(method="cd", phase="acting", collisions=1234, steps=10000, autonomous_share=0.5, recent=100),
+     "a key right after a wrong move corrects it · collisions 1234 timesteps (12.3%)"),
+    (dict(method="cba", phase="acting", collisions=1234, steps=10000, autonomous_share=1.0, recent=100),
+     "the agent acted alone 100% of the last 100 steps · collisions 1234 (12.3%)"),
     (dict(method="cba", phase="replay-asks", confidence=0.3, confidence_threshold=0.8, distance=0.5,
           distance_threshold=1.0, trained_on=40, pressed="no key", speed=1.0, total=300),
      "pressed: no key       · the agent asked here (unsure here)"),

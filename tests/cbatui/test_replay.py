@@ -242,6 +242,14 @@ async def test_replay_keys_pause_step_and_speed(small):
         await pilot.press("q")
 
 
+async def test_ctrl_c_quits_the_player_as_q_does(small):
+    app = ReplayApp(Replay(small, render_mode="ansi"), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+c")
+        await pilot.pause()
+    assert app.return_code == 0
+
+
 async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small):
     assert [r["view"] for r in read_recording(small).records if r.get("type") == "view"] == ["sensed"]
     app = ReplayApp(Replay(small, render_mode="ansi"), speed=1.0, ticking=False)

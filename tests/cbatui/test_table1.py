@@ -38,7 +38,8 @@ def test_text_tables(capsys):
     assert "table1: two classes with an overlapping region" in out
     assert "fig3b-overlapping: Figure 3(b): overlapping classes" in out
     assert out.count("paper") == 2  # the paper's Table 1 line under each classifier of table1
-    assert "correct" in out and "misclas." in out and "unclass." in out
+    assert "correct" in out and "wrong" in out and "unclass." in out
+    assert max(map(len, out.splitlines())) <= 80
 
 
 def test_options_reach_the_rows(capsys):
