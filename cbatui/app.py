@@ -382,6 +382,18 @@ class TeachApp(RoadApp):
             self.push_screen(StartScreen(self.start_text(), {b.key: b.action for b in self.keys}))
         if self._ticking:
             self._start_timer()
+            self._quit_on_hangup()
+
+    def _quit_on_hangup(self) -> None:
+        """A closed terminal (SIGHUP) quits as ``q`` does, so the recording ends as on a quit (and a
+        session closed on its start card leaves no file); where the loop cannot, as before."""
+        import asyncio
+        import signal
+
+        try:
+            asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self.action_quit_session)
+        except (AttributeError, NotImplementedError, RuntimeError, ValueError):  # no SIGHUP, or not the main thread
+            pass
 
     def _start_timer(self) -> None:
         if self._timer is not None:

@@ -13,7 +13,7 @@ import math
 import os
 import sys
 
-__all__ = ["main", "SUBCOMMANDS", "CLIError", "positive_float", "finite_float", "count", "positive_count",
+__all__ = ["main", "SUBCOMMANDS", "CLIError", "require_terminal", "positive_float", "finite_float", "count", "positive_count",
            "unit_interval", "frame_rate", "recorded_rate", "MAX_RATE"]
 
 #: subcommand -> (module, one-line help)
@@ -29,6 +29,14 @@ SUBCOMMANDS = {
 
 class CLIError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+def require_terminal(command, hint="", streams=None) -> None:
+    """A one-line `CLIError` unless standard input and output are a terminal: a Textual app run
+    without one neither draws nor reads keys, and would run on unseen (``hint``: what to do instead)."""
+    streams = (sys.stdin, sys.stdout) if streams is None else streams
+    if not all(getattr(stream, "isatty", lambda: False)() for stream in streams):
+        raise CLIError(f"{command} needs a terminal: its input or output is not one{hint}")
 
 
 def _number(text, kind, ok, expected):

@@ -12,7 +12,9 @@ header ends in a one-line error naming the file and the line (exit code 2).
 
 from __future__ import annotations
 
-from cbatui.cli import frame_rate, recorded_rate
+import shlex
+
+from cbatui.cli import frame_rate, recorded_rate, require_terminal
 
 __all__ = ["add_arguments", "run", "check_line", "versions_line", "player_report"]
 
@@ -105,7 +107,9 @@ def run(args) -> int:
     from cbatui.replay_app import ReplayApp
     from wrappers.replay import Replay
 
-    app = ReplayApp(Replay(args.file, render_mode="auto"), speed=args.speed)
+    replay = Replay(args.file, render_mode="auto")  # the file's own errors first
+    require_terminal("cbatui replay", f" (cbatui replay --check {shlex.quote(str(args.file))} replays it headless)")
+    app = ReplayApp(replay, speed=args.speed)
     app.run()
     lines, code = player_report(app)
     print("\n".join(lines))

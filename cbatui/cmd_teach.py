@@ -15,7 +15,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from cbatui.cli import POLICIES, CLIError, count, finite_float, frame_rate, positive_count, recorded_rate, unit_interval
+from cbatui.cli import (POLICIES, CLIError, count, finite_float, frame_rate, positive_count, recorded_rate,
+                        require_terminal, unit_interval)
 
 __all__ = ["add_arguments", "run", "build_app", "MODES", "HIGHWAY_INIT_DEMOS", "json_object"]
 
@@ -281,18 +282,18 @@ def build_app(args, *, ticking=True):
 
 def run(args) -> int:
     app, where = build_app(args)
-    app.run()
     where = Path(where).resolve()
+    try:  # after the arguments' own errors, before anything is drawn
+        require_terminal("cbatui teach", " (bench/teaching.py teaches headless)")
+    except CLIError:
+        app.close_session()
+        _discard_empty(args, where)
+        raise
+    app.run()
     if app.write_error is not None:
         print(f"cbatui: error: {app.write_error}; stopped at frame {app.frame}", file=sys.stderr)
         return 1
-    if args.resume is None and app.frame == 0 and _holds_no_frame(where):  # quit on the start card
-        where.unlink()
-        if args.record is None:  # the default folder, if this session made it and nothing else is in it
-            try:
-                where.parent.rmdir()
-            except OSError:
-                pass
+    if app.frame == 0 and _discard_empty(args, where):  # quit on the start card
         print("cbatui: quit before the first frame; nothing recorded")
         return 0
     arg = shlex.quote(str(where))
@@ -300,6 +301,20 @@ def run(args) -> int:
           f"replay it: cbatui replay {arg}  (--check: re-run it headless)\n"
           f"go on teaching: cbatui teach --resume {arg}")
     return 0
+
+
+def _discard_empty(args, where) -> bool:
+    """Delete a new session's recording that holds no frame (and the default folder if this session
+    made it and nothing else is in it); whether it did. A resumed recording is never touched."""
+    if args.resume is not None or not _holds_no_frame(where):
+        return False
+    where.unlink()
+    if args.record is None:
+        try:
+            where.parent.rmdir()
+        except OSError:
+            pass
+    return True
 
 
 def _holds_no_frame(path) -> bool:

@@ -397,3 +397,27 @@ async def test_ctrl_c_quits_as_q_does(tmp_path):
         await pilot.pause()
     assert app.return_code == 0 and app.return_value == 1 and app._session_closed
     assert check_recording(path).mismatches == 0
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGHUP"), reason="no SIGHUP on this platform")
+async def test_a_closed_terminal_quits_as_q_does(tmp_path):
+    import os
+    import signal
+
+    app, path = make_app(tmp_path, "cba", init_demos=5)
+    app._ticking = True  # as when run for real: the timer, and the hangup handler
+    before = signal.getsignal(signal.SIGHUP)
+    try:
+        async with app.run_test(size=MIN_SIZE) as pilot:
+            await pilot.pause()
+            # checked before sending: without the handler, SIGHUP would end the test run itself
+            assert signal.getsignal(signal.SIGHUP) not in (signal.SIG_DFL, signal.SIG_IGN, None)
+            os.kill(os.getpid(), signal.SIGHUP)
+            for _ in range(50):
+                await pilot.pause(0.02)
+                if app._session_closed:
+                    break
+        assert app._session_closed and app.return_code == 0
+    finally:
+        signal.signal(signal.SIGHUP, before)
+    assert check_recording(path).mismatches == 0

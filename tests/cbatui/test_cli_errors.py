@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -191,6 +192,7 @@ def test_teach_checks_the_recording_path_before_the_app_starts(tmp_path, capsys,
     (tmp_path / "FILE").write_text("x")
     started = []
     monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: started.append(1))
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     path = target if target.startswith("/") else str(tmp_path / target)
     assert main(["teach", "--record", path]) == 2
     assert words in one_line_error(capsys, "")
@@ -223,6 +225,7 @@ def test_the_teach_command_reports_a_full_disk(tmp_path, monkeypatch, capsys):
         self.write_error = "could not write to the recording X (No space left on device)"
 
     monkeypatch.setattr(TeachApp, "run", run)
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     assert main(["teach", "--record", str(tmp_path / "r.jsonl")]) == 1
     err = capsys.readouterr().err.strip()
     assert err == ("cbatui: error: could not write to the recording X (No space left on device); stopped at "
@@ -390,3 +393,30 @@ def test_a_bad_option_is_one_line_without_the_usage_block(argv, line, capsys):
         code = e.code
     assert code == 2
     assert capsys.readouterr().err.splitlines() == [line]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["teach"], "cbatui teach needs a terminal: its input or output is not one (bench/teaching.py teaches headless)"),
+    (["replay", "SAMPLE"], "cbatui replay needs a terminal: its input or output is not one (cbatui replay --check"),
+])
+def test_the_apps_need_a_terminal_and_say_so_in_one_line(tmp_path, capsys, monkeypatch, argv, words):
+    # pytest's streams are not a terminal: without this check the app ran on unseen, taking a core
+    sample = Path(__file__).resolve().parents[2] / "recordings" / "sample-cba.jsonl"
+    monkeypatch.chdir(tmp_path)
+    argv = [str(sample) if a == "SAMPLE" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err
+    assert not (tmp_path / "recordings").exists()  # nothing recorded
+
+
+def test_require_terminal_passes_with_terminals():
+    from cbatui.cli import require_terminal
+
+    class Tty:
+        def isatty(self):
+            return True
+
+    require_terminal("x", streams=(Tty(), Tty()))
+    with pytest.raises(Exception, match="x needs a terminal"):
+        require_terminal("x", streams=(Tty(), object()))

@@ -169,6 +169,7 @@ def test_quit_prints_the_recording_path_absolute_and_how_to_replay_it(tmp_path, 
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(TeachApp, "run", _one_frame)
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     assert main(["teach", "--record", "sub/rel.jsonl"]) == 0
     path = (tmp_path / "sub" / "rel.jsonl").resolve()
     first, second, third = capsys.readouterr().out.strip().splitlines()
@@ -183,6 +184,7 @@ def test_the_quit_line_quotes_a_path_a_shell_would_split(tmp_path, monkeypatch, 
     from cbatui.cli import main
 
     monkeypatch.setattr(TeachApp, "run", _one_frame)
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     path = tmp_path / "my run.jsonl"
     assert main(["teach", "--record", str(path)]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
@@ -194,6 +196,7 @@ def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsy
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: None)
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     assert main(["teach", "--record", "card.jsonl"]) == 0
     assert capsys.readouterr().out.strip() == "cbatui: quit before the first frame; nothing recorded"
     assert not (tmp_path / "card.jsonl").exists()
@@ -209,6 +212,7 @@ def test_an_existing_record_path_names_the_command_that_continues_it(tmp_path, m
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(TeachApp, "run", _one_frame)
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     assert main(["teach", "--record", "s.jsonl"]) == 0
     before = (tmp_path / "s.jsonl").read_bytes()
     capsys.readouterr()
