@@ -437,15 +437,17 @@ class TeachApp(RoadApp):
                 paras.append(f"The road shows what the agent senses: its nearest car{ahead} in each lane, "
                              "with its sensors' noise (v: the whole road).")
         elif self.caption:
-            paras.append(f"{self.caption}. The agent learns from you.")
-        if left:
-            paras.append(f"First you {drive} alone for {left} demonstrations: each decision is one "
-                         f"(no key: {idle})" + ("; a lane change takes 3 frames and counts once." if self.highway
-                                                else "."))
+            paras.append(f"{self.caption[:1].upper()}{self.caption[1:]}. The agent learns from you.")
         if self.frame:  # a resumed session
             n = len(self.wrapper.learner.demonstrations)
             paras.append(f"This session goes on where its recording stopped: frame {self.frame}, {n} "
                          f"demonstration{'s' * (n != 1)} so far.")
+        if left:
+            how_many = f"{left} more of the {self.wrapper.initial_demos} initial" if self.frame and \
+                left < self.wrapper.initial_demos else f"{left}"
+            paras.append(f"First you {drive} alone for {how_many} demonstrations: each decision is one "
+                         f"(no key: {idle})" + ("; a lane change takes 3 frames and counts once." if self.highway
+                                                else "."))
         then = "Then the agent" if left else "The agent"
         if m.asks:
             paras.append(f"{then} {drive}s. When it is unsure, or meets something unlike what you "
@@ -674,7 +676,7 @@ class TeachApp(RoadApp):
             if event.state == WorkerState.SUCCESS:
                 self._modal = True
                 self.push_screen(EvaluationScreen(worker.result, trained_on=self.wrapper.learner.trained_on,
-                                                  steps=self._evaluate_steps, session=self.episode_stats()),
+                                                  steps=self._shown_evaluate_steps(), session=self.episode_stats()),
                                  self._modal_closed)
             elif event.state == WorkerState.ERROR:
                 self.notify(f"evaluation failed: {worker.error}", severity="error", timeout=10)
@@ -848,6 +850,13 @@ class TeachApp(RoadApp):
                 self._reference_result = self._evaluate(self._reference, steps=self._evaluate_steps)
             result["reference"] = {"name": self.reference_name, **self._reference_result}
         return result
+
+    def _shown_evaluate_steps(self) -> int:
+        """The most steps an evaluation episode runs: ``evaluate_steps``, or the env's own time limit
+        when that is shorter (CartPole-v1 ends at 500); the highway's segments are as long as asked."""
+        spec = None if self.highway else getattr(self.wrapper.env, "spec", None)
+        limit = getattr(spec, "max_episode_steps", None)
+        return min(self._evaluate_steps, int(limit)) if limit else self._evaluate_steps
 
     def action_help(self) -> None:
         """Show the keys."""

@@ -79,7 +79,7 @@ def main(argv=None):
     env.close()
     counts = env.learner.demonstration_counts()
     print(f"needed {len(env.learner.demonstrations)} demonstrations ({counts['requested']} requested, "
-          f"{counts['corrective']} corrections) in {episode + 1} teaching episodes")
+          f"{counts['corrective']} corrections) in {episode + 1} teaching episode{'s' * (episode > 0)}")
     return 0 if min(lengths) == 500 else 1
 
 

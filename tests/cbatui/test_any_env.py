@@ -144,6 +144,7 @@ async def test_cartpole_episodes_reset_evaluate_quit_and_replay(tmp_path, capsys
         assert again["returns"] == result["returns"]
         text = app.screen_text()
         assert "policy alone   mean return" in text and "this session   mean return" in text
+        assert "each until it ends (or 200 steps)" in text
         frame = app.frame
         app.tick()
         assert app.frame == frame  # the env waits while the result is shown
@@ -431,3 +432,10 @@ def test_the_default_policy_is_the_librarys_on_the_highway_and_elsewhere():
     finally:
         for w in (highway, cartpole, chosen):
             w.close()
+
+
+def test_the_evaluation_names_the_env_s_own_time_limit_and_the_card_its_task(tmp_path):
+    app, _ = teach(tmp_path, CARTPOLE)  # --eval-steps 1000 by default; CartPole-v1 ends at 500
+    assert app._shown_evaluate_steps() == 500
+    assert "Keep the pole upright by pushing the cart" in app.start_text()
+    app.wrapper.close()

@@ -122,6 +122,22 @@ async def test_resume_continues_where_the_session_stopped(tmp_path):
     assert (result.frames_checked, result.mismatches, result.truncated) == (65, 0, False)
 
 
+async def test_the_start_card_of_a_resume_in_the_initial_phase_reads_in_order(tmp_path):
+    path = tmp_path / "r.jsonl"
+    app, _ = build_app(parse("--init-demos", "10", "--record", str(path)), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await drive(app, pilot, ScriptedKeys(ScriptedDriver(seed=0), method="cba"), 4)
+        await pilot.press("q")
+    resumed, _ = build_app(parse("--resume", str(path)), ticking=False)
+    text = " ".join(resumed.start_text().split())
+    resumed.wrapper.close()
+    left = 10 - resumed.wrapper.learner.demonstration_counts()["initial"]
+    order = ["This session goes on where its recording stopped: frame 4",
+             f"First you drive alone for {left} more of the 10 initial demonstrations", "Then the agent drives"]
+    assert 0 < left < 10 and all(words in text for words in order), text
+    assert [text.index(words) for words in order] == sorted(text.index(words) for words in order)
+
+
 async def test_resume_starts_at_the_frame_rate_and_knob_the_session_ended_with(tmp_path, capsys):
     path = tmp_path / "k.jsonl"
     app, _ = build_app(parse("--mode", "cba", "--init-demos", "10", "--record", str(path)), ticking=False)
