@@ -14,6 +14,10 @@ the closing speed of the nearest car in each lane). The teacher is `FeatureDrive
 Usage:
     python bench/experiment.py [--seeds 0] [--method all] [--workers N] [--json FILE]
     python bench/experiment.py --ceiling [--seeds 0] [--policy gmm] [--driver planner]
+
+``--ceiling --policy`` takes the named classifiers of `cba.make_classifier` and two mixtures of
+`cba.classifiers` with options: ``gmm-lane`` (a mixture per lane, ``discrete_features=(0,)``) and
+``gmm-uniform`` (the default mixtures with equal class priors, ``class_prior="uniform"``).
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ def main(argv=None) -> int:
     parser.add_argument("--ceiling", action="store_true", help="behavioural-cloning ceiling and label ambiguity")
     parser.add_argument("--segments", type=int, default=10,
                         help="--ceiling: further fixed evaluation segments, reported as mean [95%% interval]")
-    parser.add_argument("--policy", default="gmm")
+    parser.add_argument("--policy", default="gmm", help="the classifier (--ceiling: also gmm-lane, gmm-uniform)")
     parser.add_argument("--teacher", action="append", default=[], metavar="KEY=VALUE",
                         help="a driver option for the simulated teacher, e.g. horizon=5 (repeatable)")
     parser.add_argument("--driver", default="feature", choices=("feature", "planner"),
@@ -130,9 +134,11 @@ def ceiling(args) -> int:
             tree = cross_val_score(DecisionTreeClassifier(random_state=0), F, y, cv=5,
                                    scoring="balanced_accuracy").mean()
             print(f"  a decision tree from the {name}: balanced accuracy {tree:.3f}")
-        from cba.classifiers import CellGaussianMixtureClassifier
+        from cba.classifiers import CellGaussianMixtureClassifier, GaussianMixtureClassifier
 
-        policy = CellGaussianMixtureClassifier(discrete_features=(0,)) if args.policy == "gmm-lane" else args.policy
+        policy = {"gmm-lane": lambda: CellGaussianMixtureClassifier(discrete_features=(0,)),
+                  "gmm-uniform": lambda: GaussianMixtureClassifier(class_prior="uniform")}.get(
+            args.policy, lambda: args.policy)()
         for n in sizes:
             learner = CBALearner(policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)

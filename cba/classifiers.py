@@ -42,6 +42,10 @@ class _ConfidenceClassifier(ClassifierMixin, BaseEstimator):
         return self.classify(validate_data(self, X, dtype=np.float64, reset=False))[0]
 
 
+#: `GaussianMixtureClassifier`'s class priors: the training shares (the paper's posterior), or equal.
+CLASS_PRIORS = ("empirical", "uniform")
+
+
 class GaussianMixtureClassifier(_ConfidenceClassifier):
     """One Gaussian mixture per action class (Chernova & Veloso, 2007): the paper's policy.
 
@@ -70,6 +74,10 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
         bic_penalty: the factor on BIC's penalty (parameters x log n) in the search: 1 is BIC;
             more favours fewer components (states along a trajectory are not independent draws,
             so BIC takes them for more evidence than they are).
+        class_prior: ``"empirical"`` (the default): ``pi_k`` is class k's share of the training
+            points; ``"uniform"``: every class ``1 / K``, so ``p(a | s)`` is proportional to
+            ``p(s | a)`` and a rare action (a lane change among "forward"s) is not outvoted by its
+            numbers alone (`docs/results.md`, section 4: cloning the highway's teacher).
 
     Example:
         >>> rng = np.random.default_rng(0)
@@ -82,7 +90,7 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
     """
 
     def __init__(self, *, max_components=15, start_components=None, search=True, reg_covar=1e-3,
-                 min_points_per_component=5, random_state=0, bic_penalty=1.0):
+                 min_points_per_component=5, random_state=0, bic_penalty=1.0, class_prior="empirical"):
         self.max_components = max_components
         self.start_components = start_components
         self.search = search
@@ -90,6 +98,7 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
         self.min_points_per_component = min_points_per_component
         self.random_state = random_state
         self.bic_penalty = bic_penalty
+        self.class_prior = class_prior
 
     def fit(self, X, y):
         """Fit one mixture per class on standardised states; returns self."""
@@ -98,6 +107,9 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
         if isinstance(self.bic_penalty, bool) or not isinstance(self.bic_penalty, numbers.Real) \
                 or not 0 < self.bic_penalty < np.inf:
             raise ValueError(f"GaussianMixtureClassifier bic_penalty must be a number > 0, got {self.bic_penalty!r}")
+        if not (isinstance(self.class_prior, str) and self.class_prior in CLASS_PRIORS):
+            raise ValueError(f"GaussianMixtureClassifier class_prior must be one of {CLASS_PRIORS}, got "
+                             f"{self.class_prior!r}")
         self.mean_ = X.mean(axis=0)
         scale = X.std(axis=0)
         self.scale_ = np.where(scale > 1e-12, scale, 1.0)
@@ -122,7 +134,7 @@ class GaussianMixtureClassifier(_ConfidenceClassifier):
             else:
                 gm = self._search(Zc, k0, cap, seed) if self.search else self._fit_one(Zc, k0, seed)
             counts[key] = gm.n_components
-            prior = np.log(len(Zc) / len(Z))
+            prior = np.log(len(Zc) / len(Z)) if self.class_prior == "empirical" else -np.log(len(self.classes_))
             d = Z.shape[1]
             for j in range(gm.n_components):
                 pc = gm.precisions_cholesky_[j]

@@ -237,6 +237,12 @@ def _check_gmm_params(params, where):
         raise _Invalid(f"{where}.reg_covar", f"must be a number > 0, got {_short(params['reg_covar'])}")
     if "bic_penalty" in params and not (_real(params["bic_penalty"]) and params["bic_penalty"] > 0):
         raise _Invalid(f"{where}.bic_penalty", f"must be a number > 0, got {_short(params['bic_penalty'])}")
+    if "class_prior" in params:
+        from .classifiers import CLASS_PRIORS
+
+        if not (isinstance(params["class_prior"], str) and params["class_prior"] in CLASS_PRIORS):
+            raise _Invalid(f"{where}.class_prior", f"must be one of {', '.join(CLASS_PRIORS)}, got "
+                                                   f"{_short(params['class_prior'])}")
     if params.get("start_components") is not None:
         _components(params["start_components"], f"{where}.start_components")
     if "discrete_features" in params:

@@ -128,6 +128,25 @@ def test_gmm_a_larger_bic_penalty_chooses_fewer_components():
     assert counts[2] == {0: 1, 1: 1}
 
 
+def test_gmm_uniform_class_prior_is_the_likelihood_ratio():
+    # 95 points of class 0 around 0, 5 of class 1 around 1.5: halfway, the empirical prior outvotes
+    # class 1, equal priors do not; the component densities themselves are the same
+    rng = np.random.default_rng(0)
+    X = np.r_[rng.normal(0, 1, (95, 1)), rng.normal(1.5, 0.3, (5, 1))]
+    y = np.r_[np.zeros(95, int), np.ones(5, int)]
+    emp = GaussianMixtureClassifier(random_state=0, search=False, start_components={0: 1, 1: 1}).fit(X, y)
+    uni = GaussianMixtureClassifier(random_state=0, search=False, start_components={0: 1, 1: 1},
+                                    class_prior="uniform").fit(X, y)
+    np.testing.assert_allclose(uni.log_weights_ - emp.log_weights_,
+                               np.log(0.5) - np.log(np.array([0.95, 0.05]))[emp.component_class_])
+    Q = np.array([[1.4]])
+    assert emp.classify(Q)[0][0] == 0 and uni.classify(Q)[0][0] == 1
+    p = uni.predict_proba(Q)[0]
+    assert p[1] > p[0] and p.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="class_prior must be one of"):
+        GaussianMixtureClassifier(class_prior="balanced").fit(X, y)
+
+
 @pytest.mark.parametrize("bad", [0, -1.0, float("inf"), float("nan"), "2", True])
 def test_gmm_rejects_a_bad_bic_penalty(bad):
     X, y = blobs(THREE)

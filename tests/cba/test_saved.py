@@ -105,6 +105,8 @@ def test_parameters_are_checked_against_the_class(tmp_path, params, message):
     ({"random_state": -1}, "random_state"),
     ({"bic_penalty": 0}, "bic_penalty"),
     ({"bic_penalty": "x"}, "bic_penalty"),
+    ({"class_prior": "balanced"}, "class_prior"),
+    ({"class_prior": 1}, "class_prior"),
 ])
 def test_gmm_parameters_are_checked(tmp_path, params, field):
     path, _ = saved(tmp_path)
@@ -345,3 +347,17 @@ def test_a_saved_one_against_one_svm_is_a_value_error_when_loaded():
     data["config"]["policy"] = {"class": "SVC", "params": {"decision_function_shape": "ovo"}}
     with pytest.raises(ValueError, match="decision_function_shape='ovo'"):
         CBALearner.load(data)
+
+
+def test_a_gmm_with_equal_class_priors_saves_and_loads_as_it_decided(tmp_path):
+    from cba.classifiers import GaussianMixtureClassifier
+
+    rng = np.random.default_rng(1)
+    X = np.r_[rng.normal(0, 1, (90, 2)), rng.normal(2, 0.5, (10, 2))]
+    y = np.r_[np.zeros(90, int), np.ones(10, int)]
+    learner = CBALearner(GaussianMixtureClassifier(class_prior="uniform"), seed=0).fit(X, y)
+    learner.save(tmp_path / "u.json")
+    back = CBALearner.load(tmp_path / "u.json")
+    assert back.options.policy.get_params()["class_prior"] == "uniform"
+    Q = rng.normal(1, 1, (20, 2))
+    assert [back.decide(q) for q in Q] == [learner.decide(q) for q in Q]
