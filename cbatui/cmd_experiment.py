@@ -33,6 +33,9 @@ def add_arguments(parser):
                              "(cba/highway-<method>-s<seed>-v0, cba/highway-ahead-... with --features ahead; needs "
                              "minari: pip install -e '.[minari]'; DAgger runs do not record)")
     parser.add_argument("--policy", default="gmm", choices=_POLICIES, help="the classifier (default gmm, the paper's)")
+    parser.add_argument("--class-prior", default="empirical", choices=("empirical", "uniform"),
+                        help="with gmm: the posterior's class priors, the classes' shares of the demonstrations "
+                             "(default, the paper's) or uniform (equal: a rare action is not outvoted by numbers)")
     parser.add_argument("--discrete-features", default="", metavar="COLS",
                         help="state columns the learner treats as discrete, e.g. 0 (the lane: with gmm, one mixture "
                              "per lane and action); default none")
@@ -102,6 +105,7 @@ def _config(args):
                                 eval_every=args.eval_every, eval_steps=args.eval_steps, max_demos=args.max_demos,
                                 max_steps=args.max_steps, quiet_decisions=args.quiet_decisions, patience=args.patience,
                                 ce_s_thresholds=thresholds, teacher_kwargs=teacher, discrete_features=discrete,
+                                class_prior=getattr(args, "class_prior", "empirical"),
                                 distance_factor=getattr(args, "distance_factor", 3.0),
                                 holdout=_holdout(getattr(args, "holdout", "0.25")),
                                 driver=getattr(args, "driver", None) or "feature")
@@ -153,7 +157,7 @@ def _columns():
 def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
-    for key in ("method", "seeds", "policy", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
+    for key in ("method", "seeds", "policy", "class_prior", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
                 "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "holdout", "teacher_inconsistency", "driver", "features", "domain",
                 "workers", "json", "plots"):
         value = getattr(args, key, None)

@@ -66,6 +66,10 @@ class ExperimentConfig:
 
     policy: str = "gmm"
     """The classifier every method learns (section 6.2: multiple Gaussian mixture models)."""
+    class_prior: str = "empirical"
+    """The GMM's class priors (`cba.GaussianMixtureClassifier`'s ``class_prior``): the classes'
+    shares of the demonstrations (the paper's posterior), or ``"uniform"``: equal (``policy="gmm"``
+    without ``discrete_features`` only)."""
     discrete_features: tuple = ()
     """Columns of the state the learner treats as discrete (``(0,)``: the lane; with the GMM, one
     mixture per lane and action, `cba.CellGaussianMixtureClassifier`); empty: none (the paper's)."""
@@ -145,6 +149,13 @@ class ExperimentConfig:
             raise ValueError(f"ExperimentConfig.discrete_features must be distinct state columns 0..3 (not all "
                              f"four), got {cols!r}")
         object.__setattr__(self, "discrete_features", tuple(sorted(cols)))
+        from cba.classifiers import CLASS_PRIORS
+
+        if not (isinstance(self.class_prior, str) and self.class_prior in CLASS_PRIORS):
+            raise ValueError(f"ExperimentConfig.class_prior must be one of {CLASS_PRIORS}, got {self.class_prior!r}")
+        if self.class_prior != "empirical" and (self.policy != "gmm" or self.discrete_features):
+            raise ValueError(f"ExperimentConfig.class_prior {self.class_prior!r} is the pooled GMM's option "
+                             f"(policy 'gmm' without discrete_features)")
         if not (isinstance(self.distance_factor, numbers.Real) and self.distance_factor >= 0):
             raise ValueError(f"ExperimentConfig.distance_factor must be a number >= 0, got {self.distance_factor!r}")
         from cba import CBAOptions  # the learner's own check of holdout and its policy

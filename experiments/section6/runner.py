@@ -63,6 +63,21 @@ def tv_distance(p, q) -> float:
     return float(0.5 * np.abs(p - q).sum())
 
 
+def learner_policy(config):
+    """The classifier the learners get: ``config.policy``'s name, or for ``class_prior`` other than
+    the empirical one, the pooled GMM with that option.
+
+    Example:
+        >>> learner_policy(ExperimentConfig(class_prior="uniform")).class_prior
+        'uniform'
+    """
+    if config.class_prior == "empirical":
+        return config.policy
+    from cba.classifiers import GaussianMixtureClassifier
+
+    return GaussianMixtureClassifier(class_prior=config.class_prior)
+
+
 def learner_options(method, config, threshold=None) -> dict:
     """The `CBALearner` options for ``method`` (DAgger and HG-DAgger learn like TG: they never ask).
 
@@ -99,7 +114,7 @@ class _Run:
         self.threshold = threshold
         self.teacher_eval = teacher_eval
         self.progress = progress
-        self.learner = CBALearner(config.policy, seed=self.seed, **learner_options(method, config, threshold))
+        self.learner = CBALearner(learner_policy(config), seed=self.seed, **learner_options(method, config, threshold))
         self.evaluations = []
         self.timeline = {k: [] for k in _TIMELINE_KEYS}
         self.global_step = 0

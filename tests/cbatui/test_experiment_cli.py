@@ -77,6 +77,7 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--ce-s-thresholds", "a,b"], "--ce-s-thresholds"),
     (["--discrete-features", "lane"], "--discrete-features"),
     (["--discrete-features", "7"], "discrete_features"),
+    (["--class-prior", "uniform", "--policy", "extra-trees"], "class_prior 'uniform' is the pooled GMM's option"),
     (["--workers", "0"], "--workers"),
     (["--distance-factor", "-1"], "distance_factor"),
     (["--holdout", "half"], "holdout must be a number in (0, 1) or 'out-of-bag', got 'half'"),

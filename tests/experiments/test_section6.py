@@ -632,6 +632,25 @@ def test_the_final_policy_and_the_teacher_are_judged_on_a_set_of_segments():
         ExperimentConfig(eval_segments=-1)
 
 
+def test_the_gmm_s_class_prior_reaches_every_learner_and_is_checked():
+    from cba.classifiers import GaussianMixtureClassifier
+    from experiments.section6.runner import _Run, learner_policy
+
+    assert learner_policy(ExperimentConfig()) == "gmm"
+    config = ExperimentConfig(class_prior="uniform")
+    assert config.to_dict()["class_prior"] == "uniform"
+    policy = learner_policy(config)
+    assert isinstance(policy, GaussianMixtureClassifier) and policy.class_prior == "uniform"
+    run = _Run("cba", 0, config, Domain("toy"))
+    run.learner.fit(np.zeros((6, 4)) + np.arange(6)[:, None], [0, 0, 0, 0, 1, 1])
+    assert run.learner.model.classifier.class_prior == "uniform"
+    for bad, words in (({"class_prior": "balanced"}, "class_prior must be one of"),
+                       ({"class_prior": "uniform", "policy": "extra-trees"}, "the pooled GMM's option"),
+                       ({"class_prior": "uniform", "discrete_features": (0,)}, "the pooled GMM's option")):
+        with pytest.raises(ValueError, match=words):
+            ExperimentConfig(**bad)
+
+
 def test_discrete_features_reach_every_methods_learner():
     from experiments.section6.runner import learner_options
 
