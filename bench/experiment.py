@@ -136,9 +136,11 @@ def ceiling(args) -> int:
             print(f"  a decision tree from the {name}: balanced accuracy {tree:.3f}")
         from cba.classifiers import CellGaussianMixtureClassifier, GaussianMixtureClassifier
 
-        policy = {"gmm-lane": lambda: CellGaussianMixtureClassifier(discrete_features=(0,)),
-                  "gmm-uniform": lambda: GaussianMixtureClassifier(class_prior="uniform")}.get(
-            args.policy, lambda: args.policy)()
+        policy = args.policy
+        if policy == "gmm-lane":
+            policy = CellGaussianMixtureClassifier(discrete_features=(0,))
+        elif policy == "gmm-uniform":
+            policy = GaussianMixtureClassifier(class_prior="uniform")
         for n in sizes:
             learner = CBALearner(policy, method="tg", seed=seed).fit(X[:n], y[:n])
             ev = domain.evaluate(lambda o, i: learner.act(o), 1000)

@@ -403,8 +403,9 @@ class TeachApp(RoadApp):
     def begin(self, action=None) -> None:
         """Close the start card and start the road; ``action`` (the key that started it) becomes
         the first frame's input in the initial phase, where it is the first demonstration (past it,
-        the key only starts the road: it would correct the agent's first choice, unseen). Nothing happens when the card is not shown, help is open over it or
-        the terminal is too small (the card is hidden then)."""
+        the key only starts the road: it would correct the agent's first choice, unseen). Nothing
+        happens when the card is not shown, help is open over it or the terminal is too small (the
+        card is hidden then)."""
         if not self.starting or self._modal or self._too_small:
             return
         self.starting = False
