@@ -11,6 +11,12 @@ Usage::
     python bench/tui.py                      # cba, 5 fps, 100 initial demos, 400 frames
     python bench/tui.py --mode cd --fps 2 --frames 200
     python bench/tui.py --init-demos 300 --frames 700 --policy random-forest
+    python bench/tui.py --replay recordings/sample-cba.jsonl --speed 4    # the player instead
+
+With ``--replay`` it runs `cbatui.replay_app.ReplayApp` on a recording with its real frame timer
+and prints how late each frame came against the delay the player asked for (a retrain of the
+replayed learner runs on the player's own thread, so a slow one shows up here; the target is the
+same 30 ms).
 """
 
 from __future__ import annotations
@@ -68,6 +74,42 @@ async def _run(args) -> dict:
             "policy": policy if isinstance(policy, str) else type(policy).__name__}
 
 
+async def _run_replay(args) -> dict:
+    from cbatui.replay_app import ReplayApp
+    from wrappers.replay import Replay
+
+    app = ReplayApp(Replay(args.replay, render_mode="ansi"), speed=args.speed)
+    times, asked = [], []
+    step = app.step
+
+    def timed_step():
+        times.append(time.perf_counter())
+        shown = step()
+        asked.append(app.next_delay)
+        return shown
+
+    app.step = timed_step
+    async with app.run_test(size=(80, 24)) as pilot:
+        deadline = time.perf_counter() + args.frames / (app.record_fps * args.speed) * 3 + 30
+        while not app.finished and len(times) < args.frames and time.perf_counter() < deadline:
+            await pilot.pause(0.02)
+    late = (np.diff(times) - np.array(asked[:len(times) - 1])) * 1000.0
+    return {"frames": len(times), "late": late, "fps": app.record_fps}
+
+
+def main_replay(args) -> int:
+    r = asyncio.run(_run_replay(args))
+    late = r["late"]
+    worst = int(np.argmax(late)) + 1 if len(late) else 0
+    print(f"replay {args.replay} x{args.speed:g} (recorded at {r['fps']:g} fps) frames={r['frames']}")
+    if len(late):
+        print(f"lateness: p50={np.percentile(late, 50):.1f} ms p99={np.percentile(late, 99):.1f} ms "
+              f"max={late.max():.1f} ms (frame {worst})")
+        p99 = float(np.percentile(late, 99))
+        print(f"target p99 within 30 ms of the asked delay: {'met' if p99 <= 30.0 else 'NOT met'} (p99 {p99:.1f} ms)")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
@@ -80,7 +122,12 @@ def main(argv=None) -> int:
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10); 1 or 2 keeps a "
                         "retrain running most of the time")
+    p.add_argument("--replay", metavar="RECORDING", default=None,
+                   help="measure the replay player on this recording instead (--frames caps it)")
+    p.add_argument("--speed", type=float, default=1.0, help="the player's speed with --replay (default 1)")
     args = p.parse_args(argv)
+    if args.replay is not None:
+        return main_replay(args)
     r = _run_sync(args)
     nominal = 1000.0 / args.fps
     iv, busy = r["intervals"], r["busy"]

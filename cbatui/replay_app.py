@@ -55,6 +55,10 @@ keys and compared with the recorded one; a mismatch shows on the last line.
 """
 
 
+def _warm_up() -> None:
+    import cba.classifiers  # noqa: F401  (scikit-learn)
+
+
 class ReplayApp(RoadApp):
     """Show a `wrappers.replay.Replay` frame by frame.
 
@@ -156,6 +160,9 @@ class ReplayApp(RoadApp):
         self._check_size(self.size.width, self.size.height)
         self._show()
         if self._ticking:
+            # scikit-learn is imported at the first model fit; import it now, off the UI thread, or
+            # the first fit stalls the player for a second or two
+            self.run_worker(_warm_up, thread=True, exit_on_error=False)
             self._start_timer()
 
     @property
