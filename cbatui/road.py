@@ -56,7 +56,8 @@ SENSED_AHEAD_LEGEND = (("sensed: ", "road--ruler"), ("[==]", "road--car"),
 _THINGS = re.compile(r"\[@@>|\[\*\*>|\[=+\]|\[=+(?=\[@@>|\[\*\*>)|(?<=\[@@>|\[\*\*>)=*\]|<\d+(?:\.5)?")
 _ROW_STYLE = {0: "road--edge", 10: "road--edge", 1: "road--shoulder", 9: "road--shoulder", 2: "road--line",
               8: "road--line", 4: "road--divider", 6: "road--divider"}
-_LABEL = 2  # the lane label's columns
+#: The columns of a road line's lane label (the renderer's ``0`` .. ``4``, shown as `LANE_ROW_LABELS`).
+LABEL_COLUMNS = 2
 
 
 def _clip_edges(road: str, width: int) -> str:
@@ -83,17 +84,17 @@ def road_text(text: str, styles=None, legend=LEGEND) -> Text:
         return Style.parse(s) if isinstance(s, str) else s
 
     lines = text.split("\n")
-    width = max((len(line) for line in lines[:11]), default=0) - _LABEL
+    width = max((len(line) for line in lines[:11]), default=0) - LABEL_COLUMNS
     out = Text(no_wrap=True, overflow="crop")
     for r, line in enumerate(lines):
         if r:
             out.append("\n")
         if r == len(lines) - 1 and len(lines) >= 13:  # the renderer's legend: ours, in the road's styles
-            out.append(" " * _LABEL)
+            out.append(" " * LABEL_COLUMNS)
             for piece, name in legend:
                 out.append(piece, style(name))
             continue
-        label, road = line[:_LABEL], line[_LABEL:]
+        label, road = line[:LABEL_COLUMNS], line[LABEL_COLUMNS:]
         if r % 2 == 1 and r < 11:
             lane = r // 2
             if label in (f"{lane} ", str(lane)):

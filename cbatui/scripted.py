@@ -13,6 +13,7 @@ Example (inside ``async with app.run_test() as pilot``)::
 
 from __future__ import annotations
 
+from cbatui.road import LABEL_COLUMNS
 from wrappers import HIGHWAY_FEATURES
 from wrappers.teachers import as_driver, is_mistake
 
@@ -116,8 +117,6 @@ async def drive(app, pilot, keys: ScriptedKeys, frames: int, *, wait_retrains: b
 # -- a simulated person who reads the screen -----------------------------------------------------
 
 _AGENT_GLYPHS = ("[@@>", "[**>")
-_ORIGIN_COL = 14          # the agent's centre column on a line of the road (2 label columns + 12)
-_LABEL_COLS = 2           # the lane label's columns
 _UNITS_PER_COL = 0.5      # one column is 1.25 m, half a distance unit
 _RANGE = 25.0             # the state's distances are clipped to +-25 units
 
@@ -186,7 +185,7 @@ def read_road(text: str, features: str = "nearest"):
             if piece[-1] == "]":
                 centres.append(b - 2)
         ds = [(c - col) * _UNITS_PER_COL for c in centres]
-        marked = re.match(r"<(\d+(?:\.5)?)", line[_LABEL_COLS:])  # the sensed view: a car behind the view
+        marked = re.match(r"<(\d+(?:\.5)?)", line[LABEL_COLUMNS:])  # the sensed view: a car behind the view
         if marked:
             ds.append(-float(marked.group(1)))
         if traffic == lane and on_lane and "[**>" in lines[row] and not any(abs(x) <= 2.5 for x in ds):
