@@ -19,8 +19,9 @@ terminal app's ``cba/PaperHighway-v0``).
 
 A recording is data: nothing in it is imported or called by name. The header's env must be an id
 already registered (no ``module:Env`` form, which would make gymnasium import the module), with
-plain JSON keyword arguments and no string that reads as a dotted Python path (some envs import
-what such a string names, e.g. highway-env's ``other_vehicles_type``); its learner's policy comes
+plain JSON keyword arguments with no "." or ":" in a string or key outside a number (some envs
+import what such a string names, e.g. highway-env's ``other_vehicles_type``, whatever comes before
+its last "."); the file's ``render_mode`` is dropped (the caller chooses); its learner's policy comes
 from the table in `cba.saved`; ``learner_state`` is an inline object, never a path. Every field a
 replay uses is checked, and a bad one is a `wrappers.recording.RecordingError` (a ValueError) that
 names the file and the line.
@@ -200,6 +201,7 @@ class Replay:
             if env_spec.get("id") is None:
                 raise RecordingError(f"{at}: the header names no env (env.id); pass make_env=")
             kwargs = dict(env_spec.get("kwargs") or {})
+            kwargs.pop("render_mode", None)  # how to show the env is the caller's choice, never the file's
             kwargs.update(env_overrides)
             if render_mode == "auto":  # what a terminal shows: ansi where the env has it, else rgb_array
                 from wrappers.envs import view_mode
@@ -434,19 +436,27 @@ def _int(v) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 
 
-# a string such as "highway_env.vehicle.behavior.IDMVehicle": some envs import what it names
-_DOTTED_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)+$")
+# a string such as "highway_env.vehicle.behavior.IDMVehicle": some envs import what it names. What an env
+# imports is whatever comes before its last "." (highway-env: ``path.rsplit(".", 1)``), spaces and
+# dashes included, so any "." or ":" is refused, in keys too, except in a number ("0.5", "1e-3")
+_NUMBER = re.compile(r"^\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*$")
+
+
+def _names_code(text: str) -> bool:
+    return ("." in text or ":" in text) and not _NUMBER.match(text)
 
 
 def _no_code_names(value, where, depth=0):
     if depth > 20:
         raise RecordingError(f"{where}: nested too deeply")
     if isinstance(value, str):
-        if _DOTTED_PATH.match(value) or ":" in value and _DOTTED_PATH.match(value.replace(":", ".")):
-            raise RecordingError(f"{where}: {value!r} reads as a Python path; a recording's env settings may not "
-                                 f"name code (some envs import it)")
+        if _names_code(value):
+            raise RecordingError(f"{where}: {value!r} could name Python code (a '.' or ':' outside a number); a "
+                                 f"recording's env settings may not (some envs import what a string names)")
     elif isinstance(value, dict):
         for k, v in value.items():
+            if not isinstance(k, str) or _names_code(k):
+                raise RecordingError(f"{where}: key {k!r} must be a string without '.' or ':'")
             _no_code_names(v, f"{where}.{k}", depth + 1)
     elif isinstance(value, list):
         for i, v in enumerate(value):
@@ -498,12 +508,18 @@ def check_env_id(env_id, where="env id", *, hint="register it first") -> str:
 
 
 def check_env_kwargs(kwargs, where="env kwargs") -> dict:
-    """``kwargs`` (None: ``{}``) when they are plain JSON keyword arguments that name no code (no string
-    that reads as a dotted Python path), else a `wrappers.recording.RecordingError`.
+    """``kwargs`` (None: ``{}``) when they are plain JSON keyword arguments that name no code, else a
+    `wrappers.recording.RecordingError`. Some envs import what a string names (highway-env imports
+    whatever comes before a string's last "."), so no string or key may hold a "." or ":" except in
+    a number.
 
     Example:
-        >>> check_env_kwargs({"is_slippery": False})
-        {'is_slippery': False}
+        >>> check_env_kwargs({"is_slippery": False, "scale": "0.5"})
+        {'is_slippery': False, 'scale': '0.5'}
+        >>> check_env_kwargs({"config": {"other_vehicles_type": "this.x "}})
+        Traceback (most recent call last):
+        ...
+        wrappers.recording.RecordingError: env kwargs.config.other_vehicles_type: 'this.x ' could name Python code (a '.' or ':' outside a number); a recording's env settings may not (some envs import what a string names)
     """
     if kwargs is None:
         return {}

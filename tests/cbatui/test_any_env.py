@@ -378,7 +378,7 @@ async def test_an_env_without_action_names_is_taught_with_digits(tmp_path):
                                             "float32); teaching by keyboard needs a Discrete one"),
     (["--env", "cba-test/HumanOnly-v0"], "cannot render to ansi or rgb_array (its render modes: human)"),
     (["--env", FROZEN, "--env-kwargs", '{"nope": 1}'], "--env FrozenLake-v1: cannot be made: TypeError"),
-    (["--env", FROZEN, "--env-kwargs", '{"map_name": "os.path.join"}'], "reads as a Python path"),
+    (["--env", FROZEN, "--env-kwargs", '{"map_name": "os.path.join"}'], "could name Python code"),
     (["--env", FROZEN, "--env-kwargs", '{"render_mode": "human"}'], "render_mode is the app's to choose"),
     (["--env", CARTPOLE, "--keys", "q=0"], "--keys: q is the app's key (quit)"),
     (["--env", CARTPOLE, "--keys", "left=2"], "--keys: action 2 is not an action of this env (it has 0..1)"),

@@ -81,8 +81,55 @@ def test_env_checks_shared_by_teach_and_replay():
     with pytest.raises(RecordingError, match="names a module to import"):
         check_env_id("os:Env-v0")
     assert check_env_kwargs(None) == {}
-    with pytest.raises(RecordingError, match="reads as a Python path"):
+    with pytest.raises(RecordingError, match="could name Python code"):
         check_env_kwargs({"deep": [{"x": "highway_env.vehicle.behavior.IDMVehicle"}]})
+    # highway-env imports whatever precedes a string's last ".", so every such shape is refused
+    for text in ("this.x ", " this.x", "this .x", "this.x.", "1mod.X", "evil-mod.X", "this.x\t", "os:getcwd"):
+        with pytest.raises(RecordingError, match="could name Python code"):
+            check_env_kwargs({"config": {"other_vehicles_type": text}})
+    with pytest.raises(RecordingError, match="key 'a.b' must be a string"):
+        check_env_kwargs({"a.b": 1})
+    assert check_env_kwargs({"x": "0.5", "y": "-1e-3", "z": "plain words"}) == {"x": "0.5", "y": "-1e-3",
+                                                                            "z": "plain words"}
+
+
+def test_a_recorded_env_setting_never_imports_a_module(tmp_path, monkeypatch):
+    """A header naming a module in highway-env's vehicle type is refused before anything is imported."""
+    import json
+    import sys
+
+    from wrappers.replay import check_recording
+
+    (tmp_path / "cba_probe_module.py").write_text("IMPORTED = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    path = tmp_path / "hostile.jsonl"
+    header = {"type": "header", "schema": 1, "env": {"id": "highway-fast-v0", "kwargs": {
+        "config": {"other_vehicles_type": "cba_probe_module.x "}}}}  # the space got past a pattern once
+    path.write_text(json.dumps(header) + "\n")
+    with pytest.raises(RecordingError, match="could name Python code"):
+        check_recording(path)
+    assert "cba_probe_module" not in sys.modules
+
+
+def test_a_replay_takes_no_render_mode_from_the_file(tmp_path):
+    """The file's env kwargs may not choose how the replay shows the env (a window, say)."""
+    import json
+
+    from wrappers import ConfidenceBasedAutonomy
+    from wrappers.replay import Replay
+
+    path = tmp_path / "frozen.jsonl"
+    w = ConfidenceBasedAutonomy(gym.make("FrozenLake-v1"), None, record=path)
+    w.reset(seed=0)
+    w.step(0)
+    w.close()
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["env"]["kwargs"] = {"render_mode": "human"}
+    path.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    replay = Replay(path)
+    assert replay.wrapper.unwrapped.render_mode is None
+    replay.wrapper.close()
 
 
 def test_a_replay_chooses_the_view_of_its_env(tmp_path):
