@@ -33,11 +33,11 @@ Example:
     >>> for _ in range(12):
     ...     _ = env.step()
     >>> env.close()
-    >>> data = recording_demonstrations(path)
-    >>> data.states.shape, data.sources[0]
-    ((12, 4), 'requested')
-    >>> [len(e.actions) for e in recording_episodes(path)]
-    [12]
+    >>> data = recording_demonstrations(path)         # asked 10 times; its first model drove steps 11-12
+    >>> data.states.shape, sorted(set(data.sources))
+    ((10, 4), ['requested'])
+    >>> [len(e.actions) for e in recording_episodes(path)], recording_episodes(path)[0].infos["label"]
+    ([12], [-1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1, -1, -1])
 """
 
 from __future__ import annotations

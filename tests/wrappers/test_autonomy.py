@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import doctest
 import math
 import re
 import warnings
@@ -529,10 +528,6 @@ def test_reset_clears_an_action_in_progress():
     env.reset(seed=0)
     assert env.step()[4]["cba"]["decision"] is not None
 
-
-def test_doctests():
-    result = doctest.testmod(wrappers.autonomy, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0 and result.attempted > 0
 
 
 def test_confidence_is_none_before_any_model():

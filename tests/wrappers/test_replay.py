@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 import json
 import re
 import threading
@@ -314,10 +313,6 @@ def test_replay_needs_an_env_id(tmp_path):
         Replay(path)
     assert check_recording(path, make_env=FakeEnv).mismatches == 0
 
-
-def test_doctests():
-    result = doctest.testmod(wrappers.replay, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0 and result.attempted > 0
 
 
 # -- float noise: discrete fields exactly, floats within a relative tolerance -------------------

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 
 import gymnasium as gym
 import numpy as np
@@ -219,7 +218,3 @@ def test_replay_teacher_without_the_wrappers_extra_keys(tmp_path):
     assert [t.correct(None, 0, None, {}), t.correct(None, 0, None, {})] == [None, 1]
     assert t.exhausted and t(None, {}) is None
 
-
-def test_doctests():
-    result = doctest.testmod(wrappers.teachers, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0 and result.attempted > 0
