@@ -111,7 +111,9 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
     version that made the file. Fit a learner with ``CBALearner(...).fit(d.states, d.actions)``.
 
     Raises:
-        RecordingError: not a readable recording, or a frame whose fields cannot be used.
+        RecordingError: not a readable recording, a frame whose fields cannot be used (an unknown
+            ``counted_as``, a label not among the header's ``learner.actions``), or a ``withdraw``
+            whose count the records before it do not leave.
     """
     rec = read_recording(path)
     states, actions, sources = [], [], []
@@ -127,6 +129,12 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
                 sources.append(source)
         except ValueError as e:
             raise RecordingError(f"{rec.path}:1: {e}") from None
+    learner = rec.header.get("learner")
+    allowed = learner.get("actions") if isinstance(learner, dict) else None
+    allowed = set(allowed) if isinstance(allowed, list) and all(_is_label(a) for a in allowed) and allowed else None
+    if allowed is not None and any(a not in allowed for a in actions):
+        raise RecordingError(f"{rec.path}:1: learner_state labels an action not among learner.actions "
+                             f"{sorted(allowed)}")
     last_autonomous = None     # s_c: the state of the last autonomous decision
     running_autonomous = False  # the action that ran last was the agent's own
     for r, line in zip(rec.records, rec.lines):
@@ -137,12 +145,19 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
         if kind == "withdraw":  # the teacher took the last demonstration back
             if not states:
                 raise RecordingError(f"{rec.path}:{line}: withdraw with no demonstration to take back")
+            n = r.get("demonstrations")
+            if n != len(states) - 1 or isinstance(n, bool):  # the count it leaves, as the replay checks
+                raise RecordingError(f"{rec.path}:{line}: withdraw leaves {n!r} demonstrations; the records "
+                                     f"before it leave {len(states) - 1}")
             states.pop(), actions.pop(), sources.pop()
             continue
         if kind != "frame":
             continue
         at = f"{rec.path}:{line}"
         state, counted, d = r.get("state"), r.get("counted_as"), r.get("decision")
+        if counted not in _COUNTED_AS:
+            raise RecordingError(f"{at}: counted_as must be one of {', '.join(map(str, _COUNTED_AS))}, "
+                                 f"got {counted!r}")
         if counted in ("initial", "requested", "teacher", "corrective"):
             label = r.get("action") if counted == "initial" else r.get("key")
             target = state
@@ -154,6 +169,9 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
                 target = last_autonomous if key_first or not _autonomous(d) else state
             if not _is_label(label) or not _is_state(target):
                 raise RecordingError(f"{at}: a {counted} frame without a usable state and action")
+            if allowed is not None and label not in allowed:
+                raise RecordingError(f"{at}: a {counted} frame labelled {label!r}, which is not one of the "
+                                     f"recording's actions {sorted(allowed)} (header learner.actions)")
             states.append(list(target))
             actions.append(int(label))
             sources.append(counted)
@@ -170,6 +188,10 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
         raise RecordingError(f"{rec.path}: the demonstrations' states differ in length")
     return RecordedDemonstrations(np.asarray(states, dtype=float).reshape(len(states), n),
                                   np.asarray(actions, dtype=np.int64), tuple(sources))
+
+
+#: A frame's ``counted_as`` (`wrappers.ConfidenceBasedAutonomy`'s ``info["cba"]["counted_as"]``).
+_COUNTED_AS = ("initial", "requested", "teacher", "corrective", "ignored", "waiting", None)
 
 
 def _autonomous(d) -> bool:

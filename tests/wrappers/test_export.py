@@ -227,3 +227,43 @@ def test_recordings_of_the_same_env_id_with_other_settings_are_refused(tmp_path,
         env.close()
     with pytest.raises(ValueError, match="one dataset holds one env with one configuration"):
         export_minari([tmp_path / "a.jsonl", tmp_path / "b.jsonl"], "cba/mixed-v0", to=datasets)
+
+
+def _edited(src, dst, edit):
+    """``src``'s records, each passed through ``edit(record) -> record or a list of records``."""
+    out = []
+    for raw in Path(src).read_text().splitlines():
+        got = edit(json.loads(raw))
+        out.extend(got if isinstance(got, list) else [got])
+    Path(dst).write_text("".join(json.dumps(r) + "\n" for r in out))
+    return dst
+
+
+def test_hand_edited_frames_are_refused_not_dropped(tmp_path):
+    """What the replay refuses, the arrays refuse too, naming the line: a label the env does not have,
+    an unknown counted_as, a withdraw whose count does not follow."""
+    session(tmp_path / "r.jsonl", "cba", seed=1, steps=120)
+    first = {}
+
+    def relabel(rec):
+        if rec.get("counted_as") == "requested" and not first:
+            first["done"] = True
+            rec["key"] = 7
+        return rec
+
+    bad = _edited(tmp_path / "r.jsonl", tmp_path / "label.jsonl", relabel)
+    with pytest.raises(RecordingError, match=r"label\.jsonl:\d+: a requested frame labelled 7, which is not one of "
+                                             r"the recording's actions \[0, 1\]"):
+        recording_demonstrations(bad)
+    bogus = _edited(tmp_path / "r.jsonl", tmp_path / "bogus.jsonl",
+                    lambda r: {**r, "counted_as": "bogus"} if r.get("counted_as") == "requested" else r)
+    with pytest.raises(RecordingError, match="counted_as must be one of .*got 'bogus'"):
+        recording_demonstrations(bogus)
+
+    def withdraw(rec):
+        if rec.get("type") == "frame" and rec.get("frame") == 18:
+            return [{"type": "withdraw", "frame": 18, "demonstrations": 5000}, rec]
+        return rec
+
+    with pytest.raises(RecordingError, match="withdraw leaves 5000 demonstrations; the records before it leave"):
+        recording_demonstrations(_edited(tmp_path / "r.jsonl", tmp_path / "withdraw.jsonl", withdraw))
