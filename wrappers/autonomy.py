@@ -414,6 +414,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._info = {}
         self._action_complete = True
         self._broken = None
+        self._error_step = None     # the Algorithm 2 step whose env.step raised (for a replay)
         self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
 
     # -- validation ---------------------------------------------------------------------------
@@ -506,6 +507,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 ``terminated`` or ``truncated`` until the next `reset`.
             OSError: the recording could not be written (the env stepped; the frame is lost and the
                 recording holds every frame before it).
+            Exception: what the env's own ``step`` raised, after the frame is recorded with it
+                (``info["error"]``); the wrapper then refuses to step until `reset`.
         """
         if self._state is None:
             raise ResetNeeded("ConfidenceBasedAutonomy: call reset() before step()")
@@ -521,9 +524,14 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         step = self.loop.step(s, action, action_complete=self._action_complete, ask=self._ask_now, checked=True)
         if step.action is None:  # waiting for an answer: the env is not stepped
             return self._wait(s, obs, last_info, step, model_before)
+        self._error_step = None
         try:
             obs2, reward, terminated, truncated, info2 = self.env.step(step.action)
         except Exception as e:
+            # the env's state is unknown now: no step on the old observation until a reset (a replay
+            # expects the same error at this frame)
+            self._broken = f"the env raised {type(e).__name__} in step(); reset() the env"
+            self._error_step = step
             self._write_frame(s, step, model_before, {"error": f"{type(e).__name__}: {e}"}, None, None, None)
             raise
         ended = "terminated" if terminated else ("truncated" if truncated else None)

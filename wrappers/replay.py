@@ -301,7 +301,8 @@ class Replay:
                         step = self._frame(index, rec, episode)
                     except (ValueError, TypeError) as e:
                         raise RecordingError(f"{at}: frame {index}: {e}") from None
-                self._recorded_over = rec.get("terminated") is True or rec.get("truncated") is True
+                self._recorded_over = rec.get("terminated") is True or rec.get("truncated") is True or (
+                    isinstance(rec.get("info"), dict) and rec["info"].get("error") is not None)  # the env raised
                 index += 1
                 self.frames_replayed = index
                 self.last_frame = rec
@@ -351,10 +352,18 @@ class Replay:
         state = w.last_state.tolist() if w.last_state is not None else None
         self._teacher.key = key if key_from == "teacher" else None
         refused = False
+        recorded_error = rec["info"].get("error") if isinstance(rec.get("info"), dict) else None
+        error = None
         try:
             obs, reward, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
         except ObservationRefused as e:  # as live, where the frame was recorded before the error
             (obs, reward, terminated, truncated, info), refused = e.result, True
+        except Exception as e:  # noqa: BLE001 - the env's own step raised: the recording may say so too
+            if w._error_step is None:
+                raise
+            error = f"{type(e).__name__}: {e}"
+            obs, reward, terminated, truncated = obs_before, 0.0, False, False
+            info, refused = {"error": error, "cba": w._cba_info(w._error_step)}, True
         finally:
             self._teacher.key = None
         self._over = bool(terminated or truncated or refused)  # only a reset can follow
@@ -362,6 +371,9 @@ class Replay:
         replayed = None if d is None else _as_json(d.to_dict())
         drift = 0.0
         reason, drift = _compare_decision(replayed, recorded)
+        if reason is None and error != recorded_error:
+            reason = (f"the env raised {error}; the recording says {recorded_error or 'it did not'}" if error else
+                      f"the recording says the env raised {recorded_error}; the replay's env did not")
         if reason is None and rec.get("state") is not None:
             r, dr = _compare_floats(state, rec["state"])
             reason, drift = (f"state {state} != recorded {rec['state']}" if r else None), max(drift, dr)

@@ -479,6 +479,41 @@ def test_nan_in_an_observation(tmp_path):
     env.step()
 
 
+def _raising_env(at=3):
+    """An env whose ``at``-th step raises, once."""
+    def step(e, a):
+        if len(e.executed) == at:
+            raise RuntimeError("the simulator blew up")
+        return e.obs(), 1.0, False, False, {}
+
+    return FakeEnv(step_fn=step)
+
+
+def test_an_env_that_raises_in_step_needs_a_reset_and_the_recording_replays(tmp_path):
+    """The env's error is raised as it is; the wrapper does not step on the old observation after it,
+    and the replay meets the same error at the same frame and goes on from the reset."""
+    path = tmp_path / "r.jsonl"
+    env = make("cba", lambda obs, info: 1, env=_raising_env(), record=path)
+    env.reset(seed=0)
+    env.step()
+    env.step()
+    with pytest.raises(RuntimeError, match="the simulator blew up"):
+        env.step()
+    with pytest.raises(ValueError, match=r"the env raised RuntimeError in step\(\); reset\(\) the env"):
+        env.step()
+    env.reset(seed=1)
+    for _ in range(4):
+        env.step()
+    env.close()
+    frames = read_recording(path).frames
+    assert len(frames) == 7 and frames[2]["info"] == {"error": "RuntimeError: the simulator blew up"}
+    result = check_recording(path, make_env=_raising_env)
+    assert (result.frames_checked, result.mismatches, result.stopped) == (7, 0, None)
+    # an env that does not raise there is a mismatch at that frame, not a crash of the replay
+    other = check_recording(path, make_env=FakeEnv)
+    assert other.mismatches >= 1 and other.first_mismatch == 2 and other.stopped is None
+
+
 def test_nan_at_reset():
     env = make("cba", env=FakeEnv(reset_fn=lambda e: (np.array([0.0, np.inf]), {})))
     with pytest.raises(ValueError, match=r"reset\(\) contains NaN or inf"):
