@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import json
 import math
 import numbers
 from pathlib import Path
@@ -40,10 +41,10 @@ from cba import Algorithm2, CBALearner, CBAMixin
 from cba.algorithm2 import STEP_SOURCES
 from cba.records import MAX_ABS_STATE
 from cba.saved import policy_to_json
-from wrappers.recording import RecordingWriter, check_writable
+from wrappers.recording import RecordingWriter, check_writable, jsonable
 
 __all__ = ["ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "discrete_columns",
-           "observation_flattener"]
+           "observation_flattener", "RESERVED_HEADER_FIELDS"]
 
 _SCALARS = (bool, int, float, str, np.bool_, np.integer, np.floating)
 
@@ -80,6 +81,27 @@ def _check_learner(learner, options, actions, n_features):
     if n is not None and n != n_features:
         raise ValueError(f"ConfidenceBasedAutonomy: the learner takes states of length {n}, the env's flat "
                          f"observation has {n_features}")
+
+
+#: Header fields the wrapper or the recording writer writes, which ``record_header`` may not set.
+RESERVED_HEADER_FIELDS = ("type", "schema", "created", "versions", "seed", "mode", "learner", "env",
+                          "initial_demos", "idle_action", "learner_state")
+
+
+def _check_record_header(header) -> None:
+    if not isinstance(header, dict):
+        raise TypeError(f"record_header must be a dict, got {type(header).__name__}")
+    for k, v in header.items():
+        if not isinstance(k, str):
+            raise TypeError(f"record_header keys must be strings, got {k!r}")
+        if k in RESERVED_HEADER_FIELDS:
+            raise ValueError(f"record_header[{k!r}]: the wrapper writes this field itself (reserved: "
+                             f"{', '.join(RESERVED_HEADER_FIELDS)})")
+        try:
+            json.dumps(jsonable(v))
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"record_header[{k!r}] must be a JSON value (numbers, strings, lists, dicts): "
+                            f"{e}") from None
 
 
 def _check_teacher(teacher):
@@ -307,7 +329,9 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         learner: a `cba.CBALearner` to use (its ``actions`` must be the space's, its
             ``n_features`` the flat observation's or None); None: one is made from ``**learner_options``.
         record: a path for a new recording (must not exist yet), or None.
-        record_header: extra header fields (e.g. ``{"fps": 5}``, ``{"made_by": "my-script"}``).
+        record_header: extra header fields (e.g. ``{"fps": 5}``, ``{"made_by": "my-script"}``): string
+            keys, JSON values, none of `RESERVED_HEADER_FIELDS` (the wrapper and the writer write
+            those, and a replay relies on them).
         initial_demos: how many non-interactive demonstrations to take first (the paper's
             non-interactive start); 0 starts interactively.
         idle_action: the demonstration when the teacher answers None during the initial phase
@@ -353,8 +377,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         _check_teacher(teacher)
         if isinstance(initial_demos, bool) or not isinstance(initial_demos, numbers.Integral) or initial_demos < 0:
             raise ValueError(f"initial_demos must be an integer >= 0, got {initial_demos!r}")
-        if record_header is not None and not isinstance(record_header, dict):
-            raise TypeError(f"record_header must be a dict, got {type(record_header).__name__}")
+        if record_header is not None:
+            _check_record_header(record_header)
         actions = list(range(int(space.start), int(space.start) + int(space.n)))
         n_features = flatdim(env.observation_space)
         if n_features == 0:

@@ -54,7 +54,7 @@ from cba import CBAMixin, METHODS
 from wrappers.recording import RecordingError, RecordingWriter, jsonable, read_recording
 from cba.saved import check_model_info, version_differences
 
-from .autonomy import ConfidenceBasedAutonomy, ObservationRefused
+from .autonomy import RESERVED_HEADER_FIELDS, ConfidenceBasedAutonomy, ObservationRefused
 
 __all__ = ["Replay", "ReplayStep", "ReplayResult", "ReplayMismatch", "check_recording", "replay_to_end", "resume",
            "check_env_id", "check_env_kwargs", "ENV_PACKAGES"]
@@ -223,7 +223,7 @@ class Replay:
         try:
             self.wrapper = ConfidenceBasedAutonomy(
                 env, self._teacher, initial_demos=fields["initial_demos"], idle_action=fields["idle_action"],
-                record_header={k: v for k, v in h.items() if k not in ("type", "schema")}, **config)
+                record_header={k: v for k, v in h.items() if k not in RESERVED_HEADER_FIELDS}, **config)
         except (ValueError, TypeError) as e:
             env.close()
             raise RecordingError(f"{at}: {e}") from None

@@ -514,6 +514,27 @@ def test_an_env_that_raises_in_step_needs_a_reset_and_the_recording_replays(tmp_
     assert other.mismatches >= 1 and other.first_mismatch == 2 and other.stopped is None
 
 
+def test_record_header_may_not_set_what_the_wrapper_writes_and_must_be_json(tmp_path):
+    """The wrapper writes the fields a replay relies on; a record_header cannot replace them (a file
+    its own replay would refuse, or fake versions), and a value that is not JSON is refused at once."""
+    for key, value in (("learner_state", "/etc/passwd"), ("versions", {"numpy": 5}), ("seed", 3), ("env", {})):
+        with pytest.raises(ValueError, match=rf"record_header\['{key}'\]: the wrapper writes this field itself"):
+            make("cba", record=tmp_path / "r.jsonl", record_header={key: value})
+    with pytest.raises(TypeError, match=r"record_header\['note'\] must be a JSON value"):
+        make("cba", record=tmp_path / "r.jsonl", record_header={"note": print})
+    with pytest.raises(TypeError, match="record_header keys must be strings"):
+        make("cba", record_header={1: "x"})
+    assert not (tmp_path / "r.jsonl").exists()  # nothing written by a refused wrapper
+    env = make("cba", lambda obs, info: 1, record=tmp_path / "ok.jsonl",
+               record_header={"made_by": "a test", "fps": np.float32(5.0), "notes": [1, "two"]})
+    env.reset(seed=0)
+    env.step()
+    env.close()
+    header = read_recording(tmp_path / "ok.jsonl").header
+    assert (header["made_by"], header["fps"], header["notes"]) == ("a test", 5.0, [1, "two"])
+    assert check_recording(tmp_path / "ok.jsonl", make_env=FakeEnv).mismatches == 0
+
+
 def test_nan_at_reset():
     env = make("cba", env=FakeEnv(reset_fn=lambda e: (np.array([0.0, np.inf]), {})))
     with pytest.raises(ValueError, match=r"reset\(\) contains NaN or inf"):
