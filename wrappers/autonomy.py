@@ -404,6 +404,13 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 raise FileExistsError(f"{path} already exists; choose another path or resume it "
                                       f"(wrappers.replay.resume)")
             check_writable(path)  # a read-only folder or a full disk is found now, not at the first frame
+            outer = getattr(env.spec, "additional_wrappers", ()) if env.spec is not None else ()
+            if outer:
+                import warnings
+
+                warnings.warn(f"ConfidenceBasedAutonomy: the recording names the env {env.spec.id!r} but not the "
+                              f"wrappers around it ({', '.join(w.name for w in outer)}): a replay makes the bare env "
+                              f"unless it is given make_env=", UserWarning, stacklevel=2)
         # env.spec.make() rebuilds the wrapper (check_env does): with the same teacher and options,
         # but never writing to the same recording
         gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, teacher=teacher, record=None,

@@ -535,6 +535,19 @@ def test_record_header_may_not_set_what_the_wrapper_writes_and_must_be_json(tmp_
     assert check_recording(tmp_path / "ok.jsonl", make_env=FakeEnv).mismatches == 0
 
 
+def test_recording_a_wrapped_env_warns_that_the_replay_needs_make_env(tmp_path):
+    """The header names the env by its id; wrappers added after gym.make are not in it."""
+    base = gym.make("CartPole-v1")
+    wrapped = gym.wrappers.TransformObservation(base, lambda o: o * 2, base.observation_space)
+    with pytest.warns(UserWarning, match=r"names the env 'CartPole-v1' but not the wrappers around it "
+                                         r"\(TransformObservation\).*make_env="):
+        ConfidenceBasedAutonomy(wrapped, None, record=tmp_path / "w.jsonl")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ConfidenceBasedAutonomy(gym.wrappers.TimeLimit(gym.make("CartPole-v1"), 50), None, record=tmp_path / "t.jsonl")
+        ConfidenceBasedAutonomy(wrapped, None)  # nothing recorded: nothing to say
+
+
 def test_nan_at_reset():
     env = make("cba", env=FakeEnv(reset_fn=lambda e: (np.array([0.0, np.inf]), {})))
     with pytest.raises(ValueError, match=r"reset\(\) contains NaN or inf"):
