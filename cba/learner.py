@@ -218,9 +218,13 @@ class CBAMixin:
 
     def _check_state(self, state) -> np.ndarray:
         try:
-            s = np.asarray(state, dtype=float)
+            s = np.asarray(state)
+            if s.dtype.kind not in "biuf" and not (s.dtype.kind == "O" and all(
+                    isinstance(x, numbers.Real) for x in s.reshape(-1).tolist())):  # None, "1", complex
+                raise TypeError
+            s = s.astype(float, copy=False)
         except (TypeError, ValueError):
-            raise ValueError(f"state must be a sequence of numbers, got {state!r}") from None
+            raise ValueError(f"state must be a sequence of real numbers, got {state!r}") from None
         if s.ndim != 1 or s.size == 0:
             raise ValueError(f"state must be a flat vector, got shape {s.shape}")
         n = self._options.n_features

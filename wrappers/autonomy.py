@@ -141,12 +141,20 @@ def observation_flattener(space, *, owner="ConfidenceBasedAutonomy"):
     """
     _check_observation_space(space, space, owner)
     if isinstance(space, spaces.Box):
-        return lambda obs: np.asarray(obs, dtype=np.float64).reshape(-1)
+        def box(obs):
+            a = np.asarray(obs)
+            if a.dtype.kind not in "biuf":  # None, strings, complex numbers: not what the space holds
+                raise ValueError(f"{owner}: observation {obs!r} is not an array of real numbers for {space}")
+            return a.astype(np.float64).reshape(-1)
+
+        return box
     if isinstance(space, spaces.Discrete):
         n, start = int(space.n), int(space.start)
 
         def one_hot(obs):
             v = np.zeros(n)
+            if isinstance(obs, (bool, np.bool_)):  # True is not square 1
+                raise ValueError(f"{owner}: observation {obs!r} is not in {space}")
             try:
                 i = int(obs) - start
             except (TypeError, ValueError, OverflowError):  # None, "1", inf
@@ -510,7 +518,15 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def reset(self, *, seed=None, options=None):
         """Reset the env, clear the per-episode state and write a ``reset`` record (and, the first
-        time, the recording's header with this ``seed``)."""
+        time, the recording's header with this ``seed``).
+
+        Raises:
+            ValueError: ``seed`` is not None or an integer >= 0 (what gymnasium and a replay accept),
+                or the observation is refused.
+        """
+        if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral)
+                                 or seed < 0):
+            raise ValueError(f"reset() seed must be None or an integer >= 0, got {seed!r}")
         obs, info = self.env.reset(seed=seed, options=options)
         s = self._flatten_checked(obs, "reset()")
         self._obs, self._state, self._info = obs, s, info
@@ -711,7 +727,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             >>> env.act(0) == FrozenLakeExpert()(0)   # square 0, not the flat one-hot state
             True
         """
-        return self.learner.act(self._flat(obs))
+        return self.learner.act(self._flatten_checked(obs, "act()"))
 
     def withdraw(self):
         """Take the last demonstration back out of the training set (the teacher pressed a wrong

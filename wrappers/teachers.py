@@ -266,8 +266,9 @@ class FrozenLakeExpert:
             raise ValueError(f"FrozenLakeExpert: desc must be rows of 'S', 'F', 'H', 'G', got {desc!r}") from None
         if not rows or len({len(r) for r in rows}) != 1 or not rows[0] or set("".join(rows)) - set("SFHG") \
                 or "G" not in "".join(rows):
+            hint = (f" (a map's name: use gymnasium's MAPS[{desc!r}])" if isinstance(desc, str) else "")
             raise ValueError(f"FrozenLakeExpert: desc must be equal-length rows of 'S', 'F', 'H', 'G' with a goal, "
-                             f"got {rows!r}")
+                             f"got {rows!r}{hint}")
         self.desc = tuple(rows)
         nrow, ncol = len(rows), len(rows[0])
         dist = np.full((nrow, ncol), np.inf)
@@ -297,8 +298,11 @@ class FrozenLakeExpert:
         """The action of each state (row-major tile index, the env's observation)."""
 
     def __call__(self, obs, info=None) -> int:
-        s = int(obs)
-        if not 0 <= s < len(self.policy):
+        try:
+            s = int(obs)
+        except (TypeError, ValueError, OverflowError):
+            s = -1
+        if isinstance(obs, (bool, np.bool_)) or s != obs or not 0 <= s < len(self.policy):  # 3.5 is no tile
             raise ValueError(f"FrozenLakeExpert: state {obs!r} is not a tile of the {len(self.desc)}x"
                              f"{len(self.desc[0])} map")
         return self.policy[s]

@@ -442,8 +442,11 @@ def test_autonomy_must_be_in_zero_one(bad):
     ([0.0], "state has length 1, expected 2"),
     ([[0.0, 1.0]], "flat vector"),
     ([], "flat vector"),
-    (["a", "b"], "sequence of numbers"),
-    (None, "flat vector"),
+    (["a", "b"], "sequence of real numbers"),
+    (None, "sequence of real numbers"),
+    ([None, 0.0], "sequence of real numbers"),
+    (np.array([None, 0.0], dtype=object), "sequence of real numbers"),
+    ([1 + 2j, 0.0], "sequence of real numbers"),
 ])
 @pytest.mark.parametrize("call", ["decide", "demonstrate", "act"])
 def test_bad_states(state, message, call):

@@ -548,6 +548,38 @@ def test_recording_a_wrapped_env_warns_that_the_replay_needs_make_env(tmp_path):
         ConfidenceBasedAutonomy(wrapped, None)  # nothing recorded: nothing to say
 
 
+def test_observations_that_are_not_numbers_are_refused_by_name():
+    """act() and the teachers refuse what is not an observation of the space, instead of numpy's
+    words or a silent guess (True as square 1, 3.5 as square 3, a complex number's real part)."""
+    from wrappers.teachers import FrozenLakeExpert
+
+    env = make("cba", lambda obs, info: 1)
+    env.reset(seed=0)
+    for _ in range(12):
+        env.step()
+    for bad in ("abc", None, [1 + 2j, 0.0], [None, 0.0]):
+        with pytest.raises(ValueError, match=r"act\(\) does not fit Box.*not an array of real numbers"):
+            env.act(bad)
+    with pytest.raises(ValueError, match=r"act\(\) has 4 values, expected 2"):
+        env.act(np.zeros((2, 2)))
+    lake = ConfidenceBasedAutonomy(gym.make("FrozenLake-v1"), ScriptedTeacher(FrozenLakeExpert()), seed=0)
+    lake.reset(seed=0)
+    for _ in range(12):
+        if lake.step()[2]:
+            lake.reset(seed=0)
+    with pytest.raises(ValueError, match=r"observation True is not in Discrete\(16\)"):
+        lake.act(True)
+    for bad in (3.5, True, "3", None):
+        with pytest.raises(ValueError, match="is not a tile of the 4x4 map"):
+            FrozenLakeExpert()(bad)
+    assert FrozenLakeExpert()(np.int64(14)) == FrozenLakeExpert()(14)
+    with pytest.raises(ValueError, match=r"a map's name: use gymnasium's MAPS\['8x8'\]"):
+        FrozenLakeExpert("8x8")
+    for seed in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="reset\\(\\) seed must be None or an integer >= 0"):
+            env.reset(seed=seed)
+
+
 def test_nan_at_reset():
     env = make("cba", env=FakeEnv(reset_fn=lambda e: (np.array([0.0, np.inf]), {})))
     with pytest.raises(ValueError, match=r"reset\(\) contains NaN or inf"):
