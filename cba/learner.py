@@ -442,12 +442,15 @@ class CBAMixin:
         if len(sources) != len(y):
             raise ValueError(f"fit() needs one source per state, got {len(sources)} for {len(y)} states")
         new, n_features = [], self._options.n_features
-        for row, a, src in zip(X, y, sources):
-            s = self._check_state(row)
-            if n_features is not None and s.size != n_features:
-                raise ValueError(f"state has length {s.size}, expected {n_features}")
-            n_features = s.size
-            new.append(Demonstration(tuple(s.tolist()), self._check_action(a), src, self._t))
+        for i, (row, a, src) in enumerate(zip(X, y, sources)):
+            try:
+                s = self._check_state(row)
+                if n_features is not None and s.size != n_features:
+                    raise ValueError(f"state has length {s.size}, expected {n_features}")
+                n_features = s.size
+                new.append(Demonstration(tuple(s.tolist()), self._check_action(a), src, self._t))
+            except ValueError as e:
+                raise ValueError(f"fit() row {i}: {e}") from None
         options, before = self._options, len(self._demos)
         if options.n_features is None:
             self._options = options.replace(n_features=n_features)

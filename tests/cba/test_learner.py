@@ -505,8 +505,9 @@ def test_numpy_integers_are_actions():
     ([[0.0], [1.0]], [0], "one action per state"),
     ([[0.0]], [0, 1], "one action per state"),
     ([0.0, 1.0], [0, 1], "2-D array of states"),
-    ([[0.0], [math.nan]], [0, 1], "NaN or inf"),
+    ([[0.0], [math.nan]], [0, 1], r"row 1: state contains NaN or inf"),
     ([["x"], [1.0]], [0, 1], "states must be numbers"),
+    ([[0.0], [1.0]], np.array([0.0, 1.0]), r"row 0: action must be an integer, got np.float64\(0.0\)"),
 ])
 def test_bad_fit(states, actions, message):
     with pytest.raises(ValueError, match=message):
