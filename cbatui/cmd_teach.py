@@ -138,8 +138,15 @@ def _reference(env_id):
     return None
 
 
-def build_app(args, *, ticking=True):
-    """The `TeachApp` for parsed ``args`` (a new session, or the resumed one), and where it records."""
+def build_app(args, *, ticking=True, before_start=None):
+    """The `TeachApp` for parsed ``args`` (a new session, or the resumed one), and where it records.
+
+    ``before_start(path, resumed)``, if given, is called before anything is written: before the
+    session's recording at ``path`` (or its folder) is made, or before a resumed one is replayed
+    (and its cut-off last line, if any, dropped)."""
+    for flag, value in (("--record", args.record), ("--resume", args.resume)):
+        if value is not None and not str(value).strip():
+            raise CLIError(f"{flag} needs a file name, got an empty one")
     if args.resume is not None and args.record is not None:
         raise CLIError("--resume appends to the recording it continues; --record cannot be combined with it")
     env_id, env_kwargs = getattr(args, "env", None), getattr(args, "env_kwargs", None)
@@ -180,6 +187,9 @@ def build_app(args, *, ticking=True):
         from wrappers.replay import ReplayMismatch, resume
 
         history = history_from_recording(args.resume)
+        _check_resumable(args, history)  # what the file says, before the replay that may cut its last line
+        if before_start is not None:
+            before_start(args.resume, True)
         try:
             wrapper = resume(args.resume, render_mode="auto", strict=not allow_mismatch)
         except ReplayMismatch as e:
@@ -195,18 +205,10 @@ def build_app(args, *, ticking=True):
             else:
                 fps = recorded_rate(wrapper.record_header.get("fps"), f"{args.resume}:1")
             view = getattr(args, "view", None)
-            recorded_env = (wrapper.record_header.get("env") or {}).get("id")
-            if view is not None and recorded_env not in (None, ENV_ID):
-                raise CLIError(f"--view is the highway's; {args.resume} is a session of {recorded_env}, "
-                               f"which shows its own view")
             if view is None:
                 view = history["view"] if history["view"] is not None else "road"  # no event: the road it had
-            if view not in VIEWS:
-                raise CLIError(f"{args.resume}: the last view must be one of {', '.join(VIEWS)}, got {view!r}")
             knob = history["autonomy"]
             if knob is not None:
-                if isinstance(knob, bool) or not isinstance(knob, (int, float)) or not 0.0 <= knob <= 1.0:
-                    raise CLIError(f"{args.resume}: the last autonomy must be a number in [0, 1], got {knob!r}")
                 wrapper.learner.autonomy = float(knob)
         except CLIError:
             wrapper.close()
@@ -256,6 +258,8 @@ def build_app(args, *, ticking=True):
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)
     evaluate, evaluate_batch = _evaluator(env_id, env_kwargs, episodes, segments)
     reference = _reference(env_id)
+    if before_start is not None:
+        before_start(where, False)
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=0 if demos is not None else init_demos,
                            threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
                            record=where, made_by="cbatui teach: a person at the keyboard",
@@ -280,20 +284,58 @@ def build_app(args, *, ticking=True):
     return app, where
 
 
+def _check_resumable(args, history) -> None:
+    """The recording's header as a replay checks it (the env made, the learner's policy from our
+    table), --view against its env, and the last view and knob it recorded, without replaying a
+    frame or touching the file."""
+    from cbatui.app import VIEWS
+    from wrappers import ENV_ID
+    from wrappers.replay import Replay
+
+    replay = Replay(args.resume)
+    try:
+        recorded_env = (replay.header.get("env") or {}).get("id")
+        header_fps = replay.header.get("fps")
+    finally:
+        replay.wrapper.close()
+    if args.fps is None:
+        if history["fps"] is not None:
+            recorded_rate(history["fps"], f"{args.resume}: the last fps event")
+        else:
+            recorded_rate(header_fps, f"{args.resume}:1")
+    if getattr(args, "view", None) is not None and recorded_env not in (None, ENV_ID):
+        raise CLIError(f"--view is the highway's; {args.resume} is a session of {recorded_env}, "
+                       f"which shows its own view")
+    if getattr(args, "view", None) is None and history["view"] is not None and history["view"] not in VIEWS:
+        raise CLIError(f"{args.resume}: the last view must be one of {', '.join(VIEWS)}, got {history['view']!r}")
+    knob = history["autonomy"]
+    if knob is not None and (isinstance(knob, bool) or not isinstance(knob, (int, float)) or not 0.0 <= knob <= 1.0):
+        raise CLIError(f"{args.resume}: the last autonomy must be a number in [0, 1], got {knob!r}")
+
+
 def run(args) -> int:
-    app, where = build_app(args)
+    made = {"file": False, "folders": []}  # what this session makes, and may take away again
+
+    def before_start(path, resumed):
+        if resumed:  # the replay that resumes it may cut the file's last line: not without a terminal
+            require_terminal("cbatui teach", " (bench/teaching.py teaches headless)")
+        path = Path(path).resolve()
+        made["file"] = not path.exists()
+        made["folders"] = [d for d in path.parents if not d.exists()]  # the deepest first
+
+    app, where = build_app(args, before_start=before_start)
     where = Path(where).resolve()
-    try:  # after the arguments' own errors, before anything is drawn
+    try:  # after the arguments' own errors (checked when the session is made), before anything is drawn
         require_terminal("cbatui teach", " (bench/teaching.py teaches headless)")
     except CLIError:
         app.close_session()
-        _discard_empty(args, where)
+        _discard_empty(args, where, made)
         raise
     app.run()
     if app.write_error is not None:
         print(f"cbatui: error: {app.write_error}; stopped at frame {app.frame}", file=sys.stderr)
         return 1
-    if app.frame == 0 and _discard_empty(args, where):  # quit on the start card
+    if app.frame == 0 and _discard_empty(args, where, made):  # quit on the start card
         print("cbatui: quit before the first frame; nothing recorded")
         return 0
     arg = shlex.quote(str(where))
@@ -303,17 +345,18 @@ def run(args) -> int:
     return 0
 
 
-def _discard_empty(args, where) -> bool:
-    """Delete a new session's recording that holds no frame (and the default folder if this session
-    made it and nothing else is in it); whether it did. A resumed recording is never touched."""
-    if args.resume is not None or not _holds_no_frame(where):
+def _discard_empty(args, where, made) -> bool:
+    """Delete a new session's recording that holds no frame, if this session made the file (and the
+    folders it made for it, while they are empty); whether it did. A resumed recording, or a file
+    that was there before, is never touched."""
+    if args.resume is not None or not made["file"] or not _holds_no_frame(where):
         return False
     where.unlink()
-    if args.record is None:
+    for folder in made["folders"]:
         try:
-            where.parent.rmdir()
+            folder.rmdir()
         except OSError:
-            pass
+            break
     return True
 
 

@@ -150,7 +150,8 @@ def highway_recording(path, frames=12):
     return path
 
 
-def test_resume_says_how_to_continue_after_a_mismatch(tmp_path, capsys):
+def test_resume_says_how_to_continue_after_a_mismatch(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("cbatui.cmd_teach.require_terminal", lambda *a, **k: None)  # as in a terminal
     path = highway_recording(tmp_path / "h.jsonl")
     line = len(path.read_bytes().split(b"\n")) - 1
     edit_line(path, line, lambda r: r.update(action=2 if r["action"] != 2 else 1))
@@ -408,6 +409,31 @@ def test_the_apps_need_a_terminal_and_say_so_in_one_line(tmp_path, capsys, monke
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not (tmp_path / "recordings").exists()  # nothing recorded
+
+
+def test_without_a_terminal_nothing_is_written_or_cut(tmp_path, capsys, monkeypatch):
+    """The terminal check comes before anything touches a file: an existing empty --record file
+    stays, no folder is made for a new one, and a --resume recording cut off mid-line keeps its bytes
+    (the replay that drops that line does not run)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep.jsonl").write_text("")
+    sample = Path(__file__).resolve().parents[2] / "recordings" / "sample-cba.jsonl"
+    cut = tmp_path / "cut.jsonl"
+    cut.write_bytes(sample.read_bytes()[:20000])
+    for argv in (["teach", "--record", "keep.jsonl"], ["teach", "--record", "new/a/x.jsonl"],
+                 ["teach", "--resume", str(cut)]):
+        assert main(argv) == 2
+        assert "needs a terminal" in capsys.readouterr().err
+    assert (tmp_path / "keep.jsonl").exists() and not (tmp_path / "new").exists()
+    assert cut.read_bytes() == sample.read_bytes()[:20000]
+
+
+@pytest.mark.parametrize("flag", ["--record", "--resume"])
+def test_an_empty_path_is_an_error_not_the_default(tmp_path, capsys, monkeypatch, flag):
+    monkeypatch.chdir(tmp_path)
+    assert main(["teach", flag, ""]) == 2
+    assert capsys.readouterr().err.strip() == f"cbatui: error: {flag} needs a file name, got an empty one"
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_require_terminal_passes_with_terminals():

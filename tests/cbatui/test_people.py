@@ -205,6 +205,10 @@ def test_quit_on_the_start_card_leaves_no_recording(tmp_path, monkeypatch, capsy
     (tmp_path / "recordings").mkdir()
     (tmp_path / "recordings" / "mine.txt").write_text("a file of the person's")
     assert main(["teach"]) == 0 and [p.name for p in (tmp_path / "recordings").iterdir()] == ["mine.txt"]
+    # a file that was there before is the person's, even if empty; folders made for a new one go too
+    (tmp_path / "empty.jsonl").write_text("")
+    assert main(["teach", "--record", "empty.jsonl"]) == 0 and (tmp_path / "empty.jsonl").exists()
+    assert main(["teach", "--record", "new/deep/x.jsonl"]) == 0 and not (tmp_path / "new").exists()
 
 
 def test_an_existing_record_path_names_the_command_that_continues_it(tmp_path, monkeypatch, capsys):
