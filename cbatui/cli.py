@@ -155,6 +155,7 @@ def main(argv=None) -> int:
         print(f"cbatui: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print(f"cbatui: interrupted{'' if args.command is None else ' (' + args.command + ')'}", file=sys.stderr)
         return 130
 
 

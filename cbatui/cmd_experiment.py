@@ -13,6 +13,7 @@ Example:
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import sys
 import time
@@ -110,7 +111,12 @@ def _config(args):
                                 holdout=_holdout(getattr(args, "holdout", "0.25")),
                                 driver=getattr(args, "driver", None) or "feature")
     except (ValueError, TypeError) as e:  # the config's own check, said in the command line's words
-        raise CLIError(str(e).removeprefix("ExperimentConfig: ")) from None
+        def option(m):
+            name = m.group(1)
+            return "--" + name.replace("_", "-") if hasattr(args, name) else name
+
+        message = str(e).removeprefix("ExperimentConfig: ")
+        raise CLIError(re.sub(r"ExperimentConfig\.(\w+)", option, message)) from None
 
 
 class _Progress:
@@ -173,13 +179,14 @@ def _check_output(path):
     from cbatui.cli import CLIError
 
     parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):  # made when the results are written, as --plots' folder is
+    if not os.path.isdir(parent):  # made now: a folder that cannot be made is found before the run
         existing = _nearest_existing(parent)
         if not os.path.isdir(existing):
             raise CLIError(f"--json: cannot write the results to {path}: {existing} is a file, not a folder")
-        if not os.access(existing, os.W_OK):
-            raise CLIError(f"--json: cannot make the folder {parent}: {existing} is not writable")
-        return
+        try:
+            os.makedirs(parent)
+        except OSError as e:
+            raise CLIError(f"--json: cannot make the folder {parent}: {e.strerror or e}") from None
     if os.path.isdir(path):
         raise CLIError(f"--json: {path} is a folder; give a file name")
     if os.path.isfile(path) and os.path.getsize(path) > 0:
@@ -218,17 +225,22 @@ def _is_results(path):
 def _check_plots(folder):
     """--plots is checked before the run: it must be a folder, or a path one can be made at."""
     from cbatui.cli import CLIError
+    from wrappers.recording import check_writable
 
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise CLIError(f"--plots: {folder} is a file; give a folder for the figures")
-    existing = _nearest_existing(folder)
-    if not os.path.isdir(existing) or not os.access(existing, os.W_OK):
-        raise CLIError(f"--plots: cannot write the figures into {folder}")
+    try:  # made now: a folder that cannot be made is found before the run
+        os.makedirs(folder, exist_ok=True)
+        check_writable(os.path.join(folder, ".cbatui-probe"), "figures")
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--plots: cannot write the figures into {folder}: {getattr(e, 'strerror', None) or e}") from None
 
 
-def _check_export(folder, domain):
+def _check_export(folder, domain, methods):
     from cbatui.cli import CLIError
 
+    if all(m in ("dagger", "hg-dagger") for m in methods):
+        raise CLIError("--export records tg, ce_s, ce_m, cd and cba runs; DAgger runs do not record")
     if domain != "highway":
         raise CLIError("--export needs the highway domain (the toy road is not a registered env a dataset can name)")
     try:
@@ -240,7 +252,13 @@ def _check_export(folder, domain):
     recordings = os.path.join(folder, "recordings")
     if os.path.isdir(recordings) and os.listdir(recordings):
         raise CLIError(f"--export: {recordings} already holds recordings; choose another folder")
-    os.makedirs(recordings, exist_ok=True)
+    datasets = os.path.join(folder, "cba")  # where the datasets cba/<name> go: never replaced
+    if os.path.isdir(datasets) and os.listdir(datasets):
+        raise CLIError(f"--export: {datasets} already holds datasets; choose another folder")
+    try:
+        os.makedirs(recordings, exist_ok=True)
+    except OSError as e:
+        raise CLIError(f"--export: cannot make the folder {recordings}: {e.strerror or e}") from None
 
 
 def _export(result, folder):
@@ -254,9 +272,29 @@ def _export(result, folder):
         th = "" if run["threshold"] is None else f"-t{run['threshold']:g}".replace(".", "")
         road = "highway" + ("-ahead" if (result["config"].get("env_kwargs") or {}).get("features") == "ahead" else "")
         dataset_id = f"cba/{road}-{run['method'].replace('_', '')}{th}-s{run['seed']}-v0"
-        target = export_minari([path], dataset_id, to=folder, overwrite=True,
+        target = export_minari([path], dataset_id, to=folder, overwrite=False,
                                description=f"cbatui experiment, {run['method']}, seed {run['seed']}")
         print(f"wrote dataset {dataset_id} to {target}")
+
+
+def _write_results(result, path):
+    """--json's file; if it cannot be written after all, the results go to a file of their own in
+    the temporary folder, whose path the error names (a run of minutes is never lost)."""
+    import json
+    import tempfile
+
+    from cbatui.cli import CLIError
+
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "w") as f:
+            json.dump(result, f)
+    except OSError as e:
+        fd, kept = tempfile.mkstemp(prefix="cbatui-experiment-", suffix=".json")
+        with os.fdopen(fd, "w") as f:
+            json.dump(result, f)
+        raise CLIError(f"--json: cannot write {path}: {e.strerror or e}; the results are in {kept}") from None
+    print(f"wrote {path}")
 
 
 def run(args) -> int:
@@ -270,13 +308,16 @@ def run(args) -> int:
     config = _config(args)
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    export = getattr(args, "export", None)
+    for flag, value in (("--json", args.json), ("--plots", args.plots), ("--export", export)):
+        if value is not None and not value.strip():
+            raise CLIError(f"{flag} needs a {'file' if flag == '--json' else 'folder'} name, got an empty one")
     if args.json:
         _check_output(args.json)
     if args.plots:
         _check_plots(args.plots)
-    export = getattr(args, "export", None)
     if export is not None:
-        _check_export(export, args.domain)
+        _check_export(export, args.domain, methods)
     domain = Domain(args.domain, config.env_kwargs, config.teacher_kwargs, args.driver or "")
     progress = None if args.no_progress else _Progress()
     try:
@@ -290,10 +331,7 @@ def run(args) -> int:
     print(f"wall time {result['wall_time_s']:.0f} s on {result['machine']['cpus']} cores, "
           f"{result['workers']} worker processes")
     if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as f:
-            json.dump(result, f)
-        print(f"wrote {args.json}")
+        _write_results(result, args.json)
     if export is not None:
         _export(result, export)
     if args.plots:

@@ -76,13 +76,13 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--seeds", "x"], "seeds must look like"),
     (["--ce-s-thresholds", "a,b"], "--ce-s-thresholds"),
     (["--discrete-features", "lane"], "--discrete-features"),
-    (["--discrete-features", "7"], "discrete_features"),
-    (["--class-prior", "uniform", "--policy", "extra-trees"], "class_prior 'uniform' is the pooled GMM's option"),
+    (["--discrete-features", "7"], "--discrete-features must be distinct state columns"),
+    (["--class-prior", "uniform", "--policy", "extra-trees"], "--class-prior 'uniform' is the pooled GMM's option"),
     (["--workers", "0"], "--workers"),
-    (["--distance-factor", "-1"], "distance_factor"),
+    (["--distance-factor", "-1"], "--distance-factor must be a number >= 0"),
     (["--holdout", "half"], "holdout must be a number in (0, 1) or 'out-of-bag', got 'half'"),
     (["--holdout", "out-of-bag"], "holdout='out-of-bag' needs a forest with out-of-bag confidence"),  # policy gmm
-    (["--max-demos", "10"], "max_demos"),
+    (["--max-demos", "10"], "--max-demos (10) must be >= initial_demos"),
     (["--json", "/dev/null/r.json"], "/dev/null is a file, not a folder"),
 ])
 def test_bad_options_are_one_line_errors(argv, message, capsys):
@@ -202,6 +202,15 @@ def test_experiment_export_writes_one_dataset_per_run(tmp_path, capsys, monkeypa
         assert check_recording(tmp_path / "recordings" / f"{name}-s0.jsonl").mismatches == 0
     assert main(argv) == 2  # the recordings folder is taken
     assert "already holds recordings" in capsys.readouterr().err
+    # a folder holding datasets (another run's, or one cbatui export wrote) is refused too, before the
+    # run: the datasets are never replaced
+    other = tmp_path / "other"
+    (other / "cba" / "highway-cba-s0-v0").mkdir(parents=True)
+    assert main([*argv[:-1], str(other)]) == 2
+    assert capsys.readouterr().err.strip() == f"cbatui: error: --export: {other / 'cba'} already holds datasets; " \
+                                              f"choose another folder"
+    assert main(["experiment", "--method", "dagger", "--export", str(tmp_path / "d"), *TINY]) == 2
+    assert "DAgger runs do not record" in capsys.readouterr().err and not (tmp_path / "d").exists()
 
 
 def test_features_option_reaches_the_env_and_the_command(monkeypatch, capsys):
@@ -218,3 +227,45 @@ def test_features_option_reaches_the_env_and_the_command(monkeypatch, capsys):
     assert "--features nearest" in _command(build_parser().parse_args(["experiment"]))
     assert main(["experiment", "--domain", "toy", "--features", "ahead", *TINY]) == 2
     assert "--features is the highway's setting" in capsys.readouterr().err
+
+
+def test_output_paths_are_made_or_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    """--json's and --plots' folders are made when they are checked, so one that cannot be made (a
+    name too long for the file system) is a line before the run, not the loss of its results after."""
+    long = tmp_path / ("a" * 300)
+    for argv in (["--json", str(long / "x.json")], ["--plots", str(long)]):
+        assert main(["experiment", "--domain", "toy", *TINY, *argv]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"cbatui: error: {argv[0]}: cannot") and "File name too long" in err
+    for flag in ("--json", "--plots", "--export"):
+        assert main(["experiment", "--domain", "toy", *TINY, flag, ""]) == 2
+        assert capsys.readouterr().err.strip().startswith(f"cbatui: error: {flag} needs a ")
+    assert main(["experiment", "--domain", "toy", *TINY, "--json", str(tmp_path / "new" / "r.json")]) == 0
+    assert json.loads((tmp_path / "new" / "r.json").read_text())["schema"] == "cba-experiment/1"
+
+
+def test_results_that_cannot_be_written_at_the_end_are_kept_elsewhere(tmp_path, capsys, monkeypatch):
+    import tempfile
+
+    from cbatui import cmd_experiment
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    original = cmd_experiment.os.makedirs
+
+    def fail(path, *a, **k):  # the disk went away after the check
+        if str(path).startswith(str(tmp_path / "gone")):
+            raise OSError(28, "No space left on device")
+        return original(path, *a, **k)
+
+    (tmp_path / "gone").mkdir()
+    monkeypatch.setattr(cmd_experiment.os, "makedirs", fail)
+    assert main(["experiment", "--domain", "toy", *TINY, "--json", str(tmp_path / "gone" / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"cbatui: error: --json: cannot write {tmp_path / 'gone' / 'r.json'}: No space left")
+    kept = err.rsplit("the results are in ", 1)[1]
+    assert json.loads(open(kept).read())["schema"] == "cba-experiment/1"
+
+
+def test_config_errors_name_the_option(capsys):
+    assert main(["experiment", "--domain", "toy", *TINY[:-1], "--max-demos", "0", "--no-progress"]) == 2
+    assert "--max-demos must be an integer >= 1" in capsys.readouterr().err
