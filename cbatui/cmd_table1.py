@@ -7,7 +7,7 @@ unclassified under the learned thresholds (see `experiments.section4` and docs/t
 
 from __future__ import annotations
 
-from cbatui.cli import count
+from cbatui.cli import count, finite_float
 
 __all__ = ["add_arguments", "run"]
 
@@ -31,7 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--train", type=int, default=500, metavar="N", help="training points per data set (500)")
     parser.add_argument("--test", type=int, default=1000, metavar="N", help="test points per data set (1000)")
     parser.add_argument("--seed", type=count, default=0, help="seed of the data and the learners (0)")
-    parser.add_argument("--fixed", type=float, default=None, metavar="TAU",
+    parser.add_argument("--fixed", type=finite_float, default=None, metavar="TAU",
                         help="the single fixed threshold for every classifier (default: 0.9 for the GMM and the "
                              "forests, 1.0 for the SVMs' margins)")
     parser.add_argument("--no-distance", action="store_true",
@@ -50,6 +50,15 @@ def run(args) -> int:
         raise CLIError(f"--train needs at least 8 points and --test at least 2, got {args.train} and {args.test}")
     if args.train > MAX_POINTS or args.test > MAX_POINTS:
         raise CLIError(f"--train and --test take at most {MAX_POINTS} points, got {args.train} and {args.test}")
+    if args.fixed is not None:
+        from cba.options import PROBABILITY_POLICIES
+
+        probability = [c for c in args.classifiers if c in PROBABILITY_POLICIES]
+        if probability and not 0.0 <= args.fixed <= 1.0:
+            raise CLIError(f"--fixed for {', '.join(probability)} is a probability in [0, 1] (their confidence), "
+                           f"got {args.fixed:g}")
+        if args.fixed < 0:
+            raise CLIError(f"--fixed is a margin >= 0 for the SVMs, got {args.fixed:g}")
     rows = run_table(args.classifiers, args.datasets, n_train=args.train, n_test=args.test, seed=args.seed,
                      distance=not args.no_distance, fixed=args.fixed)
     if args.json:

@@ -125,6 +125,9 @@ class ToyDriver:
     """
 
     def __init__(self, seed=0, *, inconsistency=0.0):
+        if isinstance(inconsistency, bool) or not isinstance(inconsistency, (int, float)) \
+                or not 0.0 <= inconsistency <= 1.0:  # nan too
+            raise ValueError(f"ToyDriver: inconsistency must be in [0, 1], got {inconsistency!r}")
         self.rng = np.random.default_rng(seed)
         self.inconsistency = float(inconsistency)
 

@@ -258,6 +258,8 @@ def test_experiment_checks_json_before_the_run(tmp_path, capsys, monkeypatch, ta
     (["experiment", "--seeds", "5000000000"], "at most 1000 seeds, each at most 4294967295"),
     (["table1", "--train", "100000000"], "at most 100000 points"),
     (["table1", "--test", "100000000"], "at most 100000 points"),
+    (["table1", "--fixed", "5"], "--fixed for gmm, random-forest is a probability in [0, 1] (their confidence), got 5"),
+    (["table1", "--classifiers", "svm-rbf", "--fixed", "-3"], "--fixed is a margin >= 0 for the SVMs, got -3"),
     (["teach", "--mode", "ce_s", "--threshold", "2"], "--threshold for policy extra-trees is a probability in [0, 1]"),
     (["teach", "--mode", "ce_s", "--policy", "gmm", "--threshold", "2"], "--threshold for policy gmm is a probability"),
     (["teach", "--mode", "ce_s", "--threshold", "-1"], "is a probability in [0, 1], got -1.0"),
@@ -268,6 +270,12 @@ def test_values_out_of_range_are_one_line_errors(tmp_path, capsys, argv, words):
         argv = [*argv, "--record", str(tmp_path / "r.jsonl")]
     assert main(argv) == 2
     assert words in one_line_error(capsys, "")
+
+
+def test_table1_fixed_is_a_finite_number(capsys):
+    with pytest.raises(SystemExit):
+        main(["table1", "--fixed", "nan"])
+    assert "argument --fixed: expected a finite number, got 'nan'" in capsys.readouterr().err
 
 
 def test_a_large_threshold_is_fine_for_an_svm_margin(tmp_path):

@@ -84,6 +84,8 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--holdout", "out-of-bag"], "holdout='out-of-bag' needs a forest with out-of-bag confidence"),  # policy gmm
     (["--max-demos", "10"], "--max-demos (10) must be >= initial_demos"),
     (["--json", "/dev/null/r.json"], "/dev/null is a file, not a folder"),
+    (["--teacher-inconsistency", "2"], "ToyDriver: inconsistency must be in [0, 1], got 2.0"),
+    (["--teacher-inconsistency", "nan"], "ToyDriver: inconsistency must be in [0, 1], got nan"),
 ])
 def test_bad_options_are_one_line_errors(argv, message, capsys):
     rc = main(["experiment", "--domain", "toy", *TINY, *argv])
