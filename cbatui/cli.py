@@ -121,6 +121,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="cbatui", description="Confidence-Based Autonomy: teach an agent by keyboard; it asks when unsure.")
+    parser.add_argument("--version", action="version", version=f"cbatui (cba-teach) {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(SUBCOMMANDS) + "}")
     parser.commands = {}
     for name, (module, help_text) in SUBCOMMANDS.items():
@@ -129,6 +130,15 @@ def build_parser() -> argparse.ArgumentParser:
         _load(module).add_arguments(p)
         parser.commands[name] = p
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("cba-teach")
+    except PackageNotFoundError:  # run from a checkout that is not installed
+        return "unknown"
 
 
 def _load(module):
@@ -140,7 +150,7 @@ def main(argv=None) -> int:
     # queue, which nothing reads: a terminal app drawing CartPole then ignored kill and timeout
     os.environ.setdefault("SDL_NO_SIGNAL_HANDLERS", "1")
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["teach", *argv]
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)

@@ -30,4 +30,9 @@ def run(args) -> int:
     except MinariMissing as e:
         raise CLIError(str(e)) from None
     print(f"cbatui: wrote dataset {args.dataset_id} to {target}")
+    from wrappers.recording import read_recording
+
+    for path in args.recordings:
+        if read_recording(path).truncated:
+            print(f"cbatui: {path}: its last line was cut off (a crash); exported to its last whole frame")
     return 0

@@ -238,6 +238,9 @@ def build_app(args, *, ticking=True, before_start=None):
                        f"cbatui teach --resume {where}")
     init_from = getattr(args, "init_from", None)
     demos = None
+    if init_from is not None and args.init_demos is not None:
+        raise CLIError("--init-from starts from the recording's demonstrations instead of an initial phase; "
+                       "--init-demos cannot be combined with it")
     if init_from is not None:
         from wrappers.export import recording_demonstrations
         from wrappers.recording import read_recording

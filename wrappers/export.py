@@ -336,6 +336,8 @@ def export_minari(paths, dataset_id, *, to, author=None, description=None, overw
     except ImportError:
         raise MinariMissing(f"exporting to Minari needs minari: {MINARI_INSTALL}") from None
     to = Path(to)
+    if to.exists() and not to.is_dir():
+        raise ValueError(f"{to} is a file; give a folder for the datasets")
     target = to.joinpath(*dataset_id.split("/"))
     if target.exists():
         if not overwrite:

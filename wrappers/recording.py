@@ -306,6 +306,15 @@ def read_recording(path) -> Recording:
     path = Path(path)
     if path.is_dir():
         raise RecordingError(f"{path}: is a folder, not a recording")
+    try:
+        return _read(path)
+    except OSError as e:
+        if e.filename is None:  # a read that failed (EIO, ...): say which file
+            raise OSError(e.errno, e.strerror or str(e), str(path)) from None
+        raise
+
+
+def _read(path) -> Recording:
     records, lines, truncated, header, end = [], [], False, None, 0
     with open(path, "rb") as f:
         pending = None  # a line that failed to parse; an error unless it is the cut-off last line

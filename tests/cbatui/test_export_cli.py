@@ -89,6 +89,35 @@ def test_init_from_errors(tmp_path, capsys):
     assert "holds no demonstrations" in capsys.readouterr().err
     assert main(["teach", "--init-from", str(SAMPLE), "--resume", str(SAMPLE)]) == 2
     assert "give one of them" in capsys.readouterr().err
+    assert main(["teach", "--init-from", str(SAMPLE), "--init-demos", "50", "--record", str(tmp_path / "b.jsonl")]) == 2
+    assert "--init-demos cannot be combined with it" in capsys.readouterr().err
+    assert not (tmp_path / "b.jsonl").exists()
+
+
+def test_export_says_a_recording_was_cut_off_and_a_file_is_no_folder(tmp_path, capsys):
+    pytest.importorskip("minari")
+    cut = tmp_path / "cut.jsonl"
+    cut.write_bytes(SAMPLE.read_bytes()[:20000])
+    assert main(["export", str(cut), "--to", str(tmp_path / "ds"), "--dataset-id", "cba/cut-v0"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == (
+        f"cbatui: {cut}: its last line was cut off (a crash); exported to its last whole frame")
+    (tmp_path / "file.txt").write_text("the person's")
+    assert main(["export", str(SAMPLE), "--to", str(tmp_path / "file.txt"), "--dataset-id", "cba/x-v0"]) == 2
+    assert capsys.readouterr().err.strip() == f"cbatui: error: {tmp_path / 'file.txt'} is a file; give a folder " \
+                                              f"for the datasets"
+    assert (tmp_path / "file.txt").read_text() == "the person's"
+
+
+@pytest.mark.skipif(not Path("/proc/self/mem").exists(), reason="Linux's /proc: a file whose read fails")
+def test_a_read_that_fails_names_the_file(capsys):
+    assert main(["replay", "--check", "/proc/self/mem"]) == 2
+    assert capsys.readouterr().err.strip() == "cbatui: error: /proc/self/mem: Input/output error"
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.startswith("cbatui (cba-teach) ")
 
 
 def _record_five_steps(path, env, expert):
