@@ -559,8 +559,9 @@ def _header_fields(h, at) -> dict:
     if mes is not None and not (_int(mes) and mes >= 1):
         raise RecordingError(f"{at}: env.max_episode_steps must be an integer >= 1 or null, got {mes!r}")
     learner = h.get("learner")
-    if learner is None:
-        learner = {}
+    if learner is None:  # the defaults of today need not be the session's: no replay can be exact
+        raise RecordingError(f"{at}: the header has no learner settings (learner); a replay needs the "
+                             f"session's own")
     if not isinstance(learner, dict):
         raise RecordingError(f"{at}: learner must be an object, got {learner!r}")
     mode = h.get("mode")

@@ -62,12 +62,14 @@ def test_bad_sizes_are_one_line_errors(capsys, args, message):
     assert err.startswith("cbatui: error: ") and message in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("args", [["--datasets", "fig9"], ["--classifiers", "knn"], ["--fixed", "high"]])
-def test_bad_choices_are_usage_errors(capsys, args):
+@pytest.mark.parametrize("args, words", [(["--datasets", "fig9"], "invalid choice"),
+                                         (["--classifiers", "knn"], "invalid choice"),
+                                         (["--fixed", "high"], "expected a finite number, got 'high'")])
+def test_bad_choices_are_usage_errors(capsys, args, words):
     with pytest.raises(SystemExit) as e:
         main(["table1", *args])
     assert e.value.code == 2
-    assert "invalid" in capsys.readouterr().err
+    assert words in capsys.readouterr().err
 
 
 def test_the_subcommand_module_imports_no_algorithm():

@@ -115,6 +115,7 @@ def test_a_hostile_header_runs_nothing(tmp_path, original, trace, case):
     (lambda h: h.update(idle_action=0.5), "idle_action"),
     (lambda h: h.update(seed=-4), "seed"),
     (lambda h: h.update(learner=[]), "learner must be an object"),
+    (lambda h: h.pop("learner"), r"the header has no learner settings \(learner\)"),
 ])
 def test_a_bad_header_field_is_one_error_naming_the_file_and_line_1(tmp_path, original, edit, message):
     path = with_header(tmp_path, original, edit)
