@@ -248,7 +248,14 @@ class ReplayApp(RoadApp):
         if key is not None and counted:
             self._message += f" · {COUNTED_WORDS.get(counted, counted)}"
         self._show()
+        if self._ticking:  # the next frame's model is fitted while this one is on the screen
+            self.call_after_refresh(self._prefetch)
         return True
+
+    def _prefetch(self) -> None:
+        prefetch = getattr(self.replay, "prefetch", None)
+        if callable(prefetch) and not self.finished:
+            prefetch()
 
     def _key_glyph(self, action) -> str:
         from cbatui.keys import GLYPHS

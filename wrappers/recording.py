@@ -1,7 +1,7 @@
 """Session recordings: JSON Lines, append-only, one flushed line per record.
 
-The terminal app and `wrappers.RecordSession` write this format, `wrappers.ReplayTeacher` and
-``cbatui replay`` read it. A file is:
+The terminal app and `wrappers.ConfidenceBasedAutonomy` (``record=``) write this format;
+`wrappers.ReplayTeacher` and ``cbatui replay`` read it. A file is:
 
 - line 1, the header: ``{"type": "header", "schema": 1, ...}`` with at least ``schema``; writers
   add ``created``, ``made_by`` (how the file was made), ``seed``, ``mode`` (the method),

@@ -256,6 +256,41 @@ class Replay:
 
     # -- the replay -----------------------------------------------------------------------------
 
+    def prefetch(self) -> bool:
+        """Fit now, between two frames, the model the next frame was decided with, if the
+        demonstrations it was trained on are in already; whether it did. The frame then comes
+        without the wait of a fit (a player calls this while the frame shown stays on screen). The
+        replay is the same either way: the frame would install that very model first.
+
+        Nothing is fitted across a ``withdraw`` record (it changes the demonstrations), and a model
+        record that cannot be used is left for the frame itself to report.
+        """
+        records = self.recording.records
+        i = getattr(self, "_next_record", None)
+        if i is None or self._over:
+            return False
+        while i < len(records) and records[i].get("type") not in ("frame", "withdraw"):
+            i += 1
+        if i >= len(records) or records[i].get("type") != "frame":
+            return False
+        learner = self.wrapper.learner
+        n = len(learner.demonstrations)
+        rec, recorded = records[i], records[i].get("decision")
+        try:
+            if rec.get("model") is not None:
+                trained_on, components = check_model_info(rec["model"], n)
+            elif isinstance(recorded, dict) and recorded.get("trained_on") is not None:
+                trained_on, components = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0], None
+                if trained_on == learner.trained_on:
+                    return False
+            else:
+                return False
+            before = learner.model
+            learner.sync_model(trained_on, components)
+        except (ValueError, TypeError):
+            return False
+        return learner.model is not before
+
     def __iter__(self):
         if self._started:
             raise RuntimeError("a Replay can be iterated once; make a new one to replay again")
@@ -270,7 +305,8 @@ class Replay:
         index = 0
         self._over = self._recorded_over = False
         events = []
-        for rec, line in zip(records, self.recording.lines):
+        for position, (rec, line) in enumerate(zip(records, self.recording.lines)):
+            self._next_record = position + 1  # where `prefetch` looks once this record is replayed
             kind = rec.get("type")
             at = f"{self.recording.path}:{line}"
             if kind == "withdraw":

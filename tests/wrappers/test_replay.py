@@ -439,3 +439,23 @@ def test_a_session_whose_env_gave_a_nan_replays_and_resumes(tmp_path):
         assert check_recording(path).frames_checked == 16
     finally:
         gym.registry.pop("tests/NaNAtStep5-v0", None)
+
+
+def test_prefetch_fits_the_next_frames_model_early_and_changes_nothing(tmp_path):
+    """A player fits the next frame's model between frames; the frames replay exactly as without."""
+    path = tmp_path / "r.jsonl"
+
+    def withdraw_now_and_then(env, i):
+        if i in (60, 61, 130) and env.learner.demonstrations:
+            env.withdraw()
+
+    teach(path, 200, initial_demos=15, retrain_every=5, seed=3, hook=withdraw_now_and_then)
+    plain = [(s.decision and s.decision.to_dict(), s.matches) for s in Replay(path)]
+    replay, fitted, frames = Replay(path), 0, []
+    assert replay.prefetch() is False  # before the first frame: nothing to look at
+    for step in replay:
+        frames.append((step.decision and step.decision.to_dict(), step.matches))
+        fitted += replay.prefetch()
+        assert replay.prefetch() is False  # once fitted, the same model is not fitted twice
+    assert frames == plain and all(m for _, m in frames)
+    assert fitted >= 10  # the models of the recording, each fitted ahead of its frame
