@@ -53,6 +53,10 @@ def run(args) -> int:
     if args.fixed is not None:
         from cba.options import PROBABILITY_POLICIES
 
+        if set(args.datasets) == {"table1"}:
+            raise CLIError("--fixed sets the single-threshold rows of the Figure 3 data sets; the table1 data set "
+                           "has only multiple thresholds (add a fig3 data set to --datasets)")
+
         probability = [c for c in args.classifiers if c in PROBABILITY_POLICIES]
         if probability and not 0.0 <= args.fixed <= 1.0:
             raise CLIError(f"--fixed for {', '.join(probability)} is a probability in [0, 1] (their confidence), "
