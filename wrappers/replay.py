@@ -263,7 +263,7 @@ class Replay:
         replay is the same either way: the frame would install that very model first.
 
         Nothing is fitted across a ``withdraw`` record (it changes the demonstrations), and a model
-        record that cannot be used is left for the frame itself to report.
+        record that cannot be used, or a fit that fails, is left for the frame itself to report.
         """
         records = self.recording.records
         i = getattr(self, "_next_record", None)
@@ -287,7 +287,7 @@ class Replay:
                 return False
             before = learner.model
             learner.sync_model(trained_on, components)
-        except (ValueError, TypeError):
+        except Exception:  # noqa: BLE001 - a model that cannot be had is the frame's to report, as a replay does
             return False
         return learner.model is not before
 
