@@ -313,7 +313,7 @@ class TeachApp(RoadApp):
         self._reference, self.reference_name = reference, str(reference_name)
         self._reference_result = None  # the reference's evaluation, once made
         self.set_reactive(TeachApp.fps, float(fps))
-        self._waited = 0  # frames the agent has waited for the current answer
+        self._waited = 0.0  # seconds the agent has waited for the current answer (frames at their own rate)
         self._timer = None
         self._key = None
         history = history or {}
@@ -402,16 +402,17 @@ class TeachApp(RoadApp):
 
     def begin(self, action=None) -> None:
         """Close the start card and start the road; ``action`` (the key that started it) becomes
-        the first frame's input in the initial phase, where it is the first demonstration (past it,
-        the key only starts the road: it would correct the agent's first choice, unseen). Nothing
-        happens when the card is not shown, help is open over it or the terminal is too small (the
-        card is hidden then)."""
+        the first frame's input in the initial phase, where it is the first demonstration, and
+        while the agent has no model yet, when it asks on the first frame and the key is the
+        answer (with a model, the key only starts the road: it would correct the agent's first
+        choice, unseen). Nothing happens when the card is not shown, help is open over it or the
+        terminal is too small (the card is hidden then)."""
         if not self.starting or self._modal or self._too_small:
             return
         self.starting = False
         if isinstance(self.screen, StartScreen):
             self.pop_screen()
-        self._key = action if self.initial_phase else None
+        self._key = action if self.initial_phase or self.wrapper.learner.trained_on == 0 else None
         self._show()
 
     def recording_path(self):
@@ -577,15 +578,15 @@ class TeachApp(RoadApp):
         source = cba_field(cba, "source")
         self.agent_choice = None
         if source == "waiting":
-            self._waited += 1
+            self._waited += 1.0 / self.fps  # each waiting frame at the rate it ran at (f may change it)
             if not self._held():  # a fresh event (an undo, a blocked move) stays until it fades
                 # the frame count is the person's time and runs on; the wait says so
-                waited = f" · {self._waited / self.fps:.0f} s" if self._waited >= self.fps else ""
+                waited = f" · {self._waited:.0f} s" if self._waited >= 1.0 - 1e-9 else ""
                 self.message = (f"the road waits for your answer{waited}" if self.highway
                                 else f"waiting for your answer ({self.keys.hint()}){waited}")
                 self._event = False
             return
-        self._waited = 0
+        self._waited = 0.0
         self._episode[0] += float(reward)
         self._episode[1] += 1
         if source in _PERSON_SOURCES:

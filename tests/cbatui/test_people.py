@@ -83,6 +83,35 @@ async def test_past_the_initial_phase_the_starting_key_only_starts_the_road(tmp_
     assert check_recording(path).mismatches == 0
 
 
+async def test_with_no_model_yet_the_starting_key_answers_the_first_request(tmp_path):
+    # --init-demos 0 (every other env's default): the agent has nothing to decide with and asks on
+    # the first frame, so the key that starts the road is that answer, not lost
+    app, path = make_app(tmp_path, "cba", init_demos=0, start_card=True)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.pause()
+        assert not app.initial_phase and app.wrapper.learner.trained_on == 0
+        await pilot.press("left")
+        app.tick()
+        demos = app.wrapper.learner.demonstrations
+        assert app.frame == 1 and [(d.source, d.action) for d in demos] == [("requested", LEFT)]
+    assert check_recording(path).mismatches == 0
+
+
+async def test_the_wait_counts_seconds_across_a_change_of_frame_rate(tmp_path):
+    app, _ = make_app(tmp_path, "ce_m", init_demos=0)  # nothing learned: the agent asks at once
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        for _ in range(10):  # 2 s at 5 fps
+            app.tick()
+        assert app.waiting and panel(app)[-1] == "the road waits for your answer · 2 s"
+        await pilot.press("f")  # 2 fps: the 2 s waited stay 2 s (the frames read as 5 s before)
+        for _ in range(2):  # a second more at 2 fps
+            app.tick()
+        assert app.fps == 2.0 and panel(app)[-1] == "the road waits for your answer · 3 s"
+        for _ in range(4):
+            app.tick()
+        assert panel(app)[-1] == "the road waits for your answer · 5 s"
+
+
 async def test_enter_starts_without_a_key_and_help_over_the_card_holds_it(tmp_path):
     app, path = make_app(tmp_path, "ce_m", init_demos=5, start_card=True)
     async with app.run_test(size=MIN_SIZE) as pilot:
