@@ -330,6 +330,7 @@ class TeachApp(RoadApp):
         self.message = ""
         self._event = False  # the message is an event's (it stays until it fades), not the wait's
         self.agent_choice = None  # the agent's own choice this frame, in words (the phase line shows it)
+        self._agent_action = None  # the action of the agent's last own choice (a correction may agree with it)
         self.tick_times: list[float] = []
         self.retrains = 0
         self.retrain_spans: list[tuple[float, float]] = []
@@ -600,10 +601,15 @@ class TeachApp(RoadApp):
         if decision is not None and source != "initial":
             self._recent.append(1 if cba_field(decision, "autonomous") else 0)
         counted = cba_field(cba, "counted_as")
-        if key is not None and counted:
+        chose, self._agent_action = self._agent_action, None
+        if key is not None and counted == "corrective" and key == chose:
+            self._say(f"key {self._key_name(key)} agrees with its last choice (counted as a correction)")
+        elif key is not None and counted:
             self._say(f"key {self._key_name(key)} counted as {COUNTED_WORDS.get(counted, counted)}")
         elif source == "agent" and cba_field(cba, "action") is not None:
             self.agent_choice = self._key_name(cba_field(cba, "action"))
+        if source == "agent":
+            self._agent_action = cba_field(cba, "action")
         if self.highway and self.info.get("blocked"):
             a = cba_field(cba, "action")
             who = "your" if source in _PERSON_SOURCES else "the agent's"

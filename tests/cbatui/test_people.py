@@ -868,6 +868,20 @@ async def test_the_undo_message_stays_while_the_agent_waits_again(tmp_path):
         assert app.waiting and panel(app)[-1] == "the road waits for your answer · 3 s"
 
 
+async def test_a_correction_that_agrees_with_the_agents_choice_says_so(tmp_path):
+    app, _ = make_app(tmp_path, "cd", init_demos=8)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await finish_initial_phase(app, pilot)
+        assert await tick_until(app, pilot, lambda: app.last_cba.get("source") == "agent" and
+                                app.info["action_complete"])
+        chose = app.last_cba["action"]
+        await pilot.press({FORWARD: "up", LEFT: "left", RIGHT: "right"}[chose])
+        app.tick()
+        await pilot.pause()
+        assert app.last_cba["counted_as"] == "corrective"
+        assert panel(app)[-1].endswith("agrees with its last choice (counted as a correction)")
+
+
 # -- the panel's last event stays readable; no line is cut off -----------------------------------------
 
 async def test_an_event_stays_two_seconds_and_the_agents_choice_is_on_the_phase_line(tmp_path):
