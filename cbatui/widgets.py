@@ -220,12 +220,19 @@ def _test(value, threshold, above: bool) -> str:
     many digits as it takes for the two to read differently (``0.664 ✗ (acts above 0.665)``), and
     a threshold below 0.01 in the ``1e-06`` form.
 
+    An infinite distance says what it means: a state unlike any shown (a discrete square never
+    demonstrated), for which no threshold is near.
+
     Example:
         >>> _test(0.6641, 0.6648, True), _test(0.0, 1.4e-06, False)
         ('0.664 ✗ (acts above 0.665)', '0.00 ✓ (acts below 1.4e-06)')
+        >>> _test(math.inf, 10.1, False)
+        '∞ ✗ (nothing like it shown)'
     """
     if threshold is None or (isinstance(threshold, float) and math.isinf(threshold)):
         return _num(value)
+    if not above and value is not None and math.isinf(value) and value > 0:
+        return f"{_num(value)} ✗ (nothing like it shown)"
     ok = value is not None and not math.isnan(value) and (value > threshold if above else value < threshold)
     shown_value, shown_threshold = _num(value), _num(threshold)
     if threshold == 0:
