@@ -761,6 +761,11 @@ class TeachApp(RoadApp):
         if self.starting:
             self.begin(key)
             return
+        if self.paused and not (self.starting or self._evaluating or self._undoing or self._modal
+                                or self._too_small or self._session_closed):
+            self._say("paused: space resumes, then the key counts")  # the key itself is not kept
+            self._show()
+            return
         if not self.running:
             return
         self._key = key

@@ -112,6 +112,18 @@ async def test_the_wait_counts_seconds_across_a_change_of_frame_rate(tmp_path):
         assert panel(app)[-1] == "the road waits for your answer · 5 s"
 
 
+async def test_a_key_while_paused_says_that_space_resumes_first(tmp_path):
+    app, _ = make_app(tmp_path, "ce_m", init_demos=0)  # nothing learned: the agent asks at once
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        app.tick()
+        assert app.waiting
+        await pilot.press("space", "left")
+        assert app.paused and panel(app)[-1] == "paused: space resumes, then the key counts"
+        await pilot.press("space")
+        app.tick()
+        assert app.waiting and app.wrapper.learner.demonstrations == ()  # the key was not kept
+
+
 async def test_enter_starts_without_a_key_and_help_over_the_card_holds_it(tmp_path):
     app, path = make_app(tmp_path, "ce_m", init_demos=5, start_card=True)
     async with app.run_test(size=MIN_SIZE) as pilot:
