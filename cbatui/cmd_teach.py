@@ -343,7 +343,7 @@ def run(args) -> int:
         return 0
     arg = shlex.quote(str(where))
     print(f"cbatui: {app.frame} frame{'s' * (app.frame != 1)}; recording in {where}\n"
-          f"replay it: cbatui replay {arg}  (--check: re-run it headless)\n"
+          f"replay it (--check re-runs it headless): cbatui replay {arg}\n"
           f"go on teaching: cbatui teach --resume {arg}")
     return 0
 

@@ -215,7 +215,7 @@ def test_quit_prints_the_recording_path_absolute_and_how_to_replay_it(tmp_path, 
     path = (tmp_path / "sub" / "rel.jsonl").resolve()
     first, second, third = capsys.readouterr().out.strip().splitlines()
     assert first == f"cbatui: 1 frame; recording in {path}"
-    assert second == f"replay it: cbatui replay {path}  (--check: re-run it headless)"
+    assert second == f"replay it (--check re-runs it headless): cbatui replay {path}"
     assert third == f"go on teaching: cbatui teach --resume {path}"
 
 
