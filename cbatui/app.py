@@ -509,8 +509,13 @@ class TeachApp(RoadApp):
     @property
     def running(self) -> bool:
         """True when frames advance (not paused, not evaluating, no modal open, big enough)."""
-        return not (self.paused or self.starting or self._evaluating or self._undoing or self._modal
-                    or self._too_small or self._session_closed)
+        return not self.paused and self._unheld
+
+    @property
+    def _unheld(self) -> bool:
+        """Nothing but the pause keeps frames from advancing."""
+        return not (self.starting or self._evaluating or self._undoing or self._modal or self._too_small
+                    or self._session_closed)
 
     @property
     def waiting(self) -> bool:
@@ -761,8 +766,7 @@ class TeachApp(RoadApp):
         if self.starting:
             self.begin(key)
             return
-        if self.paused and not (self.starting or self._evaluating or self._undoing or self._modal
-                                or self._too_small or self._session_closed):
+        if self.paused and self._unheld:
             self._say("paused: space resumes, then the key counts")  # the key itself is not kept
             self._show()
             return

@@ -273,22 +273,24 @@ class Replay:
             i += 1
         if i >= len(records) or records[i].get("type") != "frame":
             return False
-        learner = self.wrapper.learner
-        n = len(learner.demonstrations)
-        rec, recorded = records[i], records[i].get("decision")
         try:
-            if rec.get("model") is not None:
-                trained_on, components = check_model_info(rec["model"], n)
-            elif isinstance(recorded, dict) and recorded.get("trained_on") is not None:
-                trained_on, components = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0], None
-                if trained_on == learner.trained_on:
-                    return False
-            else:
-                return False
-            before = learner.model
-            learner.sync_model(trained_on, components)
+            return self._sync_model(records[i])
         except Exception:  # noqa: BLE001 - a model that cannot be had is the frame's to report, as a replay does
             return False
+
+    def _sync_model(self, rec) -> bool:
+        """Put in force the model the frame record ``rec`` was decided with (its ``model`` record,
+        else its decision's ``trained_on``); whether the model changed."""
+        learner = self.wrapper.learner
+        n = len(learner.demonstrations)
+        model, recorded = rec.get("model"), rec.get("decision")
+        before = learner.model
+        if model is not None:
+            learner.sync_model(*check_model_info(model, n))
+        elif isinstance(recorded, dict) and recorded.get("trained_on") is not None:
+            trained_on = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0]
+            if trained_on != learner.trained_on:
+                learner.sync_model(trained_on)
         return learner.model is not before
 
     def __iter__(self):
@@ -337,8 +339,8 @@ class Replay:
                         step = self._frame(index, rec, episode)
                     except (ValueError, TypeError) as e:
                         raise RecordingError(f"{at}: frame {index}: {e}") from None
-                self._recorded_over = rec.get("terminated") is True or rec.get("truncated") is True or (
-                    isinstance(rec.get("info"), dict) and rec["info"].get("error") is not None)  # the env raised
+                self._recorded_over = (rec.get("terminated") is True or rec.get("truncated") is True
+                                       or _env_error(rec) is not None)  # the env raised: a reset follows
                 index += 1
                 self.frames_replayed = index
                 self.last_frame = rec
@@ -368,18 +370,11 @@ class Replay:
                              f"before it is missing or is no longer a frame record")
         w = self.wrapper
         obs_before = w.last_obs
-        model = rec.get("model")
         recorded = rec.get("decision")
         learner = w.learner
-        n = len(learner.demonstrations)
         if recorded is not None and not isinstance(recorded, dict):
             raise ValueError(f"decision must be an object or null, got {recorded!r}")
-        if model is not None:
-            learner.sync_model(*check_model_info(model, n))
-        elif recorded is not None and recorded.get("trained_on") is not None:
-            trained_on = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0]
-            if trained_on != learner.trained_on:
-                learner.sync_model(trained_on)
+        self._sync_model(rec)
         if rec.get("autonomy") is not None:
             learner.autonomy = rec["autonomy"]
         key, key_from = rec.get("key"), rec.get("key_from")
@@ -388,7 +383,7 @@ class Replay:
         state = w.last_state.tolist() if w.last_state is not None else None
         self._teacher.key = key if key_from == "teacher" else None
         refused = False
-        recorded_error = rec["info"].get("error") if isinstance(rec.get("info"), dict) else None
+        recorded_error = _env_error(rec)
         error = None
         try:
             obs, reward, terminated, truncated, info = w.step(None if key_from == "teacher" else key)
@@ -419,6 +414,12 @@ class Replay:
             reason = f"source {info['cba']['source']!r} != recorded {rec['source']!r}"
         return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift, obs_before, episode,
                           float(reward), bool(terminated), bool(truncated))
+
+
+def _env_error(rec):
+    """What the env raised in a frame's step, as recorded (``info["error"]``), or None."""
+    info = rec.get("info")
+    return info.get("error") if isinstance(info, dict) else None
 
 
 def _as_json(value):
