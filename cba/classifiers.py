@@ -9,7 +9,7 @@ Every classifier here is a scikit-learn estimator with the same small interface 
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
 `make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"extra-trees"``,
-``"extra-trees-balanced"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
 ``decision_function`` (it is cloned, never mutated).
 """
 
@@ -1059,7 +1059,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
     """Build a fresh confidence classifier from a name or an instance.
 
     Args:
-        policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"extra-trees-balanced"``,
+        policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"extra-trees-balanced"``, ``"extra-trees-all"``,
             ``"svm-quadratic"``, ``"svm-rbf"``, a `GaussianMixtureClassifier`, or a scikit-learn
             classifier instance.
         seed: random state for the named classifiers, and for every ``random_state`` an instance
@@ -1097,6 +1097,11 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
             return SklearnConfidenceClassifier(
                 ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
                 out_of_bag=True, balanced=True)
+        if policy == "extra-trees-all":
+            # the same trees, each grown on every demonstration (no bootstrap sample, so no tree
+            # misses one of a rare action's few); the confidence is their vote share
+            return SklearnConfidenceClassifier(
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=False, random_state=seed, n_jobs=1))
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",

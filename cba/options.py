@@ -22,10 +22,11 @@ from .methods import METHODS, get_method
 from .records import is_integer as _integer, is_real as _real
 
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
-CLASSIFIER_NAMES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "svm-quadratic", "svm-rbf")
+CLASSIFIER_NAMES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-all", "svm-quadratic",
+                    "svm-rbf")
 
 #: The built-in classifiers whose confidence is a probability in [0, 1] (the others': a margin >= 0).
-PROBABILITY_POLICIES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced")
+PROBABILITY_POLICIES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-all")
 
 #: The classifiers of the paper's Table 1 (section 4.3), which its reproduction compares.
 PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
@@ -44,7 +45,8 @@ PAPER_POLICY = "gmm"
 #: tau_dist's factor (x the mean nearest-neighbour distance) when none is given, by policy name;
 #: 3 for any other policy. The forests' graded confidence already holds back their errors, so their
 #: distance test only catches states far off the visited paths (``docs/tasks.md``, section 2).
-DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0, "extra-trees-balanced": 10.0}
+DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0, "extra-trees-balanced": 10.0,
+                            "extra-trees-all": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
 #: ``holdout`` that sets the multiple thresholds from the out-of-bag classification of every
@@ -77,8 +79,8 @@ class CBAOptions:
     """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
 
     policy: object = DEFAULT_POLICY
-    """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"random-forest"``, ``"gmm"``
-    (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
+    """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"random-forest"``,
+    ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
     ``predict_proba``/``decision_function`` (cloned, never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and

@@ -552,3 +552,22 @@ def test_balanced_trees_are_deterministic_and_need_a_plain_bootstrap_forest():
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), balanced="yes").fit(X, y)
     one = make_classifier("extra-trees-balanced").fit(X, np.zeros(len(X), dtype=int))  # one action: nothing to draw
     assert one.in_bag_ is None and one.classify(X[:3])[0].tolist() == [0, 0, 0]
+
+
+# -- every tree on every demonstration ("extra-trees-all") ---------------------------------------------
+
+def test_trees_on_every_demonstration_keep_a_rare_actions_states_and_vote_for_their_confidence():
+    X, y = _imbalanced()
+    full = make_classifier("extra-trees-all", seed=0).fit(X, y)
+    boot = make_classifier("extra-trees", seed=0).fit(X, y)
+    assert full.estimator_.bootstrap is False and not full.out_of_bag and full.oob_tables_ is None
+    # each tree holds every demonstration in a pure leaf: the rare actions' states are all recalled,
+    # where a bootstrap tree misses about a third of them and the vote can fall to the common action
+    a, conf, _ = full.classify(X)
+    np.testing.assert_array_equal(a, y)
+    np.testing.assert_allclose(conf, 1.0)
+    assert np.mean(boot.classify(X)[0][y != 0] == y[y != 0]) < 1.0
+    # between the demonstrations the random cuts disagree: the confidence is the trees' vote share
+    Q = np.random.default_rng(5).normal(0.0, 1.0, (500, 2))
+    np.testing.assert_allclose(full.classify(Q)[1], full.estimator_.predict_proba(Q).max(axis=1))
+    assert 0.5 < full.classify(Q)[1].mean() < 0.95
