@@ -595,10 +595,11 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         (0.78, 0.69)
     """
 
-    def __init__(self, estimator, *, out_of_bag=False, balanced=False):
+    def __init__(self, estimator, *, out_of_bag=False, balanced=False, actions_on_all=False):
         self.estimator = estimator
         self.out_of_bag = out_of_bag
         self.balanced = balanced
+        self.actions_on_all = actions_on_all
 
     def fit(self, X, y):
         """Clone and fit the wrapped estimator (with one class seen, nothing is fitted); returns self."""
@@ -644,6 +645,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             if self.out_of_bag:
                 self.oob_tables_ = _oob_tables(self.estimator_, X, y, in_bag)
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
+            if self.actions_on_all:
+                self.vote_estimator_ = clone(est).set_params(bootstrap=False).fit(X, y)
+            vote = getattr(self, "vote_estimator_", None) if self.actions_on_all else None
+            if vote is not None or (self._forest and not self.out_of_bag):
+                self._flat_vote = _FlatForest(vote if vote is not None else self.estimator_,
+                                              _vote_tables(vote if vote is not None else self.estimator_))
         return self
 
     def classify_out_of_bag(self, X, y):
@@ -716,10 +723,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
                 P, Q = flat.proba(X)
             else:
                 P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
+            if getattr(self, "vote_estimator_", None) is not None:
+                P = self._vote_proba(self.vote_estimator_, X)
             idx = P.argmax(axis=1)
             conf = Q[np.arange(n), idx]
         elif self._proba:
-            P = _forest_proba(self.estimator_, X) if self._forest else self.estimator_.predict_proba(X)
+            P = self._vote_proba(self.estimator_, X) if self._forest else self.estimator_.predict_proba(X)
             idx = P.argmax(axis=1)
             conf = P[np.arange(n), idx]
         else:
@@ -737,6 +746,15 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
 
     def boundaries_for(self, X, actions):
         return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
+
+    def _vote_proba(self, forest, X):
+        flat = getattr(self, "_flat_vote", None)  # None: unpickled from before it existed
+        if flat is not None and len(X) <= _FLAT_ROWS:
+            if not np.isfinite(X).all():
+                raise ValueError("SklearnConfidenceClassifier: the forest's vote needs finite states "
+                                 "(a NaN or infinity in X)")
+            return flat.proba(X)[0]
+        return _forest_proba(forest, X)
 
 
 # -- a bootstrap forest fitted with less overhead, tree for tree the same as scikit-learn's --------
@@ -934,6 +952,19 @@ def _forest_proba(forest, X):
     return out
 
 
+def _vote_tables(forest):
+    """Per tree, one row per node: ``[the node's class shares | the same]``, the shares normalised as
+    the tree's ``predict_proba`` does, so that `_FlatForest` gives exactly the forest's vote."""
+    tables = []
+    for tree in forest.estimators_:
+        share = np.array(tree.tree_.value[:, 0, :], dtype=np.float64)
+        normalizer = share.sum(axis=1, keepdims=True)
+        normalizer[normalizer == 0.0] = 1.0
+        share /= normalizer
+        tables.append(np.ascontiguousarray(np.c_[share, share]))
+    return tables
+
+
 def _is_bootstrap_forest(estimator):
     from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
@@ -1102,6 +1133,10 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
             # misses one of a rare action's few); the confidence is their vote share
             return SklearnConfidenceClassifier(
                 ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=False, random_state=seed, n_jobs=1))
+        if policy == "extra-trees-hybrid":
+            return SklearnConfidenceClassifier(
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
+                out_of_bag=True, actions_on_all=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",
@@ -1116,7 +1151,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
         return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
         return SklearnConfidenceClassifier(_seeded(policy.estimator, seed), out_of_bag=policy.out_of_bag,
-                                           balanced=policy.balanced)
+                                           balanced=policy.balanced, actions_on_all=policy.actions_on_all)
     if isinstance(policy, (numbers.Number, bool, type)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
     if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):

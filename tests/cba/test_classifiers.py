@@ -571,3 +571,23 @@ def test_trees_on_every_demonstration_keep_a_rare_actions_states_and_vote_for_th
     Q = np.random.default_rng(5).normal(0.0, 1.0, (500, 2))
     np.testing.assert_allclose(full.classify(Q)[1], full.estimator_.predict_proba(Q).max(axis=1))
     assert 0.5 < full.classify(Q)[1].mean() < 0.95
+
+
+@pytest.mark.parametrize("forest", ["extra-trees-all", "RandomForestClassifier"])
+def test_a_forests_vote_for_one_decision_is_exactly_scikit_learns(forest):
+    """A decision (a few rows) descends all trees at once (`_FlatForest`); the vote must be the
+    forest's own ``predict_proba`` to the bit, as the many-row path is, so replays do not move."""
+    from sklearn.ensemble import RandomForestClassifier
+
+    X, y = _imbalanced(300, seed=3)
+    policy = forest if forest == "extra-trees-all" else SklearnConfidenceClassifier(RandomForestClassifier(20))
+    clf = make_classifier(policy, seed=1).fit(X, y)
+    assert clf._flat_vote is not None
+    Q = np.random.default_rng(8).normal(0.0, 1.5, (40, 2))
+    for row in Q:
+        a, conf, _ = clf.classify(row[None])
+        p = clf.estimator_.predict_proba(row[None])[0]
+        assert conf[0] == p.max() and a[0] == clf.estimator_.classes_[p.argmax()]
+    np.testing.assert_array_equal(clf.classify(Q)[1], clf.estimator_.predict_proba(Q).max(axis=1))
+    with pytest.raises(ValueError, match="finite states"):
+        clf.classify(np.array([[np.nan, 0.0]]))

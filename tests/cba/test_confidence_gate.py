@@ -24,7 +24,7 @@ here, so the bound is not loose.
 
 Measured (mistakes acted on / states acted on, pooled): gmm 48.9 / 71.7 %, random-forest 45.0 /
 68.2 % (with the vote share as its confidence it was 46.2 / 65.8 %), extra-trees 44.3 / 70.0 %
-(extra-trees-balanced 45.1 / 70.8 %; the two classes are equally likely here), svm-quadratic 43.1 / 69.3 %,
+(extra-trees-balanced 45.1 / 70.8 %, the two classes being equally likely here; extra-trees-all 48.1 / 70.1 %, its confidence the vote share), svm-quadratic 43.1 / 69.3 %,
 cell-gmm 49.5 / 69.3 %; svm-rbf fails with 51.3 / 74.1 % (`KNOWN_FAILURES`). With the
 thresholds set out of bag (``holdout="out-of-bag"``, no second forest): random-forest 47.5 /
 72.4 %, extra-trees 47.0 / 71.6 % (the same run gave 45.8 / 70.7 and 44.3 / 70.0 % with the
