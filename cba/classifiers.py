@@ -646,7 +646,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
                 self.oob_tables_ = _oob_tables(self.estimator_, X, y, in_bag)
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
             if self.actions_on_all:
-                self.vote_estimator_ = clone(est).set_params(bootstrap=False).fit(X, y)
+                self.vote_estimator_ = _fit_estimator(clone(est).set_params(bootstrap=False), X, y)[0]
             vote = getattr(self, "vote_estimator_", None) if self.actions_on_all else None
             if vote is not None or (self._forest and not self.out_of_bag):
                 self._flat_vote = _FlatForest(vote if vote is not None else self.estimator_,
@@ -770,10 +770,11 @@ _MAX_INT = np.iinfo(np.int32).max
 
 def _fast_forest_applies(est):
     """Whether `_fit_forest_fast` reproduces ``clone(est).fit(X, y)`` for this forest: a plain
-    bootstrap forest with an integer seed and none of the options that change the sampling."""
+    forest (bootstrap samples or every tree on every row) with an integer seed and none of the
+    options that change the sampling."""
     from sklearn.ensemble import ExtraTreesClassifier, RandomForestClassifier
 
-    return (type(est) in (ExtraTreesClassifier, RandomForestClassifier) and est.bootstrap is True
+    return (type(est) in (ExtraTreesClassifier, RandomForestClassifier) and est.bootstrap in (True, False)
             and est.max_samples is None and est.class_weight is None and est.oob_score is False
             and est.warm_start is False and est.n_estimators >= 2
             and isinstance(est.random_state, numbers.Integral) and not isinstance(est.random_state, bool))
@@ -788,7 +789,7 @@ def _bootstrap_draw(rs, seed, n):
 
 def _fit_forest_fast(est, X, y):
     """``(forest, in_bag)``: ``clone(est).fit(X, y)`` for a forest that `_fast_forest_applies` to,
-    and each tree's bootstrap sample (its ``estimators_samples_``).
+    and each tree's bootstrap sample (its ``estimators_samples_``; None without bootstrap samples).
 
     scikit-learn fits a forest tree by tree, and at the sizes of interactive teaching its own
     work per tree (cloning the tree, checking the targets, four new RandomStates) costs about
@@ -803,6 +804,10 @@ def _fit_forest_fast(est, X, y):
     first = forest.estimators_[0]
     if int(first.random_state) != int(seeds[0]):
         raise RuntimeError("the forest's first tree was not grown from the expected seed")
+    if not est.bootstrap:
+        _grow_trees(forest, first, seeds[1:], X, y, None)
+        forest.n_estimators = est.n_estimators
+        return forest, None
     in_bag = [_bootstrap_draw(np.random.RandomState(0), int(seeds[0]), len(X))]
     in_bag += _grow_trees(forest, first, seeds[1:], X, y, _bootstrap_draw)
     forest.n_estimators = est.n_estimators
@@ -811,8 +816,9 @@ def _fit_forest_fast(est, X, y):
 
 def _grow_trees(forest, template, seeds, X, y, draw):
     """Grow a tree like ``template`` for each seed, as scikit-learn grows a forest's trees (the
-    encoded labels, the sample ``draw(rs, seed, n)`` given as counts, then the tree's own stream
-    ``RandomState(seed)``), append them to ``forest.estimators_`` and return their samples."""
+    encoded labels, the sample ``draw(rs, seed, n)`` given as counts, or every row when ``draw`` is
+    None, then the tree's own stream ``RandomState(seed)``), append them to ``forest.estimators_``
+    and return their samples."""
     from sklearn import config_context
 
     n = len(X)
@@ -824,10 +830,11 @@ def _grow_trees(forest, template, seeds, X, y, draw):
     with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
         for seed in seeds:
             seed = int(seed)
-            inbag = draw(rs, seed, n)
+            inbag = draw(rs, seed, n) if draw is not None else None
             rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
             tree = grow(**{**params, "random_state": rs})
-            tree.fit(X32, y_enc, sample_weight=np.bincount(inbag, minlength=n), check_input=False)
+            tree.fit(X32, y_enc, sample_weight=None if inbag is None else np.bincount(inbag, minlength=n),
+                     check_input=False)
             tree.random_state = seed  # what scikit-learn leaves there (estimators_samples_ reads it)
             forest.estimators_.append(tree)
             in_bag.append(inbag)
@@ -862,12 +869,15 @@ def _fast_forest_works(est):
             ref = clone(small).fit(X, y)
             fast, in_bag = _fit_forest_fast(small, X, y)
             ok = len(fast.estimators_) == 4 and np.array_equal(fast.predict_proba(X), ref.predict_proba(X))
-            for a, b, s, t in zip(ref.estimators_, fast.estimators_, ref.estimators_samples_, in_bag):
+            samples = in_bag if in_bag is not None else [None] * 4
+            for a, b, s, t in zip(ref.estimators_, fast.estimators_, ref.estimators_samples_, samples):
                 ta, tb = a.tree_, b.tree_
-                ok = ok and a.random_state == b.random_state and np.array_equal(s, t) and all(
+                ok = ok and a.random_state == b.random_state and (t is None or np.array_equal(s, t)) and all(
                     np.array_equal(getattr(ta, k), getattr(tb, k))
                     for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples"))
-            ok = bool(ok) and all(np.array_equal(s, t) for s, t in zip(fast.estimators_samples_, in_bag))
+            if in_bag is not None:
+                ok = bool(ok) and all(np.array_equal(s, t) for s, t in zip(fast.estimators_samples_, in_bag))
+            ok = bool(ok)
         except Exception:  # any failure: scikit-learn's own fit
             ok = False
         _FAST_FOREST_OK[key] = ok

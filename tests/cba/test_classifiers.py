@@ -404,8 +404,24 @@ def test_the_confidence_classifier_fits_the_same_forest_either_way(monkeypatch):
         np.testing.assert_array_equal(s, t)
 
 
+@pytest.mark.parametrize("policy", ["extra-trees-all", "extra-trees-hybrid"])
+def test_trees_on_every_demonstration_are_scikit_learns_either_way(policy, monkeypatch):
+    from cba import classifiers
+
+    X, y = _imbalanced(300, seed=6)
+    fast = make_classifier(policy, seed=2).fit(X, y)
+    forest = fast.vote_estimator_ if policy == "extra-trees-hybrid" else fast.estimator_
+    assert forest.bootstrap is False and classifiers._fast_forest_works(forest) is True
+    monkeypatch.setattr(classifiers, "FAST_FOREST_FIT", False)
+    slow = make_classifier(policy, seed=2).fit(X, y)
+    _same_forest(slow.vote_estimator_ if policy == "extra-trees-hybrid" else slow.estimator_, forest)
+    Q = np.random.default_rng(1).normal(0, 2, (40, 2))
+    for s, t in zip(slow.classify(Q), fast.classify(Q)):
+        np.testing.assert_array_equal(s, t)
+
+
 @pytest.mark.parametrize("change", [
-    {"bootstrap": False}, {"max_samples": 0.5}, {"class_weight": "balanced"}, {"oob_score": True},
+    {"max_samples": 0.5}, {"class_weight": "balanced"}, {"oob_score": True},
     {"warm_start": True}, {"random_state": None}, {"random_state": np.random.RandomState(0)},
     {"n_estimators": 1},
 ])
@@ -415,6 +431,7 @@ def test_fast_forest_fit_only_where_it_is_scikit_learns(change):
     from cba.classifiers import _fast_forest_applies
 
     assert _fast_forest_applies(ExtraTreesClassifier(10, bootstrap=True, random_state=0))
+    assert _fast_forest_applies(ExtraTreesClassifier(10, bootstrap=False, random_state=0))  # every tree on every row
     params = {"n_estimators": 10, "bootstrap": True, "random_state": 0, **change}
     assert not _fast_forest_applies(ExtraTreesClassifier(**params))
 
