@@ -1,0 +1,108 @@
+"""The same demonstrations, other classifiers: refit a highway recording's labels and judge each policy.
+
+A teaching session's outcome mixes two things: which states the agent asked about (its classifier's
+confidence chose them) and how well the classifier learns from them. This script holds the first
+fixed: it takes the demonstrations of a recording (`wrappers.export.recording_demonstrations`, in the
+order they were given, withdrawn ones left out), fits a `cba.CBALearner` with each policy on the
+first N of them, and drives the learned policy alone over the evaluation segments
+(`wrappers.highway.evaluate_segments`, with the recording's env settings), beside the teacher
+(`FeatureDriver`) on the same segments. It prints one line a (N, policy): mean collision % with its
+95% interval, the worst segment, and the lane preference's total variation to the teacher's.
+
+Usage::
+
+    python bench/teaching.py --json --seed 0      # its last line names the recording ("record")
+    python bench/refit.py RECORDING --sizes 350,400,450,500 --policies extra-trees,extra-trees-all
+    python bench/refit.py RECORDING --json        # one JSON object a line
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def lane_tv(p, q) -> float:
+    """Total variation between two lane preferences."""
+    return 0.5 * sum(abs(float(a) - float(b)) for a, b in zip(p, q))
+
+
+def refit(path, sizes, policies, *, segments=10, seed=0):
+    """Yield one row (a dict) per size and policy; the first row is the teacher's."""
+    import numpy as np
+
+    from cba import CBALearner
+    from wrappers.export import recording_demonstrations
+    from wrappers.highway import FeatureDriver, evaluate_segments
+    from wrappers.recording import read_recording
+
+    header = read_recording(path).header
+    env = header.get("env") or {}
+    if env.get("id") != "cba/PaperHighway-v0":
+        raise ValueError(f"refit: {path} is a recording of {env.get('id')!r}; this benchmark judges the highway "
+                         f"(cba/PaperHighway-v0) only")
+    config = env.get("kwargs") or None
+    d = recording_demonstrations(path)
+    X, y = np.asarray(d.states, dtype=float), np.asarray(d.actions)
+    teacher = evaluate_segments(FeatureDriver(), segments=segments, config=config)
+    yield {"n": None, "policy": "teacher (FeatureDriver)", "collision_percent": teacher["collision_percent"],
+           "collision_ci95": teacher["collision_ci95"], "collision_max": teacher["collision_max"], "lane_tv": 0.0,
+           "lane_preference": teacher["lane_preference"]}
+    for n in sizes:
+        if n > len(y):
+            raise ValueError(f"refit: {path} holds {len(y)} demonstrations, fewer than --sizes asks ({n})")
+        for policy in policies:
+            learner = CBALearner(policy, seed=seed).fit(X[:n], y[:n])
+            r = evaluate_segments(lambda obs, infos: learner.act_batch(np.stack(obs)), segments=segments,
+                                  config=config, batched=True)
+            yield {"n": n, "policy": policy, "collision_percent": r["collision_percent"],
+                   "collision_ci95": r["collision_ci95"], "collision_max": r["collision_max"],
+                   "lane_tv": lane_tv(r["lane_preference"], teacher["lane_preference"]),
+                   "lane_preference": r["lane_preference"]}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("recording", help="a highway recording (cbatui teach --record, bench/teaching.py's 'record')")
+    p.add_argument("--sizes", default="350,400,450,500", help="the numbers of first demonstrations to fit on")
+    p.add_argument("--policies", default="extra-trees,extra-trees-all", help="built-in classifier names, commas")
+    p.add_argument("--segments", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0, help="the learner's seed")
+    p.add_argument("--json", action="store_true", help="one JSON object a line")
+    args = p.parse_args(argv)
+    from cba import CLASSIFIER_NAMES
+
+    try:
+        sizes = [int(s) for s in args.sizes.split(",")]
+    except ValueError:
+        p.error(f"--sizes: expected integers separated by commas, got {args.sizes!r}")
+    if any(n < 2 for n in sizes):
+        p.error(f"--sizes: each size must be at least 2, got {args.sizes!r}")
+    policies = args.policies.split(",")
+    unknown = [q for q in policies if q not in CLASSIFIER_NAMES]
+    if unknown:
+        p.error(f"--policies: unknown {', '.join(unknown)}; expected some of {', '.join(CLASSIFIER_NAMES)}")
+    try:
+        for row in refit(args.recording, sizes, policies, segments=args.segments, seed=args.seed):
+            if args.json:
+                print(json.dumps(row), flush=True)
+            else:
+                lo, hi = row["collision_ci95"]
+                lanes = " ".join(f"{v:.2f}" for v in row["lane_preference"])
+                print(f"{row['n'] if row['n'] else '':>5} {row['policy']:<24} {row['collision_percent']:5.2f}% "
+                      f"[{lo:.2f}, {hi:.2f}] worst {row['collision_max']:4.1f}%  lane TV {row['lane_tv']:.2f}  "
+                      f"lanes {lanes}", flush=True)
+    except (OSError, ValueError) as e:
+        print(f"refit: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

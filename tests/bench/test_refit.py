@@ -1,0 +1,59 @@
+"""bench/refit.py: a recording's demonstrations refitted with other classifiers, each judged on the segments."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "bench" / "refit.py"
+SAMPLE = ROOT / "recordings" / "sample-cba.jsonl"
+_spec = importlib.util.spec_from_file_location("refit", SCRIPT)
+refit = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(refit)
+
+
+@pytest.mark.slow
+def test_each_row_is_the_learner_fitted_on_the_first_n_demonstrations_judged_on_the_segments():
+    from cba import CBALearner
+    from wrappers.export import recording_demonstrations
+    from wrappers.highway import evaluate_segments
+
+    rows = list(refit.refit(SAMPLE, [100], ["extra-trees", "extra-trees-all"], segments=1))
+    assert [r["policy"] for r in rows] == ["teacher (FeatureDriver)", "extra-trees", "extra-trees-all"]
+    teacher, *fitted = rows
+    d = recording_demonstrations(SAMPLE)
+    for row in fitted:  # the same number made by hand: the first 100 demonstrations, the library's learner
+        learner = CBALearner(row["policy"], seed=0).fit(d.states[:100], d.actions[:100])
+        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1)
+        assert row["collision_percent"] == r["collision_percent"]
+        assert row["lane_tv"] == pytest.approx(0.5 * np.abs(np.subtract(r["lane_preference"],
+                                                                           teacher["lane_preference"])).sum())
+
+
+def test_bad_input_gets_a_one_line_message(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT)
+
+    r = run(str(SAMPLE), "--sizes", "100000", "--segments", "1")
+    assert r.returncode == 2 and "holds 147 demonstrations, fewer than --sizes asks (100000)" in r.stderr
+    assert "Traceback" not in r.stderr
+    r = run(str(SAMPLE), "--policies", "extra-trees,forest")
+    assert r.returncode == 2 and "--policies: unknown forest" in r.stderr
+    r = run(str(SAMPLE), "--sizes", "ten")
+    assert r.returncode == 2 and "--sizes: expected integers" in r.stderr
+    cartpole = tmp_path / "cartpole.jsonl"
+    lines = SAMPLE.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["env"]["id"] = "CartPole-v1"
+    cartpole.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    r = run(str(cartpole))
+    assert r.returncode == 2 and "judges the highway" in r.stderr and "Traceback" not in r.stderr
+    r = run(str(tmp_path / "missing.jsonl"))
+    assert r.returncode == 2 and r.stderr.startswith("refit: ") and "Traceback" not in r.stderr
