@@ -9,7 +9,7 @@ Every classifier here is a scikit-learn estimator with the same small interface 
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
 `make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"extra-trees"``,
-``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"extra-trees-hybrid"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
 ``decision_function`` (it is cloned, never mutated).
 """
 
@@ -577,6 +577,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         out_of_bag: the out-of-bag confidence above; needs a ``RandomForestClassifier`` or
             ``ExtraTreesClassifier`` with ``bootstrap=True``.
         balanced: the balanced bootstrap samples above; needs such a forest, with ``class_weight=None``.
+        actions_on_all: with ``out_of_bag=True``, the action is the vote of a second forest, the same
+            but with every tree grown on every demonstration (``bootstrap=False``), and the confidence
+            the out-of-bag share of that action (the built-in ``"extra-trees-hybrid"``); low where
+            the two forests disagree. ``predict_proba`` is then the second forest's vote.
 
     Example:
         >>> from sklearn.svm import SVC
@@ -614,6 +618,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
                              f"ExtraTreesClassifier with bootstrap=True, got {est!r}")
         if not isinstance(self.balanced, bool):
             raise ValueError(f"SklearnConfidenceClassifier: balanced must be True or False, got {self.balanced!r}")
+        if not isinstance(self.actions_on_all, bool):
+            raise ValueError(f"SklearnConfidenceClassifier: actions_on_all must be True or False, got "
+                             f"{self.actions_on_all!r}")
+        if self.actions_on_all and not self.out_of_bag:
+            raise ValueError("SklearnConfidenceClassifier: actions_on_all=True needs out_of_bag=True (the "
+                             "confidence is the out-of-bag share of the action)")
         if self.balanced and not (_is_bootstrap_forest(est) and est.class_weight is None
                                   and est.max_samples is None and est.warm_start is False and est.oob_score is False):
             raise ValueError(f"SklearnConfidenceClassifier: balanced=True needs a RandomForestClassifier or "
@@ -627,6 +637,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.oob_tables_ = None
         self.fitted_digest_ = _digest(X, y) if self.out_of_bag else None  # for classify_out_of_bag
         self.in_bag_ = None
+        self.vote_estimator_ = None
         if len(self.classes_) > 1:
             self.estimator_, in_bag = _fit_forest_balanced(est, X, y) if self.balanced else _fit_estimator(est, X, y)
             if self.balanced:
@@ -647,10 +658,9 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
             if self.actions_on_all:
                 self.vote_estimator_ = _fit_estimator(clone(est).set_params(bootstrap=False), X, y)[0]
-            vote = getattr(self, "vote_estimator_", None) if self.actions_on_all else None
-            if vote is not None or (self._forest and not self.out_of_bag):
-                self._flat_vote = _FlatForest(vote if vote is not None else self.estimator_,
-                                              _vote_tables(vote if vote is not None else self.estimator_))
+            voter = self.vote_estimator_ if self.vote_estimator_ is not None else self.estimator_
+            if self.vote_estimator_ is not None or (self._forest and not self.out_of_bag):
+                self._flat_vote = _FlatForest(voter, _vote_tables(voter))
         return self
 
     def classify_out_of_bag(self, X, y):
@@ -703,6 +713,8 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         X = validate_data(self, X, dtype=np.float64, reset=False)
         if self.estimator_ is None:
             return np.ones((len(X), 1))
+        if getattr(self, "vote_estimator_", None) is not None:
+            return self.vote_estimator_.predict_proba(X)
         if hasattr(self.estimator_, "predict_proba"):
             return self.estimator_.predict_proba(X)
         raise AttributeError(f"{type(self.estimator_).__name__} has no predict_proba; use classify() for margins")
@@ -1101,7 +1113,7 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
 
     Args:
         policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"extra-trees-balanced"``, ``"extra-trees-all"``,
-            ``"svm-quadratic"``, ``"svm-rbf"``, a `GaussianMixtureClassifier`, or a scikit-learn
+            ``"extra-trees-hybrid"``, ``"svm-quadratic"``, ``"svm-rbf"``, a `GaussianMixtureClassifier`, or a scikit-learn
             classifier instance.
         seed: random state for the named classifiers, and for every ``random_state`` an instance
             left at None (the instance is cloned, never changed).

@@ -80,8 +80,8 @@ class CBAOptions:
     """How a `cba.CBALearner` learns and decides; every field is checked when the options are made."""
 
     policy: object = DEFAULT_POLICY
-    """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"random-forest"``,
-    ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
+    """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"extra-trees-hybrid"``,
+    ``"random-forest"``, ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
     ``predict_proba``/``decision_function`` (cloned, never changed)."""
     method: str = "cba"
     """``"cba"``, ``"ce_m"``, ``"ce_s"``, ``"cd"`` or ``"tg"``: the defaults of ``confidence`` and

@@ -608,3 +608,27 @@ def test_a_forests_vote_for_one_decision_is_exactly_scikit_learns(forest):
     np.testing.assert_array_equal(clf.classify(Q)[1], clf.estimator_.predict_proba(Q).max(axis=1))
     with pytest.raises(ValueError, match="finite states"):
         clf.classify(np.array([[np.nan, 0.0]]))
+
+
+def test_the_hybrid_acts_as_the_trees_on_every_demonstration_with_the_out_of_bag_share_of_that_action():
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from cba.classifiers import _forest_oob_proba
+
+    X, y = _imbalanced(300, seed=2)
+    hyb = make_classifier("extra-trees-hybrid", seed=4).fit(X, y)
+    full = make_classifier("extra-trees-all", seed=4).fit(X, y)
+    boot = make_classifier("extra-trees", seed=4).fit(X, y)
+    Q = np.random.default_rng(9).normal(0.0, 1.5, (200, 2))
+    a, conf, db = hyb.classify(Q)
+    np.testing.assert_array_equal(a, full.classify(Q)[0])  # the same trees on every demonstration
+    _, oob = _forest_oob_proba(boot.estimator_, boot.oob_tables_, Q)  # the default's trees and tables
+    np.testing.assert_allclose(conf, oob[np.arange(len(Q)), np.searchsorted(boot.classes_, a)])
+    assert (a != boot.classify(Q)[0]).any()  # where the two forests disagree, the confidence is low
+    assert conf[a != boot.classify(Q)[0]].max() <= 0.5 + 1e-9
+    np.testing.assert_array_equal(hyb.predict_proba(Q).argmax(axis=1), np.searchsorted(hyb.classes_, a))
+    np.testing.assert_array_equal(hyb.predict(Q), a)
+    with pytest.raises(ValueError, match="actions_on_all=True needs out_of_bag=True"):
+        SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), actions_on_all=True).fit(X, y)
+    with pytest.raises(ValueError, match="actions_on_all must be True or False, got 1"):
+        SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), out_of_bag=True, actions_on_all=1).fit(X, y)
