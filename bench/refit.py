@@ -28,16 +28,12 @@ os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def lane_tv(p, q) -> float:
-    """Total variation between two lane preferences."""
-    return 0.5 * sum(abs(float(a) - float(b)) for a, b in zip(p, q))
-
-
 def refit(path, sizes, policies, *, segments=10, seed=0):
     """Yield one row (a dict) per size and policy; the first row is the teacher's."""
     import numpy as np
 
     from cba import CBALearner
+    from experiments.section6.runner import tv_distance
     from wrappers.export import recording_demonstrations
     from wrappers.highway import FeatureDriver, evaluate_segments
     from wrappers.recording import read_recording
@@ -63,7 +59,7 @@ def refit(path, sizes, policies, *, segments=10, seed=0):
                                   config=config, batched=True)
             yield {"n": n, "policy": policy, "collision_percent": r["collision_percent"],
                    "collision_ci95": r["collision_ci95"], "collision_max": r["collision_max"],
-                   "lane_tv": lane_tv(r["lane_preference"], teacher["lane_preference"]),
+                   "lane_tv": tv_distance(r["lane_preference"], teacher["lane_preference"]),
                    "lane_preference": r["lane_preference"]}
 
 

@@ -638,6 +638,7 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         self.fitted_digest_ = _digest(X, y) if self.out_of_bag else None  # for classify_out_of_bag
         self.in_bag_ = None
         self.vote_estimator_ = None
+        self._flat_vote = None  # not a previous fit's
         if len(self.classes_) > 1:
             self.estimator_, in_bag = _fit_forest_balanced(est, X, y) if self.balanced else _fit_estimator(est, X, y)
             if self.balanced:
@@ -736,11 +737,11 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             else:
                 P, Q = _forest_oob_proba(self.estimator_, self.oob_tables_, X)
             if getattr(self, "vote_estimator_", None) is not None:
-                P = self._vote_proba(self.vote_estimator_, X)
+                P = self._vote_proba(X)
             idx = P.argmax(axis=1)
             conf = Q[np.arange(n), idx]
         elif self._proba:
-            P = self._vote_proba(self.estimator_, X) if self._forest else self.estimator_.predict_proba(X)
+            P = self._vote_proba(X) if self._forest else self.estimator_.predict_proba(X)
             idx = P.argmax(axis=1)
             conf = P[np.arange(n), idx]
         else:
@@ -759,7 +760,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
     def boundaries_for(self, X, actions):
         return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
 
-    def _vote_proba(self, forest, X):
+    def _vote_proba(self, X):
+        """The vote of the forest the actions come from (the second one with ``actions_on_all``)."""
+        forest = getattr(self, "vote_estimator_", None)
+        forest = self.estimator_ if forest is None else forest
         flat = getattr(self, "_flat_vote", None)  # None: unpickled from before it existed
         if flat is not None and len(X) <= _FLAT_ROWS:
             if not np.isfinite(X).all():

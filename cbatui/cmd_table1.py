@@ -13,7 +13,7 @@ __all__ = ["add_arguments", "run"]
 
 #: The most points --train or --test takes (the SVMs are quadratic in the training set).
 MAX_POINTS = 100_000
-#: The paper's four (its Table 1), then the library's default policy and its balanced variant.
+#: The paper's four (its Table 1), then the library's default policy and its variants.
 _PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
 _CLASSIFIERS = (*_PAPER_CLASSIFIERS, "extra-trees", "extra-trees-balanced", "extra-trees-all", "extra-trees-hybrid")
 _DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")
@@ -56,7 +56,6 @@ def run(args) -> int:
         if set(args.datasets) == {"table1"}:
             raise CLIError("--fixed sets the single-threshold rows of the Figure 3 data sets; the table1 data set "
                            "has only multiple thresholds (add a fig3 data set to --datasets)")
-
         probability = [c for c in args.classifiers if c in PROBABILITY_POLICIES]
         if probability and not 0.0 <= args.fixed <= 1.0:
             raise CLIError(f"--fixed for {', '.join(probability)} is a probability in [0, 1] (their confidence), "
