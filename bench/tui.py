@@ -93,8 +93,10 @@ async def _run_replay(args) -> dict:
         deadline = time.perf_counter() + args.frames / (app.record_fps * args.speed) * 3 + 30
         while not app.finished and len(times) < args.frames and time.perf_counter() < deadline:
             await pilot.pause(0.02)
-    late = (np.diff(times) - np.array(asked[:len(times) - 1])) * 1000.0
-    return {"frames": len(times), "late": late, "fps": app.record_fps}
+    asked = np.array(asked[:len(times) - 1])
+    late = (np.diff(times) - asked) * 1000.0
+    return {"frames": len(times), "late": late, "fps": app.record_fps,
+            "played_s": times[-1] - times[0] if len(times) > 1 else 0.0, "asked_s": float(asked.sum())}
 
 
 def main_replay(args) -> int:
@@ -105,6 +107,8 @@ def main_replay(args) -> int:
     if len(late):
         print(f"lateness: p50={np.percentile(late, 50):.1f} ms p99={np.percentile(late, 99):.1f} ms "
               f"max={late.max():.1f} ms (frame {worst})")
+        print(f"played the frames in {r['played_s']:.2f} s against {r['asked_s']:.2f} s of asked delays "
+              f"(x{r['played_s'] / r['asked_s']:.2f}: the player falls behind its speed by that factor)")
         p99 = float(np.percentile(late, 99))
         print(f"target p99 within 30 ms of the asked delay: {'met' if p99 <= 30.0 else 'NOT met'} (p99 {p99:.1f} ms)")
     return 0

@@ -19,6 +19,7 @@ Example (headless)::
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter, deque
 
 from textual.binding import Binding
@@ -97,6 +98,7 @@ class ReplayApp(RoadApp):
         self._ticking = bool(ticking)
         self._iter = None
         self._timer = None
+        self._due = None  # perf_counter when the next frame is due (pacing by deadline, not by delay)
         self.frames = 0
         self.mismatches = 0
         self.first_mismatch = None
@@ -181,16 +183,25 @@ class ReplayApp(RoadApp):
         next frame is a frozen one (the agent waited for the person)."""
         return min(self.interval, FROZEN_SECONDS) if self._next_frozen() else self.interval
 
-    def _start_timer(self) -> None:
+    def _start_timer(self, *, keep_pace: bool = False) -> None:
+        """Schedule the next frame `next_delay` after the previous one was due (``keep_pace``), so
+        that the time a frame takes to replay (a retrain) does not add up; after a pause, a speed
+        change or a frame that took longer than a whole delay, from now."""
         if self._timer is not None:
             self._timer.stop()
-        self._timer = self.set_timer(self.next_delay, self._tick, name="replay-frame")
+        now = time.perf_counter()
+        due = (self._due if keep_pace and self._due is not None else now) + self.next_delay
+        if due < now:  # behind by more than a frame: drop the lost time rather than rush to make it up
+            due = now
+        self._due = due
+        self._timer = self.set_timer(max(0.001, due - now), self._tick, name="replay-frame")  # Textual: no 0 s timer
 
     def _tick(self) -> None:
-        if not (self.paused or self._too_small or self._modal or self.finished):
+        playing = not (self.paused or self._too_small or self._modal or self.finished)
+        if playing:
             self.step()
         if not self.finished:
-            self._start_timer()
+            self._start_timer(keep_pace=playing)
 
     # -- one frame ---------------------------------------------------------------------------
 

@@ -1,4 +1,4 @@
-"""bench/tui.py's player mode on a few frames: it plays the recording and prints its lateness lines.
+"""bench/tui.py's player mode on a few frames: it plays the recording and prints its lateness and pace lines.
 
 It checks the output's shape, not the numbers (the machine is shared; the numbers are the bench's).
 """
@@ -24,4 +24,7 @@ def test_replay_mode_plays_the_recording_and_prints_lateness():
     assert lines[0].startswith("replay recordings/sample-cd.jsonl x16 (recorded at 2 fps) frames=")
     assert 25 <= int(lines[0].rsplit("=", 1)[1]) <= 31  # capped by --frames
     assert re.fullmatch(r"lateness: p50=-?[\d.]+ ms p99=-?[\d.]+ ms max=-?[\d.]+ ms \(frame \d+\)", lines[1])
-    assert re.fullmatch(r"target p99 within 30 ms of the asked delay: (met|NOT met) \(p99 -?[\d.]+ ms\)", lines[2])
+    played = re.fullmatch(r"played the frames in ([\d.]+) s against ([\d.]+) s of asked delays \(x([\d.]+): .*\)", lines[2])
+    assert played and float(played[1]) > 0 and float(played[2]) > 0
+    assert abs(float(played[3]) - float(played[1]) / float(played[2])) < 0.02  # each value printed rounded
+    assert re.fullmatch(r"target p99 within 30 ms of the asked delay: (met|NOT met) \(p99 -?[\d.]+ ms\)", lines[3])

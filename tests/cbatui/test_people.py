@@ -706,6 +706,36 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
         assert panel(player)[0].startswith("CBA replay · x2 ")
 
 
+async def test_the_player_paces_frames_by_deadline_so_the_time_a_frame_takes_does_not_add_up(monkeypatch):
+    """Each frame is due one delay after the previous one was due, not after it was drawn; a frame
+    slower than a whole delay drops the lost time instead of rushing the next ones."""
+    import cbatui.replay_app as replay_app
+    from cbatui.replay_app import ReplayApp
+    from wrappers.replay import Replay
+
+    clock = [100.0]
+    monkeypatch.setattr(replay_app.time, "perf_counter", lambda: clock[0])
+    player = ReplayApp(Replay("recordings/sample-cba.jsonl", render_mode="ansi"), speed=4.0, ticking=False)
+    async with player.run_test(size=MIN_SIZE):
+        asked = []
+        monkeypatch.setattr(player, "set_timer", lambda delay, callback, name=None: asked.append(delay))
+        monkeypatch.setattr(player, "_next_frozen", lambda: False)  # every frame a moving one
+        interval = player.interval
+        assert interval == pytest.approx(0.05)
+        player._start_timer()                      # from now: due at 100.05
+        clock[0] = 100.05 + 0.012                  # the frame was drawn 12 ms late
+        player._start_timer(keep_pace=True)
+        assert asked == [pytest.approx(interval), pytest.approx(interval - 0.012)]
+        clock[0] = 100.10 + 0.2                    # a slow frame (a retrain): 200 ms late
+        player._start_timer(keep_pace=True)
+        assert asked[-1] == pytest.approx(0.001)   # shown at once (Textual takes no 0 s timer) ...
+        clock[0] += 0.001
+        player._start_timer(keep_pace=True)
+        assert asked[-1] == pytest.approx(interval - 0.001)  # ... the next a whole delay after it, not rushed
+        player._start_timer()                      # a pause or a speed change: from now
+        assert asked[-1] == pytest.approx(interval)
+
+
 # -- 9. the simulated person of bench/teaching.py ---------------------------------------------------------
 
 def test_the_person_reads_the_distances_off_the_road_to_the_view_s_resolution():
