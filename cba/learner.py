@@ -34,6 +34,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -616,8 +617,17 @@ class CBAMixin:
         return out
 
     def save(self, path):
-        """Write `to_dict` as JSON to ``path``."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+        """Write `to_dict` as JSON to ``path``, whole or not at all: the text goes to a temporary
+        file beside it, which then replaces ``path``, so a failed write (a full disk) leaves a file
+        that was there as it was."""
+        text = json.dumps(self.to_dict(), indent=1)
+        target = Path(path)
+        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, target)
+        finally:
+            tmp.unlink(missing_ok=True)
         return path
 
     def restore(self, data, *, where=None):

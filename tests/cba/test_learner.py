@@ -1000,3 +1000,24 @@ def test_class_weight_and_numpy_parameters_survive_a_save():
         again = CBALearner.load(json.loads(json.dumps(learner.to_dict())))
         assert [again.decide(x) for x in X] == [learner.decide(x) for x in X]
     assert again.options.policy.get_params()["n_neighbors"] == 3
+
+
+def test_save_writes_the_whole_file_or_leaves_the_one_there_as_it_was(tmp_path, monkeypatch):
+    """A write that fails half-way (a full disk) must not leave half a learner where a whole one was."""
+    X, y = [[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1]
+    path = CBALearner().fit(X, y).save(tmp_path / "learner.json")
+    before = path.read_text()
+    bigger = CBALearner().fit(X * 3, y * 3)
+
+    def full_disk(self, text, *args, **kwargs):
+        with open(self, "w") as f:
+            f.write(text[: len(text) // 2])
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(type(path), "write_text", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        bigger.save(path)
+    monkeypatch.undo()
+    assert path.read_text() == before and sorted(p.name for p in tmp_path.iterdir()) == ["learner.json"]
+    assert CBALearner.load(path).trained_on == 4
+    assert CBALearner.load(bigger.save(path)).trained_on == 12  # and a save that works replaces it
