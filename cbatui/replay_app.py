@@ -356,6 +356,8 @@ class ReplayApp(RoadApp):
             decision_current=record.get("decision") is not None, keys=self._keys,
             episodes=None if self.highway else self.episode_stats(),
             speed=self.speed, total=self.total, pressed=self.pressed,
+            agent_choice=f"{self._key_glyph(record['action'])}{self._action_name(record['action'])}"
+            if record.get("source") == "agent" and record.get("action") is not None else None,
             message=self._message if self.finished else f"{self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:

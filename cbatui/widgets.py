@@ -286,10 +286,13 @@ def status_lines(view: StatusView) -> list[str]:
         words = f"the agent asked here ({ask_reason(view)}); frozen frames pass quickly"
     elif view.phase == "acting" and view.agent_choice:
         words += f" · chose {view.agent_choice}"
+    elif view.phase in ("replay", "replay-paused") and view.agent_choice:
+        words += f" · agent chose {view.agent_choice}"
     if view.pressed is not None:
         words = f"pressed: {view.pressed:<12} · {words}"
-        if len(words) > 80 and "; frozen frames" in words:
-            words = words[:words.index("; frozen frames")]
+        for cut in ("; frozen frames", " (space plays, n steps one frame)"):
+            if len(words) > 80 and cut in words:
+                words = words.replace(cut, "")
     parts = [("initial", "initial")]  # what the method uses, and any other source it has counts of
     if m is None or m.asks or c.get("requested"):  # (cd asks before its first model)
         parts.append(("requested", "answers"))

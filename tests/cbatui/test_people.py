@@ -679,7 +679,7 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
     player = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
     names = {0: "↑ forward", 1: "← left", 2: "→ right"}
     async with player.run_test(size=MIN_SIZE) as pilot:
-        seen_undo = seen_wait = False
+        seen_undo = seen_wait = seen_choice = False
         while player.step():
             await pilot.pause(0)
             rec = player.last_step.record
@@ -691,6 +691,12 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
             want = ("u undo then " + key if key != "no key" else "u undo") if undone else key
             assert player.pressed == want and lines[1].startswith(f"pressed: {want}")
             seen_undo |= undone
+            if rec["source"] == "agent" and rec["action"] is not None:  # what the agent did on its own
+                assert lines[1].endswith(f"· agent chose {names[rec['action']]}")
+                seen_choice = True
+            else:
+                assert "agent chose" not in lines[1]
+            assert len(lines[1]) <= 80
             assert "Press " not in lines[1] and "to show it" not in lines[1]  # no teaching prompt
             if rec["counted_as"] == "waiting":
                 seen_wait = True
@@ -698,12 +704,23 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
             nxt = frames[player.frames] if player.frames < len(frames) else None
             frozen = nxt is not None and nxt["counted_as"] == "waiting"
             assert player.next_delay == (FROZEN_SECONDS if frozen else player.interval)
-        assert seen_undo and seen_wait and player.mismatches == 0
+        assert seen_undo and seen_wait and seen_choice and player.mismatches == 0
         # the counts are the session's, the undone answer taken back (they were counted off the frames)
         counted = sum(1 for f in frames if f["counted_as"] == "requested")
         assert player.status_view().counts == live and live["requested"] == counted - 1
         await pilot.press("plus")
         assert panel(player)[0].startswith("CBA replay · x2 ")
+
+
+def test_the_player_s_phase_line_names_the_agent_s_choice_and_fits_80_columns_paused_too():
+    from cbatui.widgets import StatusView, status_lines
+
+    for phase in ("replay", "replay-paused"):
+        line = status_lines(StatusView(method="cba", fps=5.0, frame=9, phase=phase, speed=1.0, total=20,
+                                       pressed="no key", agent_choice="→ right"))[1]
+        assert line.endswith("· agent chose → right") and len(line) <= 80, line
+    line = status_lines(StatusView(method="cba", fps=5.0, frame=9, phase="replay-paused", speed=1.0, pressed="no key"))[1]
+    assert "space plays" in line and "chose" not in line  # no choice: the hint stays
 
 
 async def test_the_player_paces_frames_by_deadline_so_the_time_a_frame_takes_does_not_add_up(monkeypatch):
