@@ -107,6 +107,7 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
                      f"(no key: {idle or ('keep the lane' if highway else 'the first action')}{lane}).")
     if m.asks:
         words.append(f"When the agent asks, everything stops: your key ({hint}) answers, and\u00a0runs.")
+        words.append(_PANEL_WORDS)
     if m.corrections:
         words.append(f"While it {drive}s on its own, a key corrects the choice it just made: press it "
                      "right after a wrong move (the move itself still runs).")
@@ -114,13 +115,18 @@ def keys_help(keys, *, pause="space", evaluate=_EVALUATE_LINE, method="cba", ini
         words.append(f"While it {drive}s, a key is a demonstration, and\u00a0it\u00a0runs.")
     else:
         words.append(f"While it {drive}s on its own, keys are ignored.")
-    for w in words:
-        lines += textwrap.wrap(w, 74, break_on_hyphens=False)
-    lines.append("Recording: none" if record is None else "Recording (every frame, one line at a time):")
+    tail = ["Recording: none" if record is None else "Recording (every frame, one line at a time):"]
     if record is not None:
-        lines += textwrap.wrap(str(record), 74, break_on_hyphens=False, initial_indent="  ",
-                               subsequent_indent="  ")
-    return "\n".join(lines)
+        tail += textwrap.wrap(str(record), 74, break_on_hyphens=False, initial_indent="  ", subsequent_indent="  ")
+    text = [line for w in words for line in textwrap.wrap(w, 74, break_on_hyphens=False)]
+    if len(lines) + len(text) + len(tail) > HELP_ROWS and _PANEL_WORDS in words:  # many keys: the panel's line goes
+        text = [line for w in words if w != _PANEL_WORDS for line in textwrap.wrap(w, 74, break_on_hyphens=False)]
+    return "\n".join(lines + text + tail)
+
+
+#: The help's word on the panel's two tests (left out where the keys leave no room for it).
+_PANEL_WORDS = ("The panel's confidence and distance: it acts alone while both are \u2713 (sure enough, and near "
+                "what you showed it); a \u2717 makes it ask.")
 
 
 #: The highway's help in cba with the paper's 300 initial demonstrations (the app's own says where

@@ -439,3 +439,23 @@ def test_the_evaluation_names_the_env_s_own_time_limit_and_the_card_its_task(tmp
     assert app._shown_evaluate_steps() == 500
     assert "Keep the pole upright by pushing the cart" in app.start_text()
     app.wrapper.close()
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "MountainCar-v0", "Acrobot-v1", "FrozenLake-v1", "Taxi-v4",
+                                    "CliffWalking-v1", "Blackjack-v1"])
+@pytest.mark.parametrize("mode", ["cba", "ce_s", "cd", "tg"])
+def test_every_gymnasium_env_s_help_fits_the_screen_and_says_what_the_panel_s_tests_mean_where_it_can(env_id, mode):
+    from cbatui.app import HELP_ROWS, keys_help
+    from cbatui.session import session_keys
+
+    record = "/home/someone/projects/cba-teach/recordings/2026-12-25-cba-" + "x" * 30 + ".jsonl"  # two lines
+    text = keys_help(session_keys(gym.make(env_id)), method=mode, record=record)
+    lines = text.splitlines()
+    assert len(lines) <= HELP_ROWS and all(len(line) <= 74 for line in lines), text
+    assert "".join(line.strip() for line in lines[-2:]) == record  # the path is never what gives way
+    flat = " ".join(text.split())
+    n_keys = int(gym.make(env_id).action_space.n)
+    if mode in ("cba", "ce_s") and n_keys <= 4:
+        assert "The panel's confidence and distance" in flat
+    if mode in ("cd", "tg"):  # they do not ask: nothing to say of the tests
+        assert "The panel's confidence" not in flat
