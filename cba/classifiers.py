@@ -9,7 +9,8 @@ Every classifier here is a scikit-learn estimator with the same small interface 
   most strongly (used to attribute a misclassified held-out point to the boundary that claimed it).
 
 `make_classifier` builds one from a name (``"gmm"``, ``"random-forest"``, ``"extra-trees"``,
-``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"extra-trees-hybrid"``, ``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
+``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"extra-trees-hybrid"``, ``"extra-trees-hybrid-balanced"``,
+``"svm-quadratic"``, ``"svm-rbf"``) or wraps any scikit-learn classifier instance with ``predict_proba`` or
 ``decision_function`` (it is cloned, never mutated).
 """
 
@@ -581,6 +582,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
             but with every tree grown on every demonstration (``bootstrap=False``), and the confidence
             the out-of-bag share of that action (the built-in ``"extra-trees-hybrid"``); low where
             the two forests disagree. ``predict_proba`` is then the second forest's vote.
+        balanced_actions: as ``actions_on_all``, but the second forest's trees are grown on balanced
+            bootstrap samples (as ``balanced=True`` grows them), so a rare action is not outvoted
+            where it mixes with a common one; the confidence stays the out-of-bag share, in the
+            plain forest, of that action (the built-in ``"extra-trees-hybrid-balanced"``).
 
     Example:
         >>> from sklearn.svm import SVC
@@ -599,11 +604,12 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         (0.78, 0.69)
     """
 
-    def __init__(self, estimator, *, out_of_bag=False, balanced=False, actions_on_all=False):
+    def __init__(self, estimator, *, out_of_bag=False, balanced=False, actions_on_all=False, balanced_actions=False):
         self.estimator = estimator
         self.out_of_bag = out_of_bag
         self.balanced = balanced
         self.actions_on_all = actions_on_all
+        self.balanced_actions = balanced_actions
 
     def fit(self, X, y):
         """Clone and fit the wrapped estimator (with one class seen, nothing is fitted); returns self."""
@@ -624,9 +630,18 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         if self.actions_on_all and not self.out_of_bag:
             raise ValueError("SklearnConfidenceClassifier: actions_on_all=True needs out_of_bag=True (the "
                              "confidence is the out-of-bag share of the action)")
-        if self.balanced and not (_is_bootstrap_forest(est) and est.class_weight is None
-                                  and est.max_samples is None and est.warm_start is False and est.oob_score is False):
-            raise ValueError(f"SklearnConfidenceClassifier: balanced=True needs a RandomForestClassifier or "
+        if not isinstance(self.balanced_actions, bool):
+            raise ValueError(f"SklearnConfidenceClassifier: balanced_actions must be True or False, got "
+                             f"{self.balanced_actions!r}")
+        if self.balanced_actions and (not self.out_of_bag or self.actions_on_all or self.balanced):
+            raise ValueError("SklearnConfidenceClassifier: balanced_actions=True needs out_of_bag=True (the "
+                             "confidence is the out-of-bag share of the action), with actions_on_all and balanced "
+                             "False (the actions come from one second forest, the confidence from a plain one)")
+        if (self.balanced or self.balanced_actions) and not (
+                _is_bootstrap_forest(est) and est.class_weight is None and est.max_samples is None
+                and est.warm_start is False and est.oob_score is False):
+            which = "balanced" if self.balanced else "balanced_actions"
+            raise ValueError(f"SklearnConfidenceClassifier: {which}=True needs a RandomForestClassifier or "
                              f"ExtraTreesClassifier with bootstrap=True and class_weight, max_samples, warm_start and "
                              f"oob_score left at their defaults, got {est!r}")
         X, y = validate_data(self, X, y, dtype=np.float64)
@@ -659,6 +674,8 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
                 self._flat = _FlatForest(self.estimator_, self.oob_tables_)
             if self.actions_on_all:
                 self.vote_estimator_ = _fit_estimator(clone(est).set_params(bootstrap=False), X, y)[0]
+            elif self.balanced_actions:
+                self.vote_estimator_ = _fit_forest_balanced(est, X, y)[0]
             voter = self.vote_estimator_ if self.vote_estimator_ is not None else self.estimator_
             if self.vote_estimator_ is not None or (self._forest and not self.out_of_bag):
                 self._flat_vote = _FlatForest(voter, _vote_tables(voter))
@@ -761,7 +778,8 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         return np.clip(np.searchsorted(self.classes_, np.asarray(actions)), 0, len(self.classes_) - 1)
 
     def _vote_proba(self, X):
-        """The vote of the forest the actions come from (the second one with ``actions_on_all``)."""
+        """The vote of the forest the actions come from (the second one with ``actions_on_all`` or
+        ``balanced_actions``)."""
         forest = getattr(self, "vote_estimator_", None)
         forest = self.estimator_ if forest is None else forest
         flat = getattr(self, "_flat_vote", None)  # None: unpickled from before it existed
@@ -1117,7 +1135,8 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
 
     Args:
         policy: ``"gmm"``, ``"random-forest"``, ``"extra-trees"``, ``"extra-trees-balanced"``, ``"extra-trees-all"``,
-            ``"extra-trees-hybrid"``, ``"svm-quadratic"``, ``"svm-rbf"``, a `GaussianMixtureClassifier`, or a scikit-learn
+            ``"extra-trees-hybrid"``, ``"extra-trees-hybrid-balanced"``, ``"svm-quadratic"``, ``"svm-rbf"``, a
+            `GaussianMixtureClassifier`, or a scikit-learn
             classifier instance.
         seed: random state for the named classifiers, and for every ``random_state`` an instance
             left at None (the instance is cloned, never changed).
@@ -1163,6 +1182,10 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
             return SklearnConfidenceClassifier(
                 ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
                 out_of_bag=True, actions_on_all=True)
+        if policy == "extra-trees-hybrid-balanced":
+            return SklearnConfidenceClassifier(
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
+                out_of_bag=True, balanced_actions=True)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",
@@ -1177,7 +1200,8 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
         return type(policy)(**params)
     if isinstance(policy, SklearnConfidenceClassifier):
         return SklearnConfidenceClassifier(_seeded(policy.estimator, seed), out_of_bag=policy.out_of_bag,
-                                           balanced=policy.balanced, actions_on_all=policy.actions_on_all)
+                                           balanced=policy.balanced, actions_on_all=policy.actions_on_all,
+                                           balanced_actions=policy.balanced_actions)
     if isinstance(policy, (numbers.Number, bool, type)) or policy is None:
         raise TypeError(f"policy must be a classifier name or instance, got {policy!r}")
     if not (hasattr(policy, "predict_proba") or hasattr(policy, "decision_function")):

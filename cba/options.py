@@ -23,11 +23,11 @@ from .records import is_integer as _integer, is_real as _real
 
 #: The built-in classifiers, by name (`cba.classifiers.make_classifier`).
 CLASSIFIER_NAMES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-all", "extra-trees-hybrid",
-                    "svm-quadratic", "svm-rbf")
+                    "extra-trees-hybrid-balanced", "svm-quadratic", "svm-rbf")
 
 #: The built-in classifiers whose confidence is a probability in [0, 1] (the others': a margin >= 0).
 PROBABILITY_POLICIES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-all",
-                        "extra-trees-hybrid")
+                        "extra-trees-hybrid", "extra-trees-hybrid-balanced")
 
 #: The classifiers of the paper's Table 1 (section 4.3), which its reproduction compares.
 PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
@@ -47,7 +47,7 @@ PAPER_POLICY = "gmm"
 #: 3 for any other policy. The forests' graded confidence already holds back their errors, so their
 #: distance test only catches states far off the visited paths (``docs/tasks.md``, section 2).
 DEFAULT_DISTANCE_FACTORS = {"random-forest": 10.0, "extra-trees": 10.0, "extra-trees-balanced": 10.0,
-                            "extra-trees-all": 10.0, "extra-trees-hybrid": 10.0}
+                            "extra-trees-all": 10.0, "extra-trees-hybrid": 10.0, "extra-trees-hybrid-balanced": 10.0}
 DEFAULT_DISTANCE_FACTOR = 3.0
 
 #: ``holdout`` that sets the multiple thresholds from the out-of-bag classification of every
@@ -56,7 +56,8 @@ DEFAULT_DISTANCE_FACTOR = 3.0
 OUT_OF_BAG = "out-of-bag"
 
 #: The built-in policies that can classify their own demonstrations out of bag.
-OUT_OF_BAG_POLICIES = ("random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-hybrid")
+OUT_OF_BAG_POLICIES = ("random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-hybrid",
+                       "extra-trees-hybrid-balanced")
 
 __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT_POLICY", "DEFAULT_DISTANCE_FACTORS",
            "PAPER_POLICY", "PAPER_CLASSIFIERS", "PROBABILITY_POLICIES", "OUT_OF_BAG", "OUT_OF_BAG_POLICIES"]
@@ -81,6 +82,7 @@ class CBAOptions:
 
     policy: object = DEFAULT_POLICY
     """``"extra-trees"`` (the default), ``"extra-trees-balanced"``, ``"extra-trees-all"``, ``"extra-trees-hybrid"``,
+    ``"extra-trees-hybrid-balanced"``,
     ``"random-forest"``, ``"gmm"`` (the paper's), ``"svm-quadratic"``, ``"svm-rbf"``, or a scikit-learn classifier instance with
     ``predict_proba``/``decision_function`` (cloned, never changed)."""
     method: str = "cba"

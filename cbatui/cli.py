@@ -83,7 +83,7 @@ def finite_float(text):
 #: The built-in classifiers' names (`cba.CLASSIFIER_NAMES`), spelled out so that building the
 #: parser does not import numpy; a test keeps the two equal.
 POLICIES = ("gmm", "random-forest", "extra-trees", "extra-trees-balanced", "extra-trees-all", "extra-trees-hybrid",
-            "svm-quadratic", "svm-rbf")
+            "extra-trees-hybrid-balanced", "svm-quadratic", "svm-rbf")
 
 
 def count(text):

@@ -15,7 +15,8 @@ __all__ = ["add_arguments", "run"]
 MAX_POINTS = 100_000
 #: The paper's four (its Table 1), then the library's default policy and its variants.
 _PAPER_CLASSIFIERS = ("gmm", "random-forest", "svm-quadratic", "svm-rbf")
-_CLASSIFIERS = (*_PAPER_CLASSIFIERS, "extra-trees", "extra-trees-balanced", "extra-trees-all", "extra-trees-hybrid")
+_CLASSIFIERS = (*_PAPER_CLASSIFIERS, "extra-trees", "extra-trees-balanced", "extra-trees-all", "extra-trees-hybrid",
+                "extra-trees-hybrid-balanced")
 _DATASETS = ("table1", "fig3a-separable", "fig3b-overlapping", "fig3c-spreads")
 
 

@@ -68,7 +68,8 @@ def add_arguments(parser):
                         help="the classifier (default: extra-trees, the library's; gmm is the paper's; "
                              "extra-trees-balanced: the same trees, each drawing every action alike; extra-trees-all: "
                              "the same trees, each grown on every demonstration; extra-trees-hybrid: the action of "
-                             "those, the confidence out of bag)")
+                             "those, the confidence out of bag; extra-trees-hybrid-balanced: the action of the "
+                             "balanced trees, the confidence out of bag)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,

@@ -33,7 +33,8 @@ def test_a_holdout_the_classifier_cannot_take_is_one_line():
     assert done.returncode == 2
     assert done.stderr.strip().splitlines()[-1] == (
         "core.py: error: --holdout: holdout='out-of-bag' needs a forest with out-of-bag confidence "
-        "('random-forest', 'extra-trees', 'extra-trees-balanced', 'extra-trees-hybrid'), got policy 'gmm'")
+        "('random-forest', 'extra-trees', 'extra-trees-balanced', 'extra-trees-hybrid', 'extra-trees-hybrid-balanced'), "
+        "got policy 'gmm'")
     done = _run("--holdout", "half")
     assert done.returncode == 2 and "--holdout: holdout must be a number in (0, 1) or 'out-of-bag', got 'half'" \
         in done.stderr and "Traceback" not in done.stderr

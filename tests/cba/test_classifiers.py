@@ -632,3 +632,41 @@ def test_the_hybrid_acts_as_the_trees_on_every_demonstration_with_the_out_of_bag
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), actions_on_all=True).fit(X, y)
     with pytest.raises(ValueError, match="actions_on_all must be True or False, got 1"):
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), out_of_bag=True, actions_on_all=1).fit(X, y)
+
+
+def test_the_balanced_hybrid_acts_as_the_balanced_trees_with_the_plain_trees_out_of_bag_share_of_that_action():
+    from sklearn.base import clone
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    from cba.classifiers import _forest_oob_proba
+
+    X, y = _imbalanced(300, seed=2)
+    hyb = make_classifier("extra-trees-hybrid-balanced", seed=4).fit(X, y)
+    bal = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
+    boot = make_classifier("extra-trees", seed=4).fit(X, y)
+    Q = np.random.default_rng(9).normal(0.0, 1.5, (200, 2))
+    a, conf, db = hyb.classify(Q)
+    np.testing.assert_array_equal(a, bal.classify(Q)[0])  # the balanced trees' vote
+    _same_forest(hyb.vote_estimator_, bal.estimator_)
+    _same_forest(hyb.estimator_, boot.estimator_)  # and the plain trees beside them
+    _, oob = _forest_oob_proba(boot.estimator_, boot.oob_tables_, Q)
+    np.testing.assert_allclose(conf, oob[np.arange(len(Q)), np.searchsorted(boot.classes_, a)])
+    rare = a != boot.classify(Q)[0]
+    assert rare.any() and conf[rare].mean() < conf[~rare].mean() - 0.2  # what the plain trees outvote: less sure
+    np.testing.assert_array_equal(hyb.predict(Q), a)
+    np.testing.assert_allclose(hyb.predict_proba(Q), bal.estimator_.predict_proba(Q))
+    # the demonstrations' out-of-bag classification (the thresholds') is the plain trees'
+    for got, want in zip(hyb.classify_out_of_bag(X, y), boot.classify_out_of_bag(X, y)):
+        np.testing.assert_array_equal(got, want)
+    again = clone(hyb)
+    assert again.get_params()["balanced_actions"] is True and not hasattr(again, "vote_estimator_")
+    et = ExtraTreesClassifier(5, bootstrap=True)
+    for kwargs, message in (({"balanced_actions": True}, "balanced_actions=True needs out_of_bag=True"),
+                            ({"out_of_bag": True, "balanced_actions": True, "actions_on_all": True}, "with actions_on_all"),
+                            ({"out_of_bag": True, "balanced_actions": True, "balanced": True}, "with actions_on_all and balanced"),
+                            ({"out_of_bag": True, "balanced_actions": "yes"}, "balanced_actions must be True or False, got 'yes'")):
+        with pytest.raises(ValueError, match=message):
+            SklearnConfidenceClassifier(et, **kwargs).fit(X, y)
+    with pytest.raises(ValueError, match="balanced_actions=True needs a RandomForestClassifier or ExtraTreesClassifier"):
+        SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True, class_weight="balanced"), out_of_bag=True,
+                                    balanced_actions=True).fit(X, y)

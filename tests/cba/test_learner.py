@@ -558,7 +558,7 @@ def test_a_learner_that_has_seen_one_action_class_still_works(policy):
     for _ in range(9):
         learner.demonstrate(rng.normal(5, 0.3, 2), 0)
     # the balanced trees follow the lone corrected state (0.1, 0.1), labelled 0, closely: ask them further away
-    home = [-0.8, -0.8] if policy == "extra-trees-balanced" else [0.0, 0.0]
+    home = [-0.8, -0.8] if policy in ("extra-trees-balanced", "extra-trees-hybrid-balanced") else [0.0, 0.0]
     assert learner.act([5.0, 5.0]) == 0 and learner.act(home) == 2
 
 
