@@ -50,6 +50,10 @@ MIN_SIZE = (80, 24)
 #: Which of the app's keys the footer keeps when not all fit (the first first).
 FOOTER_PRIORITY = (("question_mark",), ("q",), ("space",), ("p",), ("u",), ("e",), ("v",), ("f",), ("plus", "minus"))
 _FOOTER_KEYS = {"question_mark": "?", "plus": "+", "minus": "-"}
+#: The app's keys the footer makes room for by showing the arrow keys without their actions'
+#: names (which the help and the start card list) when the names leave no room (Taxi's six actions).
+_FOOTER_MUST = {"u", "e"}
+_ARROWS = {"left", "up", "down", "right"}
 #: The highway's views (`TeachApp.view`): the whole road, or what the agent senses.
 VIEWS = ("road", "sensed")
 #: The view the highway opens in: what the agent senses. Taught from it, the simulated person of
@@ -359,18 +363,27 @@ class TeachApp(RoadApp):
         """The teaching keys first (the footer's order), then the app's own; the footer shows as many
         of the app's as fit in `MIN_SIZE`'s width, by `FOOTER_PRIORITY` (``?`` lists them all)."""
         taught = {b.key for b in self.keys}
-        width = sum(len(b.glyph) + len(b.label) + 2 for b in self.keys)
         app = [b for b in self.APP_BINDINGS if b.key not in taught and (self.highway or b.key != "v")]
         shown = {b.key for b in app if b.show or (b.key == "p" and "space" in taught)}
-        fits = set()
-        for group in FOOTER_PRIORITY:
-            items = [b for b in app if b.key in group and b.key in shown]
-            need = sum(len(_FOOTER_KEYS.get(b.key, b.key)) + len(b.description) + 2 for b in items)
-            if items and width + need - 1 <= MIN_SIZE[0]:
-                fits.update(b.key for b in items)
-                width += need
+
+        def fitting(labels):
+            width = sum(len(b.glyph) + len(labels[b.key]) + 2 for b in self.keys)
+            fits = set()
+            for group in FOOTER_PRIORITY:
+                items = [b for b in app if b.key in group and b.key in shown]
+                need = sum(len(_FOOTER_KEYS.get(b.key, b.key)) + len(b.description) + 2 for b in items)
+                if items and width + need - 1 <= MIN_SIZE[0]:
+                    fits.update(b.key for b in items)
+                    width += need
+            return fits
+
+        labels = {b.key: b.label for b in self.keys}
+        fits = fitting(labels)
+        if not _FOOTER_MUST <= fits | (_FOOTER_MUST - shown):  # many actions: the arrows' names give way
+            labels = {b.key: " " if b.key in _ARROWS else b.label for b in self.keys}
+            fits = fitting(labels)
         for b in self.keys:
-            self.bind(b.key, f"teach({b.action})", description=b.label)
+            self.bind(b.key, f"teach({b.action})", description=labels[b.key])
         for b in app:
             self.bind(b.key, b.action, description=b.description, show=b.key in fits)
 

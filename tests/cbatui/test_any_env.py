@@ -459,3 +459,25 @@ def test_every_gymnasium_env_s_help_fits_the_screen_and_says_what_the_panel_s_te
         assert "The panel's confidence and distance" in flat
     if mode in ("cd", "tg"):  # they do not ask: nothing to say of the tests
         assert "The panel's confidence" not in flat
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "MountainCar-v0", "Acrobot-v1", "FrozenLake-v1", "Taxi-v4",
+                                    "CliffWalking-v1"])
+async def test_the_footer_shows_every_teaching_key_and_keeps_undo_and_evaluate_in_80_columns(tmp_path, env_id):
+    """With many actions (Taxi's six) the arrows' names give way, so that u and e stay."""
+    from cbatui.keys import GLYPHS
+
+    app, _ = teach(tmp_path, env_id)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        footer = app.screen_text().splitlines()[-1]
+        assert len(footer) <= 80
+        for b in app.keys:
+            assert GLYPHS.get(b.key, b.key) in footer
+            if b.key not in ("left", "up", "down", "right"):
+                assert f"{GLYPHS.get(b.key, b.key)} {b.label}" in footer  # a key whose glyph says nothing keeps its name
+        assert "u Undo" in footer and "e Eval" in footer and "q Quit" in footer and "? Keys" in footer
+        named = all(f"{GLYPHS.get(b.key, b.key)} {b.label}" in footer for b in app.keys)
+        # the arrows keep their names wherever u and e fit beside them (MountainCar's are long, Taxi has six keys)
+        assert named == (env_id not in ("MountainCar-v0", "Taxi-v4"))
+        await pilot.press("q")
