@@ -604,6 +604,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
         (0.78, 0.69)
     """
 
+    # the options added later, for an instance unpickled from before them
+    actions_on_all = False
+    balanced_actions = False
+
     def __init__(self, estimator, *, out_of_bag=False, balanced=False, actions_on_all=False, balanced_actions=False):
         self.estimator = estimator
         self.out_of_bag = out_of_bag

@@ -622,9 +622,12 @@ class CBAMixin:
         that was there as it was."""
         text = json.dumps(self.to_dict(), indent=1)
         target = Path(path)
-        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+        tmp = target.with_name(f".{target.name}.{os.getpid()}.{threading.get_ident()}.tmp")  # one per writer
         try:
-            tmp.write_text(text)
+            with open(tmp, "w") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())  # on disk before it replaces the old file
             os.replace(tmp, target)
         finally:
             tmp.unlink(missing_ok=True)

@@ -127,9 +127,12 @@ def policy_to_json(policy):
     from .classifiers import SklearnConfidenceClassifier
 
     if isinstance(policy, SklearnConfidenceClassifier) and policy.out_of_bag is not False:
-        raise ValueError("cannot save a SklearnConfidenceClassifier with out_of_bag=True: a file names only the "
-                         "estimator; use the policy name 'random-forest', 'extra-trees' or 'extra-trees-balanced' (a "
-                         "forest with the out-of-bag confidence)")
+        from .options import OUT_OF_BAG_POLICIES
+
+        names = ", ".join(repr(n) for n in OUT_OF_BAG_POLICIES)
+        raise ValueError(f"cannot save a SklearnConfidenceClassifier with out_of_bag=True: a file names only the "
+                         f"estimator; use one of the policy names {names} (the forests with the out-of-bag "
+                         f"confidence)")
     if isinstance(policy, SklearnConfidenceClassifier) and getattr(policy, "balanced", False) is not False:
         raise ValueError("cannot save a SklearnConfidenceClassifier with balanced=True: a file names only the "
                          "estimator; use the policy name 'extra-trees-balanced'")

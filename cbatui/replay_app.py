@@ -186,13 +186,14 @@ class ReplayApp(RoadApp):
     def _start_timer(self, *, keep_pace: bool = False) -> None:
         """Schedule the next frame `next_delay` after the previous one was due (``keep_pace``), so
         that the time a frame takes to replay (a retrain) does not add up; after a pause, a speed
-        change or a frame that took longer than a whole delay, from now."""
+        change or a frame that came more than a whole delay late, `next_delay` from now (the late
+        frame is shown its whole delay, the lost time is not made up)."""
         if self._timer is not None:
             self._timer.stop()
         now = time.perf_counter()
         due = (self._due if keep_pace and self._due is not None else now) + self.next_delay
         if due < now:  # behind by more than a frame: drop the lost time rather than rush to make it up
-            due = now
+            due = now + self.next_delay
         self._due = due
         self._timer = self.set_timer(max(0.001, due - now), self._tick, name="replay-frame")  # Textual: no 0 s timer
 
@@ -357,7 +358,7 @@ class ReplayApp(RoadApp):
             episodes=None if self.highway else self.episode_stats(),
             speed=self.speed, total=self.total, pressed=self.pressed,
             agent_choice=f"{self._key_glyph(record['action'])}{self._action_name(record['action'])}"
-            if record.get("source") == "agent" and record.get("action") is not None else None,
+            if record.get("source") in ("agent", "correction") and record.get("action") is not None else None,
             message=self._message if self.finished else f"{self.mismatches} mismatches · {self._message}")
 
     def _show(self) -> None:

@@ -342,7 +342,7 @@ def test_a_learner_with_an_out_of_bag_wrapper_instance_says_it_cannot_be_saved(t
     """A file names only the estimator, so the option would be lost on the way back: refused."""
     policy = SklearnConfidenceClassifier(RandomForestClassifier(5, random_state=0), out_of_bag=True)
     learner = CBALearner(policy).fit(*overlapping(40, np.random.default_rng(10)))
-    with pytest.raises(ValueError, match="out_of_bag=True.*use the policy name 'random-forest'"):
+    with pytest.raises(ValueError, match="out_of_bag=True.*use one of the policy names 'random-forest'.*'extra-trees-hybrid-balanced'"):
         learner.save(tmp_path / "l.json")
     assert not (tmp_path / "l.json").exists()
     plain = CBALearner(SklearnConfidenceClassifier(RandomForestClassifier(5, random_state=0)))

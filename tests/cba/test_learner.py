@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -1009,15 +1010,17 @@ def test_save_writes_the_whole_file_or_leaves_the_one_there_as_it_was(tmp_path, 
     before = path.read_text()
     bigger = CBALearner().fit(X * 3, y * 3)
 
-    def full_disk(self, text, *args, **kwargs):
-        with open(self, "w") as f:
-            f.write(text[: len(text) // 2])
+    real_fsync = os.fsync
+
+    def full_disk(fd):  # the text was written, the disk cannot take it: the file there is half of it
+        os.ftruncate(fd, os.fstat(fd).st_size // 2)
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(type(path), "write_text", full_disk)
+    monkeypatch.setattr(os, "fsync", full_disk)
     with pytest.raises(OSError, match="No space left"):
         bigger.save(path)
-    monkeypatch.undo()
+    monkeypatch.setattr(os, "fsync", real_fsync)
     assert path.read_text() == before and sorted(p.name for p in tmp_path.iterdir()) == ["learner.json"]
     assert CBALearner.load(path).trained_on == 4
     assert CBALearner.load(bigger.save(path)).trained_on == 12  # and a save that works replaces it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["learner.json"]

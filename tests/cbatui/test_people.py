@@ -679,7 +679,7 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
     player = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
     names = {0: "↑ forward", 1: "← left", 2: "→ right"}
     async with player.run_test(size=MIN_SIZE) as pilot:
-        seen_undo = seen_wait = seen_choice = False
+        seen_undo = seen_wait = seen_choice = seen_corrected = False
         while player.step():
             await pilot.pause(0)
             rec = player.last_step.record
@@ -691,9 +691,10 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
             want = ("u undo then " + key if key != "no key" else "u undo") if undone else key
             assert player.pressed == want and lines[1].startswith(f"pressed: {want}")
             seen_undo |= undone
-            if rec["source"] == "agent" and rec["action"] is not None:  # what the agent did on its own
+            if rec["source"] in ("agent", "correction") and rec["action"] is not None:  # what the agent did
                 assert lines[1].endswith(f"· agent chose {names[rec['action']]}")
                 seen_choice = True
+                seen_corrected |= rec["source"] == "correction"  # beside the key that corrects it
             else:
                 assert "agent chose" not in lines[1]
             assert len(lines[1]) <= 80
@@ -725,7 +726,8 @@ def test_the_player_s_phase_line_names_the_agent_s_choice_and_fits_80_columns_pa
 
 async def test_the_player_paces_frames_by_deadline_so_the_time_a_frame_takes_does_not_add_up(monkeypatch):
     """Each frame is due one delay after the previous one was due, not after it was drawn; a frame
-    slower than a whole delay drops the lost time instead of rushing the next ones."""
+    that comes more than a whole delay late is shown its whole delay (the lost time is dropped, not
+    made up); a pause, the help or a speed change start the pace again from now."""
     import cbatui.replay_app as replay_app
     from cbatui.replay_app import ReplayApp
     from wrappers.replay import Replay
@@ -734,23 +736,43 @@ async def test_the_player_paces_frames_by_deadline_so_the_time_a_frame_takes_doe
     monkeypatch.setattr(replay_app.time, "perf_counter", lambda: clock[0])
     player = ReplayApp(Replay("recordings/sample-cba.jsonl", render_mode="ansi"), speed=4.0, ticking=False)
     async with player.run_test(size=MIN_SIZE):
-        asked = []
+        asked, drawn = [], []
         monkeypatch.setattr(player, "set_timer", lambda delay, callback, name=None: asked.append(delay))
         monkeypatch.setattr(player, "_next_frozen", lambda: False)  # every frame a moving one
-        interval = player.interval
-        assert interval == pytest.approx(0.05)
-        player._start_timer()                      # from now: due at 100.05
-        clock[0] = 100.05 + 0.012                  # the frame was drawn 12 ms late
-        player._start_timer(keep_pace=True)
-        assert asked == [pytest.approx(interval), pytest.approx(interval - 0.012)]
-        clock[0] = 100.10 + 0.2                    # a slow frame (a retrain): 200 ms late
-        player._start_timer(keep_pace=True)
-        assert asked[-1] == pytest.approx(0.001)   # shown at once (Textual takes no 0 s timer) ...
-        clock[0] += 0.001
-        player._start_timer(keep_pace=True)
-        assert asked[-1] == pytest.approx(interval - 0.001)  # ... the next a whole delay after it, not rushed
-        player._start_timer()                      # a pause or a speed change: from now
-        assert asked[-1] == pytest.approx(interval)
+        step_takes = [0.0]
+
+        def step():  # drawing a frame takes step_takes[0] seconds
+            drawn.append(clock[0])
+            clock[0] += step_takes[0]
+            return True
+
+        monkeypatch.setattr(player, "step", step)
+        d = player.interval
+        assert d == pytest.approx(0.05)
+        player._start_timer()                         # due at 100.05
+        clock[0] = 100.05
+        step_takes[0] = 0.012                         # each frame takes 12 ms to draw
+        player._tick()
+        assert asked[-1] == pytest.approx(d - 0.012)  # the next is due at 100.10, not 100.112
+        clock[0] = 100.10
+        step_takes[0] = 0.2                           # a fit: the frame is done 150 ms after the next was due
+        player._tick()
+        assert asked[-1] == pytest.approx(d)          # so that frame stays a whole delay, from now
+        clock[0] += d
+        step_takes[0] = 0.0
+        player._tick()
+        assert asked[-1] == pytest.approx(d) and len(drawn) == 3
+        player.paused = True                          # paused: no frame, the pace starts again from now
+        clock[0] += 0.5
+        player._tick()
+        assert len(drawn) == 3 and asked[-1] == pytest.approx(d)
+        player.paused = False
+        clock[0] += d + 0.003                         # the paused tick's timer, due a delay after it, fires 3 ms late
+        player._tick()
+        assert len(drawn) == 4 and asked[-1] == pytest.approx(d - 0.003)  # on pace from the paused tick's due time
+        player._modal = True                          # the help screen: the same
+        player._tick()
+        assert len(drawn) == 4 and asked[-1] == pytest.approx(d)
 
 
 # -- 9. the simulated person of bench/teaching.py ---------------------------------------------------------
