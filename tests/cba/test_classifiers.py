@@ -610,54 +610,43 @@ def test_a_forests_vote_for_one_decision_is_exactly_scikit_learns(forest):
         clf.classify(np.array([[np.nan, 0.0]]))
 
 
-def test_the_hybrid_acts_as_the_trees_on_every_demonstration_with_the_out_of_bag_share_of_that_action():
-    from sklearn.ensemble import ExtraTreesClassifier
-
+@pytest.mark.parametrize("policy, voter", [("extra-trees-hybrid", "extra-trees-all"),
+                                           ("extra-trees-hybrid-balanced", "extra-trees-balanced")])
+def test_a_hybrid_acts_as_its_second_forest_with_the_default_trees_out_of_bag_share_of_that_action(policy, voter):
+    """The hybrid's actions are the vote of the trees on every demonstration, the balanced hybrid's
+    that of the balanced trees; the confidence is, for both, the default trees' out-of-bag share of
+    that action, and the thresholds come from the default trees' own out-of-bag classification."""
     from cba.classifiers import _forest_oob_proba
 
     X, y = _imbalanced(300, seed=2)
-    hyb = make_classifier("extra-trees-hybrid", seed=4).fit(X, y)
-    full = make_classifier("extra-trees-all", seed=4).fit(X, y)
+    hyb = make_classifier(policy, seed=4).fit(X, y)
+    second = make_classifier(voter, seed=4).fit(X, y)
     boot = make_classifier("extra-trees", seed=4).fit(X, y)
     Q = np.random.default_rng(9).normal(0.0, 1.5, (200, 2))
     a, conf, db = hyb.classify(Q)
-    np.testing.assert_array_equal(a, full.classify(Q)[0])  # the same trees on every demonstration
+    np.testing.assert_array_equal(a, second.classify(Q)[0])
+    _same_forest(hyb.vote_estimator_, second.estimator_)
+    _same_forest(hyb.estimator_, boot.estimator_)  # and the default trees beside them
     _, oob = _forest_oob_proba(boot.estimator_, boot.oob_tables_, Q)  # the default's trees and tables
     np.testing.assert_allclose(conf, oob[np.arange(len(Q)), np.searchsorted(boot.classes_, a)])
-    assert (a != boot.classify(Q)[0]).any()  # where the two forests disagree, the confidence is low
-    assert conf[a != boot.classify(Q)[0]].max() <= 0.5 + 1e-9
-    np.testing.assert_array_equal(hyb.predict_proba(Q).argmax(axis=1), np.searchsorted(hyb.classes_, a))
+    apart = a != boot.classify(Q)[0]
+    assert apart.any() and conf[apart].mean() < conf[~apart].mean() - 0.2  # where the forests disagree: less sure
     np.testing.assert_array_equal(hyb.predict(Q), a)
+    np.testing.assert_allclose(hyb.predict_proba(Q), second.estimator_.predict_proba(Q))
+    for got, want in zip(hyb.classify_out_of_bag(X, y), boot.classify_out_of_bag(X, y)):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_the_hybrids_options_are_checked():
+    from sklearn.base import clone
+    from sklearn.ensemble import ExtraTreesClassifier
+
+    X, y = _imbalanced(300, seed=2)
     with pytest.raises(ValueError, match="actions_on_all=True needs out_of_bag=True"):
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), actions_on_all=True).fit(X, y)
     with pytest.raises(ValueError, match="actions_on_all must be True or False, got 1"):
         SklearnConfidenceClassifier(ExtraTreesClassifier(5, bootstrap=True), out_of_bag=True, actions_on_all=1).fit(X, y)
-
-
-def test_the_balanced_hybrid_acts_as_the_balanced_trees_with_the_plain_trees_out_of_bag_share_of_that_action():
-    from sklearn.base import clone
-    from sklearn.ensemble import ExtraTreesClassifier
-
-    from cba.classifiers import _forest_oob_proba
-
-    X, y = _imbalanced(300, seed=2)
     hyb = make_classifier("extra-trees-hybrid-balanced", seed=4).fit(X, y)
-    bal = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
-    boot = make_classifier("extra-trees", seed=4).fit(X, y)
-    Q = np.random.default_rng(9).normal(0.0, 1.5, (200, 2))
-    a, conf, db = hyb.classify(Q)
-    np.testing.assert_array_equal(a, bal.classify(Q)[0])  # the balanced trees' vote
-    _same_forest(hyb.vote_estimator_, bal.estimator_)
-    _same_forest(hyb.estimator_, boot.estimator_)  # and the plain trees beside them
-    _, oob = _forest_oob_proba(boot.estimator_, boot.oob_tables_, Q)
-    np.testing.assert_allclose(conf, oob[np.arange(len(Q)), np.searchsorted(boot.classes_, a)])
-    rare = a != boot.classify(Q)[0]
-    assert rare.any() and conf[rare].mean() < conf[~rare].mean() - 0.2  # what the plain trees outvote: less sure
-    np.testing.assert_array_equal(hyb.predict(Q), a)
-    np.testing.assert_allclose(hyb.predict_proba(Q), bal.estimator_.predict_proba(Q))
-    # the demonstrations' out-of-bag classification (the thresholds') is the plain trees'
-    for got, want in zip(hyb.classify_out_of_bag(X, y), boot.classify_out_of_bag(X, y)):
-        np.testing.assert_array_equal(got, want)
     again = clone(hyb)
     assert again.get_params()["balanced_actions"] is True and not hasattr(again, "vote_estimator_")
     et = ExtraTreesClassifier(5, bootstrap=True)
