@@ -679,7 +679,7 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
     player = ReplayApp(Replay(path, render_mode="ansi"), ticking=False)
     names = {0: "↑ forward", 1: "← left", 2: "→ right"}
     async with player.run_test(size=MIN_SIZE) as pilot:
-        seen_undo = seen_wait = seen_choice = seen_corrected = False
+        seen_undo = seen_wait = seen_choice = False
         while player.step():
             await pilot.pause(0)
             rec = player.last_step.record
@@ -694,7 +694,6 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
             if rec["source"] in ("agent", "correction") and rec["action"] is not None:  # what the agent did
                 assert lines[1].endswith(f"· agent chose {names[rec['action']]}")
                 seen_choice = True
-                seen_corrected |= rec["source"] == "correction"  # beside the key that corrects it
             else:
                 assert "agent chose" not in lines[1]
             assert len(lines[1]) <= 80
@@ -711,6 +710,25 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
         assert player.status_view().counts == live and live["requested"] == counted - 1
         await pilot.press("plus")
         assert panel(player)[0].startswith("CBA replay · x2 ")
+
+
+async def test_on_a_correction_frame_the_player_shows_the_key_beside_the_choice_it_corrects():
+    from cbatui.replay_app import ReplayApp
+    from wrappers.replay import Replay
+
+    names = {0: "↑ forward", 1: "← left", 2: "→ right"}
+    player = ReplayApp(Replay("recordings/sample-cba.jsonl", render_mode="ansi"), ticking=False)
+    seen = 0
+    async with player.run_test(size=MIN_SIZE) as pilot:
+        while player.step() and seen < 3:
+            rec = player.last_step.record
+            if rec["source"] == "correction":
+                await pilot.pause(0)
+                line = panel(player)[1]
+                assert line.startswith(f"pressed: {names[rec['key']]}") and line.endswith(
+                    f"· agent chose {names[rec['action']]}"), line
+                seen += 1
+    assert seen == 3
 
 
 def test_the_player_s_phase_line_names_the_agent_s_choice_and_fits_80_columns_paused_too():
