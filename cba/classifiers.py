@@ -1134,6 +1134,23 @@ class _FlatForest:
         return out[:, :self.k], out[:, self.k:]
 
 
+#: The extremely randomised trees by name: 50 trees, each split the best of all features at a random
+#: cut (their steps average to a smooth boundary, slanted where the rule is; docs/tasks.md, section
+#: 5), as ``(bootstrap, SklearnConfidenceClassifier options)``.
+_EXTRA_TREES = {
+    "extra-trees": (True, {"out_of_bag": True}),
+    # each tree grown on a sample with every action about equally represented
+    "extra-trees-balanced": (True, {"out_of_bag": True, "balanced": True}),
+    # each tree grown on every demonstration (no tree misses one of a rare action's few); the
+    # confidence is their vote share
+    "extra-trees-all": (False, {}),
+    # the actions of trees on every demonstration, the confidence the bootstrap trees' out of bag
+    "extra-trees-hybrid": (True, {"out_of_bag": True, "actions_on_all": True}),
+    # the actions of the balanced trees, the confidence the bootstrap trees' out of bag
+    "extra-trees-hybrid-balanced": (True, {"out_of_bag": True, "balanced_actions": True}),
+}
+
+
 def make_classifier(policy, *, seed=0, start_components=None, discrete_features=None):
     """Build a fresh confidence classifier from a name or an instance.
 
@@ -1166,30 +1183,11 @@ def make_classifier(policy, *, seed=0, start_components=None, discrete_features=
         if policy == "random-forest":
             return SklearnConfidenceClassifier(RandomForestClassifier(n_estimators=50, random_state=seed, n_jobs=1),
                                                out_of_bag=True)
-        if policy == "extra-trees":
-            # each split: the best of all features at a random cut; the trees' steps then average
-            # to a smooth boundary, slanted where the rule is (docs/tasks.md, section 5)
+        if policy in _EXTRA_TREES:
+            bootstrap, options = _EXTRA_TREES[policy]
             return SklearnConfidenceClassifier(
-                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
-                out_of_bag=True)
-        if policy == "extra-trees-balanced":
-            # the same trees, each grown on a sample with every action about equally represented
-            return SklearnConfidenceClassifier(
-                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
-                out_of_bag=True, balanced=True)
-        if policy == "extra-trees-all":
-            # the same trees, each grown on every demonstration (no bootstrap sample, so no tree
-            # misses one of a rare action's few); the confidence is their vote share
-            return SklearnConfidenceClassifier(
-                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=False, random_state=seed, n_jobs=1))
-        if policy == "extra-trees-hybrid":
-            return SklearnConfidenceClassifier(
-                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
-                out_of_bag=True, actions_on_all=True)
-        if policy == "extra-trees-hybrid-balanced":
-            return SklearnConfidenceClassifier(
-                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=True, random_state=seed, n_jobs=1),
-                out_of_bag=True, balanced_actions=True)
+                ExtraTreesClassifier(n_estimators=50, max_features=None, bootstrap=bootstrap, random_state=seed, n_jobs=1),
+                **options)
         if policy == "svm-quadratic":
             return SklearnConfidenceClassifier(
                 make_pipeline(StandardScaler(), SVC(kernel="poly", degree=2, coef0=1.0, gamma="scale",
