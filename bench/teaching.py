@@ -24,11 +24,12 @@ at the budget.
 
 Usage::
 
-    python bench/teaching.py                      # cba, 5 fps, 300 initial demonstrations, 20 min budget
+    python bench/teaching.py                      # cba, 5 fps, 300 initial demonstrations, 20 min budget, the app's
+                                                  # highway defaults (features ahead, extra-trees-hybrid-balanced)
     python bench/teaching.py --seed 1 --json      # the last line is one JSON object
     python bench/teaching.py --mode cd --fps 2
     python bench/teaching.py --autonomy 0.7       # the knob turned up: the agent asks less
-    python bench/teaching.py --features ahead     # the distances to the cars ahead, not the paper's
+    python bench/teaching.py --features nearest --policy extra-trees   # the paper's features, the library's trees
     python bench/teaching.py --view road          # the person reads the road, every car as it is
 """
 
@@ -66,7 +67,7 @@ async def _run(args) -> dict:
     from wrappers.autonomy import observation_flattener
     from wrappers.highway import FeatureDriver, evaluate_segments
 
-    env_kwargs = {"features": args.features} if args.features != "nearest" else None
+    env_kwargs = {"features": args.features}
     record = Path(tempfile.mkdtemp()) / f"teaching-{args.mode}-{args.seed}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
                            policy=args.policy, autonomy=args.autonomy, env_kwargs=env_kwargs,
@@ -177,6 +178,7 @@ def _confidence(text):
 def main(argv=None) -> int:
     from cbatui.app import DEFAULT_VIEW, VIEWS
     from cbatui.cli import unit_interval
+    from cbatui.session import HIGHWAY_FEATURES as HIGHWAY_FEATURES_DEFAULT, HIGHWAY_POLICY
     from wrappers import HIGHWAY_FEATURES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -186,7 +188,8 @@ def main(argv=None) -> int:
     p.add_argument("--init-demos", type=int, default=300)
     p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
     p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
-    p.add_argument("--policy", default=None, help="the classifier (default: the app's, cba.DEFAULT_POLICY)")
+    p.add_argument("--policy", default=None,
+                   help=f"the classifier (default: the app's on the highway, {HIGHWAY_POLICY})")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10)")
     p.add_argument("--confidence", default=None, type=_confidence,
@@ -197,10 +200,11 @@ def main(argv=None) -> int:
     p.add_argument("--autonomy", type=unit_interval, default=0.5,
                    help="the app's autonomy knob, as `cbatui teach --autonomy`: 0.5 the learned thresholds "
                         "(default), above asks less, below more")
-    p.add_argument("--features", choices=HIGHWAY_FEATURES, default="nearest",
-                   help="the highway's distance features (its config key 'features'): nearest, the paper's (the "
-                        "car nearest by absolute distance, ahead or behind), or ahead (the nearest not wholly "
-                        "behind the agent); the person counts the same cars")
+    p.add_argument("--features", choices=HIGHWAY_FEATURES, default=HIGHWAY_FEATURES_DEFAULT,
+                   help=f"the highway's distance features (its config key 'features'): ahead (the nearest car not "
+                        f"wholly behind the agent) or nearest, the paper's (the car nearest by absolute distance, "
+                        f"ahead or behind); default {HIGHWAY_FEATURES_DEFAULT}, the app's; the person counts the "
+                        f"same cars")
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")

@@ -46,9 +46,9 @@ def add_arguments(parser):
                         help="keyword arguments of the env as a JSON object, e.g. '{\"is_slippery\": false}'")
     # `wrappers.HIGHWAY_FEATURES`, spelled out: the command line is built before anything is imported
     parser.add_argument("--features", default=None, choices=("nearest", "ahead"),
-                        help="the highway's distance features: nearest (the paper's: the car nearest by absolute "
-                             "distance, ahead or behind; default) or ahead (the nearest not wholly behind the "
-                             "agent; the same as --env-kwargs '{\"features\": \"ahead\"}')")
+                        help="the highway's distance features: ahead (the nearest car not wholly behind the agent; "
+                             "the app's default) or nearest (the paper's: the car nearest by absolute distance, "
+                             "ahead or behind; the same as --env-kwargs '{\"features\": \"nearest\"}')")
     parser.add_argument("--keys", metavar="MAP", default=None,
                         help="which key teaches which action, e.g. left=0,right=1 or a=0,d=1,space=2 (an action "
                              "by number or name; default: arrows for actions named left/right/up/down, else "
@@ -65,7 +65,8 @@ def add_arguments(parser):
                         help="the single fixed confidence threshold of ce_s (default 0.9): in [0, 1] for gmm and "
                              "the forests (a probability), >= 0 for the SVMs (a margin)")
     parser.add_argument("--policy", default=None, choices=POLICIES,
-                        help="the classifier (default: extra-trees, the library's; gmm is the paper's; "
+                        help="the classifier (default: on the highway extra-trees-hybrid-balanced, the app's; "
+                             "elsewhere extra-trees, the library's; gmm is the paper's; "
                              "extra-trees-balanced: the same trees, each drawing every action alike; extra-trees-all: "
                              "the same trees, each grown on every demonstration; extra-trees-hybrid: the action of "
                              "those, the confidence out of bag; extra-trees-hybrid-balanced: the action of the "
@@ -88,7 +89,7 @@ def add_arguments(parser):
                              "with other versions, say); the continued session then differs from the recorded one")
     parser.add_argument("--init-from", metavar="RECORDING", default=None,
                         help="start from the demonstrations of a recording (any version's) instead of the "
-                             "non-interactive start")
+                             "non-interactive start; a highway recording's features unless --features is given")
     parser.add_argument("--eval-steps", type=positive_count, default=1000, metavar="N",
                         help="timesteps of each evaluation segment run by the e key (default 1000); other envs: "
                              "the most steps per evaluation episode")
@@ -160,7 +161,7 @@ def build_app(args, *, ticking=True, before_start=None):
         raise CLIError("--resume continues the recording's own env; --env, --env-kwargs and --features cannot be "
                        "combined with it")
     from cbatui.app import VIEWS, TeachApp
-    from cbatui.session import default_record_path, history_from_recording, make_session, session_keys
+    from cbatui.session import default_record_path, highway_kwargs, history_from_recording, make_session, session_keys
     from wrappers import ENV_ID
 
     if getattr(args, "view", None) is not None and env_id not in (None, ENV_ID):
@@ -170,8 +171,7 @@ def build_app(args, *, ticking=True, before_start=None):
             raise CLIError(f"--features is the highway's setting; {env_id} has no such option")
         if env_kwargs is not None and "features" in env_kwargs:
             raise CLIError("--features and --env-kwargs both set the features; give one of them")
-        if features != "nearest":  # the default adds nothing, so the header is the same as without it
-            env_kwargs = {**(env_kwargs or {}), "features": features}
+        env_kwargs = {**(env_kwargs or {}), "features": features}
 
     if args.resume is not None:
         given = [flag for flag, value, default in (
@@ -244,6 +244,7 @@ def build_app(args, *, ticking=True, before_start=None):
     if init_from is not None and args.init_demos is not None:
         raise CLIError("--init-from starts from the recording's demonstrations instead of an initial phase; "
                        "--init-demos cannot be combined with it")
+    highway = env_id is None or env_id == ENV_ID
     if init_from is not None:
         from wrappers.export import recording_demonstrations
         from wrappers.recording import read_recording
@@ -253,14 +254,19 @@ def build_app(args, *, ticking=True, before_start=None):
             raise CLIError(f"{init_from}: the recording holds no demonstrations to start from")
         recorded = read_recording(init_from).header.get("env")
         if isinstance(recorded, dict):
-            theirs = (recorded.get("id"), dict(recorded.get("kwargs") or {}))
-            ours = (env_id or ENV_ID, dict(env_kwargs or {}))
+            theirs = (recorded.get("id") or ENV_ID, dict(recorded.get("kwargs") or {}))
+            if theirs[0] == ENV_ID:  # a highway recording without features had the env's own
+                theirs[1].setdefault("features", "nearest")
+                if highway and "features" not in (env_kwargs or {}):  # none given: the recording's
+                    env_kwargs = {**(env_kwargs or {}), "features": theirs[1]["features"]}
+            ours = (env_id or ENV_ID, highway_kwargs(env_kwargs) if highway else dict(env_kwargs or {}))
             if theirs != ours:
                 raise CLIError(f"{init_from}: its demonstrations were recorded on {theirs[0]} with "
                                f"{json.dumps(theirs[1])}, this session is {ours[0]} with {json.dumps(ours[1])}: "
-                               f"give the same --env and --env-kwargs")
+                               f"give the same --env, --env-kwargs and --features")
 
-    highway = env_id is None or env_id == ENV_ID
+    if highway:  # the app's features where none are given, for the session and for `e`
+        env_kwargs = highway_kwargs(env_kwargs)
     init_demos = args.init_demos if args.init_demos is not None else (HIGHWAY_INIT_DEMOS if highway else 0)
     evaluate, evaluate_batch = _evaluator(env_id, env_kwargs, episodes, segments)
     reference = _reference(env_id)

@@ -92,8 +92,11 @@ def test_features_ahead_reach_the_session_the_person_and_both_evaluations(monkey
     _, r = _run("--wait-retrains", "--policy", "extra-trees", "--features", "ahead")
     assert r["features"] == "ahead"
     assert read_recording(r["record"]).header["env"]["kwargs"] == {"features": "ahead"}
-    _, n = _run("--wait-retrains", "--policy", "extra-trees")
+    _, n = _run("--wait-retrains", "--policy", "extra-trees", "--features", "nearest")
     assert n["features"] == "nearest"
+    assert read_recording(n["record"]).header["env"]["kwargs"] == {"features": "nearest"}
+    _, d = _run("--wait-retrains")  # the app's highway defaults
+    assert (d["features"], d["learner"]["policy"]) == ("ahead", "extra-trees-hybrid-balanced")
     # the teacher beside the policy drives the same segments with the other features: not the same lanes
     assert r["teacher_segments"]["lane_preference"] != n["teacher_segments"]["lane_preference"]
 

@@ -418,19 +418,27 @@ def test_doctests(name):
     assert result.failed == 0 and result.attempted > 0
 
 
-def test_the_default_policy_is_the_librarys_on_the_highway_and_elsewhere():
+def test_the_default_policy_is_the_apps_on_the_highway_and_the_librarys_elsewhere(tmp_path):
     from cba import DEFAULT_POLICY
-    from cbatui.session import make_session
+    from cbatui.session import HIGHWAY_FEATURES, HIGHWAY_POLICY, make_session
+    from wrappers.recording import read_recording
 
-    highway = make_session(init_demos=0)
+    highway = make_session(init_demos=0, record=tmp_path / "h.jsonl")
+    paper = make_session(init_demos=0, policy="extra-trees", env_kwargs={"features": "nearest"})
     cartpole = make_session(env_id="CartPole-v1", init_demos=0)
     chosen = make_session(env_id="CartPole-v1", init_demos=0, policy="gmm")
     try:
-        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == (DEFAULT_POLICY, 10.0)
+        assert (HIGHWAY_POLICY, HIGHWAY_FEATURES) == ("extra-trees-hybrid-balanced", "ahead")
+        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == (HIGHWAY_POLICY, 10.0)
+        assert highway.unwrapped.config["features"] == "ahead"
+        highway.reset(seed=0)
+        highway.close()
+        assert read_recording(tmp_path / "h.jsonl").header["env"]["kwargs"] == {"features": "ahead"}  # replays as made
+        assert (paper.learner.options.policy, paper.unwrapped.config["features"]) == ("extra-trees", "nearest")
         assert (cartpole.learner.options.policy, cartpole.learner.options.distance_factor) == (DEFAULT_POLICY, 10.0)
         assert (chosen.learner.options.policy, chosen.learner.options.distance_factor) == ("gmm", 3.0)
     finally:
-        for w in (highway, cartpole, chosen):
+        for w in (highway, paper, cartpole, chosen):
             w.close()
 
 

@@ -261,7 +261,7 @@ def test_experiment_checks_json_before_the_run(tmp_path, capsys, monkeypatch, ta
     (["table1", "--fixed", "5"], "--fixed for gmm, random-forest is a probability in [0, 1] (their confidence), got 5"),
     (["table1", "--datasets", "table1", "--fixed", "0.8"], "--fixed sets the single-threshold rows of the Figure 3"),
     (["table1", "--classifiers", "svm-rbf", "--fixed", "-3"], "--fixed is a margin >= 0 for the SVMs, got -3"),
-    (["teach", "--mode", "ce_s", "--threshold", "2"], "--threshold for policy extra-trees is a probability in [0, 1]"),
+    (["teach", "--mode", "ce_s", "--threshold", "2"], "--threshold for policy extra-trees-hybrid-balanced is a probability in [0, 1]"),
     (["teach", "--mode", "ce_s", "--policy", "gmm", "--threshold", "2"], "--threshold for policy gmm is a probability"),
     (["teach", "--mode", "ce_s", "--threshold", "-1"], "is a probability in [0, 1], got -1.0"),
     (["teach", "--mode", "ce_s", "--policy", "svm-rbf", "--threshold", "-1"], "is a margin >= 0"),

@@ -80,6 +80,8 @@ async def test_teach_init_from_starts_with_the_recordings_demonstrations(tmp_pat
     from wrappers.replay import check_recording
 
     assert check_recording(path).mismatches == 0
+    # no --features: the recording's (the sample's are the paper's), not the app's default
+    assert rec.header["env"]["kwargs"] == {"features": "nearest"}
 
 
 def test_init_from_errors(tmp_path, capsys):
@@ -148,15 +150,17 @@ def _highway_ahead():
     return gym.make("cba/PaperHighway-v0", features="ahead"), FeatureDriver()
 
 
-@pytest.mark.parametrize("name, make, recorded", [
-    ("MountainCar", _mountaincar, "MountainCar-v0 with {}"),
+@pytest.mark.parametrize("name, make, recorded, given, session", [
+    ("MountainCar", _mountaincar, "MountainCar-v0 with {}", [], '{"features": "ahead"}'),
     # a highway recording with features="ahead" must not seed a session of the paper's features
-    ("ahead", _highway_ahead, 'cba/PaperHighway-v0 with {"features": "ahead"}'),
+    ("ahead", _highway_ahead, 'cba/PaperHighway-v0 with {"features": "ahead"}', ["--features", "nearest"],
+     '{"features": "nearest"}'),
 ])
-def test_init_from_a_recording_of_another_env_or_other_settings_is_one_line(tmp_path, capsys, name, make, recorded):
+def test_init_from_a_recording_of_another_env_or_other_settings_is_one_line(tmp_path, capsys, name, make, recorded,
+                                                                           given, session):
     path = _record_five_steps(tmp_path / f"{name}.jsonl", *make())
-    assert main(["teach", "--init-from", str(path), "--record", str(tmp_path / "a.jsonl")]) == 2
+    assert main(["teach", "--init-from", str(path), "--record", str(tmp_path / "a.jsonl"), *given]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"cbatui: error: {path}: its demonstrations were recorded on {recorded}, "
-                          "this session is cba/PaperHighway-v0 with {}")
+                          f"this session is cba/PaperHighway-v0 with {session}")
     assert "\n" not in err

@@ -609,7 +609,8 @@ def test_teach_wires_e_to_the_segments_and_the_feature_driver(tmp_path):
 
     args = build_parser().parse_args(["teach", "--record", str(tmp_path / "w.jsonl"), "--eval-segments", "3"])
     app, _ = build_app(args, ticking=False)
-    assert isinstance(app._reference, FeatureDriver) and app._evaluate.keywords == {"segments": 3, "config": None}
+    assert isinstance(app._reference, FeatureDriver)
+    assert app._evaluate.keywords == {"segments": 3, "config": {"features": "ahead"}}  # the app's features
     app.wrapper.close()
 
 
@@ -1060,7 +1061,7 @@ def _lane_rows(text):
 
 
 async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_recording_says_so(tmp_path):
-    app, path = make_app(tmp_path, "cba", init_demos=300)
+    app, path = make_app(tmp_path, "cba", init_demos=300, env_kwargs={"features": "nearest"})  # the paper's
     async with app.run_test(size=MIN_SIZE) as pilot:
         for _ in range(30):
             app.tick()
@@ -1106,20 +1107,22 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
         assert seen[frame - 1] == view and seen[frame - 2] != view
 
 
-def test_features_ahead_is_the_env_s_config_key_and_nearest_adds_nothing(tmp_path):
-    """``cbatui teach --features ahead`` is ``--env-kwargs '{"features": "ahead"}'``: the env, the
-    recording's header (so ``--init-from`` and resume compare alike) and the evaluation's road."""
+def test_features_are_the_env_s_config_key_and_the_app_s_default_is_ahead(tmp_path):
+    """``cbatui teach --features F`` is ``--env-kwargs '{"features": F}'``; without either the app's
+    `HIGHWAY_FEATURES` (ahead). The env, the recording's header (so ``--init-from`` and resume
+    compare alike) and the evaluation's road all name them."""
     from cbatui.cli import build_parser
     from cbatui.cmd_teach import build_app
 
-    for argv, kwargs in ((["--features", "ahead"], {"features": "ahead"}),
-                         (["--env-kwargs", '{"features": "ahead"}'], {"features": "ahead"}),
-                         (["--features", "nearest"], {}), ([], {})):
-        path = tmp_path / f"{'-'.join(argv) or 'none'}.jsonl".replace('"', "").replace(" ", "")
+    for argv, features in ((["--features", "ahead"], "ahead"), (["--env-kwargs", '{"features": "ahead"}'], "ahead"),
+                           (["--features", "nearest"], "nearest"), (["--env-kwargs", '{"noise_std": 0.5}'], "ahead"),
+                           ([], "ahead")):
+        kwargs = {"features": features, **({"noise_std": 0.5} if "noise_std" in " ".join(argv) else {})}
+        path = tmp_path / f"{'-'.join(argv) or 'none'}.jsonl".replace('"', "").replace(" ", "").replace(":", "")
         app, _ = build_app(build_parser().parse_args(["teach", "--record", str(path), *argv]), ticking=False)
-        assert app.wrapper.env.unwrapped.config["features"] == kwargs.get("features", "nearest")
-        assert (app.wrapper.record_header["env"].get("kwargs") or {}) == kwargs
-        assert app._evaluate.keywords["config"] == (kwargs or None)
+        assert app.wrapper.env.unwrapped.config["features"] == features
+        assert app.wrapper.record_header["env"].get("kwargs") == kwargs
+        assert app._evaluate.keywords["config"] == kwargs
         app.wrapper.close()
 
 

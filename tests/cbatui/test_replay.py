@@ -258,9 +258,9 @@ async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small)
             await pilot.press("n")
         assert app.view == "sensed"  # the session opened in the sensed view, so does its replay
         text = screen_text(app)
-        assert "sensed: [==] nearest car per lane, noisy" in text
+        assert "sensed: [==] nearest car ahead per lane, noisy" in text  # the app's features
         obs = app.replay.wrapper.last_obs  # what the replayed agent senses after the frame shown
-        lane, features, on_lane = read_road(text)
+        lane, features, on_lane = read_road(text, "ahead")
         assert lane == int(obs[0]) or not on_lane
         for k in (1, 2, 3):  # each lane's car at the sensed distance, to the view's half unit (none: 25)
             if k == lane and "[**>" in "\n".join(text.splitlines()[:11]):  # contact: read as at the agent
