@@ -74,8 +74,8 @@ def add_arguments(parser):
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,
-                        help="the highway's view: sensed (what the agent senses: its nearest car in each lane, "
-                             "ahead of it with --features ahead, noise included; the default) "
+                        help="the highway's view: sensed (what the agent senses: its nearest car ahead in each "
+                             "lane, ahead or behind with --features nearest, noise included; the default) "
                              "or road (every car as it is); the v key switches")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner and of the env's first reset (the highway's traffic; default 0)")
     parser.add_argument("--record", metavar="PATH", default=None,
