@@ -178,7 +178,7 @@ def _confidence(text):
 def main(argv=None) -> int:
     from cbatui.app import DEFAULT_VIEW, VIEWS
     from cbatui.cli import unit_interval
-    from cbatui.session import HIGHWAY_FEATURES as HIGHWAY_FEATURES_DEFAULT, HIGHWAY_POLICY
+    from cbatui.session import HIGHWAY_DEFAULT_FEATURES, HIGHWAY_DEFAULT_POLICY
     from wrappers import HIGHWAY_FEATURES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -189,7 +189,7 @@ def main(argv=None) -> int:
     p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
     p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
     p.add_argument("--policy", default=None,
-                   help=f"the classifier (default: the app's on the highway, {HIGHWAY_POLICY})")
+                   help=f"the classifier (default: the app's on the highway, {HIGHWAY_DEFAULT_POLICY})")
     p.add_argument("--retrain-every", type=int, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10)")
     p.add_argument("--confidence", default=None, type=_confidence,
@@ -200,10 +200,10 @@ def main(argv=None) -> int:
     p.add_argument("--autonomy", type=unit_interval, default=0.5,
                    help="the app's autonomy knob, as `cbatui teach --autonomy`: 0.5 the learned thresholds "
                         "(default), above asks less, below more")
-    p.add_argument("--features", choices=HIGHWAY_FEATURES, default=HIGHWAY_FEATURES_DEFAULT,
+    p.add_argument("--features", choices=HIGHWAY_FEATURES, default=HIGHWAY_DEFAULT_FEATURES,
                    help=f"the highway's distance features (its config key 'features'): ahead (the nearest car not "
                         f"wholly behind the agent) or nearest, the paper's (the car nearest by absolute distance, "
-                        f"ahead or behind); default {HIGHWAY_FEATURES_DEFAULT}, the app's; the person counts the "
+                        f"ahead or behind); default {HIGHWAY_DEFAULT_FEATURES}, the app's; the person counts the "
                         f"same cars")
     p.add_argument("--person", choices=("typical", "perfect"), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "

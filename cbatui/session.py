@@ -17,23 +17,23 @@ from datetime import date as _date
 from pathlib import Path
 
 __all__ = ["make_session", "make_env", "session_keys", "default_record_path", "history_from_recording",
-           "HIGHWAY_POLICY", "HIGHWAY_FEATURES", "highway_kwargs"]
+           "HIGHWAY_DEFAULT_POLICY", "HIGHWAY_DEFAULT_FEATURES", "highway_kwargs"]
 
 #: The app's classifier on the highway when none is given: the action of extra trees grown on
 #: balanced bootstrap samples, the confidence the default trees' out of bag. With the features
 #: ahead, `bench/teaching.py`'s simulated person taught a collision-free policy within 20 minutes
-#: in 15 of 16 sessions, against 2 of 16 with the library's defaults, at about 1.6 times the
+#: in 15 of 16 sessions, against 2 of 16 with the paper's features and the library's trees, at about 1.6 times the
 #: requests (``docs/tui.md``, "The app's highway defaults"). Other envs get `cba.DEFAULT_POLICY`.
-HIGHWAY_POLICY = "extra-trees-hybrid-balanced"
+HIGHWAY_DEFAULT_POLICY = "extra-trees-hybrid-balanced"
 
 #: The app's highway distance features when none are given: the nearest car not wholly behind
 #: the agent (``"ahead"``), so nothing the agent senses hides the car ahead from the person. The
 #: paper's ``"nearest"`` (the env's own default, and the paper's reproduction's) is ``--features nearest``.
-HIGHWAY_FEATURES = "ahead"
+HIGHWAY_DEFAULT_FEATURES = "ahead"
 
 
 def highway_kwargs(env_kwargs=None) -> dict:
-    """The highway's env kwargs of an app session: ``env_kwargs`` with the app's `HIGHWAY_FEATURES`
+    """The highway's env kwargs of an app session: ``env_kwargs`` with the app's `HIGHWAY_DEFAULT_FEATURES`
     where they name no features (anything but a dict or None is returned as it is, for `make_env`
     to reject).
 
@@ -44,7 +44,7 @@ def highway_kwargs(env_kwargs=None) -> dict:
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         return env_kwargs
     kwargs = dict(env_kwargs or {})
-    kwargs.setdefault("features", HIGHWAY_FEATURES)
+    kwargs.setdefault("features", HIGHWAY_DEFAULT_FEATURES)
     return kwargs
 
 
@@ -146,7 +146,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         seed: the learner's seed (the app resets the env with the same seed).
         init_demos: length of the non-interactive start (0 skips it).
         threshold: the fixed confidence threshold of ce_s (default: the method's).
-        policy: the classifier name; None: on the highway `HIGHWAY_POLICY`, on any other env
+        policy: the classifier name; None: on the highway `HIGHWAY_DEFAULT_POLICY`, on any other env
             `cba.DEFAULT_POLICY` (extremely randomised trees); ``"gmm"`` for the paper's.
         autonomy: the initial autonomy knob.
         fps: written to the recording's header.
@@ -154,7 +154,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         made_by: the header's ``made_by`` (how the session was driven).
         header: further header fields (e.g. ``{"code": <git commit>}``).
         env_kwargs: configuration of the env; on the highway `highway_kwargs` adds the app's
-            `HIGHWAY_FEATURES` where they name none (the recording's header names them).
+            `HIGHWAY_DEFAULT_FEATURES` where they name none (the recording's header names them).
         env_id: a registered env with a Discrete action space (None: the highway).
         keys: ``--keys`` (``KEY=ACTION,...``; None: from the action names, `session_keys`); the
             map is written to the header (``keys``), where a resume reads it back.
@@ -168,7 +168,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
     method = get_method(mode)
     highway = env_id is None or env_id == ENV_ID
     if policy is None:
-        policy = HIGHWAY_POLICY if highway else DEFAULT_POLICY
+        policy = HIGHWAY_DEFAULT_POLICY if highway else DEFAULT_POLICY
     if highway:
         env_kwargs = highway_kwargs(env_kwargs)
     if not (isinstance(init_demos, int) and init_demos >= 0):

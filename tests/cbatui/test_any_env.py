@@ -420,7 +420,7 @@ def test_doctests(name):
 
 def test_the_default_policy_is_the_apps_on_the_highway_and_the_librarys_elsewhere(tmp_path):
     from cba import DEFAULT_POLICY
-    from cbatui.session import HIGHWAY_FEATURES, HIGHWAY_POLICY, make_session
+    from cbatui.session import HIGHWAY_DEFAULT_FEATURES, HIGHWAY_DEFAULT_POLICY, make_session
     from wrappers.recording import read_recording
 
     highway = make_session(init_demos=0, record=tmp_path / "h.jsonl")
@@ -428,8 +428,8 @@ def test_the_default_policy_is_the_apps_on_the_highway_and_the_librarys_elsewher
     cartpole = make_session(env_id="CartPole-v1", init_demos=0)
     chosen = make_session(env_id="CartPole-v1", init_demos=0, policy="gmm")
     try:
-        assert (HIGHWAY_POLICY, HIGHWAY_FEATURES) == ("extra-trees-hybrid-balanced", "ahead")
-        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == (HIGHWAY_POLICY, 10.0)
+        assert (HIGHWAY_DEFAULT_POLICY, HIGHWAY_DEFAULT_FEATURES) == ("extra-trees-hybrid-balanced", "ahead")
+        assert (highway.learner.options.policy, highway.learner.options.distance_factor) == (HIGHWAY_DEFAULT_POLICY, 10.0)
         assert highway.unwrapped.config["features"] == "ahead"
         highway.reset(seed=0)
         highway.close()

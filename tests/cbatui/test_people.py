@@ -1109,7 +1109,7 @@ async def test_the_highway_opens_in_the_sensed_view_v_shows_the_road_and_the_rec
 
 def test_features_are_the_env_s_config_key_and_the_app_s_default_is_ahead(tmp_path):
     """``cbatui teach --features F`` is ``--env-kwargs '{"features": F}'``; without either the app's
-    `HIGHWAY_FEATURES` (ahead). The env, the recording's header (so ``--init-from`` and resume
+    `HIGHWAY_DEFAULT_FEATURES` (ahead). The env, the recording's header (so ``--init-from`` and resume
     compare alike) and the evaluation's road all name them."""
     from cbatui.cli import build_parser
     from cbatui.cmd_teach import build_app
