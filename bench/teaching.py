@@ -76,8 +76,9 @@ async def _run(args) -> dict:
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments, config=env_kwargs)
-    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True, view=args.view)
-    model = PersonModel() if args.person == "typical" else PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0)
+    app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True, view=args.view,
+                   **({} if args.reaction_s is None else {"reaction_s": args.reaction_s}))
+    model = PersonModel(**_PERSONS[args.person])
     person = SimulatedPerson(FeatureDriver(), model=model, seed=args.seed, fps=args.fps, method=args.mode,
                              sees=args.sees, features=args.features)
     per_minute = int(round(60 * args.fps))
@@ -148,7 +149,7 @@ async def _run(args) -> dict:
     return {
         "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees, "view": args.view,
         "features": args.features,
-        "learner": learner_options,
+        "learner": learner_options, "reaction_frames": wrapper.reaction_frames,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
@@ -165,6 +166,17 @@ async def _run(args) -> dict:
                              "lane_preference": teacher["lane_preference"]},
         "evaluations": evaluations, "record": str(record), "wall_seconds": round(time.perf_counter() - started, 1),
     }
+
+
+#: `--person`: the measurement (typical) and the diagnoses, each `PersonModel` with one thing or all of
+#: what makes it imperfect taken away (how much of the teaching cost is that of the person's).
+_PERSONS = {
+    "typical": {},
+    "perfect": {"reaction_ms": (0.0, 0.0), "wrong_key": 0.0, "missed": 0.0},
+    "no-delay": {"reaction_ms": (0.0, 0.0)},
+    "no-wrong-keys": {"wrong_key": 0.0},
+    "no-misses": {"missed": 0.0},
+}
 
 
 def _confidence(text):
@@ -205,9 +217,13 @@ def main(argv=None) -> int:
                         f"wholly behind the agent) or nearest, the paper's (the car nearest by absolute distance, "
                         f"ahead or behind); default {HIGHWAY_DEFAULT_FEATURES}, the app's; the person counts the "
                         f"same cars")
-    p.add_argument("--person", choices=("typical", "perfect"), default="typical",
+    p.add_argument("--reaction-s", type=float, default=None,
+                   help="the app's allowance for the person's reaction time in seconds (cbatui.app.TeachApp's "
+                        "reaction_s; default the app's, cbatui.app.REACTION_SECONDS; 0 takes nothing back)")
+    p.add_argument("--person", choices=tuple(_PERSONS), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
-                        "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's)")
+                        "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's); "
+                        "no-delay, no-wrong-keys, no-misses: the typical person without that one of them")
     p.add_argument("--sees", choices=("screen", "state", "observation"), default="screen",
                    help="a diagnosis: the person's distances from the noise-free state, or from the agent's "
                         "observation, instead of the screen (default screen, what a person sees)")

@@ -61,6 +61,11 @@ VIEWS = ("road", "sensed")
 DEFAULT_VIEW = "sensed"
 #: How many recent steps the autonomous share is computed over.
 RECENT = 100
+#: The allowance for a person's reaction time (s): in the initial phase a lane-change key takes
+#: back the idle demonstrations of the frames within this time before it
+#: (`ConfidenceBasedAutonomy.reaction_frames`). 0: none (under test: 0.5, the upper end of the
+#: 300-500 ms a choice among three keys takes people, 2 frames at 5 fps and 1 at 2 fps).
+REACTION_SECONDS = 0.0
 #: How long the panel's last line keeps an event (road seconds).
 MESSAGE_SECONDS = 2.0
 
@@ -257,6 +262,8 @@ class TeachApp(RoadApp):
             steps]`` per finished episode), ``episode`` (the same for the one in progress),
             ``view`` (the highway's last recorded view; a new ``view`` event is written at the
             start when ``view`` differs from it).
+        reaction_s: the person's reaction time (`REACTION_SECONDS`): the wrapper's
+            ``reaction_frames`` is this many seconds of frames at the current rate (0 takes nothing back).
 
     Public state for tests and scripts: `frame`, `obs`, `info`, `last_cba` (``info["cba"]`` of
     the last frame), `last_decision` (the latest `cba.Decision`; a lane change makes none), `waiting`,
@@ -287,7 +294,7 @@ class TeachApp(RoadApp):
 
     def __init__(self, wrapper, *, fps=None, seed=None, obs=None, info=None, ticking=True, evaluate=None,
                  evaluate_steps=1000, history=None, keys=None, start_card=None, reference=None,
-                 reference_name="teacher", evaluate_batch=None, view=None):
+                 reference_name="teacher", evaluate_batch=None, view=None, reaction_s=REACTION_SECONDS):
         super().__init__()
         from wrappers.envs import action_meanings, env_note
         method = wrapper.method
@@ -323,6 +330,11 @@ class TeachApp(RoadApp):
         self._reference, self.reference_name = reference, str(reference_name)
         self._reference_result = None  # the reference's evaluation, once made
         self.set_reactive(TeachApp.fps, float(fps))
+        if isinstance(reaction_s, bool) or not isinstance(reaction_s, (int, float)) \
+                or not (reaction_s >= 0 and math.isfinite(reaction_s)):
+            raise ValueError(f"reaction_s must be a number of seconds >= 0, got {reaction_s!r}")
+        self.reaction_s = float(reaction_s)
+        self._set_reaction_frames()
         self._waited = 0.0  # seconds the agent has waited for the current answer (frames at their own rate)
         self._timer = None
         self._key = None
@@ -497,7 +509,11 @@ class TeachApp(RoadApp):
             lines += textwrap.wrap(p, 74, break_on_hyphens=False)
         return "\n".join([*lines, "", f"Press {keys} to start (or enter)."])
 
+    def _set_reaction_frames(self) -> None:
+        self.wrapper.reaction_frames = int(self.reaction_s * self.fps + 1e-9)  # the frames a reaction spans
+
     def watch_fps(self, fps: float) -> None:
+        self._set_reaction_frames()
         if not self._session_closed:
             try:
                 self.wrapper.record_event("fps", fps=fps)

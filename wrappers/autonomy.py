@@ -38,7 +38,7 @@ from gymnasium.error import ResetNeeded
 from gymnasium.spaces.utils import flatdim, flatten
 
 from cba import Algorithm2, CBALearner, CBAMixin
-from cba.algorithm2 import STEP_SOURCES
+from cba.algorithm2 import STEP_SOURCES, Phase
 from cba.records import MAX_ABS_STATE
 from cba.saved import policy_to_json
 from wrappers.recording import RecordingWriter, check_writable, jsonable
@@ -267,7 +267,11 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
     2. During the initial phase (fewer than ``initial_demos`` demonstrations of source
        ``"initial"`` so far) every step is a demonstration: ``action`` if given, else the
        ``teacher(obs, info)`` answer; an answer of None means ``idle_action`` (action 0 unless
-       set: "forward" for a person who presses nothing), recorded as the demonstration.
+       set: "forward" for a person who presses nothing), recorded as the demonstration. With
+       `reaction_frames` n > 0, a given ``action`` other than the idle one first takes back
+       (`withdraw`, recorded) up to n idle demonstrations made just before it without input: a
+       person's key comes a reaction time after what it answers, so the frames in between were
+       labelled "idle" by the wait, not by the person.
     3. Otherwise, first: under ``cd``/``cba``, an ``action`` given right after a step in which the
        agent acted on its own is a **correction of that previous decision** (its state s_c): the
        teacher saw the agent's action run and says what it should have done. The key is then
@@ -455,6 +459,12 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._broken = None
         self._error_step = None     # the Algorithm 2 step whose env.step raised (for a replay)
         self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
+        self.reaction_frames = 0
+        """How many idle initial demonstrations without input a key other than the idle action takes
+        back (step 2 of the class docstring): a person's reaction time in frames (the terminal app
+        sets it from its frame rate); 0, the default, takes none back (a scripted teacher answers
+        at once)."""
+        self._idle_run = 0          # idle initial demonstrations without input since the last other one
 
     # -- validation ---------------------------------------------------------------------------
 
@@ -531,6 +541,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         s = self._flatten_checked(obs, "reset()")
         self._obs, self._state, self._info = obs, s, info
         self.loop.reset()
+        self._idle_run = 0
         self._action_complete = True
         self._broken = None
         self._ended = None
@@ -567,8 +578,16 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if action is not None:
             action = self._valid_action(action, "step() action")
         s, obs, last_info = self._state, self._obs, self._info
+        if action is not None and self._idle_run and action != self.idle_action and self._action_complete \
+                and self.reaction_frames > 0 and self.loop.phase is Phase.INITIAL:
+            for _ in range(min(int(self.reaction_frames), self._idle_run)):
+                self._withdraw()  # the frames the person's reaction took: not the person's label
         model_before = self.learner.model if self._writer is not None else None
         step = self.loop.step(s, action, action_complete=self._action_complete, ask=self._ask_now, checked=True)
+        if step.counted_as == "initial" and step.key is None:
+            self._idle_run += 1
+        elif step.counted_as not in (None, "waiting", "ignored"):
+            self._idle_run = 0
         if step.action is None:  # waiting for an answer: the env is not stepped
             return self._wait(s, obs, last_info, step, model_before)
         self._error_step = None
@@ -749,6 +768,10 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
             >>> env.withdraw().action, len(env.learner.demonstrations), env.in_initial_phase
             (1, 0, True)
         """
+        self._idle_run = 0
+        return self._withdraw()
+
+    def _withdraw(self):
         demo = self.loop.withdraw()
         if demo is not None and self._writer is not None:
             self._writer.write({"type": "withdraw", "frame": self._frame,
