@@ -1266,3 +1266,23 @@ async def test_v_keeps_the_panel_s_message_waits_on_a_too_small_terminal_and_is_
     other_keys = TeachApp(wrapper, seed=0, ticking=False, keys=keys)
     assert "  v      view: what the agent senses" in other_keys.help_text()  # the highway with other keys
     wrapper.close()
+
+
+async def test_the_reaction_allowance_follows_the_frame_rate_and_is_checked(tmp_path):
+    """``TeachApp(reaction_s=S)`` sets the wrapper's ``reaction_frames`` to the frames S seconds
+    span at the current rate (`cbatui.app.REACTION_SECONDS` by default), again when f changes it."""
+    from cbatui.app import REACTION_SECONDS
+
+    wrapper = make_session(mode="cba", seed=0, init_demos=30, record=tmp_path / "r.jsonl")
+    app = TeachApp(wrapper, seed=0, ticking=False, reaction_s=0.5)
+    assert (app.fps, wrapper.reaction_frames) == (5.0, 2)
+    async with app.run_test(size=MIN_SIZE) as pilot:
+        await pilot.press("f")
+        assert (app.fps, wrapper.reaction_frames) == (2.0, 1)
+        await pilot.press("q")
+    other = make_session(mode="cba", seed=0, init_demos=30)
+    assert TeachApp(other, ticking=False).wrapper.reaction_frames == int(REACTION_SECONDS * 5.0 + 1e-9)
+    for bad in (-0.1, float("nan"), "0.5", True):
+        with pytest.raises(ValueError, match="reaction_s must be a number of seconds >= 0"):
+            TeachApp(other, ticking=False, reaction_s=bad)
+    other.close()

@@ -1,0 +1,91 @@
+"""`ConfidenceBasedAutonomy.reaction_frames`: in the initial phase a key other than the idle action
+takes back the idle demonstrations made just before it without input (the frames a person's
+reaction took), as recorded ``withdraw`` records that every reader applies."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from wrappers import ConfidenceBasedAutonomy
+from wrappers.export import recording_demonstrations
+from wrappers.recording import read_recording
+from wrappers.replay import check_recording, resume
+
+
+def session(path=None, reaction_frames=2, initial_demos=20):
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), record=path, initial_demos=initial_demos, seed=0)
+    env.reaction_frames = reaction_frames
+    env.reset(seed=1)
+    return env
+
+
+def sources(env):
+    return [(d.action, d.source) for d in env.learner.demonstrations]
+
+
+def test_a_key_takes_back_the_idle_frames_before_it_up_to_the_allowance(tmp_path):
+    env = session(tmp_path / "r.jsonl")
+    for _ in range(4):
+        env.step(None)              # four idle demonstrations (CartPole's idle action is 0)
+    env.step(1)                     # the key: the last two idle ones were the reaction's
+    assert sources(env) == [(0, "initial"), (0, "initial"), (1, "initial")]
+    env.step(1)                     # right after another key: nothing idle to take back
+    env.step(None)
+    env.step(0)                     # the idle action itself takes nothing back
+    assert [a for a, _ in sources(env)] == [0, 0, 1, 1, 0, 0]
+    env.step(None)
+    env.step(1)                     # one idle frame before it: only that one goes
+    assert [a for a, _ in sources(env)] == [0, 0, 1, 1, 0, 0, 1]
+    env.close()
+    rec = read_recording(tmp_path / "r.jsonl")
+    withdrawn = [r for r in rec.records if r.get("type") == "withdraw"]
+    assert [(r["frame"], r["demonstrations"], r["action"]) for r in withdrawn] == [(4, 3, 0), (4, 2, 0), (9, 6, 0)]
+    assert check_recording(tmp_path / "r.jsonl").mismatches == 0     # the replay applies the records
+    data = recording_demonstrations(tmp_path / "r.jsonl")
+    assert data.actions.tolist() == [0, 0, 1, 1, 0, 0, 1]             # so does the export
+
+
+def test_no_allowance_takes_nothing_back_and_an_answer_is_not_idle():
+    env = session(reaction_frames=0)
+    for a in (None, None, 1):
+        env.step(a)
+    assert [a for a, _ in sources(env)] == [0, 0, 1]
+    env.close()
+    # a teacher's answer is input: the frames it labelled "idle" are its own, and stay
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), lambda obs, info: 0, initial_demos=10, seed=0)
+    env.reaction_frames = 3
+    env.reset(seed=1)
+    env.step(None), env.step(None), env.step(1)
+    assert [a for a, _ in sources(env)] == [0, 0, 1]
+    env.close()
+
+
+def test_only_the_initial_phase_and_only_idle_demonstrations_of_this_episode_are_taken_back():
+    env = session(initial_demos=3)
+    env.step(None), env.step(None)
+    env.reset(seed=2)               # a new episode: the last one's frames are not this key's reaction
+    env.step(1)
+    assert [a for a, _ in sources(env)] == [0, 0, 1]
+    env.step(None)                  # past the start: the agent decides; a key now is a correction
+    env.step(1)
+    assert [s for _, s in sources(env)][:3] == ["initial"] * 3 and len(env.learner.demonstrations) >= 3
+    env.close()
+    env = session()
+    env.step(None), env.step(None)
+    env.withdraw()                  # the person's own undo: the count starts again
+    env.step(1)
+    assert [a for a, _ in sources(env)] == [0, 1]
+    env.close()
+
+
+def test_a_resumed_session_replays_the_records_and_starts_with_no_allowance(tmp_path):
+    path = tmp_path / "r.jsonl"
+    env = session(path)
+    for a in (None, None, None, 1, None):
+        env.step(a)
+    before = sources(env)
+    env.close()
+    again = resume(path)
+    assert sources(again) == before == [(0, "initial"), (1, "initial"), (0, "initial")]
+    assert again.reaction_frames == 0   # the caller's to set (the app sets it from its frame rate)
+    again.close()
