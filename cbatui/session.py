@@ -22,8 +22,8 @@ __all__ = ["make_session", "make_env", "session_keys", "default_record_path", "h
 #: The app's classifier on the highway when none is given: the action of extra trees grown on
 #: balanced bootstrap samples, the confidence the default trees' out of bag. With the features
 #: ahead, `bench/teaching.py`'s simulated person taught a collision-free policy within 20 minutes
-#: in 15 of 16 sessions, against 2 of 16 with the paper's features and the library's trees, at about 1.6 times the
-#: requests (``docs/tui.md``, "The app's highway defaults"). Other envs get `cba.DEFAULT_POLICY`.
+#: in 22 of 24 sessions, against 2 of 16 with the paper's features and the library's trees, at about 1.7
+#: times the requests (``docs/tui.md``, "The app's highway defaults"). Other envs get `cba.DEFAULT_POLICY`.
 HIGHWAY_DEFAULT_POLICY = "extra-trees-hybrid-balanced"
 
 #: The app's highway distance features when none are given: the nearest car not wholly behind
