@@ -63,8 +63,9 @@ DEFAULT_VIEW = "sensed"
 RECENT = 100
 #: The allowance for a person's reaction time (s): in the initial phase a lane-change key takes
 #: back the idle demonstrations of the frames within this time before it
-#: (`ConfidenceBasedAutonomy.reaction_frames`). 0: none (under test: 0.5, the upper end of the
-#: 300-500 ms a choice among three keys takes people, 2 frames at 5 fps and 1 at 2 fps).
+#: (`ConfidenceBasedAutonomy.reaction_frames`). 0: none. 0.5 s (the upper end of the 300-500 ms a
+#: choice among three keys takes people) cut the simulated person's requests by a third but let
+#: more mistakes through, so it is an option (docs/tui.md, "An allowance for the reaction time").
 REACTION_SECONDS = 0.0
 #: How long the panel's last line keeps an event (road seconds).
 MESSAGE_SECONDS = 2.0

@@ -459,11 +459,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._broken = None
         self._error_step = None     # the Algorithm 2 step whose env.step raised (for a replay)
         self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
-        self.reaction_frames = 0
-        """How many idle initial demonstrations without input a key other than the idle action takes
-        back (step 2 of the class docstring): a person's reaction time in frames (the terminal app
-        sets it from its frame rate); 0, the default, takes none back (a scripted teacher answers
-        at once)."""
+        self._reaction_frames = 0
         self._idle_run = 0          # idle initial demonstrations without input since the last other one
 
     # -- validation ---------------------------------------------------------------------------
@@ -494,6 +490,31 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return s
 
     # -- the algorithm's state ------------------------------------------------------------------
+
+    @property
+    def reaction_frames(self) -> int:
+        """How many idle initial demonstrations without input a key other than the idle action takes
+        back (step 2 of the class docstring): a person's reaction time in frames (the terminal app
+        can set it from its frame rate); 0, the default, takes none back (a scripted teacher answers
+        at once). Not recorded: the ``withdraw`` records are, and a replay applies them.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), initial_demos=5)
+            >>> env.reaction_frames = 2
+            >>> _ = env.reset(seed=0)
+            >>> for key in (None, None, None, 1):
+            ...     _ = env.step(key)
+            >>> [d.action for d in env.learner.demonstrations]     # the two idle frames before the key went
+            [0, 1]
+        """
+        return self._reaction_frames
+
+    @reaction_frames.setter
+    def reaction_frames(self, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+            raise ValueError(f"reaction_frames must be an integer >= 0, got {value!r}")
+        self._reaction_frames = int(value)
 
     @property
     def teacher(self):

@@ -5,6 +5,7 @@ reaction took), as recorded ``withdraw`` records that every reader applies."""
 from __future__ import annotations
 
 import gymnasium as gym
+import pytest
 
 from wrappers import ConfidenceBasedAutonomy
 from wrappers.export import recording_demonstrations
@@ -89,3 +90,12 @@ def test_a_resumed_session_replays_the_records_and_starts_with_no_allowance(tmp_
     assert sources(again) == before == [(0, "initial"), (1, "initial"), (0, "initial")]
     assert again.reaction_frames == 0   # the caller's to set (the app sets it from its frame rate)
     again.close()
+
+
+def test_a_bad_allowance_is_a_clear_error():
+    env = session(reaction_frames=0)
+    for bad in (-1, 1.5, "2", True, None):
+        with pytest.raises(ValueError, match="reaction_frames must be an integer >= 0"):
+            env.reaction_frames = bad
+    assert env.reaction_frames == 0
+    env.close()
