@@ -75,6 +75,7 @@ async def _run(args) -> dict:
                                    "reading the screen, through Textual's Pilot",
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
+    wrapper.reaction_relabel = args.reaction_relabel
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments, config=env_kwargs)
     app = TeachApp(wrapper, fps=args.fps, seed=args.seed, ticking=False, start_card=True, view=args.view,
                    **({} if args.reaction_s is None else {"reaction_s": args.reaction_s}))
@@ -150,6 +151,7 @@ async def _run(args) -> dict:
         "mode": args.mode, "seed": args.seed, "fps": args.fps, "person_model": args.person, "person_sees": args.sees, "view": args.view,
         "features": args.features,
         "learner": learner_options, "reaction_frames": wrapper.reaction_frames,
+        "reaction_relabel": wrapper.reaction_relabel,
         "init_demos": args.init_demos,
         "minutes_to_collision_free": minutes_to, "budget_minutes": args.minutes, "minutes": round(minutes, 3),
         "requests_per_minute_after_3": (len(after3) / (minutes - 3)) if minutes > 3 else None,
@@ -220,6 +222,9 @@ def main(argv=None) -> int:
     p.add_argument("--reaction-s", type=float, default=None,
                    help="the app's allowance for the person's reaction time in seconds (cbatui.app.TeachApp's "
                         "reaction_s; default the app's, cbatui.app.REACTION_SECONDS; 0 takes nothing back)")
+    p.add_argument("--reaction-relabel", action="store_true",
+                   help="the reaction allowance gives the frames it spans the key's label instead of taking them "
+                        "back (ConfidenceBasedAutonomy.reaction_relabel)")
     p.add_argument("--person", choices=tuple(_PERSONS), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's); "

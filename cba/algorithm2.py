@@ -334,6 +334,35 @@ class Algorithm2:
         self._initial_finished = not self.in_initial_phase  # a withdrawn initial demonstration reopens the start
         return demo
 
+    def relabel(self, count, action) -> tuple:
+        """Give the last ``count`` demonstrations of T the label ``action`` (their states, sources and
+        steps stay) and return them as they are now; a model trained on any of them is replaced at
+        once by the one trained on the demonstrations before them, as `withdraw` does. Call it
+        while no retrain runs in another thread.
+
+        Example:
+            >>> from cba import CBALearner
+            >>> loop = Algorithm2(CBALearner(), initial_demos=5)
+            >>> for s in ([0.0], [1.0], [2.0]):
+            ...     _ = loop.step(s)                     # the idle action, 0
+            >>> [d.action for d in loop.relabel(2, 1)], [d.action for d in loop.learner.demonstrations]
+            ([1, 1], [0, 1, 1])
+        """
+        import dataclasses
+
+        from .records import is_integer
+
+        learner = self.learner
+        n = len(learner._demos)
+        if not (is_integer(count) and 0 <= count <= n):
+            raise ValueError(f"relabel count must be an integer in [0, {n}] (the demonstrations), got {count!r}")
+        a = learner._check_action(action)
+        for i in range(n - int(count), n):
+            learner._demos[i] = dataclasses.replace(learner._demos[i], action=a)
+        if learner.trained_on > n - count:
+            learner.sync_model(n - int(count))
+        return tuple(learner._demos[n - int(count):])
+
     def after_action(self, step, state, answer) -> Step:
         """The teacher's verdict after the agent's action ran (``step.teacher_call == "correct"``).
 

@@ -460,6 +460,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._error_step = None     # the Algorithm 2 step whose env.step raised (for a replay)
         self._ended = None          # "terminated"/"truncated" once the episode ended, until reset()
         self._reaction_frames = 0
+        self._reaction_relabel = False
         self._idle_run = 0          # idle initial demonstrations without input since the last other one
 
     # -- validation ---------------------------------------------------------------------------
@@ -515,6 +516,29 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
             raise ValueError(f"reaction_frames must be an integer >= 0, got {value!r}")
         self._reaction_frames = int(value)
+
+    @property
+    def reaction_relabel(self) -> bool:
+        """False (the default): `reaction_frames` takes the idle demonstrations back. True: it gives
+        them the key's label instead (a ``relabel`` record), as if the person had pressed it there.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), initial_demos=5)
+            >>> env.reaction_frames, env.reaction_relabel = 2, True
+            >>> _ = env.reset(seed=0)
+            >>> for key in (None, None, None, 1):
+            ...     _ = env.step(key)
+            >>> [d.action for d in env.learner.demonstrations]
+            [0, 1, 1, 1]
+        """
+        return self._reaction_relabel
+
+    @reaction_relabel.setter
+    def reaction_relabel(self, value):
+        if not isinstance(value, bool):
+            raise ValueError(f"reaction_relabel must be True or False, got {value!r}")
+        self._reaction_relabel = value
 
     @property
     def teacher(self):
@@ -601,8 +625,12 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         s, obs, last_info = self._state, self._obs, self._info
         if action is not None and self._idle_run and action != self.idle_action and self._action_complete \
                 and self.reaction_frames > 0 and self.loop.phase is Phase.INITIAL:
-            for _ in range(min(int(self.reaction_frames), self._idle_run)):
-                self._withdraw()  # the frames the person's reaction took: not the person's label
+            n = min(int(self.reaction_frames), self._idle_run)  # the frames the person's reaction took
+            if self.reaction_relabel:
+                self._relabel(n, action)  # ... were the key's
+            else:
+                for _ in range(n):
+                    self._withdraw()  # ... were not the person's label
         model_before = self.learner.model if self._writer is not None else None
         step = self.loop.step(s, action, action_complete=self._action_complete, ask=self._ask_now, checked=True)
         if step.counted_as == "initial" and step.key is None:
@@ -792,6 +820,16 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._idle_run = 0
         return self._withdraw()
 
+    def _relabel(self, count, action):
+        """The last ``count`` demonstrations get the label ``action`` (`cba.Algorithm2.relabel`), as a
+        ``relabel`` record (``frame``: the next frame, ``count``, ``action``, ``demonstrations``: T's
+        size) that a replay applies at the same place."""
+        demos = self.loop.relabel(count, action)
+        if demos and self._writer is not None:
+            self._writer.write({"type": "relabel", "frame": self._frame, "count": len(demos), "action": int(action),
+                                "demonstrations": len(self.learner.demonstrations)})
+        return demos
+
     def _withdraw(self):
         demo = self.loop.withdraw()
         if demo is not None and self._writer is not None:
@@ -805,7 +843,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         (e.g. ``record_event("fps", fps=2.0)`` from an app); nothing happens when not recording.
         Replays skip events; they are there for the person reading the file (a withdrawn
         demonstration is not an event: `withdraw` records it)."""
-        if kind in ("header", "frame", "reset", "withdraw"):
+        if kind in ("header", "frame", "reset", "withdraw", "relabel"):
             raise ValueError(f"record_event: {kind!r} is a record type of its own, not an event")
         if self._writer is not None:
             self._writer.write({"type": str(kind), "frame": self._frame, **fields})

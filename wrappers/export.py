@@ -105,7 +105,7 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
     """The training set of a recording: the header's ``learner_state`` demonstrations, then each
     frame's demonstration (its ``counted_as``: the state and the key, or for the initial phase the
     executed action; a correction labels the state of the last autonomous decision before it),
-    without those a ``withdraw`` record took back.
+    without those a ``withdraw`` record took back, and with the labels a ``relabel`` record gave.
 
     Read from the records alone, without a replay: it does not depend on the numerics of the
     version that made the file. Fit a learner with ``CBALearner(...).fit(d.states, d.actions)``.
@@ -150,6 +150,16 @@ def recording_demonstrations(path) -> RecordedDemonstrations:
                 raise RecordingError(f"{rec.path}:{line}: withdraw leaves {n!r} demonstrations; the records "
                                      f"before it leave {len(states) - 1}")
             states.pop(), actions.pop(), sources.pop()
+            continue
+        if kind == "relabel":  # the last demonstrations got the key's label (the person's reaction time)
+            count, label = r.get("count"), r.get("action")
+            if r.get("demonstrations") != len(states) or isinstance(r.get("demonstrations"), bool) \
+                    or not (_is_label(count) and 1 <= count <= len(states)) or not _is_label(label) \
+                    or (allowed is not None and label not in allowed):
+                raise RecordingError(f"{rec.path}:{line}: a relabel record that the records before it do not "
+                                     f"allow (demonstrations {r.get('demonstrations')!r} of {len(states)}, count "
+                                     f"{count!r}, action {label!r})")
+            actions[len(actions) - count:] = [label] * count
             continue
         if kind != "frame":
             continue

@@ -262,14 +262,14 @@ class Replay:
         without the wait of a fit (a player calls this while the frame shown stays on screen). The
         replay is the same either way: the frame would install that very model first.
 
-        Nothing is fitted across a ``withdraw`` record (it changes the demonstrations), and a model
+        Nothing is fitted across a ``withdraw`` or ``relabel`` record (they change the demonstrations), and a model
         record that cannot be used, or a fit that fails, is left for the frame itself to report.
         """
         records = self.recording.records
         i = getattr(self, "_next_record", None)
         if i is None or self._over:
             return False
-        while i < len(records) and records[i].get("type") not in ("frame", "withdraw"):
+        while i < len(records) and records[i].get("type") not in ("frame", "withdraw", "relabel"):
             i += 1
         if i >= len(records) or records[i].get("type") != "frame":
             return False
@@ -313,6 +313,9 @@ class Replay:
             at = f"{self.recording.path}:{line}"
             if kind == "withdraw":
                 self._withdraw(rec, at)
+                events.append(rec)
+            elif kind == "relabel":
+                self._relabel(rec, at)
                 events.append(rec)
             elif kind == "reset":
                 seed, options = rec.get("seed"), rec.get("options")
@@ -363,6 +366,20 @@ class Replay:
             have = len(self.wrapper.learner.demonstrations) + (demo is not None)
             raise RecordingError(f"{at}: withdraw: the replay has {have} demonstrations to take one back from; "
                                  f"the recording says {n + 1}")
+
+    def _relabel(self, rec, at):
+        """A ``relabel`` record: the last ``count`` demonstrations get the label ``action``, as the
+        live session gave them."""
+        n, count, action = rec.get("demonstrations"), rec.get("count"), rec.get("action")
+        have = len(self.wrapper.learner.demonstrations)
+        if not (_int(n) and n == have):
+            raise RecordingError(f"{at}: relabel: the replay has {have} demonstrations; the recording says {n!r}")
+        if not (_int(count) and 1 <= count <= have):
+            raise RecordingError(f"{at}: relabel: count must be an integer in [1, {have}], got {count!r}")
+        try:
+            self.wrapper._relabel(count, action)
+        except (ValueError, TypeError) as e:
+            raise RecordingError(f"{at}: relabel: {e}") from None
 
     def _frame(self, index, rec, episode=0):
         if rec.get("frame") != index:  # frames are numbered 0, 1, ... in the file: the first sign of a lost one
