@@ -4,6 +4,8 @@ reaction took), as recorded ``withdraw`` records that every reader applies."""
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import pytest
 
@@ -98,4 +100,74 @@ def test_a_bad_allowance_is_a_clear_error():
         with pytest.raises(ValueError, match="reaction_frames must be an integer >= 0"):
             env.reaction_frames = bad
     assert env.reaction_frames == 0
+    env.close()
+
+
+def test_relabelling_gives_the_reaction_frames_the_key_and_every_reader_applies_it(tmp_path):
+    path = tmp_path / "l.jsonl"
+    env = session(path)
+    env.reaction_relabel = True
+    for a in (None, None, None, 1, None, 1):
+        env.step(a)
+    assert sources(env) == [(0, "initial"), (1, "initial"), (1, "initial"), (1, "initial"), (1, "initial"),
+                            (1, "initial")]
+    states = [d.state for d in env.learner.demonstrations]
+    assert len(set(states)) == 6                # the frames' own states, only their labels changed
+    env.close()
+    rec = read_recording(path)
+    relabels = [(r["frame"], r["count"], r["action"], r["demonstrations"]) for r in rec.records
+                if r.get("type") == "relabel"]
+    assert relabels == [(3, 2, 1, 3), (5, 1, 1, 5)] and not any(r.get("type") == "withdraw" for r in rec.records)
+    assert check_recording(path).mismatches == 0
+    assert recording_demonstrations(path).actions.tolist() == [0, 1, 1, 1, 1, 1]
+    again = resume(path)
+    assert sources(again) == sources(env)
+    again.close()
+
+
+def test_a_relabel_record_the_records_do_not_allow_is_a_clear_error(tmp_path):
+    import json
+
+    from wrappers.recording import RecordingError
+    from wrappers.replay import Replay
+
+    path = tmp_path / "l.jsonl"
+    env = session(path)
+    env.reaction_relabel = True
+    for a in (None, None, None, 1):
+        env.step(a)
+    env.close()
+    lines = path.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if '"relabel"' in line)
+    for change, words in (({"count": 9}, "count must be an integer in [1, 3]"),
+                          ({"demonstrations": 7}, "the recording says 7"),
+                          ({"action": 5}, "relabel:")):
+        bad = tmp_path / f"bad-{len(words)}.jsonl"
+        record = {**json.loads(lines[i]), **change}
+        bad.write_text("\n".join([*lines[:i], json.dumps(record), *lines[i + 1:]]) + "\n")
+        with pytest.raises(RecordingError, match=re.escape(words)):
+            for _ in Replay(bad):
+                pass
+        with pytest.raises(RecordingError, match="a relabel record that the records before it do not allow"):
+            recording_demonstrations(bad)
+
+
+def test_relabel_is_checked_and_keeps_no_model_trained_on_the_old_labels():
+    from cba import Algorithm2, CBALearner
+
+    learner = CBALearner(retrain_every=1, seed=0, actions=2).fit([[0.0], [1.0], [2.0], [3.0]], [0, 0, 1, 1])
+    loop = Algorithm2(learner)
+    for bad in (-1, 5, 1.5, True):
+        with pytest.raises(ValueError, match="relabel count must be an integer in"):
+            loop.relabel(bad, 0)
+    with pytest.raises(ValueError):
+        loop.relabel(1, 7)                       # not an action of the learner
+    assert [d.action for d in loop.relabel(1, 0)] == [0]
+    assert learner.trained_on == 3              # the model that saw the old label is gone
+    env = session(reaction_frames=0)
+    for bad in (1, "yes", None):
+        with pytest.raises(ValueError, match="reaction_relabel must be True or False"):
+            env.reaction_relabel = bad
+    with pytest.raises(ValueError, match="a record type of its own"):
+        env.record_event("relabel")
     env.close()
