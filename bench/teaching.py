@@ -178,6 +178,8 @@ _PERSONS = {
     "no-delay": {"reaction_ms": (0.0, 0.0)},
     "no-wrong-keys": {"wrong_key": 0.0},
     "no-misses": {"missed": 0.0},
+    "no-delay-start": {"start_reaction_ms": (0.0, 0.0)},                         # the delay after the start only
+    "no-delay-after": {"reaction_ms": (0.0, 0.0), "start_reaction_ms": (300.0, 500.0)},  # the start's only
 }
 
 
@@ -228,7 +230,8 @@ def main(argv=None) -> int:
     p.add_argument("--person", choices=tuple(_PERSONS), default="typical",
                    help="typical: PersonModel's delays and errors (the measurement); perfect: keys at the next frame, "
                         "no wrong keys, no missed reactions (a diagnosis: how much of the cost is the person's); "
-                        "no-delay, no-wrong-keys, no-misses: the typical person without that one of them")
+                        "no-delay, no-wrong-keys, no-misses: the typical person without that one of them; "
+                        "no-delay-start, no-delay-after: without the delay in the start, or after it")
     p.add_argument("--sees", choices=("screen", "state", "observation"), default="screen",
                    help="a diagnosis: the person's distances from the noise-free state, or from the agent's "
                         "observation, instead of the screen (default screen, what a person sees)")

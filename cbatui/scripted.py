@@ -207,11 +207,16 @@ class PersonModel:
     - ``missed``: the share of things to react to that the person misses (5%): an agent's mistake
       not corrected, a request answered one reaction later, a lane change in the start not made;
     - ``notices_wrong_key``: the share of its own wrong keys the person notices and undoes with
-      ``u`` after a further reaction (an assumption: half).
+      ``u`` after a further reaction (an assumption: half);
+    - ``start_reaction_ms``: the reaction time while the person drives the start (None: the same
+      ``reaction_ms``; only a diagnosis sets it apart).
     """
 
-    def __init__(self, reaction_ms=(300.0, 500.0), wrong_key=0.04, missed=0.05, notices_wrong_key=0.5):
+    def __init__(self, reaction_ms=(300.0, 500.0), wrong_key=0.04, missed=0.05, notices_wrong_key=0.5,
+                 start_reaction_ms=None):
         self.reaction_ms = (float(reaction_ms[0]), float(reaction_ms[1]))
+        start = self.reaction_ms if start_reaction_ms is None else start_reaction_ms
+        self.start_reaction_ms = (float(start[0]), float(start[1]))
         self.wrong_key, self.missed, self.notices_wrong_key = float(wrong_key), float(missed), float(notices_wrong_key)
 
 
@@ -258,17 +263,17 @@ class SimulatedPerson:
         self._seen = None          # (lane, features, on_lane) before the last tick
         self.pressed = self.wrong = self.undos = self.corrections = self.answers = 0
 
-    def _delay(self) -> int:
+    def _delay(self, start=False) -> int:
         import math
 
-        lo, hi = self.model.reaction_ms
+        lo, hi = self.model.start_reaction_ms if start else self.model.reaction_ms
         return max(1, math.ceil(float(self.rng.uniform(lo, hi)) / self.frame_ms))
 
     def _press(self, action, what, extra_delay=0):
         wrong = self.rng.random() < self.model.wrong_key
         if wrong:
             action = int(self.rng.choice([a for a in range(3) if a != action]))
-        due = self.t + self._delay() + extra_delay
+        due = self.t + self._delay(start=what == "drive") + extra_delay
         self._queue.append((due, self._keys.key_for(action), "wrong " + what if wrong else what))
 
     def key_before_tick(self):

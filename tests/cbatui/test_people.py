@@ -1286,3 +1286,17 @@ async def test_the_reaction_allowance_follows_the_frame_rate_and_is_checked(tmp_
         with pytest.raises(ValueError, match="reaction_s must be a number of seconds >= 0"):
             TeachApp(other, ticking=False, reaction_s=bad)
     other.close()
+
+
+def test_the_start_can_have_its_own_reaction_time_for_a_diagnosis():
+    from cbatui.scripted import PersonModel, SimulatedPerson
+    from wrappers.highway import FeatureDriver
+
+    same = PersonModel()
+    assert same.start_reaction_ms == same.reaction_ms == (300.0, 500.0)
+    person = SimulatedPerson(FeatureDriver(), model=PersonModel(reaction_ms=(1000.0, 1000.0),
+                                                                start_reaction_ms=(0.0, 0.0)), seed=0)
+    assert person._delay(start=True) == 1 and person._delay() == 5   # at 5 fps: the next frame, 5 frames
+    person._press(1, "drive")
+    person._press(0, "answer")
+    assert [due for due, _, _ in person._queue] == [1, 5]
