@@ -357,11 +357,12 @@ class Algorithm2:
         if not (is_integer(count) and 0 <= count <= n):
             raise ValueError(f"relabel count must be an integer in [0, {n}] (the demonstrations), got {count!r}")
         a = learner._check_action(action)
-        for i in range(n - int(count), n):
+        first = n - int(count)
+        for i in range(first, n):
             learner._demos[i] = dataclasses.replace(learner._demos[i], action=a)
-        if learner.trained_on > n - count:
-            learner.sync_model(n - int(count))
-        return tuple(learner._demos[n - int(count):])
+        if learner.trained_on > first:
+            learner.sync_model(first)
+        return tuple(learner._demos[first:])
 
     def after_action(self, step, state, answer) -> Step:
         """The teacher's verdict after the agent's action ran (``step.teacher_call == "correct"``).

@@ -41,7 +41,7 @@ from cba import Algorithm2, CBALearner, CBAMixin
 from cba.algorithm2 import STEP_SOURCES, Phase
 from cba.records import MAX_ABS_STATE
 from cba.saved import policy_to_json
-from wrappers.recording import RecordingWriter, check_writable, jsonable
+from wrappers.recording import RECORD_TYPES, RecordingWriter, check_writable, jsonable
 
 __all__ = ["ConfidenceBasedAutonomy", "ObservationRefused", "STEP_SOURCES", "discrete_columns",
            "observation_flattener", "RESERVED_HEADER_FIELDS"]
@@ -269,7 +269,8 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
        ``teacher(obs, info)`` answer; an answer of None means ``idle_action`` (action 0 unless
        set: "forward" for a person who presses nothing), recorded as the demonstration. With
        `reaction_frames` n > 0, a given ``action`` other than the idle one first takes back
-       (`withdraw`, recorded) up to n idle demonstrations made just before it without input: a
+       (``withdraw`` records) up to n idle demonstrations made just before it
+       without input, or with `reaction_relabel` gives them its label (a ``relabel`` record): a
        person's key comes a reaction time after what it answers, so the frames in between were
        labelled "idle" by the wait, not by the person.
     3. Otherwise, first: under ``cd``/``cba``, an ``action`` given right after a step in which the
@@ -625,7 +626,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         s, obs, last_info = self._state, self._obs, self._info
         if action is not None and self._idle_run and action != self.idle_action and self._action_complete \
                 and self.reaction_frames > 0 and self.loop.phase is Phase.INITIAL:
-            n = min(int(self.reaction_frames), self._idle_run)  # the frames the person's reaction took
+            n = min(self.reaction_frames, self._idle_run)  # the frames the person's reaction took
             if self.reaction_relabel:
                 self._relabel(n, action)  # ... were the key's
             else:
@@ -843,7 +844,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
         (e.g. ``record_event("fps", fps=2.0)`` from an app); nothing happens when not recording.
         Replays skip events; they are there for the person reading the file (a withdrawn
         demonstration is not an event: `withdraw` records it)."""
-        if kind in ("header", "frame", "reset", "withdraw", "relabel"):
+        if kind in RECORD_TYPES:
             raise ValueError(f"record_event: {kind!r} is a record type of its own, not an event")
         if self._writer is not None:
             self._writer.write({"type": str(kind), "frame": self._frame, **fields})

@@ -21,7 +21,11 @@ The terminal app and `wrappers.ConfidenceBasedAutonomy` (``record=``) write this
   - ``"withdraw"``: the teacher took the last demonstration back (undo): ``frame`` (the next
     frame), ``demonstrations`` (the training set's size after it), the withdrawn ``source`` and
     ``action``. Replays apply it (`wrappers.ConfidenceBasedAutonomy.withdraw`); readers of the
-    training set drop that demonstration.
+    training set drop that demonstration. The wrapper also writes one for each idle
+    demonstration `wrappers.ConfidenceBasedAutonomy.reaction_frames` takes back.
+  - ``"relabel"``: the last ``count`` demonstrations got the label ``action`` (``frame``,
+    ``demonstrations``: the training set's size; `wrappers.ConfidenceBasedAutonomy.reaction_relabel`).
+    Replays and readers of the training set apply it.
   - any other type is an event a reader may skip.
 
 Writers also stamp the header with ``versions`` (cba-teach, numpy, scikit-learn, Python; see
@@ -54,12 +58,14 @@ from pathlib import Path
 
 from cba.saved import reject_constant
 
-__all__ = ["SCHEMA_VERSION", "FRAME_KEYS", "MAX_LINE_BYTES", "RecordingError", "RecordingWriter", "Recording",
-           "read_recording", "check_writable", "jsonable"]
+__all__ = ["SCHEMA_VERSION", "FRAME_KEYS", "RECORD_TYPES", "MAX_LINE_BYTES", "RecordingError", "RecordingWriter",
+           "Recording", "read_recording", "check_writable", "jsonable"]
 
 SCHEMA_VERSION = 1
 #: Keys every frame record has.
 FRAME_KEYS = ("frame", "state", "decision", "key", "counted_as", "action")
+#: The record types of their own (every other type is an event, `ConfidenceBasedAutonomy.record_event`).
+RECORD_TYPES = ("header", "frame", "reset", "withdraw", "relabel")
 #: The longest line a reader takes (a header with a large ``learner_state`` is the longest line).
 MAX_LINE_BYTES = 64 * 2**20
 
