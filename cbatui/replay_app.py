@@ -252,7 +252,8 @@ class ReplayApp(RoadApp):
                 self.first_mismatch = record.get("frame", item.index)
             self._message = f"MISMATCH ({item.reason or 'differs'})"
         key = record.get("key")
-        undos = sum(1 for e in item.events if e.get("type") == "withdraw") if hasattr(item, "events") else 0
+        undos = sum(1 for e in item.events if e.get("type") == "withdraw" and not e.get("reaction")) \
+            if hasattr(item, "events") else 0  # the person's undos, not the frames the wrapper took back
         pressed = [f"{self._key_glyph(key)}{self._action_name(key)}"] if key is not None else []
         if undos:
             pressed.insert(0, "u undo" + (f" x{undos}" if undos > 1 else ""))

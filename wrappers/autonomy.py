@@ -269,7 +269,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
        ``teacher(obs, info)`` answer; an answer of None means ``idle_action`` (action 0 unless
        set: "forward" for a person who presses nothing), recorded as the demonstration. With
        `reaction_frames` n > 0, a given ``action`` other than the idle one first takes back
-       (``withdraw`` records) up to n idle demonstrations made just before it
+       (``withdraw`` records marked ``reaction``) up to n idle demonstrations made just before it
        without input, or with `reaction_relabel` gives them its label (a ``relabel`` record): a
        person's key comes a reaction time after what it answers, so the frames in between were
        labelled "idle" by the wait, not by the person.
@@ -631,7 +631,7 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 self._relabel(n, action)  # ... were the key's
             else:
                 for _ in range(n):
-                    self._withdraw()  # ... were not the person's label
+                    self._withdraw(reaction=True)  # ... were not the person's label
         model_before = self.learner.model if self._writer is not None else None
         step = self.loop.step(s, action, action_complete=self._action_complete, ask=self._ask_now, checked=True)
         if step.counted_as == "initial" and step.key is None:
@@ -831,12 +831,12 @@ class ConfidenceBasedAutonomy(gym.Wrapper, gym.utils.RecordConstructorArgs):
                                 "demonstrations": len(self.learner.demonstrations)})
         return demos
 
-    def _withdraw(self):
+    def _withdraw(self, reaction=False):
         demo = self.loop.withdraw()
         if demo is not None and self._writer is not None:
             self._writer.write({"type": "withdraw", "frame": self._frame,
                                 "demonstrations": len(self.learner.demonstrations), "source": demo.source,
-                                "action": demo.action})
+                                "action": demo.action, **({"reaction": True} if reaction else {})})
         return demo
 
     def record_event(self, kind, **fields):

@@ -21,8 +21,8 @@ The terminal app and `wrappers.ConfidenceBasedAutonomy` (``record=``) write this
   - ``"withdraw"``: the teacher took the last demonstration back (undo): ``frame`` (the next
     frame), ``demonstrations`` (the training set's size after it), the withdrawn ``source`` and
     ``action``. Replays apply it (`wrappers.ConfidenceBasedAutonomy.withdraw`); readers of the
-    training set drop that demonstration. The wrapper also writes one for each idle
-    demonstration `wrappers.ConfidenceBasedAutonomy.reaction_frames` takes back.
+    training set drop that demonstration. ``reaction: true`` marks one the wrapper took back itself
+    (`wrappers.ConfidenceBasedAutonomy.reaction_frames`), not the person's undo.
   - ``"relabel"``: the last ``count`` demonstrations got the label ``action`` (``frame``,
     ``demonstrations``: the training set's size; `wrappers.ConfidenceBasedAutonomy.reaction_relabel`).
     Replays and readers of the training set apply it.

@@ -311,3 +311,28 @@ def test_the_check_line_says_when_the_replay_stopped_short():
     whole = check_line(SimpleNamespace(frames_checked=406, mismatches=0, first_mismatch=None, stopped=None,
                                        frames_total=406, **base), "f")
     assert whole == "406 frames checked, 0 mismatches"
+
+
+async def test_the_player_counts_the_persons_undos_not_the_reaction_allowances_withdrawals(tmp_path):
+    import gymnasium as gym
+
+    from wrappers import ConfidenceBasedAutonomy
+
+    path = tmp_path / "u.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), record=path, initial_demos=20, seed=0)
+    env.reaction_frames = 2
+    env.reset(seed=1)
+    for a in (None, None, None, 1):
+        env.step(a)                 # two idle frames taken back by the allowance
+    env.step(None)
+    env.withdraw()                  # the person's undo
+    env.step(1)
+    env.close()
+    app = ReplayApp(Replay(path, render_mode="rgb_array"), ticking=False)
+    shown = []
+    async with app.run_test(size=(80, 24)) as pilot:
+        while app.step():
+            shown.append(app.pressed)
+        await pilot.press("q")
+    assert shown[3].startswith("→") and "undo" not in shown[3]   # the key, not the allowance's withdrawals
+    assert shown[5].startswith("u undo then")                     # the person's undo, once
