@@ -177,12 +177,9 @@ def test_relabel_is_checked_and_keeps_no_model_trained_on_the_old_labels():
 def test_the_records_say_which_withdrawals_were_the_allowance(tmp_path):
     path = tmp_path / "u.jsonl"
     env = session(path)
-    for a in (None, None, None, 1):
-        env.step(a)                 # two idle frames taken back by the allowance
-    env.step(None)
-    env.withdraw()                  # the person's undo
-    env.step(1)
+    for key in (None, None, 1, None, "undo", None, None, None, 1):   # the allowance: 2, the person: 1, then 2
+        env.withdraw() if key == "undo" else env.step(key)
     env.close()
     marks = [r.get("reaction", False) for r in read_recording(path).records if r.get("type") == "withdraw"]
-    assert marks == [True, True, False]
+    assert marks == [True, True, False, True, True]
     assert check_recording(path).mismatches == 0
