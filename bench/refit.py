@@ -9,11 +9,18 @@ first N of them, and drives the learned policy alone over the evaluation segment
 (`FeatureDriver`) on the same segments. It prints one line a (N, policy): mean collision % with its
 95% interval, the worst segment, and the lane preference's total variation to the teacher's.
 
+``--labels`` holds the states fixed and changes the labels: ``rule`` gives every demonstration the
+teacher's rule's action on its state (`bench/labels.py`: the label a person following the rule gives
+without a delay, a wrong key or a misread distance), ``rule-initial`` only those of the initial
+phase, ``rule-after-start`` only the answers and corrections; so the difference to ``person`` (the
+recording's own labels, the default) is what the person's label noise costs the policy.
+
 Usage::
 
     python bench/teaching.py --json --seed 0      # its last line names the recording ("record")
     python bench/refit.py RECORDING --sizes 350,400,450,500 --policies extra-trees,extra-trees-all
     python bench/refit.py RECORDING --json        # one JSON object a line
+    python bench/refit.py RECORDING --sizes 450,500 --policies extra-trees-hybrid-balanced --labels rule
 """
 
 from __future__ import annotations
@@ -28,8 +35,23 @@ os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def refit(path, sizes, policies, *, segments=10, seed=0):
-    """Yield one row (a dict) per size and policy; the first row is the teacher's."""
+def _bench_labels():
+    """bench/labels.py, beside this file (bench/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_labels", Path(__file__).resolve().parent / "labels.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+#: ``--labels``: which demonstrations get the teacher's rule's action on their state instead of their label.
+LABELS = ("person", "rule", "rule-initial", "rule-after-start")
+
+
+def refit(path, sizes, policies, *, segments=10, seed=0, labels="person"):
+    """Yield one row (a dict) per size and policy; the first row is the teacher's. ``labels`` is one
+    of `LABELS`."""
     import numpy as np
 
     from cba import CBALearner
@@ -44,8 +66,15 @@ def refit(path, sizes, policies, *, segments=10, seed=0):
         raise ValueError(f"refit: {path} is a recording of {env.get('id')!r}; this benchmark judges the highway "
                          f"(cba/PaperHighway-v0) only")
     config = env.get("kwargs") or None
+    if labels not in LABELS:
+        raise ValueError(f"refit: labels must be one of {', '.join(LABELS)}, got {labels!r}")
     d = recording_demonstrations(path)
     X, y = np.asarray(d.states, dtype=float), np.asarray(d.actions)
+    if labels != "person":
+        rule = _bench_labels().rule_labels(path)[1]
+        initial = np.array([s == "initial" for s in d.sources], dtype=bool)
+        take = {"rule": np.ones_like(initial), "rule-initial": initial, "rule-after-start": ~initial}[labels]
+        y = np.where(take, rule, y)
     teacher = evaluate_segments(FeatureDriver(), segments=segments, config=config)
     yield {"n": None, "policy": "teacher (FeatureDriver)", "collision_percent": teacher["collision_percent"],
            "collision_ci95": teacher["collision_ci95"], "collision_max": teacher["collision_max"], "lane_tv": 0.0,
@@ -57,7 +86,7 @@ def refit(path, sizes, policies, *, segments=10, seed=0):
             learner = CBALearner(policy, seed=seed).fit(X[:n], y[:n])
             r = evaluate_segments(lambda obs, infos: learner.act_batch(np.stack(obs)), segments=segments,
                                   config=config, batched=True)
-            yield {"n": n, "policy": policy, "collision_percent": r["collision_percent"],
+            yield {"n": n, "policy": policy, "labels": labels, "collision_percent": r["collision_percent"],
                    "collision_ci95": r["collision_ci95"], "collision_max": r["collision_max"],
                    "lane_tv": tv_distance(r["lane_preference"], teacher["lane_preference"]),
                    "lane_preference": r["lane_preference"]}
@@ -70,6 +99,10 @@ def main(argv=None) -> int:
     p.add_argument("--policies", default="extra-trees,extra-trees-all", help="built-in classifier names, commas")
     p.add_argument("--segments", type=int, default=10)
     p.add_argument("--seed", type=int, default=0, help="the learner's seed")
+    p.add_argument("--labels", choices=LABELS, default="person",
+                   help="person: the recording's labels (default); rule: every demonstration labelled with the "
+                        "teacher's rule's action on its state; rule-initial / rule-after-start: only the initial "
+                        "phase's, or only the answers' and corrections'")
     p.add_argument("--json", action="store_true", help="one JSON object a line")
     args = p.parse_args(argv)
     from cba import CLASSIFIER_NAMES
@@ -85,17 +118,20 @@ def main(argv=None) -> int:
     if unknown:
         p.error(f"--policies: unknown {', '.join(unknown)}; expected some of {', '.join(CLASSIFIER_NAMES)}")
     try:
-        for row in refit(args.recording, sizes, policies, segments=args.segments, seed=args.seed):
+        for row in refit(args.recording, sizes, policies, segments=args.segments, seed=args.seed,
+                         labels=args.labels):
             if args.json:
                 print(json.dumps(row), flush=True)
             else:
                 lo, hi = row["collision_ci95"]
                 lanes = " ".join(f"{v:.2f}" for v in row["lane_preference"])
-                print(f"{row['n'] if row['n'] else '':>5} {row['policy']:<24} {row['collision_percent']:5.2f}% "
+                print(f"{row['n'] if row['n'] else '':>5} {row['policy']:<24} {row.get('labels', ''):<16} "
+                      f"{row['collision_percent']:5.2f}% "
                       f"[{lo:.2f}, {hi:.2f}] worst {row['collision_max']:4.1f}%  lane TV {row['lane_tv']:.2f}  "
                       f"lanes {lanes}", flush=True)
     except (OSError, ValueError) as e:
-        print(f"refit: {e}", file=sys.stderr)
+        message = str(e)
+        print(message if message.startswith("refit: ") else f"refit: {message}", file=sys.stderr)
         return 2
     return 0
 

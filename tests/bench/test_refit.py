@@ -43,6 +43,7 @@ def test_bad_input_gets_a_one_line_message(tmp_path):
 
     r = run(str(SAMPLE), "--sizes", "100000", "--segments", "1")
     assert r.returncode == 2 and "holds 147 demonstrations, fewer than --sizes asks (100000)" in r.stderr
+    assert r.stderr.startswith("refit: ") and "refit: refit:" not in r.stderr
     assert "Traceback" not in r.stderr
     r = run(str(SAMPLE), "--policies", "extra-trees,forest")
     assert r.returncode == 2 and "--policies: unknown forest" in r.stderr
@@ -57,3 +58,24 @@ def test_bad_input_gets_a_one_line_message(tmp_path):
     assert r.returncode == 2 and "judges the highway" in r.stderr and "Traceback" not in r.stderr
     r = run(str(tmp_path / "missing.jsonl"))
     assert r.returncode == 2 and r.stderr.startswith("refit: ") and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_labels_rule_fits_the_same_states_with_the_rules_actions():
+    from cba import CBALearner
+    from wrappers.export import recording_demonstrations
+    from wrappers.highway import FeatureDriver, evaluate_segments
+
+    rule = FeatureDriver()
+    d = recording_demonstrations(SAMPLE)
+    want = {"rule": [rule.rule_action(s) for s in d.states],
+            "rule-initial": [rule.rule_action(s) if src == "initial" else int(a)
+                             for s, a, src in zip(d.states, d.actions, d.sources)]}
+    n = len(d.actions)  # 100 initial demonstrations, then answers and corrections
+    assert len({tuple(y) for y in want.values()} | {tuple(d.actions.tolist())}) == 3  # each is another training set
+    for labels, y in want.items():
+        row = list(refit.refit(SAMPLE, [n], ["extra-trees"], segments=1, labels=labels))[1]
+        learner = CBALearner("extra-trees", seed=0).fit(d.states, y)
+        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1)
+        assert row["labels"] == labels and row["collision_percent"] == r["collision_percent"]
+        assert row["lane_preference"] == pytest.approx(r["lane_preference"])
