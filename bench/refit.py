@@ -15,12 +15,19 @@ without a delay, a wrong key or a misread distance), ``rule-initial`` only those
 phase, ``rule-after-start`` only the answers and corrections; so the difference to ``person`` (the
 recording's own labels, the default) is what the person's label noise costs the policy.
 
+``--gate`` also asks of each policy whether Confident Execution's gate would have caught its
+collisions: over the decisions in the `GATE_LOOKBACK` before each contact begins, how many the
+learner would have asked about instead of acting (`cba.CBALearner.query`: not confident or not
+familiar) and how many were not the teacher's rule's action on the observation. The segments then
+run one after another (slower).
+
 Usage::
 
     python bench/teaching.py --json --seed 0      # its last line names the recording ("record")
     python bench/refit.py RECORDING --sizes 350,400,450,500 --policies extra-trees,extra-trees-all
     python bench/refit.py RECORDING --json        # one JSON object a line
     python bench/refit.py RECORDING --sizes 450,500 --policies extra-trees-hybrid-balanced --labels rule
+    python bench/refit.py RECORDING --sizes 450 --policies extra-trees-hybrid-balanced --gate
 """
 
 from __future__ import annotations
@@ -49,9 +56,42 @@ def _bench_labels():
 LABELS = ("person", "rule", "rule-initial", "rule-after-start")
 
 
-def refit(path, sizes, policies, *, segments=10, seed=0, labels="person"):
+#: ``--gate``: how many decisions before a contact begins are judged.
+GATE_LOOKBACK = 3
+
+
+def before_contacts(log, lookback=GATE_LOOKBACK):
+    """The gate's record before the contacts of a drive: ``log`` holds one dict a decision, in order,
+    with ``step`` (it falls at a new segment), ``collision`` (in contact when deciding), ``asks``
+    and ``rule`` (the decision was the rule's action). A contact begins at a decision in contact
+    whose previous decision in the segment was not; the ``lookback`` decisions before it are judged
+    (fewer at a segment's start).
+
+    Example:
+        >>> log = [dict(step=s, collision=c, asks=a, rule=r) for s, c, a, r in
+        ...        [(1, False, False, True), (2, False, True, False), (3, True, False, True), (4, True, False, True),
+        ...         (1, False, False, False), (2, True, False, True)]]
+        >>> before_contacts(log, 2)
+        {'contacts': 2, 'decisions': 3, 'would_ask': 1, 'not_rule': 2, 'not_rule_would_ask': 1}
+    """
+    out = {"contacts": 0, "decisions": 0, "would_ask": 0, "not_rule": 0, "not_rule_would_ask": 0}
+    start = 0  # the index of the segment's first decision
+    for i, e in enumerate(log):
+        if i and e["step"] < log[i - 1]["step"]:
+            start = i
+        if e["collision"] and i > start and not log[i - 1]["collision"]:
+            out["contacts"] += 1
+            for b in log[max(start, i - lookback):i]:
+                out["decisions"] += 1
+                out["would_ask"] += bool(b["asks"])
+                out["not_rule"] += not b["rule"]
+                out["not_rule_would_ask"] += bool(b["asks"]) and not b["rule"]
+    return out
+
+
+def refit(path, sizes, policies, *, segments=10, seed=0, labels="person", gate=False):
     """Yield one row (a dict) per size and policy; the first row is the teacher's. ``labels`` is one
-    of `LABELS`."""
+    of `LABELS`; with ``gate``, each row also holds `before_contacts` of its drive (``"gate"``)."""
     import numpy as np
 
     from cba import CBALearner
@@ -84,12 +124,30 @@ def refit(path, sizes, policies, *, segments=10, seed=0, labels="person"):
             raise ValueError(f"refit: {path} holds {len(y)} demonstrations, fewer than --sizes asks ({n})")
         for policy in policies:
             learner = CBALearner(policy, seed=seed).fit(X[:n], y[:n])
-            r = evaluate_segments(lambda obs, infos: learner.act_batch(np.stack(obs)), segments=segments,
-                                  config=config, batched=True)
-            yield {"n": n, "policy": policy, "labels": labels, "collision_percent": r["collision_percent"],
+            extra = {}
+            if gate:
+                log, rule = [], FeatureDriver()
+
+                def judged(obs, info, learner=learner, log=log):
+                    d = learner.query(obs)
+                    log.append({"step": info["step"], "collision": bool(info["collision"]), "asks": d.asks,
+                                "rule": d.action == rule.rule_action(obs, info["lane_change_steps"])})
+                    return d.action
+
+                r = evaluate_segments(judged, segments=segments, config=config)
+                extra["gate"] = before_contacts(log)
+            else:
+                r = evaluate_segments(lambda obs, infos: learner.act_batch(np.stack(obs)), segments=segments,
+                                      config=config, batched=True)
+            yield {**extra, "n": n, "policy": policy, "labels": labels, "collision_percent": r["collision_percent"],
                    "collision_ci95": r["collision_ci95"], "collision_max": r["collision_max"],
                    "lane_tv": tv_distance(r["lane_preference"], teacher["lane_preference"]),
                    "lane_preference": r["lane_preference"]}
+
+
+def _gate_line(g):
+    return (f"  before {g['contacts']} contacts: {g['decisions']} decisions, would ask {g['would_ask']}, "
+            f"not the rule's {g['not_rule']} (asked {g['not_rule_would_ask']})")
 
 
 def main(argv=None) -> int:
@@ -103,6 +161,9 @@ def main(argv=None) -> int:
                    help="person: the recording's labels (default); rule: every demonstration labelled with the "
                         "teacher's rule's action on its state; rule-initial / rule-after-start: only the initial "
                         "phase's, or only the answers' and corrections'")
+    p.add_argument("--gate", action="store_true",
+                   help=f"also count, over the {GATE_LOOKBACK} decisions before each contact begins, those the learner "
+                        f"would have asked about and those that were not the rule's action")
     p.add_argument("--json", action="store_true", help="one JSON object a line")
     args = p.parse_args(argv)
     from cba import CLASSIFIER_NAMES
@@ -119,7 +180,7 @@ def main(argv=None) -> int:
         p.error(f"--policies: unknown {', '.join(unknown)}; expected some of {', '.join(CLASSIFIER_NAMES)}")
     try:
         for row in refit(args.recording, sizes, policies, segments=args.segments, seed=args.seed,
-                         labels=args.labels):
+                         labels=args.labels, gate=args.gate):
             if args.json:
                 print(json.dumps(row), flush=True)
             else:
@@ -128,7 +189,7 @@ def main(argv=None) -> int:
                 print(f"{row['n'] if row['n'] else '':>5} {row['policy']:<24} {row.get('labels', ''):<16} "
                       f"{row['collision_percent']:5.2f}% "
                       f"[{lo:.2f}, {hi:.2f}] worst {row['collision_max']:4.1f}%  lane TV {row['lane_tv']:.2f}  "
-                      f"lanes {lanes}", flush=True)
+                      f"lanes {lanes}" + (_gate_line(row["gate"]) if "gate" in row else ""), flush=True)
     except (OSError, ValueError) as e:
         message = str(e)
         print(message if message.startswith("refit: ") else f"refit: {message}", file=sys.stderr)

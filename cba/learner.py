@@ -268,6 +268,18 @@ class CBAMixin:
             self._options = self._options.replace(n_features=s.size)
         return self._decide_checked(s)
 
+    def query(self, state) -> Decision:
+        """The `Decision` `decide` would make for ``state`` now, without making it: no timestep
+        passes and nothing is remembered for `correct` (for judging where the agent would ask).
+
+        Example:
+            >>> learner = CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+            >>> d = learner.query([5.5])
+            >>> d.action, d.autonomous == learner.decide([5.5]).autonomous, learner.timestep
+            (1, True, 1)
+        """
+        return self._query(self._check_state(state), self._model)
+
     def _decide_checked(self, s) -> Decision:
         """`decide` for a state already checked (a flat finite float array of the right length)."""
         self._t += 1

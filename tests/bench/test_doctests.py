@@ -13,7 +13,7 @@ import pytest
 BENCH = Path(__file__).resolve().parents[2] / "bench"
 SCRIPTS = sorted(p.stem for p in BENCH.glob("*.py"))
 #: The scripts whose docstrings hold examples (a script that loses them should say so here).
-WITH_EXAMPLES = {"calibration", "core", "labels", "perception", "requests", "tasks", "teaching_summary", "thresholds", "unseen"}
+WITH_EXAMPLES = {"calibration", "core", "labels", "perception", "refit", "requests", "tasks", "teaching_summary", "thresholds", "unseen"}
 
 
 def test_the_scripts_with_examples_are_there():

@@ -79,3 +79,26 @@ def test_labels_rule_fits_the_same_states_with_the_rules_actions():
         r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1)
         assert row["labels"] == labels and row["collision_percent"] == r["collision_percent"]
         assert row["lane_preference"] == pytest.approx(r["lane_preference"])
+
+
+def test_before_contacts_judges_the_decisions_before_each_contact_within_its_segment():
+    def log(*rows):
+        return [dict(step=s, collision=c, asks=a, rule=r) for s, c, a, r in rows]
+
+    # in contact from a segment's first decision: no contact begins there; the lookback stops at the segment
+    g = refit.before_contacts(log((1, True, True, False), (2, False, True, False), (3, True, False, True),
+                                  (1, False, True, True), (2, True, False, False)), lookback=3)
+    assert g == {"contacts": 2, "decisions": 3, "would_ask": 3, "not_rule": 2, "not_rule_would_ask": 2}
+    assert refit.before_contacts([]) == {"contacts": 0, "decisions": 0, "would_ask": 0, "not_rule": 0,
+                                         "not_rule_would_ask": 0}
+
+
+@pytest.mark.slow
+def test_gate_drives_the_same_policy_and_counts_within_bounds():
+    plain = list(refit.refit(SAMPLE, [100], ["extra-trees"], segments=2))[1]
+    gated = list(refit.refit(SAMPLE, [100], ["extra-trees"], segments=2, gate=True))[1]
+    g = gated.pop("gate")
+    assert gated == plain  # one segment after another, the same drive as in step
+    assert g["contacts"] > 0  # 100 demonstrations of the sample do collide
+    assert g["not_rule_would_ask"] <= min(g["would_ask"], g["not_rule"]) <= g["decisions"]
+    assert g["decisions"] <= refit.GATE_LOOKBACK * g["contacts"]

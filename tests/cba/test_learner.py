@@ -1024,3 +1024,25 @@ def test_save_writes_the_whole_file_or_leaves_the_one_there_as_it_was(tmp_path, 
     assert CBALearner.load(path).trained_on == 4
     assert CBALearner.load(bigger.save(path)).trained_on == 12  # and a save that works replaces it
     assert sorted(p.name for p in tmp_path.iterdir()) == ["learner.json"]
+
+
+@pytest.mark.parametrize("method", ["cba", "ce_m"])
+def test_query_is_the_decision_decide_makes_without_making_it(method):
+    learner = trained(method)
+    for state in (HOME, AWAY, FAR):
+        t = learner.timestep
+        q = learner.query(state)
+        assert learner.timestep == t
+        assert q == learner.decide(state) and learner.timestep == t + 1
+    # a query after an autonomous decision leaves s_c (the state correct() labels) as it was
+    assert learner.decide(HOME).autonomous
+    learner.query(AWAY)
+    learner.query(FAR)
+    if method == "cba":
+        assert learner.correct(1).state == tuple(HOME)
+    fresh = CBALearner()
+    assert fresh.query([0.0, 1.0]).action is None and fresh.timestep == 0
+    with pytest.raises(ValueError, match="correct"):
+        fresh.correct(0)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        learner.query([math.nan, 0.0])
