@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "bench" / "labels.py"
@@ -86,12 +85,3 @@ def test_the_command_line_prints_the_counts_and_refuses_bad_input_in_one_line(tm
         r = run(str(bad))
         assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
-
-
-@pytest.mark.parametrize("bad", ["rules", ""])
-def test_refit_refuses_an_unknown_labels_choice(bad):
-    spec = importlib.util.spec_from_file_location("refit", ROOT / "bench" / "refit.py")
-    refit = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(refit)
-    with pytest.raises(ValueError, match="labels must be one of person, rule, rule-initial, rule-after-start"):
-        list(refit.refit(SAMPLE, [100], ["extra-trees"], segments=1, labels=bad))

@@ -102,3 +102,9 @@ def test_gate_drives_the_same_policy_and_counts_within_bounds():
     assert g["contacts"] > 0  # 100 demonstrations of the sample do collide
     assert g["not_rule_would_ask"] <= min(g["would_ask"], g["not_rule"]) <= g["decisions"]
     assert g["decisions"] <= refit.GATE_LOOKBACK * g["contacts"]
+
+
+@pytest.mark.parametrize("bad", ["rules", ""])
+def test_refit_refuses_an_unknown_labels_choice(bad):
+    with pytest.raises(ValueError, match="labels must be one of person, rule, rule-initial, rule-after-start"):
+        list(refit.refit(SAMPLE, [100], ["extra-trees"], segments=1, labels=bad))
