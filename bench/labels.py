@@ -44,21 +44,28 @@ def rule_labels(path):
         ValueError: the recording is not of the highway (``cba/PaperHighway-v0``).
         wrappers.recording.RecordingError: not a readable recording.
     """
-    import numpy as np
-
     from wrappers.export import recording_demonstrations
-    from wrappers.highway import FeatureDriver, PaperHighwayEnv
     from wrappers.recording import read_recording
 
     env = read_recording(path).header.get("env") or {}
     if env.get("id") != "cba/PaperHighway-v0":
         raise ValueError(f"{path} is a recording of {env.get('id')!r}; the teacher's rule is the highway's "
                          f"(cba/PaperHighway-v0)")
-    kwargs = env.get("kwargs") or {}
-    steps = int(kwargs.get("lane_change_steps", PaperHighwayEnv.default_config()["lane_change_steps"]))
     d = recording_demonstrations(path)
+    return d, rule_actions(d.states, env.get("kwargs"))
+
+
+def rule_actions(states, env_kwargs=None):
+    """`FeatureDriver().rule_action` on each state, with the lane-change duration of the highway's
+    ``env_kwargs`` (``lane_change_steps``, else the env's default)."""
+    import numpy as np
+
+    from wrappers.highway import FeatureDriver, PaperHighwayEnv
+
+    kwargs = env_kwargs or {}
+    steps = int(kwargs.get("lane_change_steps", PaperHighwayEnv.default_config()["lane_change_steps"]))
     rule = FeatureDriver()
-    return d, np.array([rule.rule_action(s, steps) for s in d.states], dtype=np.int64)
+    return np.array([rule.rule_action(s, steps) for s in states], dtype=np.int64)
 
 
 def audit(paths) -> dict:

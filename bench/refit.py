@@ -111,7 +111,7 @@ def refit(path, sizes, policies, *, segments=10, seed=0, labels="person", gate=F
     d = recording_demonstrations(path)
     X, y = np.asarray(d.states, dtype=float), np.asarray(d.actions)
     if labels != "person":
-        rule = _bench_labels().rule_labels(path)[1]
+        rule = _bench_labels().rule_actions(X, config)
         initial = np.array([s == "initial" for s in d.sources], dtype=bool)
         take = {"rule": np.ones_like(initial), "rule-initial": initial, "rule-after-start": ~initial}[labels]
         y = np.where(take, rule, y)
