@@ -229,6 +229,8 @@ class Algorithm2:
                 learner._options = learner.options.replace(n_features=s.size)
         else:
             s = state
+        if key is not None:
+            key = learner._check_action(key)  # a bad key changes nothing: checked before the step begins
         hook = self._hook
         key_from = None if key is None else "step"
         given, given_from = key, key_from  # what the teacher gave this step (a replay gives it again)
@@ -247,7 +249,7 @@ class Algorithm2:
             return Step(running.action, source, None, False, counted, key, key_from,
                         "correct" if running.autonomous and hook else None)
 
-        if not self._initial_finished and self.in_initial_phase:
+        if self.in_initial_phase:  # re-checked: a restore may have replaced the demonstrations by fewer
             # the non-interactive start (section 6.1): the teacher's action (or the idle action)
             # is both the demonstration and what runs
             if key is None and ask is not None:
@@ -297,6 +299,12 @@ class Algorithm2:
         if key is None and ask is not None and not corrected:
             key = ask()
             key_from = None if key is None else "teacher"
+            if key is not None:
+                try:
+                    key = learner._check_action(key)
+                except ValueError as e:  # no answer: the machine waits, and the next step decides again
+                    self._waiting, self.running = True, None
+                    raise ValueError(f"the teacher's answer: {e}") from None
         if key is None:
             # a_d = NULL (line 15): wait; the next step decides again
             self._waiting = True

@@ -38,3 +38,38 @@ def test_the_idle_action_is_checked_only_where_there_is_an_initial_phase():
     assert loop.step([0.0], 2).action == 2
     with pytest.raises(ValueError, match=r"action 0 is not one of the known actions \[1, 2, 3\]"):
         Algorithm2(CBALearner(actions=[1, 2, 3]), initial_demos=2)
+
+
+@pytest.mark.parametrize("key", [7, 1.5, "1"])
+def test_a_bad_key_after_the_start_changes_nothing(key):
+    """A bad key is refused before the step begins: no decision is counted, nothing starts to run,
+    and the next key does not correct an action that never ran."""
+    learner = CBALearner(method="cba", autonomy=1.0, actions=2).fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+    loop = Algorithm2(learner)
+    with pytest.raises(ValueError, match="action"):
+        loop.step([0.5], key=key)
+    assert learner.timestep == 0 and loop.phase.name == "DECIDING" and loop.running is None
+    loop.step([5.5], key=1)  # corrects this decision (nothing ran before it), not [0.5]
+    assert [(d.state, d.source) for d in learner.demonstrations][4:] == [((5.5,), "corrective")]
+
+
+def test_a_bad_answer_from_ask_leaves_the_machine_waiting():
+    learner = CBALearner(method="cba", actions=2)  # no model: it asks
+    loop = Algorithm2(learner)
+    with pytest.raises(ValueError, match="the teacher's answer: action 9 is not one of the known actions"):
+        loop.step([0.5], ask=lambda: 9)
+    assert loop.phase.name == "WAITING" and learner.demonstrations == ()
+    assert loop.step([0.5], ask=lambda: 1).source == "demonstration"
+    assert [d.action for d in learner.demonstrations] == [1]
+
+
+def test_the_start_reopens_after_a_restore_with_fewer_demonstrations():
+    """`step` re-checks the initial phase itself, whether or not anything read `phase` first."""
+    learner = CBALearner(method="cba", actions=2)
+    loop = Algorithm2(learner, initial_demos=3)
+    for s in (0.0, 1.0, 2.0):
+        loop.step([s], key=1)
+    assert not loop.in_initial_phase
+    learner.restore(CBALearner(actions=2).to_dict())
+    assert loop.step([0.5], key=1).source == "initial"
+    assert [d.source for d in learner.demonstrations] == ["initial"]
