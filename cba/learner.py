@@ -72,7 +72,8 @@ class _Model:
 
 
 #: The relative resolution of the query distance (computed as |x|^2 - 2 x.s + |s|^2, whose rounding
-#: leaves about 1e-8 x |x|): tau_dist's floor with ``demonstrated_familiar``, times the largest norm.
+#: leaves about 1e-8 x |x|): tau_dist's floor with ``demonstrated_familiar``, times the largest norm
+#: (measured from the first state when the states lie far from 0 for their spread, `OFFSET_RATIO`).
 DISTANCE_RESOLUTION = 1e-6
 
 
@@ -116,12 +117,16 @@ class CBAMixin:
         self._demos: list[Demonstration] = []
         self._model: _Model | None = None
         self._t = 0
+        self._forget_step()
+        self._lock = threading.Lock()
+
+    def _forget_step(self):
+        """No decision in progress: no s_c to correct, no request awaiting its answer."""
         self._s_c = None
         self._s_c_step = None
         self._executing_autonomous = False
         self._awaiting = False
         self.last_decision: Decision | None = None
-        self._lock = threading.Lock()
 
     # -- configuration ----------------------------------------------------------------------
 
@@ -410,10 +415,7 @@ class CBAMixin:
             >>> CBALearner().fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1]).act_batch([[5.5], [0.5]]).tolist()
             [1, 0]
         """
-        try:
-            X = np.asarray(states, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"act_batch: states must be rows of numbers, got {states!r}") from None
+        X = _state_rows(states, "act_batch:")
         if X.ndim != 2 or X.shape[0] == 0:
             raise ValueError(f"act_batch: states must be a non-empty 2-D array (one state per row), got shape {X.shape}")
         for row in X:
@@ -437,10 +439,7 @@ class CBAMixin:
             >>> CBALearner().fit([[0.0], [1.0]], [0, 1]).trained_on
             2
         """
-        try:
-            X = np.asarray(states, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("fit() states must be numbers") from None
+        X = _state_rows(states, "fit()")
         if isinstance(actions, (str, bytes)) or not hasattr(actions, "__iter__"):
             raise ValueError(f"fit() actions must be a sequence with one action per state, got {actions!r}")
         y = list(actions)
@@ -649,7 +648,9 @@ class CBAMixin:
         """Replace demonstrations and model with those of `to_dict` output (or a saved file's path).
 
         Everything is checked before anything changes: a bad ``data`` raises ValueError naming
-        ``where`` (the file) and the field, and leaves the learner as it was.
+        ``where`` (the file) and the field, and leaves the learner as it was. A restore also ends
+        the decision in progress: the old session's s_c can no longer be corrected, and no request
+        awaits an answer.
         """
         if isinstance(data, (str, Path)):
             where, data = str(data), _read_learner_file(data)
@@ -674,21 +675,53 @@ class CBAMixin:
         except (ValueError, TypeError, ArithmeticError, MemoryError) as e:  # the data could not be learned
             self._demos, self._t, self._model, self._options = before
             raise ValueError(f"{where}: the saved demonstrations cannot be learned: {e}") from None
+        self._forget_step()
         return self
+
+
+def _state_rows(states, where) -> np.ndarray:
+    """``states`` as a float array, refusing what `CBAMixin._check_state` refuses in one state (text,
+    None, complex numbers), which ``np.asarray(..., dtype=float)`` would turn into numbers or NaN."""
+    try:
+        X = np.asarray(states)
+        if X.dtype.kind not in "biuf" and not (X.dtype.kind == "O" and all(
+                isinstance(x, numbers.Real) for x in X.reshape(-1).tolist())):
+            raise TypeError
+        return X.astype(float, copy=False)
+    except (TypeError, ValueError, OverflowError):
+        text = repr(states)
+        text = text if len(text) <= 80 else text[:77] + "..."
+        raise ValueError(f"{where} states must be rows of real numbers, got {text}") from None
+
+
+#: States whose largest norm is more than this many times their spread (e.g. raw coordinates far
+#: from 0) are measured from the first of them: |x|^2 - 2 x.s + |s|^2 rounds off about 1e-8 x |x|.
+OFFSET_RATIO = 1e3
 
 
 class _Nearest:
     """Exact nearest-neighbour distance for one query: |x|^2 - 2 x.s + |s|^2 over all states.
 
     For a single query this costs a matrix-vector product, a few times less than a KDTree query's
-    call overhead at the sizes of interactive teaching.
+    call overhead at the sizes of interactive teaching. States far from 0 for their spread
+    (`OFFSET_RATIO`) are first shifted by the first state, so the rounding stays small next to
+    their distances; ``sq`` holds the squared norms as measured (the floor of ``tau_dist``).
     """
 
     def __init__(self, X):
-        self.X = np.ascontiguousarray(X, dtype=float)
-        self.sq = np.einsum("ij,ij->i", self.X, self.X)
+        X = np.ascontiguousarray(X, dtype=float)
+        sq = np.einsum("ij,ij->i", X, X)
+        spread = float(np.sqrt(np.max(np.sum((X - X.mean(axis=0)) ** 2, axis=1))))
+        self.origin = None
+        if 0.0 < spread and math.sqrt(float(sq.max())) > OFFSET_RATIO * spread:  # one state: nothing to resolve
+            self.origin = X[0].copy()
+            X = X - self.origin
+            sq = np.einsum("ij,ij->i", X, X)
+        self.X, self.sq = X, sq
 
     def distance(self, s) -> float:
+        if self.origin is not None:
+            s = s - self.origin
         d2 = self.sq - 2.0 * (self.X @ s) + float(s @ s)
         return math.sqrt(max(float(d2.min()), 0.0))
 

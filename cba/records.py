@@ -130,7 +130,12 @@ def _jsonable(v):
     return v
 
 
+#: The non-finite floats a JSON file spells as text. ``math.nan`` itself, so that a decision read
+#: back equals the one written (a dataclass compares fields by identity first, and NaN != NaN).
+_NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
 def _from_jsonable(v):
-    if isinstance(v, str) and v in ("inf", "-inf", "nan"):
-        return float(v)
+    if isinstance(v, str) and v in _NON_FINITE:
+        return _NON_FINITE[v]
     return v

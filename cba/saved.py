@@ -318,8 +318,8 @@ def check_demonstrations(items, n_features=None, actions=None, where="demonstrat
             raise _Invalid(f"{at}.state", f"has length {len(s)}, expected {n_features}")
         n_features = len(s)
         a = d["action"]
-        if not _int(a) or not -2**31 <= a < 2**31 or (actions is not None and a not in actions):
-            raise _Invalid(f"{at}.action", f"must be an integer{'' if actions is None else f' in {actions}'}, "
+        if not _int(a) or not -2**63 <= a < 2**63 or (actions is not None and a not in actions):  # as the learner takes
+            raise _Invalid(f"{at}.action", f"must be a 64-bit integer{'' if actions is None else f' in {actions}'}, "
                                            f"got {_short(a)}")
         if d["source"] not in SOURCES:
             raise _Invalid(f"{at}.source", f"must be one of {SOURCES}, got {_short(d['source'])}")

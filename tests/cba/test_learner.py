@@ -79,8 +79,12 @@ def test_act_batch_bad_input():
         learner.act_batch([[0.0, 0.0], [np.nan, 0.0]])
     with pytest.raises(ValueError, match="expected 2"):
         learner.act_batch([[0.0, 0.0, 0.0]])
-    with pytest.raises(ValueError, match="rows of numbers"):
+    with pytest.raises(ValueError, match="rows of real numbers"):
         learner.act_batch([["a", "b"]])
+    with pytest.raises(ValueError, match="rows of real numbers"):  # not read as 2.5 and 1
+        learner.act_batch([["2.5", "0"], [True, 0.0]])
+    with pytest.raises(ValueError, match="rows of real numbers"):  # not read as NaN
+        learner.act_batch([[None, 0.0]])
 
 
 # -- Confident Execution: requests (lines 7-19) ------------------------------------------------------
@@ -507,7 +511,7 @@ def test_numpy_integers_are_actions():
     ([[0.0]], [0, 1], "one action per state"),
     ([0.0, 1.0], [0, 1], "2-D array of states"),
     ([[0.0], [math.nan]], [0, 1], r"row 1: state contains NaN or inf"),
-    ([["x"], [1.0]], [0, 1], "states must be numbers"),
+    ([["x"], [1.0]], [0, 1], "states must be rows of real numbers"),
     ([[0.0], [1.0]], np.array([0.0, 1.0]), r"row 0: action must be an integer, got np.float64\(0.0\)"),
 ])
 def test_bad_fit(states, actions, message):
@@ -1046,3 +1050,50 @@ def test_query_is_the_decision_decide_makes_without_making_it(method):
         fresh.correct(0)
     with pytest.raises(ValueError, match="NaN or inf"):
         learner.query([math.nan, 0.0])
+
+
+def test_a_restore_ends_the_decision_in_progress():
+    """After a restore the old session's s_c is gone: a correction has nothing to label."""
+    learner = CBALearner(method="cd", actions=2).fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1])
+    learner.decide([0.4])
+    learner.restore(CBALearner(actions=2).fit([[0.0], [5.0]], [0, 1]).to_dict())
+    assert learner.last_decision is None
+    with pytest.raises(ValueError, match="needs an autonomous decision to correct"):
+        learner.correct(1)
+
+
+def test_a_learner_with_64_bit_actions_saves_and_loads():
+    a = 2**31
+    learner = CBALearner(seed=0).fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, a, a])
+    again = CBALearner.load(learner.to_dict())
+    assert [d.action for d in again.demonstrations] == [0, 0, a, a] and again.act([5.5]) == a
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e6])
+def test_the_distance_test_does_not_depend_on_where_the_states_lie(offset):
+    """States far from 0 for their spread (raw coordinates) are measured from the first state: the
+    uncentred |x|^2 - 2 x.s + |s|^2 rounds off about 1e-8 |x|, which at 1e6 is the spread itself, and
+    tau_dist's floor, 1e-6 of the largest norm, would make a state 85 tau_dist away familiar."""
+    rng = np.random.default_rng(0)
+    Z = rng.normal(0.0, 0.01, (200, 3))
+    learner = CBALearner(seed=0).fit(offset + Z, (Z[:, 0] > 0).astype(int))
+    tau = learner.thresholds["distance"]
+    assert tau == pytest.approx(CBALearner(seed=0).fit(Z, (Z[:, 0] > 0).astype(int)).thresholds["distance"], rel=1e-6)
+    far = learner.query(offset + np.array([1.0, 0.0, 0.0]))
+    assert not far.familiar and far.distance == pytest.approx(np.min(np.linalg.norm(Z - [1.0, 0, 0], axis=1)), rel=1e-6)
+    assert learner.query(offset + Z[5]).familiar and learner.query(offset + Z[5]).distance < 1e-6
+
+
+def test_fit_refuses_what_a_single_state_refuses():
+    with pytest.raises(ValueError, match=r"fit\(\) states must be rows of real numbers"):
+        CBALearner().fit([[None], [1.0]], [0, 1])
+    with pytest.raises(ValueError, match=r"fit\(\) states must be rows of real numbers"):
+        CBALearner().fit([["0"], ["1"]], [0, 1])
+
+
+def test_a_decision_read_back_equals_the_one_written():
+    from cba import Decision
+
+    for d in (CBALearner().decide([0.0, 1.0]),  # no model: confidence NaN
+              CBALearner(seed=0).fit([[0.0], [1.0], [5.0], [6.0]], [0, 0, 1, 1]).decide([5.5])):
+        assert Decision.from_dict(json.loads(json.dumps(d.to_dict()))) == d
