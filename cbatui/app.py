@@ -67,6 +67,8 @@ RECENT = 100
 #: choice among three keys takes people) cut the simulated person's requests by a third but let
 #: more mistakes through, so it is an option (docs/tui.md, "An allowance for the reaction time").
 REACTION_SECONDS = 0.0
+#: The signals that quit the app as ``q`` does: a closed terminal, and a request to stop.
+QUIT_SIGNALS = ("SIGHUP", "SIGTERM")
 #: How long the panel's last line keeps an event (road seconds).
 MESSAGE_SECONDS = 2.0
 
@@ -418,15 +420,17 @@ class TeachApp(RoadApp):
             self._quit_on_hangup()
 
     def _quit_on_hangup(self) -> None:
-        """A closed terminal (SIGHUP) quits as ``q`` does, so the recording ends as on a quit (and a
-        session closed on its start card leaves no file); where the loop cannot, as before."""
+        """A closed terminal (SIGHUP) or a request to stop (SIGTERM: ``kill``, ``timeout``) quits as
+        ``q`` does, so the recording ends as on a quit, the terminal is restored (and a session
+        closed on its start card leaves no file); where the loop cannot, as before."""
         import asyncio
         import signal
 
-        try:
-            asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self.action_quit_session)
-        except (AttributeError, NotImplementedError, RuntimeError, ValueError):  # no SIGHUP, or not the main thread
-            pass
+        for name in QUIT_SIGNALS:
+            try:
+                asyncio.get_running_loop().add_signal_handler(getattr(signal, name), self.action_quit_session)
+            except (AttributeError, NotImplementedError, RuntimeError, ValueError):  # not here, or not the main thread
+                pass
 
     def _start_timer(self) -> None:
         if self._timer is not None:

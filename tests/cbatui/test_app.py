@@ -399,25 +399,28 @@ async def test_ctrl_c_quits_as_q_does(tmp_path):
     assert check_recording(path).mismatches == 0
 
 
-@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGHUP"), reason="no SIGHUP on this platform")
-async def test_a_closed_terminal_quits_as_q_does(tmp_path):
+@pytest.mark.parametrize("name", ["SIGHUP", "SIGTERM"])
+async def test_a_closed_terminal_or_a_kill_quits_as_q_does(tmp_path, name):
     import os
     import signal
 
+    if not hasattr(signal, name):
+        pytest.skip(f"no {name} on this platform")
+    sig = getattr(signal, name)
     app, path = make_app(tmp_path, "cba", init_demos=5)
-    app._ticking = True  # as when run for real: the timer, and the hangup handler
-    before = signal.getsignal(signal.SIGHUP)
+    app._ticking = True  # as when run for real: the timer, and the signal handlers
+    before = signal.getsignal(sig)
     try:
         async with app.run_test(size=MIN_SIZE) as pilot:
             await pilot.pause()
-            # checked before sending: without the handler, SIGHUP would end the test run itself
-            assert signal.getsignal(signal.SIGHUP) not in (signal.SIG_DFL, signal.SIG_IGN, None)
-            os.kill(os.getpid(), signal.SIGHUP)
+            # checked before sending: without the handler, the signal would end the test run itself
+            assert signal.getsignal(sig) not in (signal.SIG_DFL, signal.SIG_IGN, None)
+            os.kill(os.getpid(), sig)
             for _ in range(50):
                 await pilot.pause(0.02)
                 if app._session_closed:
                     break
         assert app._session_closed and app.return_code == 0
     finally:
-        signal.signal(signal.SIGHUP, before)
+        signal.signal(sig, before)
     assert check_recording(path).mismatches == 0
