@@ -480,7 +480,7 @@ class TooSmall(Static):
 
     def show_size(self, width: int, height: int, need: tuple[int, int]) -> None:
         self.update(f"This terminal is {width}x{height}; cba-teach needs at least {need[0]}x{need[1]}.\n"
-                    f"Please make the window larger (the app waits until then and takes no keys).")
+                    f"Please make the window larger (the app waits until then; q quits).")
 
 
 class HelpScreen(ModalScreen[None]):
