@@ -71,7 +71,8 @@ async def _run(args) -> dict:
         busy |= (mid >= t0) & (ticks[:-1] <= t1)
     return {"frames": frames, "retrains": retrains, "retrain_ms": [1000 * (b - a) for a, b in spans],
             "intervals": iv, "busy": busy, "counts": counts, "record": record,
-            "policy": policy if isinstance(policy, str) else type(policy).__name__}
+            "policy": policy if isinstance(policy, str) else type(policy).__name__,
+            "retrain_every": wrapper.learner.options.retrain_every}
 
 
 async def _run_replay(args) -> dict:
@@ -122,10 +123,11 @@ def main(argv=None) -> int:
     p.add_argument("--init-demos", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", default=None,
-                   help="the classifier (default: the app's, cba.DEFAULT_POLICY; one of cba.CLASSIFIER_NAMES)")
+                   help="the classifier (default: the app's on the highway, "
+                        "cbatui.session.HIGHWAY_DEFAULT_POLICY; one of cba.CLASSIFIER_NAMES)")
     p.add_argument("--retrain-every", type=int, default=None,
-                   help="retrain after this many new demonstrations (default: the learner's, 10); 1 or 2 keeps a "
-                        "retrain running most of the time")
+                   help="retrain after this many new demonstrations (default: the app's on the highway, "
+                        "cbatui.session.HIGHWAY_DEFAULT_RETRAIN_EVERY)")
     p.add_argument("--replay", metavar="RECORDING", default=None,
                    help="measure the replay player on this recording instead (--frames caps it)")
     p.add_argument("--speed", type=float, default=1.0, help="the player's speed with --replay (default 1)")
@@ -142,7 +144,7 @@ def main(argv=None) -> int:
         return (f"n={len(x)} p50={np.percentile(x, 50):.1f} ms p99={np.percentile(x, 99):.1f} ms "
                 f"max={x.max():.1f} ms")
 
-    print(f"mode={args.mode} policy={r['policy']} retrain_every={args.retrain_every or 'default'} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
+    print(f"mode={args.mode} policy={r['policy']} retrain_every={r['retrain_every']} fps={args.fps:g} (nominal interval {nominal:.0f} ms) frames={r['frames']} "
           f"init-demos={args.init_demos} demonstrations={r['counts']}")
     rt = np.array(r["retrain_ms"])
     print(f"retrains in a worker: {r['retrains']}" + (
