@@ -71,6 +71,9 @@ def add_arguments(parser):
                              "the same trees, each grown on every demonstration; extra-trees-hybrid: the action of "
                              "those, the confidence out of bag; extra-trees-hybrid-balanced: the action of the "
                              "balanced trees, the confidence out of bag)")
+    parser.add_argument("--retrain-every", type=positive_count, default=None, metavar="N",
+                        help="retrain after every N new demonstrations (default: on the highway 1, as Algorithm 2 "
+                             "does; elsewhere 10, the library's)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,
@@ -177,6 +180,7 @@ def build_app(args, *, ticking=True, before_start=None):
         given = [flag for flag, value, default in (
             ("--mode", args.mode, "cba"), ("--policy", args.policy, None), ("--seed", args.seed, 0),
             ("--init-demos", args.init_demos, None), ("--threshold", args.threshold, None),
+            ("--retrain-every", getattr(args, "retrain_every", None), None),
             ("--autonomy", args.autonomy, 0.5)) if value != default]
         if given:
             raise CLIError(f"--resume continues the recording's own settings; {', '.join(given)} cannot be combined "
@@ -276,7 +280,9 @@ def build_app(args, *, ticking=True, before_start=None):
                            threshold=args.threshold, policy=args.policy, autonomy=args.autonomy, fps=args.fps,
                            record=where, made_by="cbatui teach: a person at the keyboard",
                            header=None if init_from is None else {"init_from": str(init_from)},
-                           env_id=env_id, env_kwargs=env_kwargs, keys=keys_text)
+                           env_id=env_id, env_kwargs=env_kwargs, keys=keys_text,
+                           **({} if getattr(args, "retrain_every", None) is None else
+                              {"retrain_every": args.retrain_every}))
     if demos is not None:
         try:
             wrapper.learner.fit(demos.states, demos.actions, source=demos.sources)

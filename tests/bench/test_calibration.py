@@ -96,7 +96,7 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
     assert sorted(set(sources)) == sorted(set(made)) and sources.count("initial") == made.count("initial")
     decisions = calibration.evaluation_decisions(segments=1, steps=100)
     r = calibration.session_requests(path, decisions, seed=1)
-    assert r["n"] == len(X) and r["what"] == "sample-cba.jsonl (extra-trees)" and r["decisions"] == len(decisions)
+    assert r["n"] == len(X) and r["what"] == f"sample-cba.jsonl ({options['policy']})" and r["decisions"] == len(decisions)
     assert r == calibration.session_requests(path, decisions, seed=1)
     # the agreement with the rule, by source, counted here on the same demonstrations
     rule = [FeatureDriver(0).rule_action(x) for x in X]
@@ -108,7 +108,7 @@ def test_a_recorded_sessions_learner_is_refitted_on_its_demonstrations():
         assert r["out_of_view"][src] == [len(mine) - sum(mine), sum(h and not m for h, m in zip(hidden, mine)),
                                          sum(mine), sum(h and m for h, m in zip(hidden, mine))]
     relabelled = calibration.session_requests(path, decisions, seed=1, labels="rule")
-    assert relabelled["what"] == "sample-cba.jsonl (extra-trees, the rule's labels)"
+    assert relabelled["what"] == f"sample-cba.jsonl ({options['policy']}, the rule's labels)"
     assert relabelled["rule_agreement"] == r["rule_agreement"]
     # fitted on the rule's labels: the same learner fitted here on them decides as it counted
     from cba import CBALearner

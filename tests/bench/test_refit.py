@@ -25,13 +25,16 @@ def test_each_row_is_the_learner_fitted_on_the_first_n_demonstrations_judged_on_
     from wrappers.export import recording_demonstrations
     from wrappers.highway import evaluate_segments
 
+    from wrappers.recording import read_recording
+
+    config = read_recording(SAMPLE).header["env"].get("kwargs") or None  # the sample's road, as refit drives it
     rows = list(refit.refit(SAMPLE, [100], ["extra-trees", "extra-trees-all"], segments=1))
     assert [r["policy"] for r in rows] == ["teacher (FeatureDriver)", "extra-trees", "extra-trees-all"]
     teacher, *fitted = rows
     d = recording_demonstrations(SAMPLE)
     for row in fitted:  # the same number made by hand: the first 100 demonstrations, the library's learner
         learner = CBALearner(row["policy"], seed=0).fit(d.states[:100], d.actions[:100])
-        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1)
+        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1, config=config)
         assert row["collision_percent"] == r["collision_percent"]
         assert row["lane_tv"] == pytest.approx(0.5 * np.abs(np.subtract(r["lane_preference"],
                                                                            teacher["lane_preference"])).sum())
@@ -41,8 +44,11 @@ def test_bad_input_gets_a_one_line_message(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT)
 
+    from wrappers.export import recording_demonstrations
+
+    n = len(recording_demonstrations(SAMPLE).actions)
     r = run(str(SAMPLE), "--sizes", "100000", "--segments", "1")
-    assert r.returncode == 2 and "holds 147 demonstrations, fewer than --sizes asks (100000)" in r.stderr
+    assert r.returncode == 2 and f"holds {n} demonstrations, fewer than --sizes asks (100000)" in r.stderr
     assert r.stderr.startswith("refit: ") and "refit: refit:" not in r.stderr
     assert "Traceback" not in r.stderr
     r = run(str(SAMPLE), "--policies", "extra-trees,forest")
@@ -65,8 +71,10 @@ def test_labels_rule_fits_the_same_states_with_the_rules_actions():
     from cba import CBALearner
     from wrappers.export import recording_demonstrations
     from wrappers.highway import FeatureDriver, evaluate_segments
+    from wrappers.recording import read_recording
 
-    rule = FeatureDriver()
+    config = read_recording(SAMPLE).header["env"].get("kwargs") or None
+    rule = FeatureDriver()  # the sample's road has the env's own lane-change duration
     d = recording_demonstrations(SAMPLE)
     want = {"rule": [rule.rule_action(s) for s in d.states],
             "rule-initial": [rule.rule_action(s) if src == "initial" else int(a)
@@ -76,7 +84,7 @@ def test_labels_rule_fits_the_same_states_with_the_rules_actions():
     for labels, y in want.items():
         row = list(refit.refit(SAMPLE, [n], ["extra-trees"], segments=1, labels=labels))[1]
         learner = CBALearner("extra-trees", seed=0).fit(d.states, y)
-        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1)
+        r = evaluate_segments(lambda obs, info: learner.act(obs), segments=1, config=config)
         assert row["labels"] == labels and row["collision_percent"] == r["collision_percent"]
         assert row["lane_preference"] == pytest.approx(r["lane_preference"])
 

@@ -460,6 +460,18 @@ def test_the_highway_retrains_after_every_demonstration_and_other_envs_as_the_li
     finally:
         for w in (highway, given, cartpole):
             w.close()
+    from cbatui.cli import build_parser
+    from cbatui.cmd_teach import build_app
+
+    for i, (argv, want) in enumerate(((["teach"], 1), (["teach", "--retrain-every", "10"], 10),
+                                      (["teach", "--env", "CartPole-v1"], 10),
+                                      (["teach", "--env", "CartPole-v1", "--retrain-every", "2"], 2))):
+        app, _ = build_app(build_parser().parse_args([*argv, "--record", str(tmp_path / f"app{i}.jsonl")]),
+                           ticking=False)
+        try:
+            assert app.wrapper.learner.options.retrain_every == want, argv
+        finally:
+            app.wrapper.close()
 
 
 def test_the_evaluation_names_the_env_s_own_time_limit_and_the_card_its_task(tmp_path):

@@ -296,6 +296,8 @@ def test_the_writer_keeps_a_full_device_from_starting():
     (["teach", "--fps", "1e308"], "argument --fps: expected a number in (0, 1000], got '1e308'"),
     (["teach", "--fps", "0"], "argument --fps: expected a number in (0, 1000], got '0'"),
     (["teach", "--eval-steps", "0"], "argument --eval-steps: expected an integer >= 1, got '0'"),
+    (["teach", "--retrain-every", "0"], "argument --retrain-every: expected an integer >= 1, got '0'"),
+    (["teach", "--retrain-every", "2.5"], "argument --retrain-every: expected an integer >= 1, got '2.5'"),
 ])
 def test_rates_and_counts_the_app_cannot_use_are_refused_by_the_parser(argv, message, capsys):
     with pytest.raises(SystemExit) as exit_:
@@ -310,6 +312,8 @@ def test_resume_refuses_settings_it_would_ignore(tmp_path, capsys):
     before = path.read_bytes()
     assert main(["teach", "--resume", str(path), "--mode", "cd", "--seed", "3"]) == 2
     one_line_error(capsys, "--resume continues the recording's own settings; --mode, --seed cannot be combined")
+    assert main(["teach", "--resume", str(path), "--retrain-every", "3"]) == 2
+    one_line_error(capsys, "--resume continues the recording's own settings; --retrain-every cannot be combined")
     assert path.read_bytes() == before
 
 

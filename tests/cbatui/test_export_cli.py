@@ -80,8 +80,26 @@ async def test_teach_init_from_starts_with_the_recordings_demonstrations(tmp_pat
     from wrappers.replay import check_recording
 
     assert check_recording(path).mismatches == 0
-    # no --features: the recording's (the sample's are the paper's), not the app's default
-    assert rec.header["env"]["kwargs"] == {"features": "nearest"}
+
+
+async def test_teach_init_from_takes_the_recordings_features(tmp_path):
+    # a session on the paper's features, then one started from it with no --features: the
+    # recording's features, not the app's default ("ahead")
+    src, path = tmp_path / "nearest.jsonl", tmp_path / "s.jsonl"
+    app, _ = build_app(build_parser().parse_args(["teach", "--features", "nearest", "--init-demos", "20",
+                                                  "--record", str(src)]), ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("up")  # the start card
+        for _ in range(25):
+            app.tick()
+        await pilot.press("q")
+    assert read_recording(src).header["env"]["kwargs"] == {"features": "nearest"}
+    app, _ = build_app(build_parser().parse_args(["teach", "--init-from", str(src), "--record", str(path)]),
+                       ticking=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        assert len(app.wrapper.learner.demonstrations) == len(recording_demonstrations(src).actions) >= 20
+        await pilot.press("q")
+    assert read_recording(path).header["env"]["kwargs"] == {"features": "nearest"}
 
 
 def test_init_from_errors(tmp_path, capsys):
