@@ -653,7 +653,7 @@ async def test_the_player_shows_keys_frames_of_total_skips_frozen_frames_and_nev
     from cbatui.replay_app import FROZEN_SECONDS, ReplayApp
     from wrappers.replay import Replay
 
-    app, path = make_app(tmp_path, "cba", init_demos=10)
+    app, path = make_app(tmp_path, "cba", init_demos=10, retrain_every=10)  # asks often enough within 200 frames
     async with app.run_test(size=MIN_SIZE) as pilot:
         await pilot.press("left")
         app.tick()
@@ -921,7 +921,7 @@ async def test_a_person_who_sees_the_state_or_the_observation_answers_by_its_dis
 
     with pytest.raises(ValueError, match="sees must be 'screen', 'state' or 'observation', got 'eyes'"):
         SimulatedPerson(FeatureDriver(), sees="eyes")
-    app, _ = make_app(tmp_path, "ce_m", init_demos=0)
+    app, _ = make_app(tmp_path, "ce_m", init_demos=0, retrain_every=10)  # asks often enough within 150 frames
     driver = FeatureDriver()
     person = SimulatedPerson(driver, model=PersonModel(reaction_ms=(0.0, 0.0), wrong_key=0.0, missed=0.0),
                              sees=sees, method="ce_m")

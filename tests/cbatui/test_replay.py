@@ -250,7 +250,7 @@ async def test_ctrl_c_quits_the_player_as_q_does(small):
     assert app.return_code == 0
 
 
-async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small):
+async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small, tmp_path):
     assert [r["view"] for r in read_recording(small).records if r.get("type") == "view"] == ["sensed"]
     app = ReplayApp(Replay(small, render_mode="ansi"), speed=1.0, ticking=False)
     async with app.run_test(size=(80, 24)) as pilot:
@@ -271,8 +271,12 @@ async def test_the_player_shows_the_view_the_person_saw_and_v_switches_it(small)
         assert app.view == "road" and "[@@> agent  [==] car" in screen_text(app)
         await pilot.press("n")
         assert app.view == "road" and app.mismatches == 0  # until the recording's next view event
-    sample = ReplayApp(Replay(SAMPLES[0], render_mode="ansi"), speed=1.0, ticking=False)
-    async with sample.run_test(size=(80, 24)) as pilot:  # recorded before the sensed view: the road
+    old = tmp_path / "before-the-sensed-view.jsonl"  # a recording made before the sensed view: no view events
+    old.write_text("".join(line for line in SAMPLES[0].read_text().splitlines(keepends=True)
+                           if '"type":"view"' not in line.replace(" ", "")))
+    assert check_recording(old).mismatches == 0  # replays skip events
+    sample = ReplayApp(Replay(old, render_mode="ansi"), speed=1.0, ticking=False)
+    async with sample.run_test(size=(80, 24)) as pilot:  # such a recording plays on the road
         await pilot.press("n", "n")
         assert sample.view == "road" and "[@@> agent  [==] car" in screen_text(sample)
 

@@ -64,6 +64,30 @@ def test_demonstrations_do_not_depend_on_the_numerics(tmp_path):
     assert check_recording(tmp_path / "other.jsonl").mismatches > 0
 
 
+def once_each(data):
+    """A recording's training set as an export's rows hold it: a decision corrected twice (a second key
+    while its action still ran: the same s_c, the same step) is one row with the later label."""
+    rows = {}
+    for i, (s, a, src) in enumerate(zip(data.states, data.actions.tolist(), data.sources)):
+        key = (tuple(s), src) if src == "corrective" else i
+        rows[key] = (rows[key][0], a) if key in rows else (s, a)
+    return np.array([s for s, _ in rows.values()]), [a for _, a in rows.values()]
+
+
+def test_a_decision_corrected_twice_is_one_row_with_the_later_label():
+    path = SAMPLES[0]
+    assert path.stem == "sample-cba"  # one of its decisions was corrected twice
+    data = recording_demonstrations(path)
+    twice = [i for i in range(1, len(data.actions)) if data.sources[i] == data.sources[i - 1] == "corrective"
+             and tuple(data.states[i]) == tuple(data.states[i - 1])]
+    assert len(twice) == 1
+    rows = [(e.observations[t], e.infos["label"][t + 1]) for e in recording_episodes(path)
+            for t in range(len(e.actions)) if e.infos["label"][t + 1] >= 0]
+    assert len(rows) == len(data.actions) - 1
+    i = twice[0]
+    assert [int(a) for s, a in rows if tuple(np.asarray(s, float)) == tuple(data.states[i])] == [int(data.actions[i])]
+
+
 @pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
 def test_sample_episodes_hold_every_env_step_and_every_label(path):
     rec = read_recording(path)
@@ -78,8 +102,8 @@ def test_sample_episodes_hold_every_env_step_and_every_label(path):
     X = [np.asarray(e.observations[t], float) for e in episodes for t in range(len(e.actions))
          if e.infos["label"][t + 1] >= 0]
     y = [e.infos["label"][t + 1] for e in episodes for t in range(len(e.actions)) if e.infos["label"][t + 1] >= 0]
-    data = recording_demonstrations(path)
-    assert np.allclose(X, data.states) and y == data.actions.tolist()
+    want_X, want_y = once_each(recording_demonstrations(path))
+    assert np.allclose(X, want_X) and y == want_y
 
 
 @pytest.fixture
@@ -123,8 +147,9 @@ def test_a_learner_fitted_from_an_export_decides_like_one_fitted_from_the_record
         X.extend(ep.observations[rows])
         y.extend(ep.infos["label"][1:][rows])
     data = recording_demonstrations(path)
+    want_X, want_y = once_each(data)  # a state labelled twice keeps its later label (docs/export.md)
     a = CBALearner(seed=0).fit(X, [int(v) for v in y])
-    b = CBALearner(seed=0).fit(data.states, data.actions)
+    b = CBALearner(seed=0).fit(want_X, want_y)
     probe = data.states[::7] + 0.3
     assert [a.decide(s) for s in probe] == [b.decide(s) for s in probe]
 
