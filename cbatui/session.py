@@ -28,8 +28,9 @@ HIGHWAY_DEFAULT_POLICY = "extra-trees-hybrid-balanced"
 
 #: The app's retraining on the highway: after every demonstration, as Algorithm 2 does (lines 16-17
 #: and 24-25; the learner's own default is 10). With the defaults above, `bench/teaching.py`'s
-#: simulated person taught a collision-free policy within 10 minutes in 7 of 16 sessions against 2,
-#: with a quarter fewer answers (``docs/tui.md``, "Retraining after every demonstration").
+#: simulated person taught a collision-free policy within 10 minutes in 9 of 24 sessions against 3
+#: (within 20: 20 against 22), with a quarter fewer answers (``docs/tui.md``, "Retraining after every
+#: demonstration").
 #: Other envs keep the learner's default.
 HIGHWAY_DEFAULT_RETRAIN_EVERY = 1
 
