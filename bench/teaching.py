@@ -207,8 +207,8 @@ def main(argv=None) -> int:
     p.add_argument("--policy", default=None,
                    help=f"the classifier (default: the app's on the highway, {HIGHWAY_DEFAULT_POLICY})")
     p.add_argument("--retrain-every", type=int, default=None,
-                   help="retrain after this many new demonstrations (default: the app's on the highway, "
-                        "cbatui.session.HIGHWAY_DEFAULT_RETRAIN_EVERY)")
+                   help="retrain after this many new demonstrations (default: the learner's, 10; 1 retrains "
+                        "after every one, as Algorithm 2 does)")
     p.add_argument("--confidence", default=None, type=_confidence,
                    help="the learner's confidence rule (cba.CBAOptions.confidence: multiple, multiple-max, a number, ...; "
                         "default: the mode's)")

@@ -126,8 +126,8 @@ def main(argv=None) -> int:
                    help="the classifier (default: the app's on the highway, "
                         "cbatui.session.HIGHWAY_DEFAULT_POLICY; one of cba.CLASSIFIER_NAMES)")
     p.add_argument("--retrain-every", type=int, default=None,
-                   help="retrain after this many new demonstrations (default: the app's on the highway, "
-                        "cbatui.session.HIGHWAY_DEFAULT_RETRAIN_EVERY)")
+                   help="retrain after this many new demonstrations (default: the learner's, 10; 1 retrains "
+                        "after every one, as Algorithm 2 does)")
     p.add_argument("--replay", metavar="RECORDING", default=None,
                    help="measure the replay player on this recording instead (--frames caps it)")
     p.add_argument("--speed", type=float, default=1.0, help="the player's speed with --replay (default 1)")

@@ -72,8 +72,8 @@ def add_arguments(parser):
                              "those, the confidence out of bag; extra-trees-hybrid-balanced: the action of the "
                              "balanced trees, the confidence out of bag)")
     parser.add_argument("--retrain-every", type=positive_count, default=None, metavar="N",
-                        help="retrain after every N new demonstrations (default: on the highway 1, as Algorithm 2 "
-                             "does; elsewhere 10, the library's)")
+                        help="retrain after every N new demonstrations (default 10, the library's; 1 retrains after "
+                             "every one, as Algorithm 2 does)")
     parser.add_argument("--autonomy", type=unit_interval, default=0.5,
                         help="initial autonomy knob, 0 (always ask) .. 0.5 (as learned) .. 1 (never ask)")
     parser.add_argument("--view", choices=("sensed", "road"), default=None,

@@ -17,7 +17,7 @@ from datetime import date as _date
 from pathlib import Path
 
 __all__ = ["make_session", "make_env", "session_keys", "default_record_path", "history_from_recording",
-           "HIGHWAY_DEFAULT_POLICY", "HIGHWAY_DEFAULT_FEATURES", "HIGHWAY_DEFAULT_RETRAIN_EVERY", "highway_kwargs"]
+           "HIGHWAY_DEFAULT_POLICY", "HIGHWAY_DEFAULT_FEATURES", "highway_kwargs"]
 
 #: The app's classifier on the highway when none is given: the action of extra trees grown on
 #: balanced bootstrap samples, the confidence the default trees' out of bag. With the features
@@ -25,14 +25,6 @@ __all__ = ["make_session", "make_env", "session_keys", "default_record_path", "h
 #: in 22 of 24 sessions, against 2 of 16 with the paper's features and the library's trees, at about 1.7
 #: times the requests (``docs/tui.md``, "The app's highway defaults"). Other envs get `cba.DEFAULT_POLICY`.
 HIGHWAY_DEFAULT_POLICY = "extra-trees-hybrid-balanced"
-
-#: The app's retraining on the highway: after every demonstration, as Algorithm 2 does (lines 16-17
-#: and 24-25; the learner's own default is 10). With the defaults above, `bench/teaching.py`'s
-#: simulated person taught a collision-free policy within 10 minutes in 9 of 24 sessions against 3
-#: (within 20: 20 against 22), with a quarter fewer answers (``docs/tui.md``, "Retraining after every
-#: demonstration").
-#: Other envs keep the learner's default.
-HIGHWAY_DEFAULT_RETRAIN_EVERY = 1
 
 #: The app's highway distance features when none are given: the nearest car not wholly behind
 #: the agent (``"ahead"``), so nothing the agent senses hides the car ahead from the person. The
@@ -166,8 +158,7 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         env_id: a registered env with a Discrete action space (None: the highway).
         keys: ``--keys`` (``KEY=ACTION,...``; None: from the action names, `session_keys`); the
             map is written to the header (``keys``), where a resume reads it back.
-        options: further keyword arguments of the wrapper (on the highway ``retrain_every`` is
-            `HIGHWAY_DEFAULT_RETRAIN_EVERY` unless given).
+        options: further keyword arguments of the wrapper (e.g. ``retrain_every``).
     """
     from cba import DEFAULT_POLICY, get_method
     from cba.options import PROBABILITY_POLICIES
@@ -180,7 +171,6 @@ def make_session(*, mode="cba", seed=0, init_demos=300, threshold=None, policy=N
         policy = HIGHWAY_DEFAULT_POLICY if highway else DEFAULT_POLICY
     if highway:
         env_kwargs = highway_kwargs(env_kwargs)
-        options.setdefault("retrain_every", HIGHWAY_DEFAULT_RETRAIN_EVERY)
     if not (isinstance(init_demos, int) and init_demos >= 0):
         raise ValueError(f"init_demos must be an integer >= 0, got {init_demos!r}")
     if threshold is not None:

@@ -442,36 +442,24 @@ def test_the_default_policy_is_the_apps_on_the_highway_and_the_librarys_elsewher
             w.close()
 
 
-def test_the_highway_retrains_after_every_demonstration_and_other_envs_as_the_library_does(tmp_path):
+def test_retrain_every_is_the_librarys_unless_given(tmp_path):
     from cba import CBALearner
-    from cbatui.session import HIGHWAY_DEFAULT_RETRAIN_EVERY, make_session
-    from wrappers.recording import read_recording
-
-    highway = make_session(init_demos=0, record=tmp_path / "h.jsonl")
-    given = make_session(init_demos=0, retrain_every=10)
-    cartpole = make_session(env_id="CartPole-v1", init_demos=0)
-    try:
-        assert HIGHWAY_DEFAULT_RETRAIN_EVERY == 1 and highway.learner.options.retrain_every == 1
-        assert given.learner.options.retrain_every == 10
-        assert cartpole.learner.options.retrain_every == CBALearner().options.retrain_every == 10
-        highway.reset(seed=0)
-        highway.close()
-        assert read_recording(tmp_path / "h.jsonl").header["learner"]["retrain_every"] == 1  # a replay retrains so too
-    finally:
-        for w in (highway, given, cartpole):
-            w.close()
     from cbatui.cli import build_parser
     from cbatui.cmd_teach import build_app
+    from wrappers.recording import read_recording
 
-    for i, (argv, want) in enumerate(((["teach"], 1), (["teach", "--retrain-every", "10"], 10),
+    for i, (argv, want) in enumerate(((["teach"], 10), (["teach", "--retrain-every", "1"], 1),
                                       (["teach", "--env", "CartPole-v1"], 10),
                                       (["teach", "--env", "CartPole-v1", "--retrain-every", "2"], 2))):
-        app, _ = build_app(build_parser().parse_args([*argv, "--record", str(tmp_path / f"app{i}.jsonl")]),
-                           ticking=False)
+        path = tmp_path / f"app{i}.jsonl"
+        app, _ = build_app(build_parser().parse_args([*argv, "--record", str(path)]), ticking=False)
         try:
             assert app.wrapper.learner.options.retrain_every == want, argv
+            app.wrapper.reset(seed=0)
         finally:
             app.wrapper.close()
+        assert read_recording(path).header["learner"]["retrain_every"] == want  # a replay retrains so too
+    assert CBALearner().options.retrain_every == 10
 
 
 def test_the_evaluation_names_the_env_s_own_time_limit_and_the_card_its_task(tmp_path):
