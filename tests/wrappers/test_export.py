@@ -74,18 +74,34 @@ def once_each(data):
     return np.array([s for s, _ in rows.values()]), [a for _, a in rows.values()]
 
 
-def test_a_decision_corrected_twice_is_one_row_with_the_later_label():
-    path = SAMPLES[0]
-    assert path.stem == "sample-cba"  # one of its decisions was corrected twice
+def test_a_decision_corrected_twice_is_one_row_with_the_later_label(tmp_path):
+    """A second key while the corrected lane change still runs corrects the same s_c again: two
+    demonstrations of one state; the export's row of that decision holds one label, the later."""
+    import gymnasium as gym
+
+    import wrappers
+    from cba import CBALearner
+    from wrappers import ConfidenceBasedAutonomy
+    from wrappers.replay import check_recording
+
+    path = tmp_path / "twice.jsonl"
+    obs, _ = gym.make(wrappers.ENV_ID).reset(seed=0)
+    X = obs + np.random.default_rng(0).normal(0, 1, (20, len(obs)))
+    X[:, 0] = obs[0]
+    learner = CBALearner(method="cba", autonomy=1.0, seed=0).fit(X, [2] * 19 + [0])  # it turns right
+    env = ConfidenceBasedAutonomy(gym.make(wrappers.ENV_ID), learner=learner, record=path)
+    env.reset(seed=0)
+    for key in (None, 1, 0, None):  # the agent turns; two keys while the lane change runs
+        env.step(key)
+    env.close()
+    assert check_recording(path).mismatches == 0
     data = recording_demonstrations(path)
-    twice = [i for i in range(1, len(data.actions)) if data.sources[i] == data.sources[i - 1] == "corrective"
-             and tuple(data.states[i]) == tuple(data.states[i - 1])]
-    assert len(twice) == 1
-    rows = [(e.observations[t], e.infos["label"][t + 1]) for e in recording_episodes(path)
-            for t in range(len(e.actions)) if e.infos["label"][t + 1] >= 0]
-    assert len(rows) == len(data.actions) - 1
-    i = twice[0]
-    assert [int(a) for s, a in rows if tuple(np.asarray(s, float)) == tuple(data.states[i])] == [int(data.actions[i])]
+    assert list(data.sources[-2:]) == ["corrective", "corrective"] and data.actions[-2:].tolist() == [1, 0]
+    assert tuple(data.states[-1]) == tuple(data.states[-2])
+    (episode,) = recording_episodes(path)
+    assert [int(v) for v in episode.infos["label"]] == [-1, 0, -1, -1, -1]  # the decision's row: the later key
+    X, y = once_each(data)
+    assert len(X) == len(data.actions) - 1 and y[-1] == 0
 
 
 @pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
