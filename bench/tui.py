@@ -94,6 +94,7 @@ async def _run_replay(args) -> dict:
         deadline = time.perf_counter() + args.frames / (app.record_fps * args.speed) * 3 + 30
         while not app.finished and len(times) < args.frames and time.perf_counter() < deadline:
             await pilot.pause(0.02)
+    times = times[:args.frames]  # the poll above can let a frame or two more through at a high speed
     asked = np.array(asked[:len(times) - 1])
     late = (np.diff(times) - asked) * 1000.0
     return {"frames": len(times), "late": late, "fps": app.record_fps,

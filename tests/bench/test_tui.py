@@ -22,7 +22,7 @@ def test_replay_mode_plays_the_recording_and_prints_lateness():
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stdout.strip().splitlines()
     assert lines[0].startswith("replay recordings/sample-cd.jsonl x16 (recorded at 2 fps) frames=")
-    assert 25 <= int(lines[0].rsplit("=", 1)[1]) <= 31  # capped by --frames
+    assert 25 <= int(lines[0].rsplit("=", 1)[1]) <= 30  # capped by --frames
     assert re.fullmatch(r"lateness: p50=-?[\d.]+ ms p99=-?[\d.]+ ms max=-?[\d.]+ ms \(frame \d+\)", lines[1])
     played = re.fullmatch(r"played the frames in ([\d.]+) s against ([\d.]+) s of asked delays \(x([\d.]+): .*\)", lines[2])
     assert played and float(played[1]) > 0 and float(played[2]) > 0
