@@ -232,6 +232,20 @@ class RoadApp(App):
         """`_check_size` for the terminal's current size (a screen just pushed calls it)."""
         self._check_size(self.size.width, self.size.height)
 
+    def _quit_on_signals(self, quit_) -> None:
+        """A closed terminal (SIGHUP) or a request to stop (SIGTERM: ``kill``, ``timeout``) calls
+        ``quit_``, the app's ``q``, so the terminal is restored (and the teaching app's recording ends
+        as on a quit; a session closed on its start card leaves no file); where the loop cannot, as
+        before."""
+        import asyncio
+        import signal
+
+        for name in QUIT_SIGNALS:
+            try:
+                asyncio.get_running_loop().add_signal_handler(getattr(signal, name), quit_)
+            except (AttributeError, NotImplementedError, RuntimeError, ValueError):  # not here, or not the main thread
+                pass
+
 
 class TeachApp(RoadApp):
     """Teach an agent on the road by keyboard through a `ConfidenceBasedAutonomy` wrapper.
@@ -417,20 +431,7 @@ class TeachApp(RoadApp):
             self.push_screen(StartScreen(self.start_text(), {b.key: b.action for b in self.keys}))
         if self._ticking:
             self._start_timer()
-            self._quit_on_hangup()
-
-    def _quit_on_hangup(self) -> None:
-        """A closed terminal (SIGHUP) or a request to stop (SIGTERM: ``kill``, ``timeout``) quits as
-        ``q`` does, so the recording ends as on a quit, the terminal is restored (and a session
-        closed on its start card leaves no file); where the loop cannot, as before."""
-        import asyncio
-        import signal
-
-        for name in QUIT_SIGNALS:
-            try:
-                asyncio.get_running_loop().add_signal_handler(getattr(signal, name), self.action_quit_session)
-            except (AttributeError, NotImplementedError, RuntimeError, ValueError):  # not here, or not the main thread
-                pass
+            self._quit_on_signals(self.action_quit_session)  # the recording ends as on a quit
 
     def _start_timer(self) -> None:
         if self._timer is not None:

@@ -166,6 +166,7 @@ class ReplayApp(RoadApp):
             # the first fit stalls the player for a second or two
             self.run_worker(_warm_up, thread=True, exit_on_error=False)
             self._start_timer()
+            self._quit_on_signals(self.exit)  # SIGHUP, SIGTERM: as q, the terminal restored
 
     @property
     def interval(self) -> float:

@@ -340,3 +340,28 @@ async def test_the_player_counts_the_persons_undos_not_the_reaction_allowances_w
         await pilot.press("q")
     assert shown[3].startswith("→") and "undo" not in shown[3]   # the key, not the allowance's withdrawals
     assert shown[5].startswith("u undo then")                     # the person's undo, once
+
+
+@pytest.mark.parametrize("name", ["SIGHUP", "SIGTERM"])
+async def test_a_closed_terminal_or_a_kill_quits_the_player_as_q_does(name):
+    import os
+    import signal
+
+    if not hasattr(signal, name):
+        pytest.skip(f"no {name} on this platform")
+    sig = getattr(signal, name)
+    before = signal.getsignal(sig)
+    app = ReplayApp(Replay(SAMPLES[0], render_mode="ansi"), speed=1.0, ticking=True)
+    try:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.pause()
+            # checked before sending: without the handler, the signal would end the test run itself
+            assert signal.getsignal(sig) not in (signal.SIG_DFL, signal.SIG_IGN, None)
+            os.kill(os.getpid(), sig)
+            for _ in range(50):
+                await pilot.pause(0.02)
+                if not app.is_running:
+                    break
+        assert not app.is_running
+    finally:
+        signal.signal(sig, before)
