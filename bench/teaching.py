@@ -193,20 +193,20 @@ def _confidence(text):
 
 def main(argv=None) -> int:
     from cbatui.app import DEFAULT_VIEW, VIEWS
-    from cbatui.cli import unit_interval
+    from cbatui.cli import count, frame_rate, positive_count, positive_float, unit_interval
     from cbatui.session import HIGHWAY_DEFAULT_FEATURES, HIGHWAY_DEFAULT_POLICY
     from wrappers import HIGHWAY_FEATURES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fps", type=float, default=5.0)
-    p.add_argument("--init-demos", type=int, default=300)
-    p.add_argument("--minutes", type=float, default=20.0, help="the budget of simulated minutes (default 20)")
-    p.add_argument("--segments", type=int, default=10, help="evaluation segments (default 10)")
+    p.add_argument("--fps", type=frame_rate, default=5.0)
+    p.add_argument("--init-demos", type=count, default=300)
+    p.add_argument("--minutes", type=positive_float, default=20.0, help="the budget of simulated minutes (default 20)")
+    p.add_argument("--segments", type=positive_count, default=10, help="evaluation segments (default 10)")
     p.add_argument("--policy", default=None,
                    help=f"the classifier (default: the app's on the highway, {HIGHWAY_DEFAULT_POLICY})")
-    p.add_argument("--retrain-every", type=int, default=None,
+    p.add_argument("--retrain-every", type=positive_count, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10; 1 retrains "
                         "after every one, as Algorithm 2 does)")
     p.add_argument("--confidence", default=None, type=_confidence,
@@ -245,7 +245,11 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print one JSON object on the last line")
     p.add_argument("--quiet", action="store_true", help="no line per evaluation")
     args = p.parse_args(argv)
-    r = asyncio.run(_run(args))
+    try:
+        r = asyncio.run(_run(args))
+    except ValueError as e:  # a setting the session refuses (e.g. --policy), before anything ran
+        print(f"teaching: {e}", file=sys.stderr)
+        return 2
     m = r["minutes_to_collision_free"]
     print(f"{args.mode} seed {args.seed}: collision-free after "
           f"{'—' if m is None else m} minutes (budget {args.minutes:g}; at most {COLLISION_FREE_PERCENT}% "

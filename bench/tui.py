@@ -117,25 +117,31 @@ def main_replay(args) -> int:
 
 
 def main(argv=None) -> int:
+    from cbatui.cli import count, frame_rate, positive_count, positive_float
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--mode", default="cba", choices=("tg", "ce_s", "ce_m", "cd", "cba"))
-    p.add_argument("--fps", type=float, default=5.0)
-    p.add_argument("--frames", type=int, default=400)
-    p.add_argument("--init-demos", type=int, default=100)
+    p.add_argument("--fps", type=frame_rate, default=5.0)
+    p.add_argument("--frames", type=positive_count, default=400)
+    p.add_argument("--init-demos", type=count, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", default=None,
                    help="the classifier (default: the app's on the highway, "
                         "cbatui.session.HIGHWAY_DEFAULT_POLICY; one of cba.CLASSIFIER_NAMES)")
-    p.add_argument("--retrain-every", type=int, default=None,
+    p.add_argument("--retrain-every", type=positive_count, default=None,
                    help="retrain after this many new demonstrations (default: the learner's, 10; 1 retrains "
                         "after every one, as Algorithm 2 does)")
     p.add_argument("--replay", metavar="RECORDING", default=None,
                    help="measure the replay player on this recording instead (--frames caps it)")
-    p.add_argument("--speed", type=float, default=1.0, help="the player's speed with --replay (default 1)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="the player's speed with --replay (default 1)")
     args = p.parse_args(argv)
-    if args.replay is not None:
-        return main_replay(args)
-    r = _run_sync(args)
+    try:
+        if args.replay is not None:
+            return main_replay(args)
+        r = _run_sync(args)
+    except (ValueError, OSError) as e:  # a setting the session refuses, or a recording that cannot be read
+        print(f"tui: {e}", file=sys.stderr)
+        return 2
     nominal = 1000.0 / args.fps
     iv, busy = r["intervals"], r["busy"]
 

@@ -111,3 +111,18 @@ def test_the_view_reaches_the_app_the_person_reads_and_the_recording_says_it():
     assert [e for e in read_recording(r["record"]).records if e.get("type") == "view"] == []
     # the person reads another screen, so it teaches other demonstrations
     assert s["counts"] != r["counts"] or s["requests"] != r["requests"] or s["person"] != r["person"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--policy", "nonsense"], "teaching: unknown policy 'nonsense'"),
+    (["--init-demos", "-1"], "argument --init-demos: expected an integer >= 0, got '-1'"),
+    (["--segments", "0"], "argument --segments: expected an integer >= 1, got '0'"),
+    (["--retrain-every", "0"], "argument --retrain-every: expected an integer >= 1, got '0'"),
+    (["--minutes", "-2"], "argument --minutes"),
+])
+def test_bad_settings_get_one_line_not_a_traceback(args, words):
+    env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}
+    done = subprocess.run([sys.executable, str(SCRIPT), *args, "--minutes", "0.1"] if "--minutes" not in args else
+                          [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          env=env)
+    assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr, done.stderr

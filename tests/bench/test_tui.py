@@ -28,3 +28,16 @@ def test_replay_mode_plays_the_recording_and_prints_lateness():
     assert played and float(played[1]) > 0 and float(played[2]) > 0
     assert abs(float(played[3]) - float(played[1]) / float(played[2])) < 0.02  # each value printed rounded
     assert re.fullmatch(r"target p99 within 30 ms of the asked delay: (met|NOT met) \(p99 -?[\d.]+ ms\)", lines[3])
+
+
+def test_bad_settings_get_one_line_not_a_traceback(tmp_path):
+    env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}
+    (tmp_path / "notes.txt").write_text("not a recording\n")
+    for args, words in ((["--frames", "0"], "argument --frames: expected an integer >= 1, got '0'"),
+                        (["--retrain-every", "0"], "argument --retrain-every: expected an integer >= 1"),
+                        (["--policy", "nonsense", "--frames", "3"], "tui: unknown policy 'nonsense'"),
+                        (["--replay", str(tmp_path / "missing.jsonl")], "tui: [Errno 2] No such file"),
+                        (["--replay", str(tmp_path / "notes.txt")], "not a recording")):
+        done = subprocess.run([sys.executable, str(ROOT / "bench" / "tui.py"), *args], capture_output=True, text=True,
+                              cwd=ROOT, timeout=120, env=env)
+        assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
