@@ -103,11 +103,11 @@ def refit(path, sizes, policies, *, segments=10, seed=0, labels="person", gate=F
     header = read_recording(path).header
     env = header.get("env") or {}
     if env.get("id") != "cba/PaperHighway-v0":
-        raise ValueError(f"refit: {path} is a recording of {env.get('id')!r}; this benchmark judges the highway "
+        raise ValueError(f"{path} is a recording of {env.get('id')!r}; this benchmark judges the highway "
                          f"(cba/PaperHighway-v0) only")
     config = env.get("kwargs") or None
     if labels not in LABELS:
-        raise ValueError(f"refit: labels must be one of {', '.join(LABELS)}, got {labels!r}")
+        raise ValueError(f"labels must be one of {', '.join(LABELS)}, got {labels!r}")
     d = recording_demonstrations(path)
     X, y = np.asarray(d.states, dtype=float), np.asarray(d.actions)
     if labels != "person":
@@ -121,7 +121,7 @@ def refit(path, sizes, policies, *, segments=10, seed=0, labels="person", gate=F
            "lane_preference": teacher["lane_preference"]}
     for n in sizes:
         if n > len(y):
-            raise ValueError(f"refit: {path} holds {len(y)} demonstrations, fewer than --sizes asks ({n})")
+            raise ValueError(f"{path} holds {len(y)} demonstrations, fewer than --sizes asks ({n})")
         for policy in policies:
             learner = CBALearner(policy, seed=seed).fit(X[:n], y[:n])
             extra = {}
@@ -191,8 +191,7 @@ def main(argv=None) -> int:
                       f"[{lo:.2f}, {hi:.2f}] worst {row['collision_max']:4.1f}%  lane TV {row['lane_tv']:.2f}  "
                       f"lanes {lanes}" + (_gate_line(row["gate"]) if "gate" in row else ""), flush=True)
     except (OSError, ValueError) as e:
-        message = str(e)
-        print(message if message.startswith("refit: ") else f"refit: {message}", file=sys.stderr)
+        print(f"refit: {e}", file=sys.stderr)
         return 2
     return 0
 

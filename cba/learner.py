@@ -224,11 +224,7 @@ class CBAMixin:
 
     def _check_state(self, state) -> np.ndarray:
         try:
-            s = np.asarray(state)
-            if s.dtype.kind not in "biuf" and not (s.dtype.kind == "O" and all(
-                    isinstance(x, numbers.Real) for x in s.reshape(-1).tolist())):  # None, "1", complex
-                raise TypeError
-            s = s.astype(float, copy=False)
+            s = _real_array(state)
         except (TypeError, ValueError):
             raise ValueError(f"state must be a sequence of real numbers, got {state!r}") from None
         if s.ndim != 1 or s.size == 0:
@@ -679,15 +675,20 @@ class CBAMixin:
         return self
 
 
+def _real_array(values) -> np.ndarray:
+    """``values`` as a float array; TypeError for what is not real numbers (None, "1", complex), which
+    ``np.asarray(..., dtype=float)`` would turn into numbers or NaN."""
+    x = np.asarray(values)
+    if x.dtype.kind not in "biuf" and not (x.dtype.kind == "O" and all(
+            isinstance(v, numbers.Real) for v in x.reshape(-1).tolist())):
+        raise TypeError
+    return x.astype(float, copy=False)
+
+
 def _state_rows(states, where) -> np.ndarray:
-    """``states`` as a float array, refusing what `CBAMixin._check_state` refuses in one state (text,
-    None, complex numbers), which ``np.asarray(..., dtype=float)`` would turn into numbers or NaN."""
+    """``states`` as a float array, refusing what `CBAMixin._check_state` refuses in one state."""
     try:
-        X = np.asarray(states)
-        if X.dtype.kind not in "biuf" and not (X.dtype.kind == "O" and all(
-                isinstance(x, numbers.Real) for x in X.reshape(-1).tolist())):
-            raise TypeError
-        return X.astype(float, copy=False)
+        return _real_array(states)
     except (TypeError, ValueError, OverflowError):
         text = repr(states)
         text = text if len(text) <= 80 else text[:77] + "..."
