@@ -49,7 +49,7 @@ from .saved import (check_demonstrations, check_model_info, check_saved_learner,
                     read_json_file, software_versions)
 from .thresholds import apply_autonomy, boundary_thresholds, mean_nearest_neighbour_distance
 
-__all__ = ["CBAMixin", "CBALearner", "CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "MAX_ABS_STATE"]
+__all__ = ["CBAMixin", "CBALearner", "CBAOptions", "FittedModel", "CONFIDENCE_MODES", "OPTION_NAMES", "MAX_ABS_STATE"]
 
 
 _FORMAT = "cba-learner"
@@ -69,6 +69,25 @@ class _Model:
     confidence_bounds: tuple[float, float]
     trained_on: int
     components: dict | None
+
+
+@dataclass(frozen=True, eq=False)
+class FittedModel:
+    """A model fitted by `CBALearner.fit_model` and not yet in force, with what it was fitted from."""
+
+    model: _Model
+    demonstrations: tuple  # the Demonstration objects it was trained on
+    options: CBAOptions
+    start: dict | None  # the GMM counts the fit started from
+    fixed: bool  # the counts were given (a replay's model record), not searched
+
+    def fits(self, learner, trained_on, components) -> bool:
+        """Whether this is the model ``learner.retrain(trained_on, components=components)`` would fit now
+        (the fit is deterministic given these; the demonstrations are compared as the very objects)."""
+        demos = learner._demos
+        return (self.options == learner._options and len(self.demonstrations) == trained_on <= len(demos)
+                and self.fixed == (components is not None) and self.start == learner._start(components)
+                and all(a is b for a, b in zip(self.demonstrations, demos)))
 
 
 #: The relative resolution of the query distance (computed as |x|^2 - 2 x.s + |s|^2, whose rounding
@@ -493,18 +512,50 @@ class CBAMixin:
             demos = self._demos[: len(self._demos) if upto is None else int(upto)]
             if not demos:
                 return self
-            prev = self._model
-            start = None
-            if components is not None:
-                start = {int(k): int(v) for k, v in components.items()}
-            elif prev is not None and prev.components is not None and self._options.warm_start:
-                start = prev.components
+            start = self._start(components)
             model = self._build(demos, start, fixed=components is not None)
             self._model = model
         return self
 
-    def sync_model(self, trained_on, components=None):
-        """Make the model in force the one trained on the first ``trained_on`` demonstrations (for replays)."""
+    def _start(self, components):
+        """The GMM component counts a retrain starts from now: ``components`` as given, else the model
+        in force's (``warm_start``), else None (a search from scratch)."""
+        if components is not None:
+            return {int(k): int(v) for k, v in components.items()}
+        prev = self._model
+        if prev is not None and prev.components is not None and self._options.warm_start:
+            return prev.components
+        return None
+
+    def fit_model(self, upto, *, components=None) -> "FittedModel":
+        """Fit, without putting it in force, the model that ``retrain(upto, components=...)`` would put in
+        force now; ``sync_model(upto, components, fitted=it)`` puts it in force later if it is still the same
+        model then (the same first ``upto`` demonstrations, options and start), and fits again otherwise.
+
+        Safe to call from a worker thread while the learner goes on deciding: a replay fits the next
+        model as soon as its demonstrations are in, and the frame that needs it does not wait for the fit.
+
+        Example:
+            >>> learner = CBALearner(retrain_every=100)
+            >>> _ = learner.fit([[0.0], [0.1], [1.0], [1.1]], [0, 0, 1, 1])
+            >>> ahead = learner.fit_model(2)          # the model a replay needs a few frames later
+            >>> learner.trained_on
+            4
+            >>> learner.sync_model(2, fitted=ahead).model is ahead.model
+            True
+        """
+        if not (_integer(upto) and 1 <= upto <= len(self._demos)):
+            raise ValueError(f"fit_model(upto) must be an integer in [1, {len(self._demos)}] (the number of "
+                             f"demonstrations), got {upto!r}")
+        if components is not None:
+            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
+        options, demos, start = self._options, tuple(self._demos[: int(upto)]), self._start(components)
+        model = self._build(list(demos), start, fixed=components is not None)
+        return FittedModel(model, demos, options, start, components is not None)
+
+    def sync_model(self, trained_on, components=None, *, fitted=None):
+        """Make the model in force the one trained on the first ``trained_on`` demonstrations (for
+        replays); ``fitted`` (from `fit_model`) is used instead of a fit when it is that model."""
         if not (_integer(trained_on) and 0 <= trained_on <= len(self._demos)):
             raise ValueError(f"sync_model(trained_on) must be an integer in [0, {len(self._demos)}] (the number of "
                              f"demonstrations), got {trained_on!r}")
@@ -513,7 +564,13 @@ class CBAMixin:
             self._model = None
         elif m is None or m.trained_on != trained_on or (components is not None and m.components is not None
                                                           and {str(k): v for k, v in m.components.items()} != components):
-            self.retrain(trained_on, components=components)
+            if components is not None:
+                components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
+            if isinstance(fitted, FittedModel) and fitted.fits(self, trained_on, components):
+                with self._lock:
+                    self._model = fitted.model
+            else:
+                self.retrain(trained_on, components=components)
         return self
 
     def _classifier(self, start, fixed):

@@ -96,6 +96,7 @@ class ReplayApp(RoadApp):
         self.record_fps = float(header.get("fps") or 5.0)
         self.speed = float(speed)
         self._ticking = bool(ticking)
+        self._fitting = False  # a worker fits the next model (`_fit_ahead`)
         self._iter = None
         self._timer = None
         self._due = None  # perf_counter when the next frame is due (pacing by deadline, not by delay)
@@ -262,14 +263,23 @@ class ReplayApp(RoadApp):
         if key is not None and counted:
             self._message += f" · {COUNTED_WORDS.get(counted, counted)}"
         self._show()
-        if self._ticking:  # the next frame's model is fitted while this one is on the screen
-            self.call_after_refresh(self._prefetch)
+        if self._ticking:
+            self._fit_ahead()
         return True
 
+    def _fit_ahead(self) -> None:
+        """Fit the next model the replay puts in force in a worker thread, as soon as its
+        demonstrations are in (`wrappers.replay.Replay.prefetch`): frames go on meanwhile, as they did
+        in the session while it retrained, and the frame that needs the model does not stop for a fit."""
+        if not self._fitting and not self.finished and callable(getattr(self.replay, "prefetch", None)):
+            self._fitting = True
+            self.run_worker(self._prefetch, thread=True, group="fit-ahead", exit_on_error=False)
+
     def _prefetch(self) -> None:
-        prefetch = getattr(self.replay, "prefetch", None)
-        if callable(prefetch) and not self.finished:
-            prefetch()
+        try:
+            self.replay.prefetch()
+        finally:
+            self._fitting = False
 
     def _key_glyph(self, action) -> str:
         from cbatui.keys import GLYPHS

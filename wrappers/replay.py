@@ -46,6 +46,7 @@ import json
 import math
 import numbers
 import re
+import threading
 from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
@@ -237,6 +238,8 @@ class Replay:
         self.mismatches = 0
         self.last_frame = None
         self._started = False
+        self._ahead = None  # the model `prefetch` fitted (or is fitting) for a frame ahead
+        self._ahead_lock = threading.Lock()
 
     # -- what the terminal replay uses ----------------------------------------------------------
 
@@ -257,40 +260,94 @@ class Replay:
     # -- the replay -----------------------------------------------------------------------------
 
     def prefetch(self) -> bool:
-        """Fit now, between two frames, the model the next frame was decided with, if the
-        demonstrations it was trained on are in already; whether it did. The frame then comes
-        without the wait of a fit (a player calls this while the frame shown stays on screen). The
-        replay is the same either way: the frame would install that very model first.
+        """Fit the next model the replay will put in force as soon as the demonstrations it was trained
+        on are in; whether it fitted one. A live session trains a model in a worker while frames go on,
+        so a model comes into force frames after its last demonstration: a player calls this in a
+        worker thread after each frame, and the frame that needs the model takes this fit instead of
+        waiting for a fit of its own (it waits for this one if it is not done yet). The replay is the
+        same either way: a fitted model is put in force only if it is the very model that frame would
+        fit (`cba.learner.FittedModel.fits`), else the frame fits its own.
 
-        Nothing is fitted across a ``withdraw`` or ``relabel`` record (they change the demonstrations), and a model
-        record that cannot be used, or a fit that fails, is left for the frame itself to report.
+        It looks past the frames that keep the model in force, and stops at a ``withdraw`` or
+        ``relabel`` record (they change the demonstrations), at a model whose demonstrations are not
+        all in yet, and at a field that cannot be used (the frame reports that). One model is held
+        ahead at a time; asking again for the same one returns False.
         """
+        target = self._next_model()
+        if target is None:
+            return False
+        with self._ahead_lock:
+            if self._ahead is not None and self._ahead.model == target:
+                return False
+            ahead = self._ahead = _Ahead(target)
+        try:
+            ahead.fitted = self.wrapper.learner.fit_model(target[0], components=target[1])
+        except Exception:  # noqa: BLE001 - a model that cannot be had is the frame's to report, as a replay does
+            ahead.fitted = None
+        finally:
+            ahead.done.set()
+        return ahead.fitted is not None
+
+    def _next_model(self):
+        """``(trained_on, components)`` of the next frame ahead that changes the model in force, if
+        every demonstration it was trained on is in; else None."""
         records = self.recording.records
         i = getattr(self, "_next_record", None)
         if i is None or self._over:
-            return False
-        while i < len(records) and records[i].get("type") not in ("frame", "withdraw", "relabel"):
-            i += 1
-        if i >= len(records) or records[i].get("type") != "frame":
-            return False
-        try:
-            return self._sync_model(records[i])
-        except Exception:  # noqa: BLE001 - a model that cannot be had is the frame's to report, as a replay does
-            return False
+            return None
+        learner = self.wrapper.learner
+        n, model = len(learner.demonstrations), learner.model
+        have = (learner.trained_on, None if model is None else model.components)
+        for rec in records[i:]:
+            kind = rec.get("type")
+            if kind in ("withdraw", "relabel"):
+                return None
+            if kind != "frame":
+                continue
+            if isinstance(rec.get("model"), dict) and "trained_on" not in rec["model"]:
+                return None  # "all the demonstrations in at that frame": not known yet
+            try:
+                wanted = self._wanted_model(rec, n)
+            except (ValueError, TypeError):
+                return None
+            if wanted is None or not _changes(have, wanted):
+                continue
+            return wanted if wanted[0] > 0 else None  # no model: nothing to fit
+        return None
+
+    @staticmethod
+    def _wanted_model(rec, n):
+        """``(trained_on, components)`` the frame record ``rec`` was decided with (its ``model`` record,
+        else its decision's ``trained_on``, with the counts the retrain finds), or None: the model in
+        force stays. ``n``: the demonstrations in at the frame."""
+        model, recorded = rec.get("model"), rec.get("decision")
+        if model is not None:
+            return check_model_info(model, n)
+        if isinstance(recorded, dict) and recorded.get("trained_on") is not None:
+            return check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0], None
+        return None
 
     def _sync_model(self, rec) -> bool:
         """Put in force the model the frame record ``rec`` was decided with (its ``model`` record,
         else its decision's ``trained_on``); whether the model changed."""
         learner = self.wrapper.learner
-        n = len(learner.demonstrations)
-        model, recorded = rec.get("model"), rec.get("decision")
+        wanted = self._wanted_model(rec, len(learner.demonstrations))
+        if wanted is None:
+            return False
         before = learner.model
-        if model is not None:
-            learner.sync_model(*check_model_info(model, n))
-        elif isinstance(recorded, dict) and recorded.get("trained_on") is not None:
-            trained_on = check_model_info({"trained_on": recorded["trained_on"]}, n, "decision")[0]
-            if trained_on != learner.trained_on:
-                learner.sync_model(trained_on)
+        have = (learner.trained_on, None if before is None else before.components)
+        if not _changes(have, wanted):
+            return False
+        fitted = None
+        with self._ahead_lock:
+            ahead = self._ahead
+        if ahead is not None and ahead.model == wanted:
+            ahead.done.wait()  # a worker is fitting this very model: take its fit
+            fitted = ahead.fitted
+            with self._ahead_lock:
+                if self._ahead is ahead:
+                    self._ahead = None
+        learner.sync_model(*wanted, fitted=fitted)
         return learner.model is not before
 
     def __iter__(self):
@@ -431,6 +488,26 @@ class Replay:
             reason = f"source {info['cba']['source']!r} != recorded {rec['source']!r}"
         return ReplayStep(index, rec, d, reason is None, obs, info, reason, drift, obs_before, episode,
                           float(reward), bool(terminated), bool(truncated))
+
+
+class _Ahead:
+    """A model `Replay.prefetch` fits for a frame ahead: ``model`` is ``(trained_on, components)``;
+    ``done`` is set when ``fitted`` (a `cba.learner.FittedModel`, or None if the fit failed) is there."""
+
+    def __init__(self, model):
+        self.model = model
+        self.fitted = None
+        self.done = threading.Event()
+
+
+def _changes(have, wanted) -> bool:
+    """Whether putting ``wanted`` (``(trained_on, components)``) in force changes the model ``have``
+    (as `cba.CBALearner.sync_model` decides: components count only where both sides have them)."""
+    (n_have, c_have), (n_want, c_want) = have, wanted
+    if n_want == 0:
+        return n_have != 0
+    return (n_have != n_want or
+            (c_want is not None and c_have is not None and {str(k): v for k, v in c_have.items()} != c_want))
 
 
 def _env_error(rec):

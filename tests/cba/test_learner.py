@@ -13,7 +13,7 @@ from sklearn.linear_model import LogisticRegression, RidgeClassifier
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.utils.validation import check_is_fitted
 
-from cba import CLASSIFIER_NAMES, METHODS, CBALearner, CBAMixin, Decision, SklearnConfidenceClassifier
+from cba import CLASSIFIER_NAMES, METHODS, Algorithm2, CBALearner, CBAMixin, Decision, SklearnConfidenceClassifier
 
 
 def two_blobs(n=40, seed=0, gap=6.0, spread=0.5):
@@ -345,6 +345,47 @@ def test_retrain_on_a_prefix_and_sync_model():
     assert learner.trained_on == n
     learner.sync_model(0)
     assert learner.trained_on == 0 and learner.decide(HOME).asks
+
+
+def test_a_model_fitted_ahead_is_put_in_force_later_and_is_the_model_a_fit_then_gives():
+    probes = [HOME, AWAY, [3.0, 0.4], [1.0, -0.8], FAR]
+    for policy in ("gmm", "extra-trees-hybrid-balanced"):
+        X, y = two_blobs()
+        learner = CBALearner(policy, retrain_every=1000).fit(X, y)
+        n = learner.trained_on
+        learner.demonstrate([3.0, 0.4], 1)
+        learner.demonstrate([3.1, 0.3], 0)
+        ahead = learner.fit_model(n + 1)
+        assert learner.trained_on == n  # fitted, not in force
+        learner.demonstrate([2.9, 0.5], 0)  # more come in meanwhile: the first n + 1 stay
+        learner.sync_model(n + 1, fitted=ahead)
+        assert learner.model is ahead.model and learner.trained_on == n + 1
+        plain = CBALearner(policy, retrain_every=1000).fit(X, y)
+        for s, a in (([3.0, 0.4], 1), ([3.1, 0.3], 0), ([2.9, 0.5], 0)):
+            plain.demonstrate(s, a)
+        plain.sync_model(n + 1)
+        assert [learner.query(s) for s in probes] == [plain.query(s) for s in probes]
+
+
+def test_a_model_fitted_ahead_is_not_used_once_it_is_another_model():
+    learner = trained(retrain_every=1000)
+    n = learner.trained_on
+    learner.demonstrate([3.0, 0.4], 1)
+    ahead = learner.fit_model(n + 1)
+    Algorithm2(learner).withdraw()  # the same label again is another demonstration: fitted anew
+    learner.demonstrate([3.0, 0.4], 1)
+    learner.sync_model(n + 1, fitted=ahead)
+    assert learner.trained_on == n + 1 and learner.model is not ahead.model
+    fixed = learner.fit_model(n, components={"0": 1, "1": 1})
+    learner.sync_model(n, fitted=fixed)  # fixed counts where the frame searches: not that model
+    assert learner.model is not fixed.model
+    given = learner.fit_model(n + 1, components={"0": 1, "1": 1})
+    learner.sync_model(n + 1, {"0": 1, "1": 1}, fitted=given)  # the counts a model record gives: that model
+    assert learner.model is given.model
+    assert learner.model_info == {"trained_on": n + 1, "components": {"0": 1, "1": 1}}
+    for bad in (0, n + 2, 1.5, True):
+        with pytest.raises(ValueError, match=r"fit_model\(upto\) must be an integer in \[1, "):
+            learner.fit_model(bad)
 
 
 def test_fit_adds_initial_demonstrations_and_retrains_at_once():

@@ -365,3 +365,45 @@ async def test_a_closed_terminal_or_a_kill_quits_the_player_as_q_does(name):
         assert not app.is_running
     finally:
         signal.signal(sig, before)
+
+
+async def test_the_player_fits_the_next_model_in_a_worker_while_frames_go_on(tmp_path, monkeypatch):
+    """A session whose models came into force frames after their demonstrations (as the app's retrain
+    worker makes them): the player fits each one in a worker thread as soon as it can, never on the
+    thread that shows the frames, and every frame matches."""
+    import threading
+
+    import gymnasium as gym
+
+    import cba.learner
+    from wrappers import ConfidenceBasedAutonomy, ScriptedTeacher, cartpole_expert
+
+    path = tmp_path / "late.jsonl"
+    env = ConfidenceBasedAutonomy(gym.make("CartPole-v1"), ScriptedTeacher(cartpole_expert), record=path,
+                                  initial_demos=10, auto_retrain=False, seed=1, record_header={"fps": 5})
+    env.reset(seed=0)
+    marks = []
+    for i in range(60):
+        if i % 5 == 0:  # a model of the demonstrations in 5 frames (1 s at 5 fps) before
+            if marks:
+                env.learner.retrain(marks[-1])
+            marks.append(len(env.learner.demonstrations))
+        if any(env.step()[2:4]):
+            env.reset()
+    env.close()
+    fits, build = [], cba.learner.CBAMixin._build
+
+    def logged(self, *args, **kwargs):
+        fits.append(threading.current_thread() is threading.main_thread())
+        return build(self, *args, **kwargs)
+
+    monkeypatch.setattr(cba.learner.CBAMixin, "_build", logged)
+    app = ReplayApp(Replay(path, render_mode="auto"), speed=4.0)  # 20 frames a second: 250 ms between a model's
+    async with app.run_test(size=(80, 24)) as pilot:              # last demonstration and its frame
+        for _ in range(300):
+            await pilot.pause(0.05)
+            if app.finished:
+                break
+        await app.workers.wait_for_complete()
+    assert app.finished and app.frames == 60 and app.mismatches == 0
+    assert len(fits) >= 5 and not any(fits), fits  # every model fitted, none on the frames' thread

@@ -441,6 +441,81 @@ def test_a_session_whose_env_gave_a_nan_replays_and_resumes(tmp_path):
         gym.registry.pop("tests/NaNAtStep5-v0", None)
 
 
+def late_retrains(env, i, marks):
+    """As the app's worker retrains: every 5 frames, a model of the demonstrations that were in 5 frames
+    before comes into force (its last demonstration came frames before the model)."""
+    if i % 5 == 0:
+        if marks:
+            env.learner.retrain(min(marks[-1], len(env.learner.demonstrations)))  # less after an undo
+        marks.append(len(env.learner.demonstrations))
+
+
+def count_fits(monkeypatch):
+    """Patch the learner's fit to log the thread of every fit: the list it appends to."""
+    import threading
+
+    import cba.learner
+
+    fits, build = [], cba.learner.CBAMixin._build
+
+    def logged(self, *args, **kwargs):
+        fits.append(threading.current_thread())
+        return build(self, *args, **kwargs)
+
+    monkeypatch.setattr(cba.learner.CBAMixin, "_build", logged)
+    return fits
+
+
+def test_prefetch_fits_a_model_as_soon_as_its_demonstrations_are_in(tmp_path, monkeypatch):
+    """A model that came into force frames after its last demonstration is fitted by prefetch then,
+    so the frames never fit one themselves."""
+    path, marks = tmp_path / "r.jsonl", []
+    teach(path, 200, initial_demos=15, auto_retrain=False, seed=3, hook=lambda env, i: late_retrains(env, i, marks))
+    plain = [(s.decision and s.decision.to_dict(), s.matches) for s in Replay(path)]
+    replay, frames, fitted_after = Replay(path), [], []
+    fits = count_fits(monkeypatch)
+    for step in replay:
+        assert not fits, f"frame {step.index} fitted its own model"
+        frames.append((step.decision and step.decision.to_dict(), step.matches))
+        if replay.prefetch():
+            fitted_after.append(step.index)
+        fits.clear()
+    in_force, have = [], 0  # the frames where another model came into force
+    for f in replay.recording.frames:
+        if f.get("model") and f["model"]["trained_on"] != have:
+            have = f["model"]["trained_on"]
+            in_force.append(f["frame"])
+    assert frames == plain and all(m for _, m in frames)
+    assert len(fitted_after) == len(in_force) >= 10
+    # each model was fitted as soon as its demonstrations were in, frames before it came into force
+    assert all(fit <= frame - 4 for fit, frame in zip(fitted_after, in_force)), list(zip(fitted_after, in_force))
+
+
+def test_prefetch_in_a_worker_thread_while_frames_go_on_changes_nothing(tmp_path, monkeypatch):
+    """As the player runs it: a thread fits ahead while the replay steps on without waiting for it."""
+    import threading
+
+    path, marks = tmp_path / "r.jsonl", []
+
+    def hook(env, i):
+        late_retrains(env, i, marks)
+        if i in (61, 62, 131) and env.learner.demonstrations:
+            env.withdraw()
+
+    teach(path, 200, initial_demos=15, auto_retrain=False, seed=4, hook=hook)
+    plain = [(s.decision and s.decision.to_dict(), s.matches) for s in Replay(path)]
+    fits = count_fits(monkeypatch)
+    replay, frames, worker = Replay(path), [], None
+    for step in replay:
+        frames.append((step.decision and step.decision.to_dict(), step.matches))
+        if worker is None or not worker.is_alive():
+            worker = threading.Thread(target=replay.prefetch)
+            worker.start()
+    worker.join()
+    assert frames == plain and all(m for _, m in frames)
+    assert any(t is not threading.main_thread() for t in fits)  # the worker did fit
+
+
 def test_prefetch_fits_the_next_frames_model_early_and_changes_nothing(tmp_path):
     """A player fits the next frame's model between frames; the frames replay exactly as without."""
     path = tmp_path / "r.jsonl"
