@@ -12,11 +12,14 @@ Usage::
     python bench/tui.py --mode cd --fps 2 --frames 200
     python bench/tui.py --init-demos 300 --frames 700 --policy random-forest
     python bench/tui.py --replay recordings/sample-cba.jsonl --speed 4    # the player instead
+    python bench/tui.py --record /tmp/rt.jsonl && python bench/tui.py --replay /tmp/rt.jsonl
+                                             # the player on a session recorded in real time
 
 With ``--replay`` it runs `cbatui.replay_app.ReplayApp` on a recording with its real frame timer
-and prints how late each frame came against the delay the player asked for (a retrain of the
-replayed learner runs on the player's own thread, so a slow one shows up here; the target is the
-same 30 ms).
+and prints how late each frame came against the delay the player asked for (the player fits the
+replayed learner's models in a worker as soon as their demonstrations are in; a fit that is not
+done when its frame is due shows up here; the target is the same 30 ms). ``--record`` keeps the
+teaching session's recording, made in real time, to play it back so.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ async def _run(args) -> dict:
     from cbatui.session import make_session
     from wrappers.highway import ScriptedDriver
 
-    record = Path(tempfile.mkdtemp()) / f"bench-{args.mode}.jsonl"
+    record = Path(args.record) if args.record else Path(tempfile.mkdtemp()) / f"bench-{args.mode}.jsonl"
     wrapper = make_session(mode=args.mode, seed=args.seed, init_demos=args.init_demos, fps=args.fps, record=record,
                            policy=args.policy, **({} if args.retrain_every is None else
                                                   {"retrain_every": args.retrain_every}),
@@ -133,6 +136,8 @@ def main(argv=None) -> int:
                         "after every one, as Algorithm 2 does)")
     p.add_argument("--replay", metavar="RECORDING", default=None,
                    help="measure the replay player on this recording instead (--frames caps it)")
+    p.add_argument("--record", metavar="PATH", default=None,
+                   help="keep the session's recording here (a new file; default: a temporary one)")
     p.add_argument("--speed", type=positive_float, default=1.0, help="the player's speed with --replay (default 1)")
     args = p.parse_args(argv)
     try:
@@ -158,6 +163,7 @@ def main(argv=None) -> int:
         f" (each {np.median(rt):.0f} ms median, {rt.max():.0f} ms max)" if len(rt) else ""))
     print(f"all frames:            {stats(iv)}")
     print(f"frames during retrain: {stats(iv[busy])}")
+    print(f"recording: {r['record']}")
     p99 = float(np.percentile(iv, 99)) if len(iv) else float("nan")
     ok = abs(p99 - nominal) <= 30.0
     print(f"target p99 within 30 ms of {nominal:.0f} ms: {'met' if ok else 'NOT met'} (p99 {p99:.1f} ms)")

@@ -41,3 +41,20 @@ def test_bad_settings_get_one_line_not_a_traceback(tmp_path):
         done = subprocess.run([sys.executable, str(ROOT / "bench" / "tui.py"), *args], capture_output=True, text=True,
                               cwd=ROOT, timeout=120, env=env)
         assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
+
+
+def test_record_keeps_the_sessions_recording_and_refuses_to_overwrite_one(tmp_path):
+    env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}
+    path = tmp_path / "rt.jsonl"
+    cmd = [sys.executable, str(ROOT / "bench" / "tui.py"), "--frames", "5", "--record", str(path)]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"recording: {path}" in done.stdout.splitlines()
+    from wrappers.replay import check_recording
+
+    result = check_recording(path)
+    assert result.frames_checked >= 5 and result.mismatches == 0
+    size = path.stat().st_size
+    again = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=120, env=env)
+    assert again.returncode == 2 and "already exists" in again.stderr and "Traceback" not in again.stderr
+    assert path.stat().st_size == size  # nothing appended
