@@ -533,7 +533,8 @@ class CBAMixin:
         model then (the same first ``upto`` demonstrations, options and start), and fits again otherwise.
 
         Safe to call from a worker thread while the learner goes on deciding: a replay fits the next
-        model as soon as its demonstrations are in, and the frame that needs it does not wait for the fit.
+        model as soon as its demonstrations are in, so the frame that needs it finds it fitted (or waits
+        only for what is left of the fit).
 
         Example:
             >>> learner = CBALearner(retrain_every=100)
@@ -550,7 +551,7 @@ class CBAMixin:
         if components is not None:
             components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
         options, demos, start = self._options, tuple(self._demos[: int(upto)]), self._start(components)
-        model = self._build(list(demos), start, fixed=components is not None)
+        model = self._build(list(demos), start, fixed=components is not None, cfg=options)
         return FittedModel(model, demos, options, start, components is not None)
 
     def sync_model(self, trained_on, components=None, *, fitted=None):
@@ -559,13 +560,13 @@ class CBAMixin:
         if not (_integer(trained_on) and 0 <= trained_on <= len(self._demos)):
             raise ValueError(f"sync_model(trained_on) must be an integer in [0, {len(self._demos)}] (the number of "
                              f"demonstrations), got {trained_on!r}")
+        if components is not None:  # as {"action": count}, whatever the keys' type
+            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
         m = self._model
         if trained_on == 0:
             self._model = None
         elif m is None or m.trained_on != trained_on or (components is not None and m.components is not None
                                                           and {str(k): v for k, v in m.components.items()} != components):
-            if components is not None:
-                components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
             if isinstance(fitted, FittedModel) and fitted.fits(self, trained_on, components):
                 with self._lock:
                     self._model = fitted.model
@@ -573,8 +574,8 @@ class CBAMixin:
                 self.retrain(trained_on, components=components)
         return self
 
-    def _classifier(self, start, fixed):
-        cfg = self._options
+    def _classifier(self, start, fixed, cfg=None):
+        cfg = self._options if cfg is None else cfg
         from .classifiers import make_classifier  # scikit-learn, on first use
 
         cells = cfg.discrete_features
@@ -585,14 +586,14 @@ class CBAMixin:
             clf.search = False
         return clf
 
-    def _build(self, demos, start, fixed) -> _Model:
-        cfg = self._options
+    def _build(self, demos, start, fixed, cfg=None) -> _Model:
+        cfg = self._options if cfg is None else cfg  # fit_model passes the options it read
         n = len(demos)
         X = np.array([d.state for d in demos])
         y = np.array([d.action for d in demos])
         rng = np.random.default_rng([cfg.seed, n])
         seed = int(rng.integers(2**31 - 1))
-        clf = self._classifier(start, fixed)
+        clf = self._classifier(start, fixed, cfg)
         _set_seed(clf, seed)
         clf.fit(X, y)
         components = getattr(clf, "components_", None)
@@ -608,7 +609,7 @@ class CBAMixin:
             elif n >= 4 and 1 <= (h := int(round(cfg.holdout * n))) < n:
                 idx = rng.permutation(n)
                 test, train = idx[:h], idx[h:]
-                probe = self._classifier(components, fixed=True)
+                probe = self._classifier(components, fixed=True, cfg=cfg)
                 _set_seed(probe, seed)
                 probe.fit(X[train], y[train])
                 a_m, c, _ = probe.classify(X[test])

@@ -163,9 +163,9 @@ class ReplayApp(RoadApp):
         self._check_size(self.size.width, self.size.height)
         self._show()
         if self._ticking:
-            # scikit-learn is imported at the first model fit; import it now, off the UI thread, or
-            # the first fit stalls the player for a second or two
-            self.run_worker(_warm_up, thread=True, exit_on_error=False)
+            # the first model fit imports scikit-learn and checks the fast forest once: do that now,
+            # off the UI thread, or the first model stalls the player
+            self.run_worker(getattr(self.replay, "warm_up", _warm_up), thread=True, exit_on_error=False)
             self._start_timer()
             self._quit_on_signals(self.exit)  # SIGHUP, SIGTERM: as q, the terminal restored
 

@@ -42,6 +42,7 @@ Example:
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 import numbers
@@ -51,7 +52,9 @@ from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 
-from cba import CBAMixin, METHODS
+import numpy as np
+
+from cba import CBALearner, CBAMixin, METHODS
 from wrappers.recording import RecordingError, RecordingWriter, jsonable, read_recording
 from cba.saved import check_model_info, version_differences
 
@@ -239,6 +242,7 @@ class Replay:
         self.last_frame = None
         self._started = False
         self._ahead = None  # the model `prefetch` fitted (or is fitting) for a frame ahead
+        self._points = None  # `_change_points`, once computed
         self._ahead_lock = threading.Lock()
 
     # -- what the terminal replay uses ----------------------------------------------------------
@@ -290,7 +294,9 @@ class Replay:
 
     def _next_model(self):
         """``(trained_on, components)`` of the next frame ahead that changes the model in force, if
-        every demonstration it was trained on is in; else None."""
+        every demonstration it was trained on is in; else None. It looks at the next frame, then only
+        at the records where the recorded model changes (`_change_points`), so a long tail that keeps
+        one model costs nothing."""
         records = self.recording.records
         i = getattr(self, "_next_record", None)
         if i is None or self._over:
@@ -298,12 +304,15 @@ class Replay:
         learner = self.wrapper.learner
         n, model = len(learner.demonstrations), learner.model
         have = (learner.trained_on, None if model is None else model.components)
-        for rec in records[i:]:
-            kind = rec.get("type")
-            if kind in ("withdraw", "relabel"):
+        while i < len(records) and records[i].get("type") not in ("frame", "withdraw", "relabel"):
+            i += 1
+        points = self._change_points()
+        # the next frame (the model in force may not be the recorded one there, after a withdraw), then
+        # the points after it: between two points every frame wants what the point before it wants
+        for j in ([i] if i < len(records) else []) + points[bisect.bisect_right(points, i):]:
+            rec = records[j]
+            if rec.get("type") in ("withdraw", "relabel"):
                 return None
-            if kind != "frame":
-                continue
             if isinstance(rec.get("model"), dict) and "trained_on" not in rec["model"]:
                 return None  # "all the demonstrations in at that frame": not known yet
             try:
@@ -314,6 +323,45 @@ class Replay:
                 continue
             return wanted if wanted[0] > 0 else None  # no model: nothing to fit
         return None
+
+    def _change_points(self) -> list:
+        """The positions of the records `_next_model` must look at (computed once: a recording does
+        not change): every ``withdraw`` and ``relabel``, and every frame whose recorded model (its
+        ``model`` record, else its decision's ``trained_on``) is not the one recorded before it."""
+        if self._points is None:
+            points, last = [], None
+            for j, rec in enumerate(self.recording.records):
+                kind = rec.get("type")
+                if kind in ("withdraw", "relabel"):
+                    points.append(j)
+                elif kind == "frame":
+                    model, decision = rec.get("model"), rec.get("decision")
+                    key = ((model.get("trained_on", "all"), model.get("components")) if isinstance(model, dict) else
+                           ("model", model) if model is not None else  # not an object: the frame reports it
+                           (decision.get("trained_on"), None) if isinstance(decision, dict)
+                           and decision.get("trained_on") is not None else None)
+                    if key is not None and key != last:
+                        points.append(j)
+                        last = key
+            self._points = points
+        return self._points
+
+    def warm_up(self) -> None:
+        """Fit the recorded learner's classifier once on a few made-up rows, in a throwaway learner:
+        the first model's fit then does not pay the one-time costs (imports, the fast forest's check
+        against scikit-learn's own fit). A player calls this in a worker at its start; the replay is
+        the same with or without it."""
+        opts = self.wrapper.learner.options
+        if opts.actions is None or opts.n_features is None:
+            import cba.classifiers  # noqa: F401  (scikit-learn, at least)
+            return
+        rng = np.random.default_rng(0)
+        actions = np.repeat(np.asarray(opts.actions), 8)
+        states = rng.normal(0.0, 1.0, (len(actions), opts.n_features)) + actions[:, None]
+        try:
+            CBALearner(opts.replace(auto_retrain=False)).fit(states, actions)
+        except Exception:  # noqa: BLE001 - a warm-up only: the replay's own fit reports what is wrong
+            pass
 
     @staticmethod
     def _wanted_model(rec, n):

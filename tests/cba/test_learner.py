@@ -388,6 +388,38 @@ def test_a_model_fitted_ahead_is_not_used_once_it_is_another_model():
             learner.fit_model(bad)
 
 
+def test_a_model_fitted_ahead_from_another_start_or_with_other_options_is_not_used():
+    """Each of `FittedModel.fits`' checks on its own: the demonstrations are the same objects every time."""
+    X, y = two_blobs()
+    learner = CBALearner("gmm", retrain_every=1000).fit(X, y)
+    n = learner.trained_on
+    learner.demonstrate([3.0, 0.4], 1)
+    learner.sync_model(n, {"0": 2, "1": 2})
+    searched = learner.fit_model(n + 1)  # a search started at 2 and 2 (warm start)
+    learner.sync_model(n, {"0": 1, "1": 1})  # another model in force: a search would start at 1 and 1
+    learner.sync_model(n + 1, fitted=searched)
+    assert learner.model is not searched.model
+    learner.sync_model(n, {"0": 1, "1": 1})
+    given = learner.fit_model(n + 1, components={"0": 1, "1": 1})  # given counts, the same as the start now
+    learner.sync_model(n + 1, fitted=given)  # a search from 1 and 1 is not a fit with 1 and 1 given
+    assert learner.model is not given.model
+    learner.sync_model(n, {0: 1, 1: 1})
+    ahead = learner.fit_model(n + 1)
+    learner._options = learner.options.replace(distance_factor=learner.options.distance_factor + 1)  # as a restore with other options would
+    learner.sync_model(n + 1, fitted=ahead)
+    assert learner.model is not ahead.model
+
+
+def test_sync_model_keeps_the_model_in_force_whatever_the_type_of_the_counts_keys():
+    learner = trained(retrain_every=1000)
+    n = learner.trained_on
+    learner.sync_model(n, {0: 1, 1: 1})
+    model = learner.model
+    learner.sync_model(n, {0: 1, 1: 1})
+    learner.sync_model(n, {"0": 1, "1": 1})
+    assert learner.model is model
+
+
 def test_fit_adds_initial_demonstrations_and_retrains_at_once():
     X, y = two_blobs(n=5)
     learner = CBALearner(retrain_every=1000).fit(X, y)

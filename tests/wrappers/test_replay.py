@@ -491,6 +491,42 @@ def test_prefetch_fits_a_model_as_soon_as_its_demonstrations_are_in(tmp_path, mo
     assert all(fit <= frame - 4 for fit, frame in zip(fitted_after, in_force)), list(zip(fitted_after, in_force))
 
 
+def test_prefetch_looks_only_where_the_recorded_model_changes(tmp_path):
+    """The records prefetch looks at past the next frame: every withdraw and relabel, and the frames
+    where the recorded model changes; none of the frames that keep it (a long tail costs nothing)."""
+    path, marks = tmp_path / "r.jsonl", []
+
+    def hook(env, i):
+        late_retrains(env, i, marks)
+        if i == 61 and env.learner.demonstrations:
+            env.withdraw()
+
+    teach(path, 150, initial_demos=15, auto_retrain=False, seed=4, hook=hook)
+    replay = Replay(path)
+    records, points = replay.recording.records, replay._change_points()
+    undo = [j for j, r in enumerate(records) if r.get("type") in ("withdraw", "relabel")]
+    assert undo and set(undo) <= set(points)
+    last = None  # the recorded model: no frame outside the points changes it
+    for j, rec in enumerate(records):
+        if rec.get("type") == "frame":
+            trained_on = (rec.get("model") or rec["decision"] or {}).get("trained_on")
+            if trained_on is not None and trained_on != last:
+                assert j in points, j
+                last = trained_on
+    assert 10 <= len(points) < len(replay.recording.frames) / 3
+
+
+def test_warm_up_fits_a_throwaway_learner_and_leaves_the_replay_as_it_was(tmp_path, monkeypatch):
+    path, marks = tmp_path / "r.jsonl", []
+    teach(path, 60, initial_demos=15, auto_retrain=False, seed=4, hook=lambda env, i: late_retrains(env, i, marks))
+    plain = [(s.decision and s.decision.to_dict(), s.matches) for s in Replay(path)]
+    replay = Replay(path)
+    fits = count_fits(monkeypatch)
+    replay.warm_up()
+    assert len(fits) == 1 and replay.wrapper.learner.demonstrations == () and replay.wrapper.learner.model is None
+    assert [(s.decision and s.decision.to_dict(), s.matches) for s in replay] == plain
+
+
 def test_prefetch_in_a_worker_thread_while_frames_go_on_changes_nothing(tmp_path, monkeypatch):
     """As the player runs it: a thread fits ahead while the replay steps on without waiting for it."""
     import threading
