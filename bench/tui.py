@@ -96,7 +96,7 @@ async def _run_replay(args) -> dict:
     async with app.run_test(size=(80, 24)) as pilot:
         deadline = time.perf_counter() + args.frames / (app.record_fps * args.speed) * 3 + 30
         while not app.finished and len(times) < args.frames and time.perf_counter() < deadline:
-            await pilot.pause(0.02)
+            await asyncio.sleep(0.25)  # seldom: a person watching sends no events (frames past the cap are cut below)
     times = times[:args.frames]  # the poll above can let a frame or two more through at a high speed
     asked = np.array(asked[:len(times) - 1])
     late = (np.diff(times) - asked) * 1000.0
