@@ -270,7 +270,8 @@ class ReplayApp(RoadApp):
     def _fit_ahead(self) -> None:
         """Fit the next model the replay puts in force in a worker thread, as soon as its
         demonstrations are in (`wrappers.replay.Replay.prefetch`): frames go on meanwhile, as they did
-        in the session while it retrained, and the frame that needs the model does not stop for a fit."""
+        in the session while it retrained, and the frame that needs the model takes that fit (waiting at
+        most for the rest of it) instead of fitting it again."""
         if not self._fitting and not self.finished and callable(getattr(self.replay, "prefetch", None)):
             self._fitting = True
             self.run_worker(self._prefetch, thread=True, group="fit-ahead", exit_on_error=False)
