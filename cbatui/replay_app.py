@@ -56,10 +56,6 @@ keys and compared with the recorded one; a mismatch shows on the last line.
 """
 
 
-def _warm_up() -> None:
-    import cba.classifiers  # noqa: F401  (scikit-learn)
-
-
 class ReplayApp(RoadApp):
     """Show a `wrappers.replay.Replay` frame by frame.
 
@@ -165,7 +161,7 @@ class ReplayApp(RoadApp):
         if self._ticking:
             # the first model fit imports scikit-learn and checks the fast forest once: do that now,
             # off the UI thread, or the first model stalls the player
-            self.run_worker(getattr(self.replay, "warm_up", _warm_up), thread=True, exit_on_error=False)
+            self.run_worker(self.replay.warm_up, thread=True, exit_on_error=False)
             self._start_timer()
             self._quit_on_signals(self.exit)  # SIGHUP, SIGTERM: as q, the terminal restored
 
@@ -272,7 +268,7 @@ class ReplayApp(RoadApp):
         demonstrations are in (`wrappers.replay.Replay.prefetch`): frames go on meanwhile, as they did
         in the session while it retrained, and the frame that needs the model takes that fit (waiting at
         most for the rest of it) instead of fitting it again."""
-        if not self._fitting and not self.finished and callable(getattr(self.replay, "prefetch", None)):
+        if not self._fitting and not self.finished:
             self._fitting = True
             self.run_worker(self._prefetch, thread=True, group="fit-ahead", exit_on_error=False)
 

@@ -48,6 +48,7 @@ import math
 import numbers
 import re
 import threading
+from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
@@ -241,7 +242,7 @@ class Replay:
         self.mismatches = 0
         self.last_frame = None
         self._started = False
-        self._ahead = None  # the model `prefetch` fitted (or is fitting) for a frame ahead
+        self._ahead = None  # (model, Future of its fit): what `prefetch` fits for a frame ahead
         self._points = None  # `_change_points`, once computed
         self._ahead_lock = threading.Lock()
 
@@ -281,16 +282,18 @@ class Replay:
         if target is None:
             return False
         with self._ahead_lock:
-            if self._ahead is not None and self._ahead.model == target:
+            if self._ahead is not None and self._ahead[0] == target:
                 return False
-            ahead = self._ahead = _Ahead(target)
+            fitted = Future()  # a `cba.learner.FittedModel`, or None if the fit failed
+            self._ahead = (target, fitted)
+        model = None
         try:
-            ahead.fitted = self.wrapper.learner.fit_model(target[0], components=target[1])
+            model = self.wrapper.learner.fit_model(target[0], components=target[1])
         except Exception:  # noqa: BLE001 - a model that cannot be had is the frame's to report, as a replay does
-            ahead.fitted = None
+            pass
         finally:
-            ahead.done.set()
-        return ahead.fitted is not None
+            fitted.set_result(model)  # always: a frame may wait for it
+        return model is not None
 
     def _next_model(self):
         """``(trained_on, components)`` of the next frame ahead that changes the model in force, if
@@ -302,8 +305,7 @@ class Replay:
         if i is None or self._over:
             return None
         learner = self.wrapper.learner
-        n, model = len(learner.demonstrations), learner.model
-        have = (learner.trained_on, None if model is None else model.components)
+        n, have = len(learner.demonstrations), _in_force(learner)
         while i < len(records) and records[i].get("type") not in ("frame", "withdraw", "relabel"):
             i += 1
         points = self._change_points()
@@ -383,15 +385,13 @@ class Replay:
         if wanted is None:
             return False
         before = learner.model
-        have = (learner.trained_on, None if before is None else before.components)
-        if not _changes(have, wanted):
+        if not _changes(_in_force(learner), wanted):
             return False
         fitted = None
         with self._ahead_lock:
             ahead = self._ahead
-        if ahead is not None and ahead.model == wanted:
-            ahead.done.wait()  # a worker is fitting this very model: take its fit
-            fitted = ahead.fitted
+        if ahead is not None and ahead[0] == wanted:
+            fitted = ahead[1].result()  # a worker is fitting this very model: take its fit
             with self._ahead_lock:
                 if self._ahead is ahead:
                     self._ahead = None
@@ -538,14 +538,10 @@ class Replay:
                           float(reward), bool(terminated), bool(truncated))
 
 
-class _Ahead:
-    """A model `Replay.prefetch` fits for a frame ahead: ``model`` is ``(trained_on, components)``;
-    ``done`` is set when ``fitted`` (a `cba.learner.FittedModel`, or None if the fit failed) is there."""
-
-    def __init__(self, model):
-        self.model = model
-        self.fitted = None
-        self.done = threading.Event()
+def _in_force(learner):
+    """``(trained_on, components)`` of the learner's model in force."""
+    model = learner.model
+    return learner.trained_on, None if model is None else model.components
 
 
 def _changes(have, wanted) -> bool:
