@@ -93,7 +93,7 @@ async def _run_replay(args) -> dict:
         return shown
 
     app.step = timed_step
-    async with app.run_test(size=(80, 24)) as pilot:
+    async with app.run_test(size=(80, 24)):
         deadline = time.perf_counter() + args.frames / (app.record_fps * args.speed) * 3 + 30
         while not app.finished and len(times) < args.frames and time.perf_counter() < deadline:
             await asyncio.sleep(0.25)  # seldom: a person watching sends no events (frames past the cap are cut below)

@@ -507,7 +507,7 @@ class CBAMixin:
             raise ValueError(f"retrain(upto) must be an integer in [0, {len(self._demos)}] (the number of "
                              f"demonstrations), got {upto!r}")
         if components is not None:
-            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
+            components = _checked_components(components)
         with self._lock:
             demos = self._demos[: len(self._demos) if upto is None else int(upto)]
             if not demos:
@@ -549,7 +549,7 @@ class CBAMixin:
             raise ValueError(f"fit_model(upto) must be an integer in [1, {len(self._demos)}] (the number of "
                              f"demonstrations), got {upto!r}")
         if components is not None:
-            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
+            components = _checked_components(components)
         options, demos, start = self._options, tuple(self._demos[: int(upto)]), self._start(components)
         model = self._build(list(demos), start, fixed=components is not None, cfg=options)
         return FittedModel(model, demos, options, start, components is not None)
@@ -561,7 +561,7 @@ class CBAMixin:
             raise ValueError(f"sync_model(trained_on) must be an integer in [0, {len(self._demos)}] (the number of "
                              f"demonstrations), got {trained_on!r}")
         if components is not None:  # as {"action": count}, whatever the keys' type
-            components = check_model_info({"trained_on": 0, "components": components}, 0)[1]
+            components = _checked_components(components)
         m = self._model
         if trained_on == 0:
             self._model = None
@@ -731,6 +731,12 @@ class CBAMixin:
             raise ValueError(f"{where}: the saved demonstrations cannot be learned: {e}") from None
         self._forget_step()
         return self
+
+
+def _checked_components(components) -> dict:
+    """GMM component counts ``{action: k}`` as given to `retrain`, `fit_model` or `sync_model`, checked
+    (a ValueError names what is wrong) and as ``{"action": k}``."""
+    return check_model_info({"trained_on": 0, "components": components}, 0)[1]
 
 
 def _real_array(values) -> np.ndarray:
