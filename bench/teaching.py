@@ -74,6 +74,7 @@ async def _run(args) -> dict:
                            made_by="bench/teaching.py: SimulatedPerson(FeatureDriver) "
                                    "reading the screen, through Textual's Pilot",
                            **{k: v for k, v in (("retrain_every", args.retrain_every), ("confidence", args.confidence),
+                                                ("confidence_weight", args.confidence_weight),
                                                 ("distance_factor", args.distance_factor)) if v is not None})
     wrapper.reaction_relabel = args.reaction_relabel
     teacher = evaluate_segments(FeatureDriver(), segments=args.segments, config=env_kwargs)
@@ -139,7 +140,8 @@ async def _run(args) -> dict:
         frames = app.frame
         counts = wrapper.learner.demonstration_counts()
         opts = wrapper.learner.options  # as resolved (the policy's own distance factor, ...)
-        learner_options = {k: getattr(opts, k) for k in ("policy", "confidence", "distance_factor", "retrain_every")}
+        learner_options = {k: getattr(opts, k) for k in ("policy", "confidence", "confidence_weight", "distance_factor",
+                                                         "retrain_every")}
         learner_options["autonomy"] = float(wrapper.learner.autonomy)
         collisions = app.collisions
         await app.workers.wait_for_complete()
@@ -212,6 +214,9 @@ def main(argv=None) -> int:
     p.add_argument("--confidence", default=None, type=_confidence,
                    help="the learner's confidence rule (cba.CBAOptions.confidence: multiple, multiple-max, a number, ...; "
                         "default: the mode's)")
+    p.add_argument("--confidence-weight", type=positive_float, default=None,
+                   help="with --confidence multiple-net: what a held-out mistake caught counts against a needless "
+                        "request (cba.CBAOptions.confidence_weight; default 1)")
     p.add_argument("--distance-factor", type=float, default=None,
                    help="tau_dist's factor (default: the policy's, 10 for the forests, 3 for the GMM)")
     p.add_argument("--autonomy", type=unit_interval, default=0.5,

@@ -101,7 +101,7 @@ class CBAMixin:
 
     The options are those of `cba.CBAOptions` (``policy``, ``method``, ``confidence``,
     ``distance_factor``, ``retrain_every``, ``auto_retrain``, ``autonomy``, ``holdout``,
-    ``confidence_std``, ``actions``, ``n_features``, ``seed``, ``warm_start``,
+    ``confidence_std``, ``confidence_weight``, ``actions``, ``n_features``, ``seed``, ``warm_start``,
     ``demonstrated_familiar``, ``familiar_cells``, ``retrain_on_repeat``). The mixin gives any
     class the learner's API: `decide`, `demonstrate`, `correct`, `teacher_input`, `act`, `fit`,
     `retrain`, `save`/`restore`; a time step of Algorithm 2 around it is `cba.Algorithm2`'s.
@@ -605,7 +605,7 @@ class CBAMixin:
                 if n >= 4:
                     a_m, c, b, used = clf.classify_out_of_bag(X, y)
                     thresholds = boundary_thresholds(clf.n_boundaries_, b, c, a_m != y[used], CONFIDENCE_MODES[conf],
-                                                     cfg.confidence_std)
+                                                     cfg.confidence_std, weight=cfg.confidence_weight)
             elif n >= 4 and 1 <= (h := int(round(cfg.holdout * n))) < n:
                 idx = rng.permutation(n)
                 test, train = idx[:h], idx[h:]
@@ -616,7 +616,7 @@ class CBAMixin:
                 wrong = a_m != y[test]
                 b = clf.boundaries_for(X[test], a_m)
                 thresholds = boundary_thresholds(clf.n_boundaries_, b, c, wrong, CONFIDENCE_MODES[conf],
-                                                 cfg.confidence_std)
+                                                 cfg.confidence_std, weight=cfg.confidence_weight)
         elif conf is not None:
             single = float(conf)
         from sklearn.neighbors import KDTree

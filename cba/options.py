@@ -64,7 +64,7 @@ __all__ = ["CBAOptions", "CONFIDENCE_MODES", "OPTION_NAMES", "DEFAULT", "DEFAULT
 
 #: The confidence settings that name a multiple-threshold rule.
 CONFIDENCE_MODES = {"multiple": "mean", "multiple-mean": "mean", "multiple-max": "max", "multiple-std": "mean+std",
-                    "multiple-median": "median"}
+                    "multiple-median": "median", "multiple-net": "net"}
 
 
 class _Default:
@@ -90,8 +90,9 @@ class CBAOptions:
     ``distance_factor`` and what a teacher's key means (`cba.METHODS`)."""
     confidence: object = DEFAULT
     """``"multiple"`` (mean of misclassified confidences per boundary), ``"multiple-max"``,
-    ``"multiple-std"``, ``"multiple-median"``, a float (one fixed threshold, CE_S), or None (no
-    confidence test)."""
+    ``"multiple-std"``, ``"multiple-median"``, ``"multiple-net"`` (per boundary, the cut with the
+    most held-out mistakes net of right actions below it: `cba.boundary_thresholds`), a float (one
+    fixed threshold, CE_S), or None (no confidence test)."""
     distance_factor: object = DEFAULT
     """tau_dist = factor x mean nearest-neighbour distance, or None (no distance test). By default
     10 for the forests (``"extra-trees"``, ``"extra-trees-balanced"``, ``"random-forest"``), 3 (the
@@ -113,6 +114,9 @@ class CBAOptions:
     them ``seed`` only draws the held-out share: out of bag, it changes nothing."""
     confidence_std: float = 1.0
     """k of ``"multiple-std"`` (mean + k standard deviations)."""
+    confidence_weight: float = 1.0
+    """For ``"multiple-net"``: what one held-out mistake below a threshold counts against one right
+    action there (1: the same; 2: a question that catches a mistake is worth two needless ones)."""
     actions: object = None
     """The known actions (an int n means 0..n-1), as a sorted tuple; None: any integer."""
     n_features: int | None = None
@@ -225,6 +229,8 @@ class CBAOptions:
             raise ValueError(f"holdout must be a number in (0, 1) or {OUT_OF_BAG!r}, got {self.holdout!r}")
         if not (_real(self.confidence_std) and self.confidence_std >= 0):
             raise ValueError(f"confidence_std must be a finite number >= 0, got {self.confidence_std!r}")
+        if not (_real(self.confidence_weight) and self.confidence_weight > 0):
+            raise ValueError(f"confidence_weight must be a finite number > 0, got {self.confidence_weight!r}")
         if not (_integer(self.seed) and self.seed >= 0):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if self.n_features is not None and not (_integer(self.n_features) and self.n_features >= 1):
@@ -233,7 +239,7 @@ class CBAOptions:
         set_(self, "discrete_features", _discrete(self.discrete_features, self.n_features))
         for name in ("retrain_every", "seed"):
             set_(self, name, int(getattr(self, name)))
-        for name in ("autonomy", "confidence_std"):
+        for name in ("autonomy", "confidence_std", "confidence_weight"):
             set_(self, name, float(getattr(self, name)))
         set_(self, "holdout", str(self.holdout) if isinstance(self.holdout, str) else float(self.holdout))
         if self.n_features is not None:

@@ -3,8 +3,9 @@
 - `distance_threshold`: tau_dist = factor x the mean nearest-neighbour distance among the
   demonstrated states, each state to its nearest *other* state (section 4.1).
 - `boundary_thresholds`: one tau_conf per decision boundary from the confidences of the held-out
-  points that boundary misclassified (section 4.2.2): their mean (the paper's rule), their max, or
-  mean + k standard deviations; 0 for a boundary that misclassified none.
+  points that boundary misclassified (section 4.2.2): their mean (the paper's rule), their max,
+  mean + k standard deviations, their median, or the "net" cut (below); 0 for a boundary that
+  misclassified none.
 - `apply_autonomy`: the sliding control of section 6.2.5, which moves both thresholds between
   "always ask" (autonomy 0) and "never ask" (autonomy 1); 0.5 leaves them as learned.
 """
@@ -23,9 +24,11 @@ __all__ = [
     "CONFIDENCE_RULES",
 ]
 
-#: Names of the multiple-threshold rules: the paper's mean, its two more conservative variants, and
-#: the median (less moved than the mean by a few confidently misclassified points, e.g. wrong labels).
-CONFIDENCE_RULES = ("mean", "max", "mean+std", "median")
+#: Names of the multiple-threshold rules: the paper's mean, its two more conservative variants, the
+#: median (less moved than the mean by a few confidently misclassified points, e.g. wrong labels),
+#: and "net" (the cut below which the held-out mistakes outnumber the points classified right by
+#: the most; it looks at the correct points too, which the other rules ignore).
+CONFIDENCE_RULES = ("mean", "max", "mean+std", "median", "net")
 
 
 def mean_nearest_neighbour_distance(states, tree=None) -> float:
@@ -58,7 +61,7 @@ def distance_threshold(states, factor=3.0, tree=None) -> float:
     return factor * mean_nearest_neighbour_distance(states, tree)
 
 
-def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, rule="mean", k=1.0):
+def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, rule="mean", k=1.0, *, weight=1.0):
     """One confidence threshold per decision boundary (section 4.2.2).
 
     Args:
@@ -66,9 +69,16 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
         boundaries: for each held-out point, the boundary that claimed it.
         confidences: for each held-out point, the classifier's confidence.
         misclassified: for each held-out point, whether the claimed action was wrong.
-        rule: ``"mean"`` (the paper's), ``"max"``, ``"mean+std"`` (mean + k standard deviations), or
-            ``"median"``.
+        rule: ``"mean"`` (the paper's), ``"max"``, ``"mean+std"`` (mean + k standard deviations),
+            ``"median"``, or ``"net"``: of the held-out points a boundary claimed, those at or below
+            the threshold would have been asked about; ``"net"`` takes the threshold at which the
+            mistakes among them outnumber the points it classified right by the most (a request
+            that catches a mistake counts +``weight``, one where the action was right -1), the lowest such
+            confidence on a tie, and 0 where no threshold catches more mistakes than it asks
+            about needlessly. The other rules look at the mistakes alone, so a boundary whose
+            mistakes lie among many right actions of the same confidence asks about all of them.
         k: the number of standard deviations for ``"mean+std"``.
+        weight: for ``"net"``, what a mistake caught counts against a needless request (> 0).
 
     Returns:
         An array of ``n_boundaries`` thresholds; 0 where a boundary misclassified no point.
@@ -78,6 +88,9 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
         array([0.7, 0. , 0.7])
         >>> boundary_thresholds(1, [0, 0, 0], [0.5, 0.6, 0.99], [True, True, True], "median")  # mean: 0.697
         array([0.6])
+        >>> c = [0.5, 0.55, 0.6, 0.7, 0.7, 0.7, 0.9]       # mistakes at 0.5, 0.55 and 0.7; mean: 0.583
+        >>> boundary_thresholds(1, [0] * 7, c, [True, True, False, True, False, False, False], "net")
+        array([0.55])
     """
     if rule not in CONFIDENCE_RULES:
         raise ValueError(f"unknown threshold rule {rule!r}; expected one of {CONFIDENCE_RULES}")
@@ -86,10 +99,14 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
     m = np.asarray(misclassified, dtype=bool)
     if not (len(b) == len(c) == len(m)):
         raise ValueError(f"boundaries, confidences and misclassified differ in length: {len(b)}, {len(c)}, {len(m)}")
+    if not (math.isfinite(weight) and weight > 0):
+        raise ValueError(f"weight must be a finite number > 0, got {weight}")
     out = np.zeros(int(n_boundaries))
     for i in np.unique(b[m]):
         ci = c[m & (b == i)]
-        if rule == "mean":
+        if rule == "net":
+            out[i] = _net_cut(c[b == i], m[b == i], float(weight))
+        elif rule == "mean":
             out[i] = ci.mean()
         elif rule == "max":
             out[i] = ci.max()
@@ -98,6 +115,14 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
         else:
             out[i] = ci.mean() + k * ci.std()
     return out
+
+
+def _net_cut(confidences, misclassified, weight) -> float:
+    """The confidence at or below which weight x mistakes - right actions is largest (0 if never above 0)."""
+    levels, inverse = np.unique(confidences, return_inverse=True)  # ascending; ties asked together
+    net = np.cumsum(np.bincount(inverse, weights=np.where(misclassified, weight, -1.0), minlength=len(levels)))
+    best = int(np.argmax(net))  # the first maximum: the lowest threshold
+    return float(levels[best]) if net[best] > 0 else 0.0
 
 
 def apply_autonomy(autonomy, confidence_threshold, distance_threshold, confidence_bounds):

@@ -58,6 +58,13 @@ def test_the_knob_reaches_the_app_at_one_the_agent_never_asks():
     assert r["counts"]["initial"] == 20
 
 
+def test_the_net_rule_and_its_weight_reach_the_learner():
+    _, r = _run("--wait-retrains", "--policy", "extra-trees", "--confidence", "multiple-net", "--confidence-weight", "2")
+    assert (r["learner"]["confidence"], r["learner"]["confidence_weight"]) == ("multiple-net", 2.0)
+    _, d = _run("--wait-retrains", "--policy", "extra-trees", "--autonomy", "1")
+    assert (d["learner"]["confidence"], d["learner"]["confidence_weight"]) == ("multiple", 1.0)
+
+
 def test_features_ahead_reach_the_session_the_person_and_both_evaluations(monkeypatch, capsys):
     """In process: every segment evaluation (the teacher's and each minute's policy's) gets the
     features, and so does the simulated person."""
@@ -119,6 +126,7 @@ def test_the_view_reaches_the_app_the_person_reads_and_the_recording_says_it():
     (["--segments", "0"], "argument --segments: expected an integer >= 1, got '0'"),
     (["--retrain-every", "0"], "argument --retrain-every: expected an integer >= 1, got '0'"),
     (["--minutes", "-2"], "argument --minutes"),
+    (["--confidence-weight", "0"], "argument --confidence-weight"),
 ])
 def test_bad_settings_get_one_line_not_a_traceback(args, words):
     env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}

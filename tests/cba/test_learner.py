@@ -466,6 +466,16 @@ def test_the_median_rule_is_a_learner_option():
     assert median.shape == mean.shape and np.any(median != mean) and np.all((median >= 0) & (median <= 1))
 
 
+def test_the_net_rule_is_a_learner_option_and_sees_the_right_actions_too():
+    X, y = overlapping(seed=3)
+    fitted = {rule: np.array(CBALearner("gmm", confidence=rule, seed=4).fit(X, y).thresholds["confidence"])
+              for rule in ("multiple", "multiple-max", "multiple-net")}
+    net = fitted["multiple-net"]
+    assert net.shape == fitted["multiple"].shape and np.any(net != fitted["multiple"])
+    # never above the highest mistake; below it somewhere, which it is not if only the mistakes reach it
+    assert np.all(net <= fitted["multiple-max"] + 1e-12) and np.any(net < fitted["multiple-max"])
+
+
 def test_both_tests_off_always_acts_once_trained():
     learner = trained(confidence=None, distance_factor=None)
     for s in (HOME, FAR, [3.0, 0.0]):

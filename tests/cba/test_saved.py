@@ -145,6 +145,7 @@ def test_saving_a_policy_outside_the_table_is_refused(tmp_path):
     (lambda d: d["config"].update(holdout="x"), "holdout"),
     (lambda d: d["config"].update(confidence_std="x"), "confidence_std"),
     (lambda d: d["config"].update(confidence_std=None), "confidence_std"),
+    (lambda d: d["config"].update(confidence_weight=0), "confidence_weight"),
     (lambda d: d["config"].update(seed="x"), "seed"),
     (lambda d: d["config"].update(seed=-1), "seed"),
     (lambda d: d["config"].update(method=["cba"]), "method"),
@@ -247,6 +248,9 @@ def test_fitting_nothing_is_an_error():
 @pytest.mark.parametrize("options, message", [
     (dict(confidence_std=math.nan), "confidence_std"),
     (dict(confidence_std="x"), "confidence_std"),
+    (dict(confidence_weight=0), "confidence_weight"),
+    (dict(confidence_weight=math.inf), "confidence_weight"),
+    (dict(confidence_weight="x"), "confidence_weight"),
     (dict(holdout="x"), "holdout"),
     (dict(seed="x"), "seed"),
     (dict(seed=-1), "seed"),

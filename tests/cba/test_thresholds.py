@@ -91,6 +91,7 @@ RULE_CASES = [
     ("mean+std", 2.0, [0.9, 0.7, 0.0, 0.0]),
     ("mean+std", 0.0, [0.7, 0.7, 0.0, 0.0]),
     ("median", 1.0, [0.7, 0.7, 0.0, 0.0]),  # the median of two points is their mean
+    ("net", 1.0, [0.8, 0.7, 0.0, 0.0]),  # 0: +1 at 0.6, +2 at 0.8, +1 at 0.95; 1: +1 at 0.7, 0 at 0.9
 ]
 
 
@@ -156,6 +157,47 @@ def test_a_boundary_with_no_misclassified_point_gets_zero(case, rule):
             assert out[i] == max(wrong)
         elif rule == "median":
             assert sorted(wrong)[(len(wrong) - 1) // 2] - 1e-12 <= out[i] <= sorted(wrong)[len(wrong) // 2] + 1e-12
+
+
+def _net_brute_force(c, m, weight=1.0):
+    """Every candidate threshold tried: the lowest with the most mistakes net of right actions at or below it."""
+    best, best_net = 0.0, 0
+    for t in sorted(set(c)):
+        net = sum(weight if mi else -1 for ci, mi in zip(c, m) if ci <= t)
+        if net > best_net:
+            best, best_net = t, net
+    return best
+
+
+@settings(max_examples=200, deadline=None)
+@given(case=held_out, weight=st.sampled_from([1.0, 0.5, 2.0, 3.0]))
+def test_the_net_cut_is_the_best_of_every_threshold(case, weight):
+    nb, b, c, m = case
+    b = [x % nb for x in b]
+    c = [round(x, 1) for x in c]  # ties, which are asked about together
+    out = boundary_thresholds(nb, b, c, m, rule="net", weight=weight)
+    for i in range(nb):
+        ci = [x for x, bi in zip(c, b) if bi == i]
+        mi = [x for x, bi in zip(m, b) if bi == i]
+        assert out[i] == (_net_brute_force(ci, mi, weight) if any(mi) else 0.0)
+
+
+@pytest.mark.parametrize("weight", [0.0, -1.0, math.inf, math.nan])
+def test_the_net_weight_must_be_positive_and_finite(weight):
+    with pytest.raises(ValueError, match="weight must be a finite number > 0"):
+        boundary_thresholds(1, [0], [0.5], [True], rule="net", weight=weight)
+
+
+def test_the_net_cut_does_not_ask_where_right_actions_outnumber_the_mistakes():
+    """A mistake among three right actions of the same confidence (a region of mixed labels, which
+    more questions do not unmix): the mean asks about all four, the net cut about none of them; a
+    mistake alone below them is still asked about."""
+    c, m = [0.75] * 4, [True, False, False, False]
+    assert boundary_thresholds(1, [0] * 4, c, m, rule="mean")[0] == 0.75
+    assert boundary_thresholds(1, [0] * 4, c, m, rule="net")[0] == 0.0
+    assert boundary_thresholds(1, [0] * 5, [0.6] + c, [True] + m, rule="net")[0] == 0.6
+    # a mistake caught worth four needless questions: all four are asked about again
+    assert boundary_thresholds(1, [0] * 4, c, m, rule="net", weight=4.0)[0] == 0.75
 
 
 def test_the_median_is_not_moved_by_one_confident_mistake():
