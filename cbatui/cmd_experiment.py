@@ -61,6 +61,12 @@ def add_arguments(parser):
                    help="how CE_M's and CBA's thresholds are set: the share of demonstrations held out from a "
                         "second classifier (default 0.25), or out-of-bag (the forests: each demonstration judged "
                         "by the trees that did not see it)")
+    g.add_argument("--confidence", default="multiple",
+                   help="CE_M's and CBA's threshold rule: multiple (the paper's mean per boundary, default), "
+                        "multiple-net (where the held-out mistakes outnumber the right actions), multiple-median, ...")
+    g.add_argument("--confidence-weight", type=float, default=1.0,
+                   help="with --confidence multiple-net: what a mistake caught counts against a needless request "
+                        "(default 1)")
     g.add_argument("--teacher-inconsistency", type=float, default=0.0,
                    help="chance the scripted teacher picks among equally good actions at random (default 0)")
     g.add_argument("--driver", default=None, choices=("feature", "planner"),
@@ -109,6 +115,8 @@ def _config(args):
                                 class_prior=getattr(args, "class_prior", "empirical"),
                                 distance_factor=getattr(args, "distance_factor", 3.0),
                                 holdout=_holdout(getattr(args, "holdout", "0.25")),
+                                confidence=getattr(args, "confidence", "multiple"),
+                                confidence_weight=getattr(args, "confidence_weight", 1.0),
                                 driver=getattr(args, "driver", None) or "feature")
     except (ValueError, TypeError) as e:  # the config's own check, said in the command line's words
         def option(m):
@@ -164,7 +172,7 @@ def _command(args) -> str:
     """The command line that reproduces this run (every protocol option spelled out)."""
     parts = ["cbatui", "experiment"]
     for key in ("method", "seeds", "policy", "class_prior", "discrete_features", "initial_demos", "eval_every", "eval_steps", "max_demos", "max_steps",
-                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "holdout", "teacher_inconsistency", "driver", "features", "domain",
+                "quiet_decisions", "patience", "ce_s_thresholds", "distance_factor", "holdout", "confidence", "confidence_weight", "teacher_inconsistency", "driver", "features", "domain",
                 "workers", "json", "plots"):
         value = getattr(args, key, None)
         if value is not None and value != "":

@@ -112,6 +112,11 @@ class ExperimentConfig:
     """How CE_M's and CBA's multiple thresholds are set (`cba.CBAOptions.holdout`): the share of
     demonstrations held out from a second classifier (section 4.2.2), or ``"out-of-bag"`` (the
     forests only: each demonstration judged by the trees that did not see it)."""
+    confidence: str = "multiple"
+    """CE_M's and CBA's confidence rule (`cba.CBAOptions.confidence`): ``"multiple"``, the paper's mean per
+    boundary, or another multiple-threshold rule (``"multiple-net"``, ...)."""
+    confidence_weight: float = 1.0
+    """With ``confidence="multiple-net"``: what a held-out mistake caught counts against a needless request."""
     dagger_beta_decay: float = 0.5
     """DAgger: beta (the chance the teacher's action is executed) is this to the power of the
     number of evaluations so far, so it halves every 100 demonstrations."""
@@ -164,6 +169,14 @@ class ExperimentConfig:
             CBAOptions(policy=self.policy, holdout=self.holdout)
         except ValueError as e:
             raise ValueError(f"ExperimentConfig: {e}") from None
+        from cba import CONFIDENCE_MODES
+
+        if not (isinstance(self.confidence, str) and self.confidence in CONFIDENCE_MODES):
+            raise ValueError(f"ExperimentConfig.confidence must be one of {tuple(CONFIDENCE_MODES)} (CE_S sweeps "
+                             f"its fixed thresholds: ce_s_thresholds), got {self.confidence!r}")
+        w = self.confidence_weight
+        if not (isinstance(w, numbers.Real) and not isinstance(w, bool) and math.isfinite(w) and w > 0):
+            raise ValueError(f"ExperimentConfig.confidence_weight must be a finite number > 0, got {w!r}")
         if not 0.0 <= self.dagger_beta_decay <= 1.0:
             raise ValueError(f"ExperimentConfig.dagger_beta_decay must be in [0, 1], got {self.dagger_beta_decay!r}")
         for name in ("env_kwargs", "teacher_kwargs"):

@@ -96,7 +96,8 @@ def learner_options(method, config, threshold=None) -> dict:
             raise ValueError("ce_s needs a fixed confidence threshold")
         opts.update(method="ce_s", confidence=float(threshold), distance_factor=config.distance_factor)
     elif method in ("ce_m", "cba"):
-        opts.update(method=method, distance_factor=config.distance_factor, holdout=config.holdout)
+        opts.update(method=method, distance_factor=config.distance_factor, holdout=config.holdout,
+                    confidence=config.confidence, confidence_weight=config.confidence_weight)
     elif method == "cd":
         opts.update(method="cd")
     else:

@@ -83,6 +83,8 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--holdout", "half"], "holdout must be a number in (0, 1) or 'out-of-bag', got 'half'"),
     (["--holdout", "out-of-bag"], "holdout='out-of-bag' needs a forest with out-of-bag confidence"),  # policy gmm
     (["--max-demos", "10"], "--max-demos (10) must be >= initial_demos"),
+    (["--confidence", "sure"], "--confidence must be one of"),
+    (["--confidence-weight", "0"], "--confidence-weight must be a finite number > 0, got 0.0"),
     (["--json", "/dev/null/r.json"], "/dev/null is a file, not a folder"),
     (["--teacher-inconsistency", "2"], "ToyDriver: inconsistency must be in [0, 1], got 2.0"),
     (["--teacher-inconsistency", "nan"], "ToyDriver: inconsistency must be in [0, 1], got nan"),
@@ -122,6 +124,25 @@ def test_holdout_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypa
     result = json.loads(out.read_text())
     assert result["config"]["holdout"] == "out-of-bag" and "--holdout out-of-bag" in result["command"]
     assert json.loads(out.read_text())["config"]["policy"] == "extra-trees"
+
+
+def test_the_confidence_rule_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypatch):
+    """`--confidence multiple-net --confidence-weight 2`: CE_M's and CBA's learners; the others set none."""
+    from experiments.section6 import runner
+
+    seen = {}
+    real = runner.learner_options
+    monkeypatch.setattr(runner, "learner_options",
+                        lambda method, config, threshold=None: seen.setdefault(method, real(method, config, threshold)))
+    out = tmp_path / "r.json"
+    assert main(["experiment", "--domain", "toy", "--method", "ce_m,cd,cba", "--workers", "1", "--json", str(out),
+                 "--confidence", "multiple-net", "--confidence-weight", "2", *TINY]) == 0
+    for method in ("ce_m", "cba"):
+        assert (seen[method]["confidence"], seen[method]["confidence_weight"]) == ("multiple-net", 2.0)
+    assert "confidence" not in seen["cd"]
+    result = json.loads(out.read_text())
+    assert (result["config"]["confidence"], result["config"]["confidence_weight"]) == ("multiple-net", 2.0)
+    assert "--confidence multiple-net --confidence-weight 2.0" in result["command"]
 
 
 def test_help_lists_the_methods(capsys):

@@ -81,6 +81,10 @@ def test_parse_methods_rejects(text):
     ({"distance_factor": -1}, "distance_factor"),
     ({"holdout": 0.0}, "holdout must be a number in \\(0, 1\\) or 'out-of-bag'"),
     ({"holdout": "out-of-bag"}, "holdout='out-of-bag' needs a forest"),  # the paper's GMM
+    ({"confidence": "multiple-x"}, "confidence must be one of"),
+    ({"confidence": 0.8}, "CE_S sweeps its fixed thresholds"),
+    ({"confidence_weight": 0}, "confidence_weight must be a finite number > 0"),
+    ({"confidence_weight": float("inf")}, "confidence_weight"),
     ({"dagger_beta_decay": 2.0}, "dagger_beta_decay"),
     ({"lane_patience": -1}, "lane_patience"),
 ])
