@@ -108,9 +108,8 @@ def test_distance_factor_reaches_the_runs(tmp_path):
         assert f"--distance-factor {factor}" in result["command"]
 
 
-def test_holdout_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypatch):
-    """`--holdout out-of-bag` (a forest only): CE_M's and CBA's learners set their thresholds so;
-    the others never use them. In the JSON config and the command."""
+def _options_of_each_method(tmp_path, monkeypatch, *argv):
+    """Run ce_m, cd and cba on the toy road with ``argv``; each method's learner options, and the JSON."""
     from experiments.section6 import runner
 
     seen = {}
@@ -119,28 +118,26 @@ def test_holdout_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypa
                         lambda method, config, threshold=None: seen.setdefault(method, real(method, config, threshold)))
     out = tmp_path / "r.json"
     assert main(["experiment", "--domain", "toy", "--method", "ce_m,cd,cba", "--workers", "1", "--json", str(out),
-                 "--policy", "extra-trees", "--holdout", "out-of-bag", *TINY]) == 0
+                 *argv, *TINY]) == 0
+    return seen, json.loads(out.read_text())
+
+
+def test_holdout_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypatch):
+    """`--holdout out-of-bag` (a forest only): CE_M's and CBA's learners set their thresholds so;
+    the others never use them. In the JSON config and the command."""
+    seen, result = _options_of_each_method(tmp_path, monkeypatch, "--policy", "extra-trees", "--holdout", "out-of-bag")
     assert seen["ce_m"]["holdout"] == seen["cba"]["holdout"] == "out-of-bag" and "holdout" not in seen["cd"]
-    result = json.loads(out.read_text())
     assert result["config"]["holdout"] == "out-of-bag" and "--holdout out-of-bag" in result["command"]
-    assert json.loads(out.read_text())["config"]["policy"] == "extra-trees"
+    assert result["config"]["policy"] == "extra-trees"
 
 
 def test_the_confidence_rule_reaches_the_learners_of_the_methods_that_ask(tmp_path, monkeypatch):
     """`--confidence multiple-net --confidence-weight 2`: CE_M's and CBA's learners; the others set none."""
-    from experiments.section6 import runner
-
-    seen = {}
-    real = runner.learner_options
-    monkeypatch.setattr(runner, "learner_options",
-                        lambda method, config, threshold=None: seen.setdefault(method, real(method, config, threshold)))
-    out = tmp_path / "r.json"
-    assert main(["experiment", "--domain", "toy", "--method", "ce_m,cd,cba", "--workers", "1", "--json", str(out),
-                 "--confidence", "multiple-net", "--confidence-weight", "2", *TINY]) == 0
+    seen, result = _options_of_each_method(tmp_path, monkeypatch, "--confidence", "multiple-net",
+                                           "--confidence-weight", "2")
     for method in ("ce_m", "cba"):
         assert (seen[method]["confidence"], seen[method]["confidence_weight"]) == ("multiple-net", 2.0)
     assert "confidence" not in seen["cd"]
-    result = json.loads(out.read_text())
     assert (result["config"]["confidence"], result["config"]["confidence_weight"]) == ("multiple-net", 2.0)
     assert "--confidence multiple-net --confidence-weight 2.0" in result["command"]
 
