@@ -231,6 +231,9 @@ class CBAOptions:
             raise ValueError(f"confidence_std must be a finite number >= 0, got {self.confidence_std!r}")
         if not (_real(self.confidence_weight) and self.confidence_weight > 0):
             raise ValueError(f"confidence_weight must be a finite number > 0, got {self.confidence_weight!r}")
+        if self.confidence_weight != 1 and self.confidence != "multiple-net":
+            raise ValueError(f"confidence_weight is the weight of confidence='multiple-net'; with confidence="
+                             f"{self.confidence!r} it would change nothing (got {self.confidence_weight!r})")
         if not (_integer(self.seed) and self.seed >= 0):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if self.n_features is not None and not (_integer(self.n_features) and self.n_features >= 1):

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -99,8 +100,8 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
     m = np.asarray(misclassified, dtype=bool)
     if not (len(b) == len(c) == len(m)):
         raise ValueError(f"boundaries, confidences and misclassified differ in length: {len(b)}, {len(c)}, {len(m)}")
-    if not (math.isfinite(weight) and weight > 0):
-        raise ValueError(f"weight must be a finite number > 0, got {weight}")
+    if isinstance(weight, bool) or not isinstance(weight, numbers.Real) or not (math.isfinite(weight) and weight > 0):
+        raise ValueError(f"weight must be a finite number > 0, got {weight!r}")
     out = np.zeros(int(n_boundaries))
     for i in np.unique(b[m]):
         ci = c[m & (b == i)]
@@ -120,9 +121,12 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
 def _net_cut(confidences, misclassified, weight) -> float:
     """The confidence at or below which weight x mistakes - right actions is largest (0 if never above 0)."""
     levels, inverse = np.unique(confidences, return_inverse=True)  # ascending; ties asked together
-    net = np.cumsum(np.bincount(inverse, weights=np.where(misclassified, weight, -1.0), minlength=len(levels)))
-    best = int(np.argmax(net))  # the first maximum: the lowest threshold
-    return float(levels[best]) if net[best] > 0 else 0.0
+    wrong = np.cumsum(np.bincount(inverse[misclassified], minlength=len(levels)))  # counts: exact
+    right = np.cumsum(np.bincount(inverse[~misclassified], minlength=len(levels)))
+    net = weight * wrong - right
+    tol = 1e-9 * (weight * wrong[-1] + right[-1])  # a weight like 0.7 is not exact in binary
+    best = int(np.flatnonzero(net >= net.max() - tol)[0])  # the first maximum: the lowest threshold
+    return float(levels[best]) if net[best] > tol else 0.0
 
 
 def apply_autonomy(autonomy, confidence_threshold, distance_threshold, confidence_bounds):

@@ -177,6 +177,9 @@ class ExperimentConfig:
         w = self.confidence_weight
         if not (isinstance(w, numbers.Real) and not isinstance(w, bool) and math.isfinite(w) and w > 0):
             raise ValueError(f"ExperimentConfig.confidence_weight must be a finite number > 0, got {w!r}")
+        if w != 1 and self.confidence != "multiple-net":
+            raise ValueError(f"ExperimentConfig.confidence_weight is the weight of confidence 'multiple-net'; with "
+                             f"{self.confidence!r} it would change nothing (got {w!r})")
         if not 0.0 <= self.dagger_beta_decay <= 1.0:
             raise ValueError(f"ExperimentConfig.dagger_beta_decay must be in [0, 1], got {self.dagger_beta_decay!r}")
         for name in ("env_kwargs", "teacher_kwargs"):

@@ -127,6 +127,7 @@ def test_the_view_reaches_the_app_the_person_reads_and_the_recording_says_it():
     (["--retrain-every", "0"], "argument --retrain-every: expected an integer >= 1, got '0'"),
     (["--minutes", "-2"], "argument --minutes"),
     (["--confidence-weight", "0"], "argument --confidence-weight"),
+    (["--confidence-weight", "2"], "teaching: confidence_weight is the weight of confidence='multiple-net'"),
 ])
 def test_bad_settings_get_one_line_not_a_traceback(args, words):
     env = {**os.environ, "SDL_VIDEODRIVER": "offscreen"}

@@ -476,6 +476,25 @@ def test_the_net_rule_is_a_learner_option_and_sees_the_right_actions_too():
     assert np.all(net <= fitted["multiple-max"] + 1e-12) and np.any(net < fitted["multiple-max"])
 
 
+@pytest.mark.parametrize("holdout", ["out-of-bag", 0.25])
+def test_the_net_rule_gets_every_held_out_point_and_the_weight_on_both_paths(holdout):
+    """Out of bag: the thresholds are the rule on the forest's own out-of-bag classification of every
+    demonstration, with the weight. Held out: a weight changes the thresholds."""
+    from cba import boundary_thresholds
+
+    X, y = overlapping(seed=3)
+    fitted = {w: CBALearner("extra-trees", confidence="multiple-net", confidence_weight=w, holdout=holdout, seed=4)
+              .fit(X, y) for w in (1.0, 3.0)}
+    got = {w: np.array(learner.thresholds["confidence"]) for w, learner in fitted.items()}
+    assert np.any(got[1.0] != got[3.0])
+    if holdout == "out-of-bag":
+        for w, learner in fitted.items():
+            clf = learner.model.classifier
+            a_m, c, b, used = clf.classify_out_of_bag(X, y)
+            np.testing.assert_array_equal(got[w], boundary_thresholds(clf.n_boundaries_, b, c, a_m != y[used],
+                                                                      "net", weight=w))
+
+
 def test_both_tests_off_always_acts_once_trained():
     learner = trained(confidence=None, distance_factor=None)
     for s in (HOME, FAR, [3.0, 0.0]):

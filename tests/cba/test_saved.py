@@ -251,6 +251,7 @@ def test_fitting_nothing_is_an_error():
     (dict(confidence_weight=0), "confidence_weight"),
     (dict(confidence_weight=math.inf), "confidence_weight"),
     (dict(confidence_weight="x"), "confidence_weight"),
+    (dict(confidence_weight=2.0), "confidence_weight is the weight of confidence='multiple-net'"),
     (dict(holdout="x"), "holdout"),
     (dict(seed="x"), "seed"),
     (dict(seed=-1), "seed"),

@@ -182,7 +182,16 @@ def test_the_net_cut_is_the_best_of_every_threshold(case, weight):
         assert out[i] == (_net_brute_force(ci, mi, weight) if any(mi) else 0.0)
 
 
-@pytest.mark.parametrize("weight", [0.0, -1.0, math.inf, math.nan])
+def test_the_net_cut_is_exact_with_a_weight_that_binary_cannot_hold():
+    """0.7 x 10 mistakes - 7 right actions is 0, which floating point sums make 1e-15 or so: no cut.
+    And two cuts that tie exactly: the lower one."""
+    c, m = [0.1] * 7 + [0.2] * 10, [False] * 7 + [True] * 10
+    assert boundary_thresholds(1, [0] * 17, c, m, rule="net", weight=0.7)[0] == 0.0
+    c, m = [0.1] * 10 + [0.2] * 7 + [0.3] * 10, [True] * 10 + [False] * 7 + [True] * 10
+    assert boundary_thresholds(1, [0] * 27, c, m, rule="net", weight=0.7)[0] == 0.1
+
+
+@pytest.mark.parametrize("weight", [0.0, -1.0, math.inf, math.nan, True, "x"])
 def test_the_net_weight_must_be_positive_and_finite(weight):
     with pytest.raises(ValueError, match="weight must be a finite number > 0"):
         boundary_thresholds(1, [0], [0.5], [True], rule="net", weight=weight)

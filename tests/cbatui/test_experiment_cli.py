@@ -85,6 +85,7 @@ def test_progress_line_goes_to_stderr(capsys):
     (["--max-demos", "10"], "--max-demos (10) must be >= initial_demos"),
     (["--confidence", "sure"], "--confidence must be one of"),
     (["--confidence-weight", "0"], "--confidence-weight must be a finite number > 0, got 0.0"),
+    (["--confidence-weight", "2"], "--confidence-weight is the weight of confidence 'multiple-net'"),
     (["--json", "/dev/null/r.json"], "/dev/null is a file, not a folder"),
     (["--teacher-inconsistency", "2"], "ToyDriver: inconsistency must be in [0, 1], got 2.0"),
     (["--teacher-inconsistency", "nan"], "ToyDriver: inconsistency must be in [0, 1], got nan"),

@@ -85,6 +85,7 @@ def test_parse_methods_rejects(text):
     ({"confidence": 0.8}, "CE_S sweeps its fixed thresholds"),
     ({"confidence_weight": 0}, "confidence_weight must be a finite number > 0"),
     ({"confidence_weight": float("inf")}, "confidence_weight"),
+    ({"confidence_weight": 2.0}, "confidence_weight is the weight of confidence 'multiple-net'"),
     ({"dagger_beta_decay": 2.0}, "dagger_beta_decay"),
     ({"lane_patience": -1}, "lane_patience"),
 ])
