@@ -118,7 +118,7 @@ def test_check_prints_the_reason_and_the_line(bad_key, capsys):
 
 async def test_the_player_agrees_with_check_on_a_broken_file(bad_key):
     path, line = bad_key
-    app = ReplayApp(Replay(path), ticking=False)
+    app = ReplayApp(Replay(path, render_mode="auto"), ticking=False)  # as `cbatui replay` makes it
     async with app.run_test(size=(80, 24)):
         while app.step():
             pass
