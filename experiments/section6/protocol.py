@@ -163,14 +163,12 @@ class ExperimentConfig:
                              f"(policy 'gmm' without discrete_features)")
         if not (isinstance(self.distance_factor, numbers.Real) and self.distance_factor >= 0):
             raise ValueError(f"ExperimentConfig.distance_factor must be a number >= 0, got {self.distance_factor!r}")
-        from cba import CBAOptions  # the learner's own check of holdout and its policy
+        from cba import CONFIDENCE_MODES, CBAOptions  # the learner's own check of holdout and its policy
 
         try:
             CBAOptions(policy=self.policy, holdout=self.holdout)
         except ValueError as e:
             raise ValueError(f"ExperimentConfig: {e}") from None
-        from cba import CONFIDENCE_MODES
-
         if not (isinstance(self.confidence, str) and self.confidence in CONFIDENCE_MODES):
             raise ValueError(f"ExperimentConfig.confidence must be one of {tuple(CONFIDENCE_MODES)} (CE_S sweeps "
                              f"its fixed thresholds: ce_s_thresholds), got {self.confidence!r}")
