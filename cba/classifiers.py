@@ -797,9 +797,10 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
 
 # -- a bootstrap forest fitted with less overhead, tree for tree the same as scikit-learn's --------
 
-#: Fit plain bootstrap forests with `_fit_forest_fast` (the same forests as scikit-learn's own
-#: fit, about 1.5x faster at 1000 demonstrations) and draw their bootstrap samples again the same
-#: way; ``False`` uses scikit-learn's fit and ``estimators_samples_`` throughout.
+#: Fit plain bootstrap forests with `_fit_forest_fast` and grow their trees (and the balanced
+#: forests' trees) with `_build_tree` (the same forests as scikit-learn's own fit, about twice as
+#: fast at 300-1000 demonstrations), and draw their bootstrap samples again the same way; ``False``
+#: uses scikit-learn's fit, each tree's own ``fit`` and ``estimators_samples_`` throughout.
 FAST_FOREST_FIT = True
 
 #: scikit-learn's bound for the seeds it draws for each tree (``sklearn.ensemble._base``).
@@ -833,7 +834,7 @@ def _fit_forest_fast(est, X, y):
     work per tree (cloning the tree, checking the targets, four new RandomStates) costs about
     twice the tree's growth. Here scikit-learn fits the first tree, which sets every fitted
     attribute of the forest; the others are grown from the same seeds (drawn in the same order),
-    on the same bootstrap samples and the same encoded labels, through the tree's public ``fit``.
+    on the same bootstrap samples and the same encoded labels, by `_grow_trees`.
     `_fast_forest_works` checks once per process, class and settings that the result is the same
     to the bit as scikit-learn's; if it is not (another scikit-learn), forests are fitted as before.
     """
@@ -863,20 +864,102 @@ def _grow_trees(forest, template, seeds, X, y, draw):
     X32 = np.ascontiguousarray(X, dtype=np.float32)
     y_enc = np.ascontiguousarray(np.unique(y, return_inverse=True)[1].reshape(-1, 1), dtype=np.float64)
     grow, params = type(template), template.get_params(deep=False)
+    direct = _direct_tree_works(template)
     rs = np.random.RandomState(0)  # reused: building a RandomState costs more than a draw
     in_bag = []
     with config_context(skip_parameter_validation=True):  # the first fit checked these parameters
         for seed in seeds:
             seed = int(seed)
             inbag = draw(rs, seed, n) if draw is not None else None
+            weight = None if inbag is None else np.bincount(inbag, minlength=n).astype(np.float64)
             rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
             tree = grow(**{**params, "random_state": rs})
-            tree.fit(X32, y_enc, sample_weight=None if inbag is None else np.bincount(inbag, minlength=n),
-                     check_input=False)
+            if direct:
+                _build_tree(tree, template, X32, y_enc, weight, rs)
+            else:
+                tree.fit(X32, y_enc, sample_weight=weight, check_input=False)
             tree.random_state = seed  # what scikit-learn leaves there (estimators_samples_ reads it)
             forest.estimators_.append(tree)
             in_bag.append(inbag)
     return in_bag
+
+
+def _direct_tree_applies(template):
+    """Whether `_build_tree` can grow a tree like ``template`` (a fitted forest tree): settings
+    whose meaning does not depend on the data beyond what the template already worked out."""
+    p = template.get_params(deep=False)
+    from sklearn.tree._classes import CRITERIA_CLF, DENSE_SPLITTERS
+
+    def whole(v):
+        return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+    return (isinstance(p["criterion"], str) and p["criterion"] in CRITERIA_CLF
+            and isinstance(p["splitter"], str) and p["splitter"] in DENSE_SPLITTERS
+            and (p["max_depth"] is None or whole(p["max_depth"])) and whole(p["min_samples_leaf"])
+            and whole(p["min_samples_split"]) and p["min_weight_fraction_leaf"] == 0 and p["max_leaf_nodes"] is None
+            and p["class_weight"] is None and p["ccp_alpha"] == 0 and p.get("monotonic_cst") is None
+            and int(np.ndim(template.n_classes_)) == 0)
+
+
+def _build_tree(tree, template, X32, y_enc, weight, rs):
+    """Grow ``tree`` (unfitted, its ``random_state`` the stream ``rs``) as its ``fit(X32, y_enc,
+    sample_weight=weight, check_input=False)`` would, without that fit's checks of the targets and
+    weights (about half a small tree's time; the forest's first fit made them on these data). The
+    fitted attributes other than ``tree_`` are the template's: the same data, width and classes."""
+    from sklearn.tree._classes import CRITERIA_CLF, DENSE_SPLITTERS
+    from sklearn.tree._tree import DepthFirstTreeBuilder, Tree
+
+    p = tree.get_params(deep=False)
+    n_classes = np.array([template.n_classes_], dtype=np.intp)
+    criterion = CRITERIA_CLF[p["criterion"]](1, n_classes)
+    leaf = p["min_samples_leaf"]
+    splitter = DENSE_SPLITTERS[p["splitter"]](criterion, template.max_features_, leaf, 0.0, rs, None)
+    depth = np.iinfo(np.int32).max if p["max_depth"] is None else p["max_depth"]
+    builder = DepthFirstTreeBuilder(splitter, max(p["min_samples_split"], 2 * leaf), leaf, 0.0, depth,
+                                    p["min_impurity_decrease"])
+    tree.tree_ = Tree(X32.shape[1], n_classes, 1)
+    builder.build(tree.tree_, X32, y_enc, weight, None)
+    tree.n_features_in_, tree.n_outputs_ = template.n_features_in_, template.n_outputs_
+    tree.classes_, tree.n_classes_ = template.classes_.copy(), template.n_classes_
+    tree.max_features_ = template.max_features_
+
+
+_DIRECT_TREE_OK: dict = {}
+
+
+def _direct_tree_works(template):
+    """Whether `_build_tree` grows, for trees like ``template``, what the tree's own ``fit`` grows
+    (every node, and the same fitted attributes), checked once per process for each class and
+    settings on a small problem with bootstrap weights; if not, or on any failure, trees are fitted."""
+    if not (FAST_FOREST_FIT and _direct_tree_applies(template)):
+        return False
+    params = template.get_params(deep=False)
+    key = (type(template), repr(sorted((k, v) for k, v in params.items() if k != "random_state")))
+    ok = _DIRECT_TREE_OK.get(key)
+    if ok is None:
+        from sklearn import config_context
+
+        try:
+            rng = np.random.default_rng(0)
+            X32 = np.ascontiguousarray(rng.normal(0, 1, (80, 3)), dtype=np.float32)
+            y_enc = np.ascontiguousarray(rng.integers(0, 3, 80).reshape(-1, 1), dtype=np.float64)
+            weight = np.bincount(rng.integers(0, 80, 80), minlength=80).astype(np.float64)
+            grow = type(template)
+            with config_context(skip_parameter_validation=True):
+                ref = grow(**{**params, "random_state": np.random.RandomState(7)})
+                ref.fit(X32, y_enc, sample_weight=weight, check_input=False)
+                mine = grow(**{**params, "random_state": np.random.RandomState(7)})
+                _build_tree(mine, ref, X32, y_enc, weight, mine.random_state)
+            ok = sorted(vars(ref)) == sorted(vars(mine)) and all(
+                np.array_equal(getattr(ref.tree_, k), getattr(mine.tree_, k))
+                for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples",
+                          "impurity", "weighted_n_node_samples")) and all(
+                np.array_equal(getattr(ref, k), getattr(mine, k)) for k in vars(ref) if k not in ("tree_", "random_state"))
+            ok = bool(ok)
+        except Exception:  # any failure: the trees' own fit
+            ok = False
+        _DIRECT_TREE_OK[key] = ok
+    return ok
 
 
 def _estimators_samples(forest, n):
@@ -950,8 +1033,8 @@ def _fit_forest_balanced(est, X, y):
     encoded labels, its sample given as counts), on ``RandomState(seed_i).choice(n, n, p=p)`` with
     ``p`` from `balanced_draw_probabilities`, which is what scikit-learn 1.9 draws for
     ``class_weight="balanced"``; drawing them here keeps the samples the same on other versions (the
-    trees are grown by the installed scikit-learn's tree code). ``FAST_FOREST_FIT`` does not apply:
-    this is the only way these forests are fitted.
+    trees are grown by the installed scikit-learn's tree code). This is the only way these forests
+    are fitted; ``FAST_FOREST_FIT = False`` grows each tree through its own ``fit`` (the same trees).
     """
     from sklearn.utils import check_random_state
 

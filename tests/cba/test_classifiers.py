@@ -471,6 +471,90 @@ def test_the_check_is_made_for_each_forest_setting(monkeypatch):
     assert len(classifiers._FAST_FOREST_OK) == 2
 
 
+# -- each tree grown without its fit's checks (`_build_tree`) ----------------------------------------
+
+_TREE_NODES = ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples", "impurity",
+               "weighted_n_node_samples")
+
+
+@pytest.mark.parametrize("kind, params", [
+    ("extra", {}),
+    ("extra", {"max_features": 2, "min_samples_leaf": 3, "criterion": "entropy", "max_depth": 5}),
+    ("extra", {"min_samples_split": 7, "min_impurity_decrease": 0.01, "criterion": "log_loss"}),
+    ("forest", {"max_features": None}),
+])
+@pytest.mark.parametrize("weighted", [True, False])
+def test_a_tree_built_directly_is_the_one_its_fit_grows(kind, params, weighted):
+    from sklearn.tree import ExtraTreeClassifier
+
+    from cba.classifiers import _build_tree, _direct_tree_applies
+
+    grow = ExtraTreeClassifier if kind == "extra" else DecisionTreeClassifier
+    rng = np.random.default_rng(len(params))
+    n = 300
+    X32 = np.ascontiguousarray(rng.normal(0, 1, (n, 4)), dtype=np.float32)
+    y_enc = np.ascontiguousarray(rng.choice(3, n, p=[0.8, 0.1, 0.1]).reshape(-1, 1), dtype=np.float64)
+    weight = np.bincount(rng.integers(0, n, n), minlength=n).astype(np.float64) if weighted else None
+    ref = grow(random_state=np.random.RandomState(11), **params).fit(X32, y_enc, sample_weight=weight,
+                                                                     check_input=False)
+    assert _direct_tree_applies(ref)
+    mine = grow(random_state=np.random.RandomState(11), **params)
+    _build_tree(mine, ref, X32, y_enc, weight, mine.random_state)
+    for k in _TREE_NODES:
+        np.testing.assert_array_equal(getattr(ref.tree_, k), getattr(mine.tree_, k))
+    assert sorted(vars(ref)) == sorted(vars(mine))
+    Q = rng.normal(0, 2, (50, 4)).astype(np.float32)
+    np.testing.assert_array_equal(ref.predict_proba(Q), mine.predict_proba(Q))
+
+
+@pytest.mark.parametrize("change", [
+    {"max_leaf_nodes": 9}, {"ccp_alpha": 0.01}, {"class_weight": "balanced"}, {"min_weight_fraction_leaf": 0.1},
+    {"min_samples_leaf": 0.05}, {"monotonic_cst": [1, 0]},
+])
+def test_trees_with_settings_the_direct_build_does_not_cover_are_fitted(change):
+    from sklearn.tree import ExtraTreeClassifier
+
+    from cba.classifiers import _direct_tree_applies, _direct_tree_works
+
+    X, y = np.random.default_rng(0).normal(0, 1, (40, 2)), np.arange(40) % 2
+    assert _direct_tree_applies(ExtraTreeClassifier(random_state=0).fit(X, y))
+    tree = ExtraTreeClassifier(random_state=0, **change).fit(X, y)
+    assert not _direct_tree_applies(tree) and not _direct_tree_works(tree)
+
+
+@pytest.mark.parametrize("policy", ["extra-trees", "random-forest", "extra-trees-balanced", "extra-trees-hybrid-balanced"])
+def test_the_built_in_forests_grow_their_trees_directly(policy):
+    from cba import classifiers
+
+    X, y = _imbalanced(200, seed=1)
+    clf = make_classifier(policy, seed=0).fit(X, y)
+    for forest in (clf.estimator_, clf.vote_estimator_):
+        if forest is not None:  # on this scikit-learn the direct build runs, and passed its check
+            assert classifiers._direct_tree_works(forest.estimators_[0]) is True
+
+
+def test_a_direct_build_that_differs_falls_back_to_the_trees_fit(monkeypatch):
+    from cba import classifiers
+
+    X, y = _imbalanced(300, seed=3)
+    ref = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
+    real = classifiers._build_tree
+
+    def off_by_one(tree, template, X32, y_enc, weight, rs):  # as if another scikit-learn meant another tree
+        rs.randint(2)
+        real(tree, template, X32, y_enc, weight, rs)
+
+    monkeypatch.setattr(classifiers, "_DIRECT_TREE_OK", {})
+    monkeypatch.setattr(classifiers, "_build_tree", off_by_one)
+    again = make_classifier("extra-trees-balanced", seed=4).fit(X, y)
+    assert list(classifiers._DIRECT_TREE_OK.values()) == [False]
+    _same_trees(ref.estimator_, again.estimator_)
+    monkeypatch.setattr(classifiers, "_DIRECT_TREE_OK", {})
+    monkeypatch.setattr(classifiers, "FAST_FOREST_FIT", False)  # every tree through its own fit
+    _same_trees(ref.estimator_, make_classifier("extra-trees-balanced", seed=4).fit(X, y).estimator_)
+    assert classifiers._DIRECT_TREE_OK == {}
+
+
 # -- the balanced bootstrap ("extra-trees-balanced") -------------------------------------------------
 
 def _same_trees(a, b):
