@@ -798,9 +798,9 @@ class SklearnConfidenceClassifier(_ConfidenceClassifier):
 # -- a bootstrap forest fitted with less overhead, tree for tree the same as scikit-learn's --------
 
 #: Fit plain bootstrap forests with `_fit_forest_fast` and grow their trees (and the balanced
-#: forests' trees) with `_build_tree` (the same forests as scikit-learn's own fit, about twice as
-#: fast at 300-1000 demonstrations), and draw their bootstrap samples again the same way; ``False``
-#: uses scikit-learn's fit, each tree's own ``fit`` and ``estimators_samples_`` throughout.
+#: forests' trees) with `_build_tree` (the same forests as scikit-learn's own fit, in less time:
+#: `docs/core.md`, speed), and draw their bootstrap samples again the same way; ``False`` uses
+#: scikit-learn's fit, each tree's own ``fit`` and ``estimators_samples_`` throughout.
 FAST_FOREST_FIT = True
 
 #: scikit-learn's bound for the seeds it draws for each tree (``sklearn.ensemble._base``).
@@ -874,14 +874,24 @@ def _grow_trees(forest, template, seeds, X, y, draw):
             weight = None if inbag is None else np.bincount(inbag, minlength=n).astype(np.float64)
             rs.seed(seed)  # the tree's own stream, as RandomState(seed) would give it
             tree = grow(**{**params, "random_state": rs})
-            if direct:
-                _build_tree(tree, template, X32, y_enc, weight, rs)
-            else:
+            built = direct and _built(tree, template, X32, y_enc, weight, rs)
+            if not built:  # not covered, or it failed on these data: the tree's own fit, from the same stream
+                rs.seed(seed)
+                tree = grow(**{**params, "random_state": rs})
                 tree.fit(X32, y_enc, sample_weight=weight, check_input=False)
             tree.random_state = seed  # what scikit-learn leaves there (estimators_samples_ reads it)
             forest.estimators_.append(tree)
             in_bag.append(inbag)
     return in_bag
+
+
+def _built(tree, template, X32, y_enc, weight, rs):
+    """`_build_tree`, and whether it worked (False on any failure: the caller fits the tree instead)."""
+    try:
+        _build_tree(tree, template, X32, y_enc, weight, rs)
+    except Exception:  # noqa: BLE001 - the tree's own fit reports what is wrong, if anything is
+        return False
+    return True
 
 
 def _direct_tree_applies(template):
@@ -929,37 +939,65 @@ _DIRECT_TREE_OK: dict = {}
 
 def _direct_tree_works(template):
     """Whether `_build_tree` grows, for trees like ``template``, what the tree's own ``fit`` grows
-    (every node, and the same fitted attributes), checked once per process for each class and
-    settings on a small problem with bootstrap weights; if not, or on any failure, trees are fitted."""
+    (every node, and the same fitted attributes, types and dtypes), checked once per process for each
+    class and settings on small problems: two and three classes, with bootstrap weights (one missing
+    a class) and without, each with a template fitted on another sample. If not, or on any failure,
+    trees are fitted."""
     if not (FAST_FOREST_FIT and _direct_tree_applies(template)):
         return False
     params = template.get_params(deep=False)
     key = (type(template), repr(sorted((k, v) for k, v in params.items() if k != "random_state")))
     ok = _DIRECT_TREE_OK.get(key)
     if ok is None:
-        from sklearn import config_context
-
         try:
-            rng = np.random.default_rng(0)
-            X32 = np.ascontiguousarray(rng.normal(0, 1, (80, 3)), dtype=np.float32)
-            y_enc = np.ascontiguousarray(rng.integers(0, 3, 80).reshape(-1, 1), dtype=np.float64)
-            weight = np.bincount(rng.integers(0, 80, 80), minlength=80).astype(np.float64)
-            grow = type(template)
-            with config_context(skip_parameter_validation=True):
-                ref = grow(**{**params, "random_state": np.random.RandomState(7)})
-                ref.fit(X32, y_enc, sample_weight=weight, check_input=False)
-                mine = grow(**{**params, "random_state": np.random.RandomState(7)})
-                _build_tree(mine, ref, X32, y_enc, weight, mine.random_state)
-            ok = sorted(vars(ref)) == sorted(vars(mine)) and all(
-                np.array_equal(getattr(ref.tree_, k), getattr(mine.tree_, k))
-                for k in ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples",
-                          "impurity", "weighted_n_node_samples")) and all(
-                np.array_equal(getattr(ref, k), getattr(mine, k)) for k in vars(ref) if k not in ("tree_", "random_state"))
-            ok = bool(ok)
+            ok = all(_direct_tree_same(type(template), params, n_classes, weighted, seed)
+                     for seed, (n_classes, weighted) in enumerate([(3, "bootstrap"), (2, None), (3, "missing")]))
         except Exception:  # any failure: the trees' own fit
             ok = False
-        _DIRECT_TREE_OK[key] = ok
-    return ok
+        _DIRECT_TREE_OK[key] = bool(ok)
+    return _DIRECT_TREE_OK[key]
+
+
+_TREE_ARRAYS = ("children_left", "children_right", "feature", "threshold", "value", "n_node_samples", "impurity",
+                "weighted_n_node_samples", "missing_go_to_left")
+
+
+def _direct_tree_same(grow, params, n_classes, weighted, seed):
+    """One check of `_direct_tree_works`: a tree grown by `_build_tree` from a template fitted on
+    another sample, against the tree's own fit."""
+    from sklearn import config_context
+
+    rng = np.random.default_rng(seed)
+    X32 = np.ascontiguousarray(rng.normal(0, 1, (80, 3)), dtype=np.float32)
+    y_enc = np.ascontiguousarray((np.arange(80) % n_classes)[rng.permutation(80)].reshape(-1, 1), dtype=np.float64)
+
+    def sample():
+        if weighted is None:
+            return None
+        rows = rng.integers(0, 80, 80)
+        if weighted == "missing":  # a bootstrap sample without the last class, as a rare action's can be
+            rows = rng.choice(np.flatnonzero(y_enc[:, 0] != n_classes - 1), 80)
+        return np.bincount(rows, minlength=80).astype(np.float64)
+
+    weight = sample()
+    with config_context(skip_parameter_validation=True):
+        template = grow(**{**params, "random_state": 3}).fit(X32, y_enc, sample_weight=sample(), check_input=False)
+        ref = grow(**{**params, "random_state": np.random.RandomState(7)})
+        ref.fit(X32, y_enc, sample_weight=weight, check_input=False)
+        mine = grow(**{**params, "random_state": np.random.RandomState(7)})
+        _build_tree(mine, template, X32, y_enc, weight, mine.random_state)
+
+    def same(a, b):
+        if type(a) is not type(b):
+            return False
+        if isinstance(a, np.ndarray):
+            return a.dtype == b.dtype and a.shape == b.shape and bool(np.array_equal(a, b))
+        return bool(a == b)
+
+    return (sorted(vars(ref)) == sorted(vars(mine))
+            and all(same(getattr(ref.tree_, k), getattr(mine.tree_, k)) for k in _TREE_ARRAYS)
+            and all(same(getattr(ref, k), getattr(mine, k)) for k in vars(ref) if k not in ("tree_", "random_state"))
+            and ref.random_state.randint(_MAX_INT) == mine.random_state.randint(_MAX_INT))
 
 
 def _estimators_samples(forest, n):

@@ -522,15 +522,89 @@ def test_trees_with_settings_the_direct_build_does_not_cover_are_fitted(change):
     assert not _direct_tree_applies(tree) and not _direct_tree_works(tree)
 
 
-@pytest.mark.parametrize("policy", ["extra-trees", "random-forest", "extra-trees-balanced", "extra-trees-hybrid-balanced"])
-def test_the_built_in_forests_grow_their_trees_directly(policy):
+@pytest.mark.parametrize("policy", ["extra-trees", "random-forest", "extra-trees-balanced", "extra-trees-hybrid-balanced",
+                                    "extra-trees-all"])
+def test_the_built_in_forests_grow_their_trees_directly(policy, monkeypatch):
     from cba import classifiers
 
     X, y = _imbalanced(200, seed=1)
+    fitted = []
+    real = classifiers._build_tree
+    monkeypatch.setattr(classifiers, "_build_tree", lambda tree, *a: (fitted.append(tree), real(tree, *a)))
     clf = make_classifier(policy, seed=0).fit(X, y)
-    for forest in (clf.estimator_, clf.vote_estimator_):
-        if forest is not None:  # on this scikit-learn the direct build runs, and passed its check
-            assert classifiers._direct_tree_works(forest.estimators_[0]) is True
+    forests = [f for f in (clf.estimator_, clf.vote_estimator_) if f is not None]
+    grown = [t for f in forests for t in f.estimators_]
+    # on this scikit-learn every tree but each forest's first (scikit-learn's own fit) is built directly
+    # (a balanced forest grows its first tree again, balanced)
+    first = [f.estimators_[0] for f in forests if not (clf.balanced or f is clf.vote_estimator_ and clf.balanced_actions)]
+    built = {id(t) for t in fitted}  # (the checks' own small trees are built too, the first time)
+    assert {id(t) for t in grown} - {id(t) for t in first} <= built
+    assert not {id(t) for t in first} & built and len(grown) - len(first) >= 49
+
+
+@pytest.mark.parametrize("kind", ["extra", "forest"])
+def test_a_tree_built_directly_on_two_classes_or_a_sample_without_one_is_its_fits(kind):
+    from sklearn.tree import ExtraTreeClassifier
+
+    from cba.classifiers import _build_tree
+
+    grow = ExtraTreeClassifier if kind == "extra" else DecisionTreeClassifier
+    rng = np.random.default_rng(5)
+    n = 200
+    X32 = np.ascontiguousarray(rng.normal(0, 1, (n, 3)), dtype=np.float32)
+    for classes, rows in [(2, rng.integers(0, n, n)), (3, None)]:
+        y_enc = np.ascontiguousarray((np.arange(n) % classes).reshape(-1, 1), dtype=np.float64)
+        if rows is None:  # a bootstrap sample with none of class 2
+            rows = rng.choice(np.flatnonzero(y_enc[:, 0] != 2), n)
+        weight = np.bincount(rows, minlength=n).astype(np.float64)
+        template = grow(random_state=1).fit(X32, y_enc, check_input=False)  # fitted on every row
+        ref = grow(random_state=np.random.RandomState(4)).fit(X32, y_enc, sample_weight=weight, check_input=False)
+        mine = grow(random_state=np.random.RandomState(4))
+        _build_tree(mine, template, X32, y_enc, weight, mine.random_state)
+        for k in _TREE_NODES + ("missing_go_to_left",):
+            np.testing.assert_array_equal(getattr(ref.tree_, k), getattr(mine.tree_, k))
+        assert ref.n_classes_ == mine.n_classes_ == classes
+        np.testing.assert_array_equal(ref.classes_, mine.classes_)
+
+
+def test_the_check_catches_a_build_that_differs_on_two_classes_only(monkeypatch):
+    from sklearn.tree import ExtraTreeClassifier
+
+    from cba import classifiers
+
+    real = classifiers._build_tree
+
+    def wrong_on_two(tree, template, X32, y_enc, weight, rs):
+        if template.n_classes_ == 2:
+            rs.randint(2)
+        real(tree, template, X32, y_enc, weight, rs)
+
+    monkeypatch.setattr(classifiers, "_DIRECT_TREE_OK", {})
+    tree = ExtraTreeClassifier(random_state=0).fit(np.eye(3), [0, 1, 2])
+    assert classifiers._direct_tree_works(tree) is True
+    monkeypatch.setattr(classifiers, "_DIRECT_TREE_OK", {})
+    monkeypatch.setattr(classifiers, "_build_tree", wrong_on_two)
+    assert classifiers._direct_tree_works(tree) is False
+
+
+def test_a_direct_build_that_fails_on_the_data_falls_back_for_that_tree(monkeypatch):
+    from cba import classifiers
+
+    X, y = _imbalanced(300, seed=2)
+    ref = make_classifier("extra-trees", seed=1).fit(X, y)
+    real, calls = classifiers._build_tree, []
+
+    def flaky(tree, *a):  # the check on its small problems passed; every other real tree fails
+        calls.append(1)
+        if len(calls) % 2 == 0:
+            raise MemoryError("as if")
+        real(tree, *a)
+
+    classifiers._direct_tree_works(ref.estimator_.estimators_[0])  # the check is made before the patch
+    monkeypatch.setattr(classifiers, "_build_tree", flaky)
+    again = make_classifier("extra-trees", seed=1).fit(X, y)
+    assert len(calls) == 49
+    _same_forest(ref.estimator_, again.estimator_)
 
 
 def test_a_direct_build_that_differs_falls_back_to_the_trees_fit(monkeypatch):
