@@ -13,9 +13,10 @@
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
+
+from .records import is_real
 
 __all__ = [
     "mean_nearest_neighbour_distance",
@@ -100,7 +101,7 @@ def boundary_thresholds(n_boundaries, boundaries, confidences, misclassified, ru
     m = np.asarray(misclassified, dtype=bool)
     if not (len(b) == len(c) == len(m)):
         raise ValueError(f"boundaries, confidences and misclassified differ in length: {len(b)}, {len(c)}, {len(m)}")
-    if isinstance(weight, bool) or not isinstance(weight, numbers.Real) or not (math.isfinite(weight) and weight > 0):
+    if not (is_real(weight) and weight > 0):
         raise ValueError(f"weight must be a finite number > 0, got {weight!r}")
     out = np.zeros(int(n_boundaries))
     for i in np.unique(b[m]):
